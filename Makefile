@@ -1,0 +1,32 @@
+# Documented entry points. `demo`, `test` and `bench` run `setup` first, so each works on a fresh clone.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.setup-done
+PACKAGES := irb_model irb_sim irb_ident irb_control
+
+.PHONY: setup demo test bench lint clean
+
+setup: $(STAMP)
+
+$(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/package.xml)
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --disable-pip-version-check -q -r requirements.txt -c constraints.txt
+	$(BIN)/python -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation \
+		$(foreach p,$(PACKAGES),-e src/$(p))
+	touch $@
+
+demo: setup
+	$(BIN)/python tools/demo.py
+
+lint: setup
+	$(BIN)/ruff check src test tools
+
+test: lint
+	$(BIN)/python -m pytest test
+
+bench: setup
+	$(BIN)/python tools/bench.py
+
+clean:
+	rm -rf $(VENV) build install log src/*/*.egg-info

@@ -1,0 +1,1 @@
+"""Controllers for ABB IRB joints as ROS 2 nodes."""

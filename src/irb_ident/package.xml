@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>irb_ident</name>
+  <version>0.1.0</version>
+  <description>Excitation, recording and least-squares identification of ABB IRB joint dynamics (thesis chapter 3).</description>
+  <maintainer email="maintainers@irb-dynamics.example.com">IRB dynamics maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>irb_model</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

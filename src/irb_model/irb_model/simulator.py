@@ -1,0 +1,158 @@
+"""A sampled plant: ZOH torque in, RK4 in between, noisy quantized measurements out.
+
+This is what `sim_node` wraps and what offline experiments run without a ROS graph.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from irb_model.integrator import Plant, rk4_step
+from irb_model.joint6 import CableTubeDisturbance, CableTubeOptions, Joint6Plant, StribeckFriction
+from irb_model.params import Joint6Params
+from irb_model.payload import apply_payload, payload_by_name
+
+
+class PlantDivergedError(RuntimeError):
+    """The integrated state became non-finite (bad parameters or an unstable step size)."""
+
+
+@dataclass(frozen=True)
+class MeasurementOptions:
+    """Sensor and actuator imperfections, all off by default.
+
+    position_noise_std [rad] and velocity_noise_std [rad/s]: white Gaussian noise on measured q and q';
+    position_resolution [rad] and velocity_resolution [rad/s]: quantization step (encoder), 0 = none;
+    torque_noise_std [N m]: white noise added to the applied torque, held over each step (it enters the
+    dynamics; the reported effort stays the commanded, saturated torque, as a drive reports its set-point).
+    """
+
+    position_noise_std: float = 0.0
+    velocity_noise_std: float = 0.0
+    position_resolution: float = 0.0
+    velocity_resolution: float = 0.0
+    torque_noise_std: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f'{name} must be finite and >= 0, got {value!r}')
+
+
+class _GaussianStream:
+    """Standard normal draws in blocks (a per-step rng call costs more than the whole RK4 step)."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._buffer: list[float] = []
+
+    def next(self) -> float:
+        if not self._buffer:
+            self._buffer = self._rng.standard_normal(4096).tolist()
+        return self._buffer.pop()
+
+
+def _quantize(value: float, resolution: float) -> float:
+    return round(value / resolution) * resolution if resolution > 0.0 else value
+
+
+class PlantSimulator:
+    """Steps a one-joint `Plant` at a fixed dt; the torque is saturated to +-effort_limit and held over the step."""
+
+    def __init__(self, plant: Plant, dt: float, effort_limit: float = math.inf,
+                 measurement: MeasurementOptions | None = None, seed: int | None = None,
+                 initial_position: float = 0.0, initial_velocity: float = 0.0) -> None:
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f'step dt must be finite and > 0 s, got {dt!r}')
+        if not effort_limit > 0.0:
+            raise ValueError(f'effort_limit must be > 0 N m, got {effort_limit!r}')
+        if not (math.isfinite(initial_position) and math.isfinite(initial_velocity)):
+            raise ValueError('initial position and velocity must be finite')
+        if len(plant.joint_names) != 1:
+            raise ValueError('PlantSimulator steps one-joint plants; the six-joint simulator is a later issue')
+        self.plant = plant
+        self.dt = dt
+        self.effort_limit = effort_limit
+        self.measurement = measurement or MeasurementOptions()
+        streams = np.random.SeedSequence(seed).spawn(2)
+        self._sensor_noise = _GaussianStream(np.random.default_rng(streams[0]))
+        self._torque_noise = _GaussianStream(np.random.default_rng(streams[1]))
+        self.position = float(initial_position)
+        self.velocity = float(initial_velocity)
+        self.applied_effort = 0.0
+        self.steps = 0
+        self.saturated_steps = 0
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]; steps * dt, so it does not drift."""
+        return self.steps * self.dt
+
+    def saturate(self, torque: float) -> float:
+        limit = self.effort_limit
+        return limit if torque > limit else (-limit if torque < -limit else torque)
+
+    def step(self, torque: float) -> None:
+        """Advance one dt with `torque` [N m] (finite) held constant (zero-order hold)."""
+        applied = self.saturate(torque)
+        if applied != torque:
+            self.saturated_steps += 1
+        self.applied_effort = applied
+        if self.measurement.torque_noise_std > 0.0:
+            applied += self.measurement.torque_noise_std * self._torque_noise.next()
+        self.plant.advance(self.dt)
+        q, qd = rk4_step(self.plant.acceleration, self.position, self.velocity, applied, self.dt)
+        if not (math.isfinite(q) and math.isfinite(qd)):
+            raise PlantDivergedError(f'plant state became non-finite at t = {self.time + self.dt:.6f} s')
+        self.position, self.velocity = q, qd
+        self.steps += 1
+
+    def measure(self) -> tuple[float, float]:
+        """Measured (q [rad], q' [rad/s]): true state + white noise, then quantized."""
+        m = self.measurement
+        q, qd = self.position, self.velocity
+        if m.position_noise_std > 0.0:
+            q += m.position_noise_std * self._sensor_noise.next()
+        if m.velocity_noise_std > 0.0:
+            qd += m.velocity_noise_std * self._sensor_noise.next()
+        return _quantize(q, m.position_resolution), _quantize(qd, m.velocity_resolution)
+
+
+@dataclass(frozen=True)
+class Joint6SimConfig:
+    """Everything that defines a simulated joint-6 run; the node and offline tools fill it from their options.
+
+    stribeck_static_level: breakaway friction level [rad/s^2] (k1's units), None = Stribeck effect off.
+    cable: cable-tube disturbance options, None = off. payload: a name from irb_model.payload.PAYLOADS.
+    seed: None draws fresh entropy (a different cable tube and noise every run, like the robot).
+    """
+
+    params: Joint6Params
+    dt: float = 1e-3
+    effort_limit: float = 150.0
+    payload: str = 'empty'
+    stribeck_static_level: float | None = None
+    stribeck_velocity: float = 0.05
+    cable: CableTubeOptions | None = None
+    measurement: MeasurementOptions = field(default_factory=MeasurementOptions)
+    seed: int | None = None
+    initial_position: float = 0.0
+    initial_velocity: float = 0.0
+
+
+def build_joint6_simulator(config: Joint6SimConfig) -> PlantSimulator:
+    """The true plant of a run: payload applied to theta, then the enabled effects, then the sampler."""
+    params = apply_payload(config.params.require_physical(), payload_by_name(config.payload))
+    seeds = np.random.SeedSequence(config.seed)
+    plant_seed, sampler_seed = seeds.spawn(2)
+    stribeck = (StribeckFriction(config.stribeck_static_level, config.stribeck_velocity)
+                if config.stribeck_static_level is not None else None)
+    cable = (CableTubeDisturbance(config.cable, np.random.default_rng(plant_seed))
+             if config.cable is not None else None)
+    plant = Joint6Plant(params, stribeck=stribeck, cable=cable)
+    return PlantSimulator(plant, config.dt, config.effort_limit, config.measurement,
+                          seed=int(sampler_seed.generate_state(1)[0]),
+                          initial_position=config.initial_position, initial_velocity=config.initial_velocity)

@@ -1,0 +1,1 @@
+"""Simulated ABB IRB robots as ROS 2 nodes."""
