@@ -53,6 +53,8 @@ class Payload:
 
 def apply_payload(params: Joint6Params, payload: Payload) -> Joint6Params:
     """theta of the loaded joint, from eq. 3.6-3.10 with J' = J + added inertia."""
+    if not payload.parts:
+        return params
     inertia = params.inertia
     loaded_inertia = inertia + payload.inertia_about_axis
     scale = inertia / loaded_inertia
