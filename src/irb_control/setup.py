@@ -22,7 +22,7 @@ setup(
     zip_safe=True,
     maintainer='IRB dynamics maintainers',
     maintainer_email='maintainers@irb-dynamics.example.com',
-    description='Controllers for ABB IRB joints: baseline PD (+ gravity) controller node; the passivity-based robust controller follows.',
+    description='Controllers for ABB IRB joints',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={

@@ -21,7 +21,7 @@ setup(
     zip_safe=True,
     maintainer='IRB dynamics maintainers',
     maintainer_email='maintainers@irb-dynamics.example.com',
-    description='Excitation, recording and least-squares identification of ABB IRB joint dynamics (thesis chapter 3).',
+    description='Excitation, recording and least-squares identification of ABB IRB joint dynamics',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={

@@ -22,7 +22,7 @@ setup(
     zip_safe=True,
     maintainer='IRB dynamics maintainers',
     maintainer_email='maintainers@irb-dynamics.example.com',
-    description='ROS-free dynamics of ABB IRB robots: the joint-6 model of thesis eq. 3.11, a richer "true plant", payload scenarios and a fixed-step RK4 integrator.',
+    description='ROS-free dynamics of ABB IRB robots',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={

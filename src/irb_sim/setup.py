@@ -22,7 +22,7 @@ setup(
     zip_safe=True,
     maintainer='IRB dynamics maintainers',
     maintainer_email='maintainers@irb-dynamics.example.com',
-    description='Simulated ABB IRB 140 (joint 6) as a ROS 2 node: JointState, /clock, effort commands, real-time and lockstep timing.',
+    description='Simulated ABB IRB 140',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={
