@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.setup-done
-PACKAGES := irb_model irb_sim irb_ident irb_control
+PACKAGES := irb_model irb_common irb_sim irb_ident irb_control
 
 .PHONY: setup demo test bench lint clean
 
@@ -14,6 +14,8 @@ $(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),src/$(p)/setu
 	$(BIN)/python -m pip install --disable-pip-version-check -q -r requirements.txt -c constraints.txt
 	$(BIN)/python -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation \
 		$(foreach p,$(PACKAGES),-e src/$(p))
+	@# setup.cfg puts node executables in lib/PKG/ (the `ros2 run` layout); link them onto the venv's PATH too.
+	for exe in $(VENV)/lib/irb_*/*; do [ -f "$$exe" ] && ln -sf "$$(realpath $$exe)" $(BIN)/; done; true
 	touch $@
 
 demo: setup

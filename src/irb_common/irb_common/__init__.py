@@ -1,0 +1,1 @@
+"""ROS 2 plumbing shared by the IRB nodes (the maths lives in the ROS-free irb_model)."""

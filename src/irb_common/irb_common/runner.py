@@ -1,0 +1,67 @@
+"""The one way our nodes start and stop: --help, rclpy init, an events-executor loop, clean shutdown."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from irb_common.parameters import ParamSpec, format_help
+
+
+class StoppableNode(Node):
+    """A node that may finish by itself (`finished`) and gets `close()` once before it is destroyed."""
+
+    finished: bool = False
+
+    def close(self) -> None:
+        """Last work before the node goes (send a safe command, write logs); must not raise."""
+
+
+def run_node(factory: Callable[[], StoppableNode], executable: str, summary: str, specs: Sequence[ParamSpec],
+             argv: Sequence[str] | None = None, extra_help: str = '') -> int:
+    """Run a node until Ctrl-C, SIGTERM, rclpy shutdown or `node.finished`; return the exit code.
+
+    The EventsExecutor is driven by spin_once: its spin() does not return on shutdown in this rclpy, and
+    spin_until_future_complete leaks (shared notes). SIGINT/SIGTERM only set a flag, so `close()` still runs
+    with a valid context (a controller's final zero command must reach the wire). Start-up errors (bad
+    parameters) print one line and exit 2.
+    """
+    args = list(sys.argv if argv is None else argv)
+    ros_start = args.index('--ros-args') if '--ros-args' in args else len(args)
+    if any(a in ('-h', '--help') for a in args[1:ros_start]):
+        sys.stdout.write(format_help(executable, summary, specs, extra_help))
+        return 0
+    unknown = [a for a in args[1:ros_start]]
+    if unknown:
+        sys.stderr.write(f'{executable}: unknown arguments {" ".join(unknown)} (see --help)\n')
+        return 2
+    stop_requested: list[int] = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stop_requested.append(signum))
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node: StoppableNode | None = None
+    code = 0
+    try:
+        node = factory()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not node.finished and not stop_requested:
+            executor.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as error:
+        sys.stderr.write(f'{executable}: {error}\n')
+        code = 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,108 @@
+"""pd_node: baseline PD (+ gravity) joint controller, answering every /joint_states message with a command.
+
+u = kp (q_d - q) + kd (q_d' - q') [+ (k3 g sin q + k4 g cos q) / ku when gravity_compensation is on],
+clamped to +-effort_limit, published as std_msgs/Float64MultiArray on /effort_controller/commands.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any
+
+from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.qos import CONTROL_QOS
+from irb_common.runner import StoppableNode, run_node
+from irb_model.trajectories import HoldReference, SineReference
+from rclpy.duration import Duration
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from irb_model import JOINT_NAMES, Joint6Params, Joint6Plant, load_joint6_params
+
+SUMMARY = """\
+Baseline PD controller for one joint (joint_6 by default), with optional gravity compensation from the joint-6
+model (thesis eq. 3.11). The reference is built in: 'hold' keeps reference.position; 'sine' tracks
+reference.offset + reference.amplitude sin(reference.omega t) (thesis eq. 3.20), t being the stamp of the
+JointState it answers (simulated time with sim_node). A command is computed on every JointState message, so the
+node works in the simulator's lockstep mode. States with a NaN/inf or without the joint are skipped (throttled
+warning); the output is clamped to +-effort_limit; a zero command is sent at shutdown."""
+
+SPECS = [
+    ParamSpec('joint', 'joint_6', 'joint to control', choices=JOINT_NAMES),
+    ParamSpec('kp', 100.0, 'proportional gain', 'N m/rad', 0.0, 1e5, read_only=False),
+    ParamSpec('kd', 20.0, 'derivative gain', 'N m s/rad', 0.0, 1e4, read_only=False),
+    ParamSpec('gravity_compensation', False, 'add (k3 g sin q + k4 g cos q)/ku from model_file'),
+    ParamSpec('model_file', '', "joint-6 parameters for gravity compensation; '' = thesis Table 3.2"),
+    ParamSpec('effort_limit', 150.0, 'output clamp', 'N m', 1e-3, 1e4, read_only=False),
+    ParamSpec('reference.type', 'hold', 'built-in reference', choices=('hold', 'sine')),
+    ParamSpec('reference.position', 0.0, "set-point of 'hold'", 'rad', -2 * math.pi, 2 * math.pi),
+    ParamSpec('reference.amplitude', math.pi / 2, "amplitude a of 'sine'", 'rad', 0.0, 2 * math.pi),
+    ParamSpec('reference.omega', math.pi, "angular frequency of 'sine'", 'rad/s', 0.0, 100.0),
+    ParamSpec('reference.offset', 0.0, "offset of 'sine'", 'rad', -2 * math.pi, 2 * math.pi),
+]
+
+
+class PdNode(StoppableNode):
+    def __init__(self) -> None:
+        super().__init__('pd_node')
+        p = declare_parameters(self, SPECS, on_change=self._on_parameter_change)
+        self.joint: str = p['joint']
+        self.kp, self.kd, self.effort_limit = p['kp'], p['kd'], p['effort_limit']
+        self.gravity: Joint6Plant | None = None
+        if p['gravity_compensation']:
+            theta: Joint6Params = load_joint6_params(p['model_file'] or None)
+            self.gravity = Joint6Plant(theta)
+        if p['reference.type'] == 'sine':
+            self.reference = SineReference(p['reference.amplitude'], p['reference.omega'], p['reference.offset'])
+        else:
+            self.reference = HoldReference(p['reference.position'])
+        self.index: int | None = None
+        self.command = Float64MultiArray()
+        self.command.layout.dim = [MultiArrayDimension(label=self.joint, size=1, stride=1)]
+        self.publisher = self.create_publisher(Float64MultiArray, '/effort_controller/commands', CONTROL_QOS)
+        self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
+        self.get_logger().info(f'PD on {self.joint}: kp={self.kp:g} kd={self.kd:g} '
+                               f'gravity={"on" if self.gravity else "off"} reference={p["reference.type"]}')
+
+    def _on_parameter_change(self, changes: dict[str, Any]) -> None:
+        self.kp = changes.get('kp', self.kp)
+        self.kd = changes.get('kd', self.kd)
+        self.effort_limit = changes.get('effort_limit', self.effort_limit)
+
+    def _on_state(self, msg: JointState) -> None:
+        if self.index is None or self.index >= len(msg.name) or msg.name[self.index] != self.joint:
+            self.index = msg.name.index(self.joint) if self.joint in msg.name else None
+            if self.index is None:
+                self.get_logger().warn(f'JointState without {self.joint}; no command', throttle_duration_sec=1.0)
+                return
+        i = self.index
+        if i >= len(msg.position) or i >= len(msg.velocity):
+            self.get_logger().warn('JointState without position/velocity; no command', throttle_duration_sec=1.0)
+            return
+        q, qd = msg.position[i], msg.velocity[i]
+        if not (math.isfinite(q) and math.isfinite(qd)):
+            self.get_logger().warn(f'non-finite state q={q} qd={qd}; no command', throttle_duration_sec=1.0)
+            return
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        q_d, qd_d, _ = self.reference(t)
+        u = self.kp * (q_d - q) + self.kd * (qd_d - qd)
+        if self.gravity is not None:
+            u += self.gravity.gravity(q) / self.gravity.params.ku
+        limit = self.effort_limit
+        self.command.data = [limit if u > limit else (-limit if u < -limit else u)]
+        self.publisher.publish(self.command)
+
+    def close(self) -> None:
+        """The effort forward controller holds the last command forever: leave it at zero."""
+        self.command.data = [0.0]
+        self.publisher.publish(self.command)
+        self.publisher.wait_for_all_acked(Duration(seconds=1.0))
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(PdNode, 'pd_node', SUMMARY, SPECS, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,368 @@
+"""sim_node: the simulated IRB 140 (joint 6 dynamic, joints 1-5 held) over ROS 2.
+
+Publishes sensor_msgs/JointState on /joint_states (joint_1..joint_6; position, velocity, effort = applied torque),
+rosgraph_msgs/Clock on /clock and diagnostic_msgs/DiagnosticArray on /diagnostics; takes
+std_msgs/Float64MultiArray torques on /effort_controller/commands in the order of parameter `joints`.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.qos import CONTROL_QOS
+from irb_common.runner import StoppableNode, run_node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from irb_model import (
+    JOINT_NAMES,
+    PAYLOADS,
+    CableTubeOptions,
+    Joint6Params,
+    Joint6SimConfig,
+    MeasurementOptions,
+    PlantDivergedError,
+    build_joint6_simulator,
+    load_joint6_params,
+)
+from irb_sim.commands import CommandRejected, parse_effort_command
+
+STATE_TOPIC = '/joint_states'
+COMMAND_TOPIC = '/effort_controller/commands'
+SIMULATED_JOINTS = ('joint_6',)
+MAX_CATCHUP_TIME = 0.1  # s: a real-time run further behind than this skips ahead and counts an overrun
+
+SUMMARY = """\
+Simulated ABB IRB 140: joint 6 follows thesis eq. 3.11 plus the optional true-plant effects (Stribeck friction,
+cable-tube torque, sensor noise and quantization, torque noise, payloads of thesis Table 4.1); joints 1-5 are
+held at `hold_positions` (eq. 3.11 is derived at q1..q5 = 0; other holds only change what is published).
+
+Timing (parameter mode):
+  realtime  one step every 1/rate s of wall time; the latest valid command is held between steps.
+  lockstep  a step is taken only when the command answering the last published state arrives: deterministic,
+            and as fast as the controller answers. Start-up rule: the initial state (t = 0) is re-published
+            every handshake_period s until a valid command arrives; then commands are collected until none has
+            arrived for handshake_settle s (duplicate answers to the repeated state), and the run starts with
+            the last of them. If no command answers a state within watchdog_timeout s of wall time, the
+            simulator steps on in real time with the watchdog torque until commands return.
+
+Commands: a command with the wrong number of elements or a NaN/inf element is rejected (throttled warning,
+counted in diagnostics) and the previous valid command stays in force; the watchdog applies zero torque once
+the last valid command is older than watchdog_timeout s of simulated time. Efforts saturate at +-effort_limit."""
+
+
+def parameter_specs(theta: Joint6Params) -> list[ParamSpec]:
+    """The node's parameters; model defaults come from the parameter file (thesis Table 3.2 unless changed)."""
+    two_pi = 2.0 * math.pi
+    return [
+        ParamSpec('mode', 'realtime', 'timing mode', choices=('realtime', 'lockstep')),
+        ParamSpec('rate', 1000.0, 'simulation and publishing rate (step = 1/rate)', 'Hz', 1.0, 10000.0),
+        ParamSpec('joints', ['joint_6'], 'order of the elements of a command (ros2_control `joints`)',
+                  choices=SIMULATED_JOINTS),
+        ParamSpec('duration', 0.0, 'stop after this much simulated time, 0 = run until stopped', 's', 0.0, 1e6),
+        ParamSpec('effort_limit', 150.0, 'applied torque saturates at +-effort_limit', 'N m', 1e-3, 1e4,
+                  read_only=False),
+        ParamSpec('watchdog_timeout', 0.1, 'zero torque once the last valid command is older than this', 's',
+                  1e-3, 60.0, read_only=False),
+        ParamSpec('hold_positions', [0.0] * 5, 'positions of joint_1..joint_5 (held, not simulated)', 'rad',
+                  -two_pi, two_pi, length=5),
+        ParamSpec('initial_position', 0.0, 'joint_6 position at t = 0', 'rad', -two_pi, two_pi),
+        ParamSpec('initial_velocity', 0.0, 'joint_6 velocity at t = 0', 'rad/s', -10.0, 10.0),
+        ParamSpec('model_file', '', 'YAML with k1..ku (flat, or as irb-identify --out writes); '
+                  "'' = thesis Table 3.2; sets the defaults of k1..ku"),
+        ParamSpec('k1', theta.k1, 'Coulomb friction, eq. 3.11', 'rad/s^2', 0.0, 1e3),
+        ParamSpec('k2', theta.k2, 'viscous friction, eq. 3.11', '1/s', 0.0, 1e3),
+        ParamSpec('k3', theta.k3, 'gravity, sin term, eq. 3.11', '1/m', -1e3, 1e3),
+        ParamSpec('k4', theta.k4, 'gravity, cos term, eq. 3.11', '1/m', -1e3, 1e3),
+        ParamSpec('ku', theta.ku, 'input gain 1/J, eq. 3.11', 'rad/(N m s^2)', 1e-6, 1e3),
+        ParamSpec('g', theta.g, 'gravitational acceleration', 'm/s^2', 0.0, 100.0),
+        ParamSpec('payload', 'empty', 'payload scenario of thesis Table 4.1 (see README)', choices=tuple(PAYLOADS)),
+        ParamSpec('stribeck.static_level', 0.0, 'breakaway friction (units of k1; >= k1), 0 = Stribeck off',
+                  'rad/s^2', 0.0, 1e3),
+        ParamSpec('stribeck.velocity', 0.05, 'Stribeck velocity', 'rad/s', 1e-4, 10.0),
+        ParamSpec('cable.enabled', False, 'cable-tube disturbance of thesis 3.3 (different every run)'),
+        ParamSpec('cable.amplitude_position', 1.0, 'position-dependent part', 'N m', 0.0, 100.0),
+        ParamSpec('cable.amplitude_drag', 0.5, 'motion-dependent drag', 'N m', 0.0, 100.0),
+        ParamSpec('cable.amplitude_random', 0.5, 'random sliding part (while moving)', 'N m', 0.0, 100.0),
+        ParamSpec('cable.drag_velocity', 0.1, 'velocity scale of the drag', 'rad/s', 1e-4, 10.0),
+        ParamSpec('cable.correlation_time', 0.5, 'correlation time of the sliding', 's', 1e-3, 100.0),
+        ParamSpec('noise.position_std', 0.0, 'white noise on measured q', 'rad', 0.0, 0.1),
+        ParamSpec('noise.velocity_std', 0.0, 'white noise on measured q dot', 'rad/s', 0.0, 10.0),
+        ParamSpec('noise.position_resolution', 0.0, 'encoder quantum of measured q, 0 = none', 'rad', 0.0, 0.1),
+        ParamSpec('noise.velocity_resolution', 0.0, 'quantum of measured q dot, 0 = none', 'rad/s', 0.0, 1.0),
+        ParamSpec('noise.torque_std', 0.0, 'white noise added to the applied torque', 'N m', 0.0, 100.0),
+        ParamSpec('seed', -1, 'random seed for noise and cable tube; -1 = fresh every run', '', -1, 2**31 - 1),
+        ParamSpec('publish_clock', True, 'publish simulated time on /clock every step'),
+        ParamSpec('diagnostics_period', 1.0, 'period of /diagnostics', 's', 0.05, 60.0),
+        ParamSpec('handshake_period', 0.1, 'lockstep: re-publish period of the initial state', 's', 0.01, 10.0),
+        ParamSpec('handshake_settle', 0.2, 'lockstep: quiet time that ends the start-up handshake', 's',
+                  0.01, 10.0),
+        ParamSpec('trajectory_log', '', 'write t, true and measured q, q dot, effort to this .npz at exit; '
+                  "'' = off"),
+    ]
+
+
+def _help_specs() -> list[ParamSpec]:
+    try:
+        return parameter_specs(load_joint6_params())
+    except (ValueError, FileNotFoundError):
+        return parameter_specs(Joint6Params(0.0, 0.0, 0.0, 0.0, 1.0))
+
+
+class SimNode(StoppableNode):
+    """Thin ROS adapter around irb_model.PlantSimulator."""
+
+    def __init__(self) -> None:
+        super().__init__('sim_node')
+        model_spec = next(s for s in _help_specs() if s.name == 'model_file')
+        model_file = declare_parameters(self, [model_spec])['model_file']
+        theta = load_joint6_params(model_file or None)
+        specs = [s for s in parameter_specs(theta) if s.name != 'model_file']
+        p = declare_parameters(self, specs, on_change=self._on_parameter_change)
+        self.mode: str = p['mode']
+        self.rate: float = p['rate']
+        self.joints: list[str] = p['joints']
+        if sorted(self.joints) != sorted(SIMULATED_JOINTS):
+            raise ValueError(f'joints must list the simulated joints {list(SIMULATED_JOINTS)} once each, '
+                             f'got {self.joints}')
+        self.duration: float = p['duration']
+        self.watchdog_timeout: float = p['watchdog_timeout']
+        self.handshake_period: float = p['handshake_period']
+        self.handshake_settle: float = p['handshake_settle']
+        self.log_path = Path(p['trajectory_log']) if p['trajectory_log'] else None
+        stribeck = p['stribeck.static_level']
+        config = Joint6SimConfig(
+            params=Joint6Params(p['k1'], p['k2'], p['k3'], p['k4'], p['ku'], p['g']),
+            dt=1.0 / self.rate, effort_limit=p['effort_limit'], payload=p['payload'],
+            stribeck_static_level=stribeck if stribeck > 0.0 else None, stribeck_velocity=p['stribeck.velocity'],
+            cable=CableTubeOptions(p['cable.amplitude_position'], p['cable.amplitude_drag'],
+                                   p['cable.amplitude_random'], p['cable.drag_velocity'],
+                                   p['cable.correlation_time']) if p['cable.enabled'] else None,
+            measurement=MeasurementOptions(p['noise.position_std'], p['noise.velocity_std'],
+                                           p['noise.position_resolution'], p['noise.velocity_resolution'],
+                                           p['noise.torque_std']),
+            seed=None if p['seed'] < 0 else p['seed'],
+            initial_position=p['initial_position'], initial_velocity=p['initial_velocity'])
+        self.sim = build_joint6_simulator(config)
+        self.payload = p['payload']
+        self.dt_ns = 1e9 / self.rate
+
+        # The published message is built once; each step only fills in numbers.
+        self.state_msg = JointState()
+        self.state_msg.name = list(JOINT_NAMES)
+        self.hold_positions = [float(x) for x in p['hold_positions']]
+        self.dynamic_index = JOINT_NAMES.index('joint_6')
+        self.clock_msg = Clock()
+        self.state_pub = self.create_publisher(JointState, STATE_TOPIC, CONTROL_QOS)
+        self.clock_pub = self.create_publisher(Clock, '/clock', CONTROL_QOS) if p['publish_clock'] else None
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, CONTROL_QOS)
+
+        self.command: float | None = None  # last valid command [N m]
+        self.command_time = -math.inf  # simulated time it arrived [s]
+        self.commands_received = 0
+        self.commands_rejected = 0
+        self.last_reject_reason = ''
+        self.watchdog_steps = 0
+        self.overruns = 0
+        self.stalls = 0
+        self.error = ''
+        self.log: list[tuple[float, ...]] = []
+        self.wall_start = time.monotonic()
+        self._diag_window = (0, 0, 0, 0)  # steps, rejects, watchdog steps, saturated steps at the last report
+
+        if self.mode == 'realtime':
+            self.phase = 'running'
+            self.pace_origin = (time.monotonic(), 0)
+            self.create_timer(1.0 / self.rate, self._on_realtime_tick)
+        else:
+            self.phase = 'handshake'
+            self.awaiting_since = math.inf
+            self.next_hello = 0.0
+            self.create_timer(min(0.02, self.handshake_period), self._on_lockstep_tick)
+        self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
+        self._publish_state()
+        self._log_step()
+        self.get_logger().info(
+            f'simulating joint_6 ({self.payload} payload) at {self.rate:g} Hz in {self.mode} mode; '
+            f'commands on {COMMAND_TOPIC} for {self.joints}')
+
+    # -- parameters ---------------------------------------------------------------------------------------------
+    def _on_parameter_change(self, changes: dict[str, Any]) -> None:
+        if 'effort_limit' in changes:
+            self.sim.effort_limit = float(changes['effort_limit'])
+        if 'watchdog_timeout' in changes:
+            self.watchdog_timeout = float(changes['watchdog_timeout'])
+
+    # -- commands -----------------------------------------------------------------------------------------------
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        try:
+            efforts = parse_effort_command(msg.data, self.joints)
+        except CommandRejected as rejection:
+            self.commands_rejected += 1
+            self.last_reject_reason = str(rejection)
+            self.get_logger().warn(f'rejected command: {rejection}; keeping the previous valid command',
+                                   throttle_duration_sec=1.0)
+            valid = False
+        else:
+            self.command = efforts[self.joints.index('joint_6')]
+            self.command_time = self.sim.time
+            self.commands_received += 1
+            valid = True
+        if self.mode != 'lockstep' or self.error or self.finished:
+            return
+        if self.phase == 'handshake':
+            if valid:
+                self.phase = 'settling'
+                self.settle_deadline = time.monotonic() + self.handshake_settle
+        elif self.phase == 'settling':
+            self.settle_deadline = time.monotonic() + self.handshake_settle
+        else:  # running or stalled: any command answers the last published state
+            if self.phase == 'stalled':
+                self.get_logger().info('commands are back: lockstep resumes')
+            self.phase = 'running'
+            self._step_and_publish()
+
+    def _torque(self) -> float:
+        """The last valid command while it is fresh, else zero (the watchdog)."""
+        if self.command is not None and self.sim.time - self.command_time <= self.watchdog_timeout:
+            return self.command
+        self.watchdog_steps += 1
+        return 0.0
+
+    # -- stepping -----------------------------------------------------------------------------------------------
+    def _step_and_publish(self) -> None:
+        if self.finished or self.error:
+            return
+        try:
+            self.sim.step(self._torque())
+        except PlantDivergedError as error:
+            self.error = str(error)
+            self.get_logger().error(f'{error}; the simulation stops (safe state), diagnostics report ERROR')
+            return
+        self._publish_state()
+        self._log_step()
+        if self.duration > 0.0 and self.sim.steps * self.sim.dt >= self.duration - 0.5 * self.sim.dt:
+            self.finished = True
+
+    def _publish_state(self) -> None:
+        q, qd = self.sim.measure()
+        stamp_ns = round(self.sim.steps * self.dt_ns)
+        stamp = Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+        msg = self.state_msg
+        msg.header.stamp = stamp
+        position = [*self.hold_positions, 0.0]
+        position[self.dynamic_index] = q
+        velocity = [0.0] * 6
+        velocity[self.dynamic_index] = qd
+        effort = [0.0] * 6
+        effort[self.dynamic_index] = self.sim.applied_effort
+        msg.position, msg.velocity, msg.effort = position, velocity, effort
+        self.state_pub.publish(msg)
+        if self.clock_pub is not None:
+            self.clock_msg.clock = stamp
+            self.clock_pub.publish(self.clock_msg)
+        self.last_measurement = (q, qd)
+        self.awaiting_since = time.monotonic()
+
+    def _log_step(self) -> None:
+        if self.log_path is not None:
+            self.log.append((self.sim.time, self.sim.position, self.sim.velocity, *self.last_measurement,
+                             self.sim.applied_effort))
+
+    def _step_due(self, now: float) -> None:
+        """Real-time pacing: take every step that wall time says is due since the pacing origin."""
+        origin_wall, origin_steps = self.pace_origin
+        due = math.floor((now - origin_wall) * self.rate) - (self.sim.steps - origin_steps)
+        if due > MAX_CATCHUP_TIME * self.rate:
+            self.overruns += 1
+            self.pace_origin = (now, self.sim.steps)
+            due = 1
+        for _ in range(max(0, due)):
+            self._step_and_publish()
+
+    def _on_realtime_tick(self) -> None:
+        self._step_due(time.monotonic())
+
+    def _on_lockstep_tick(self) -> None:
+        now = time.monotonic()
+        if self.phase == 'handshake':
+            if now >= self.next_hello:
+                self._publish_state()
+                self.next_hello = now + self.handshake_period
+        elif self.phase == 'settling':
+            if now >= self.settle_deadline:
+                self.phase = 'running'
+                self._step_and_publish()
+        elif self.phase == 'running':
+            if now - self.awaiting_since > self.watchdog_timeout and not (self.finished or self.error):
+                self.phase = 'stalled'
+                self.stalls += 1
+                self.pace_origin = (now, self.sim.steps)
+                self.get_logger().warn(f'no command answered the state at t = {self.sim.time:.4f} s within '
+                                       f'{self.watchdog_timeout} s; stepping on in real time')
+        else:  # stalled
+            self._step_due(now)
+
+    # -- diagnostics and exit -----------------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        steps, rejects, watchdog, saturated = (self.sim.steps, self.commands_rejected, self.watchdog_steps,
+                                               self.sim.saturated_steps)
+        last = self._diag_window
+        self._diag_window = (steps, rejects, watchdog, saturated)
+        wall = time.monotonic() - self.wall_start
+        status = DiagnosticStatus(name='sim_node: IRB 140 joint 6', hardware_id='irb140_joint6_sim')
+        problems = []
+        if self.error:
+            problems.append(self.error)
+        if self.phase in ('handshake', 'settling', 'stalled'):
+            problems.append(f'lockstep {self.phase}')
+        if watchdog > last[2]:
+            problems.append('watchdog: zero torque (no fresh valid command)')
+        if rejects > last[1]:
+            problems.append(f'rejected commands: {self.last_reject_reason}')
+        if saturated > last[3]:
+            problems.append('effort saturated')
+        status.level = DiagnosticStatus.ERROR if self.error else (
+            DiagnosticStatus.WARN if problems else DiagnosticStatus.OK)
+        status.message = '; '.join(problems) if problems else 'running'
+        values = {
+            'mode': self.mode, 'phase': self.phase, 'payload': self.payload, 'sim_time': f'{self.sim.time:.6f}',
+            'steps': str(steps), 'real_time_factor': f'{self.sim.time / wall:.3f}' if wall > 0 else '0',
+            'commands_received': str(self.commands_received), 'commands_rejected': str(rejects),
+            'watchdog_steps': str(watchdog), 'saturated_steps': str(saturated), 'overruns': str(self.overruns),
+            'lockstep_stalls': str(self.stalls), 'position': f'{self.sim.position:.6f}',
+            'velocity': f'{self.sim.velocity:.6f}', 'effort': f'{self.sim.applied_effort:.6f}'}
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(array)
+
+    def close(self) -> None:
+        """Write the trajectory log; report the run."""
+        if self.log_path is not None:
+            data = np.array(self.log, dtype=float).reshape(-1, 6)
+            np.savez(self.log_path, t=data[:, 0], q=data[:, 1], qd=data[:, 2], q_measured=data[:, 3],
+                     qd_measured=data[:, 4], effort=data[:, 5], rate=self.rate, mode=self.mode)
+        wall = time.monotonic() - self.wall_start
+        self.get_logger().info(
+            f'stopped at t = {self.sim.time:.3f} s after {self.sim.steps} steps in {wall:.2f} s wall '
+            f'({self.sim.time / wall if wall > 0 else 0:.2f}x real time); commands {self.commands_received} '
+            f'valid, {self.commands_rejected} rejected; watchdog steps {self.watchdog_steps}')
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(SimNode, 'sim_node', SUMMARY, _help_specs(), argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
