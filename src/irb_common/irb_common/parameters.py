@@ -45,9 +45,9 @@ class ParamSpec:
         for item in values:
             if isinstance(item, float) and not math.isfinite(item):
                 return f'{self.name} must be finite, got {item!r}'
-            if isinstance(item, int | float) and not isinstance(item, bool):
-                if (self.low is not None and item < self.low) or (self.high is not None and item > self.high):
-                    return f'{self.name} = {item!r} is outside {self.range_text()}'
+            numeric = isinstance(item, int | float) and not isinstance(item, bool)
+            if numeric and ((self.low is not None and item < self.low) or (self.high is not None and item > self.high)):
+                return f'{self.name} = {item!r} is outside {self.range_text()}'
             if self.choices and item not in self.choices:
                 return f'{self.name} = {item!r} is not one of {self.range_text()}'
         return None

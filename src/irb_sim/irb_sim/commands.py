@@ -6,16 +6,16 @@ import math
 from collections.abc import Sequence
 
 
-class CommandRejected(ValueError):
+class CommandRejectedError(ValueError):
     """A command that must not reach the plant; the message says why."""
 
 
 def parse_effort_command(data: Sequence[float], joints: Sequence[str]) -> list[float]:
-    """The efforts [N m] in `joints` order, or CommandRejected for a wrong size or a non-finite element."""
+    """The efforts [N m] in `joints` order, or CommandRejectedError for a wrong size or a non-finite element."""
     if len(data) != len(joints):
-        raise CommandRejected(f'expected {len(joints)} efforts for {list(joints)}, got {len(data)}')
+        raise CommandRejectedError(f'expected {len(joints)} efforts for {list(joints)}, got {len(data)}')
     values = [float(x) for x in data]
     for joint, value in zip(joints, values, strict=True):
         if not math.isfinite(value):
-            raise CommandRejected(f'effort for {joint} is {value!r}')
+            raise CommandRejectedError(f'effort for {joint} is {value!r}')
     return values

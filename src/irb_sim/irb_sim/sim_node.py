@@ -34,7 +34,7 @@ from irb_model import (
     build_joint6_simulator,
     load_joint6_params,
 )
-from irb_sim.commands import CommandRejected, parse_effort_command
+from irb_sim.commands import CommandRejectedError, parse_effort_command
 
 STATE_TOPIC = '/joint_states'
 COMMAND_TOPIC = '/effort_controller/commands'
@@ -207,7 +207,7 @@ class SimNode(StoppableNode):
     def _on_command(self, msg: Float64MultiArray) -> None:
         try:
             efforts = parse_effort_command(msg.data, self.joints)
-        except CommandRejected as rejection:
+        except CommandRejectedError as rejection:
             self.commands_rejected += 1
             self.last_reject_reason = str(rejection)
             self.get_logger().warn(f'rejected command: {rejection}; keeping the previous valid command',
