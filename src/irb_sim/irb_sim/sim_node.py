@@ -17,7 +17,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from irb_common.parameters import ParamSpec, declare_parameters
-from irb_common.qos import CONTROL_QOS
+from irb_common.qos import CONTROL_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -162,8 +162,8 @@ class SimNode(StoppableNode):
         self.hold_positions = [float(x) for x in p['hold_positions']]
         self.dynamic_index = JOINT_NAMES.index('joint_6')
         self.clock_msg = Clock()
-        self.state_pub = self.create_publisher(JointState, STATE_TOPIC, CONTROL_QOS)
-        self.clock_pub = self.create_publisher(Clock, '/clock', CONTROL_QOS) if p['publish_clock'] else None
+        self.state_pub = self.create_publisher(JointState, STATE_TOPIC, STREAM_QOS)
+        self.clock_pub = self.create_publisher(Clock, '/clock', STREAM_QOS) if p['publish_clock'] else None
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, CONTROL_QOS)
 
@@ -190,6 +190,7 @@ class SimNode(StoppableNode):
             self.next_hello = 0.0
             self.create_timer(min(0.02, self.handshake_period), self._on_lockstep_tick)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
+        self.last_measurement = self.sim.measure()
         self._publish_state()
         self._log_step()
         self.get_logger().info(
@@ -249,13 +250,15 @@ class SimNode(StoppableNode):
             self.error = str(error)
             self.get_logger().error(f'{error}; the simulation stops (safe state), diagnostics report ERROR')
             return
+        self.last_measurement = self.sim.measure()
         self._publish_state()
         self._log_step()
         if self.duration > 0.0 and self.sim.steps * self.sim.dt >= self.duration - 0.5 * self.sim.dt:
             self.finished = True
 
     def _publish_state(self) -> None:
-        q, qd = self.sim.measure()
+        """Publish the current step's measurement (re-publishing a step repeats the same noisy sample)."""
+        q, qd = self.last_measurement
         stamp_ns = round(self.sim.steps * self.dt_ns)
         stamp = Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
         msg = self.state_msg
@@ -271,7 +274,6 @@ class SimNode(StoppableNode):
         if self.clock_pub is not None:
             self.clock_msg.clock = stamp
             self.clock_pub.publish(self.clock_msg)
-        self.last_measurement = (q, qd)
         self.awaiting_since = time.monotonic()
 
     def _log_step(self) -> None:

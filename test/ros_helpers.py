@@ -1,0 +1,73 @@
+"""An in-test observer node: records /joint_states and /diagnostics, publishes commands."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from irb_common.qos import CONTROL_QOS, STREAM_QOS
+
+
+@dataclass
+class StateSample:
+    stamp_ns: int
+    received: float  # time.monotonic() at reception
+    name: list[str]
+    position: list[float]
+    velocity: list[float]
+    effort: list[float]
+
+
+class Observer:
+    def __init__(self, context: Context) -> None:
+        self.node = rclpy.create_node('test_observer', context=context)
+        self.executor = EventsExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.states: list[StateSample] = []
+        self.diagnostics: list[DiagnosticStatus] = []
+        self.commands: list[list[float]] = []
+        self.node.create_subscription(JointState, '/joint_states', self._on_state, STREAM_QOS)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+        self.node.create_subscription(Float64MultiArray, '/effort_controller/commands',
+                                      lambda m: self.commands.append(list(m.data)), CONTROL_QOS)
+        self.command_pub = self.node.create_publisher(Float64MultiArray, '/effort_controller/commands',
+                                                      CONTROL_QOS)
+
+    def _on_state(self, msg: JointState) -> None:
+        self.states.append(StateSample(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                                       time.monotonic(), list(msg.name), list(msg.position),
+                                       list(msg.velocity), list(msg.effort)))
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        self.diagnostics.extend(msg.status)
+
+    def spin_for(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=min(0.01, max(0.0, deadline - time.monotonic())))
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    def publish(self, data: list[float]) -> None:
+        self.command_pub.publish(Float64MultiArray(data=data))
+
+    def latest_diagnostic_values(self) -> dict[str, str]:
+        return {kv.key: kv.value for kv in self.diagnostics[-1].values} if self.diagnostics else {}
+
+    def close(self) -> None:
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()

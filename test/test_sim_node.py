@@ -1,0 +1,194 @@
+"""sim_node and pd_node as real processes over DDS, each test on its own ROS_DOMAIN_ID."""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+import scipy.linalg
+from ros_helpers import Observer
+
+from irb_model import JOINT_NAMES, Joint6Plant, PlantSimulator, load_joint6_params
+
+TABLE_3_2 = load_joint6_params()
+DT = 1e-3
+
+
+@pytest.fixture
+def observer(ros_context):
+    obs = Observer(ros_context)
+    yield obs
+    obs.close()
+
+
+def wait_for_states(observer: Observer, process, count: int = 1, timeout: float = 30.0) -> None:
+    ok = observer.spin_until(lambda: len(observer.states) >= count, timeout)
+    assert ok, f'no /joint_states within {timeout} s; node output:\n{process.output()}'
+
+
+def test_realtime_rate_names_units_and_time_base(launch, observer) -> None:
+    hold = [0.1, -0.2, 0.3, -0.4, 0.5]
+    sim = launch('sim_node', {'rate': 1000.0, 'initial_position': 0.3, 'hold_positions': hold, 'seed': 1})
+    wait_for_states(observer, sim)
+    observer.states.clear()
+    window = 5.0
+    observer.spin_for(window)
+    states = observer.states
+    rate = len(states) / window
+    assert abs(rate / 1000.0 - 1.0) < 0.05, f'{rate:.1f} messages/s'
+
+    for s in states:
+        assert s.name == list(JOINT_NAMES)
+        assert len(s.position) == len(s.velocity) == len(s.effort) == 6
+        assert s.position[:5] == hold and s.velocity[:5] == [0.0] * 5
+    stamps = np.array([s.stamp_ns for s in states])
+    steps = np.diff(stamps)
+    assert np.all(steps % 1_000_000 == 0) and np.all(steps > 0), 'stamps are the simulated 1 ms grid'
+    assert np.mean(steps == 1_000_000) > 0.99, 'nearly every step reaches a reliable subscriber'
+
+    # No commands: the watchdog holds zero torque, so joint_6 swings freely from 0.3 rad under gravity.
+    # The published numbers must be the model's radians and rad/s at the stamped time.
+    offline = PlantSimulator(Joint6Plant(TABLE_3_2), dt=DT, initial_position=0.3)
+    by_step = {round(s.stamp_ns / 1e6): s for s in states}
+    last = max(by_step)
+    for step in range(last + 1):
+        if step in by_step:
+            sample = by_step[step]
+            assert sample.position[5] == pytest.approx(offline.position, abs=1e-12)
+            assert sample.velocity[5] == pytest.approx(offline.velocity, abs=1e-12)
+            assert sample.effort[5] == 0.0
+        offline.step(0.0)
+
+
+def _pd_run(launch, log, seed: int, name: str) -> dict[str, np.ndarray]:
+    sim = launch('sim_node', {
+        'mode': 'lockstep', 'duration': 2.0, 'seed': seed, 'trajectory_log': str(log), 'payload': 'broom',
+        'cable.enabled': True, 'stribeck.static_level': 0.3, 'noise.position_std': 1e-4,
+        'noise.velocity_std': 1e-3, 'noise.position_resolution': 1e-5, 'noise.torque_std': 0.5}, name=f'sim-{name}')
+    controller = launch('pd_node', {'reference.type': 'sine', 'gravity_compensation': True}, name=f'pd-{name}')
+    assert sim.wait(timeout=120) == 0, sim.output()
+    controller.stop()
+    with np.load(log) as data:
+        return {key: data[key] for key in data.files}
+
+
+def test_lockstep_runs_are_identical_for_a_seed(launch, tmp_path) -> None:
+    first = _pd_run(launch, tmp_path / 'a.npz', seed=7, name='a')
+    second = _pd_run(launch, tmp_path / 'b.npz', seed=7, name='b')
+    other = _pd_run(launch, tmp_path / 'c.npz', seed=8, name='c')
+    assert len(first['t']) == 2001  # t = 0, 1 ms, ..., 2 s
+    for key in ('t', 'q', 'qd', 'q_measured', 'qd_measured', 'effort'):
+        assert np.array_equal(first[key], second[key]), key
+    assert not np.array_equal(first['q_measured'], other['q_measured'])
+    assert not np.array_equal(first['effort'], np.zeros_like(first['effort'])), 'the controller acted'
+
+
+def test_lockstep_pd_follows_the_closed_form_sampled_response(launch, tmp_path) -> None:
+    # Linear plant (k1 = k3 = k4 = 0): q'' = -k2 q' + ku u; PD u_k = kp (r - q_k) - kd q'_k on the sample q_k,
+    # held over [t_k, t_k+1). The exact sampled closed loop is x_{k+1} = (Ad - Bd K) x_k + Bd kp r.
+    k2, ku, kp, kd, r, duration = TABLE_3_2.k2, TABLE_3_2.ku, 100.0, 20.0, 0.5, 3.0
+    log = tmp_path / 'pd.npz'
+    sim = launch('sim_node', {'mode': 'lockstep', 'duration': duration, 'trajectory_log': str(log),
+                              'k1': 0.0, 'k3': 0.0, 'k4': 0.0})
+    controller = launch('pd_node', {'kp': kp, 'kd': kd, 'reference.position': r})
+    assert sim.wait(timeout=120) == 0, sim.output()
+    controller.stop()
+    with np.load(log) as data:
+        t, q = data['t'], data['q']
+    a = np.array([[0.0, 1.0], [0.0, -k2]])
+    b = np.array([[0.0], [ku]])
+    augmented = scipy.linalg.expm(np.block([[a, b], [np.zeros((1, 3))]]) * DT)
+    ad, bd = augmented[:2, :2], augmented[:2, 2:]
+    x = np.zeros(2)
+    predicted = [0.0]
+    for _ in range(len(t) - 1):
+        u = kp * (r - x[0]) - kd * x[1]
+        x = ad @ x + bd[:, 0] * u
+        predicted.append(x[0])
+    # RK4 differs from the exact flow by at most N (|A| dt)^5 / 120 relative (|A| <= k2 + 1 here): ~1e-13 rad;
+    # 1e-9 leaves room for rounding over 3000 steps and nothing else.
+    assert np.max(np.abs(q - np.array(predicted))) < 1e-9
+    # Against the continuous-time PD response the sampling adds an O(dt) lag: bounded by r wn dt.
+    wn = math.sqrt(ku * kp)
+    zeta = (k2 + ku * kd) / (2 * wn)
+    wd = wn * math.sqrt(1 - zeta**2)
+    continuous = r * (1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * t)))
+    assert np.max(np.abs(q - continuous)) < r * wn * DT
+    assert abs(q[-1] - r) < 1e-3 * r  # converged: about 5 time constants 1/(zeta wn) = 0.15 s have passed
+
+
+def test_bad_commands_fall_back_and_watchdog_zeroes(launch, observer) -> None:
+    sim = launch('sim_node', {'watchdog_timeout': 0.2, 'effort_limit': 150.0, 'diagnostics_period': 0.2})
+    wait_for_states(observer, sim)
+    observer.spin_until(lambda: observer.command_pub.get_subscription_count() > 0, 10.0)
+
+    def stream(data: list[float], seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            observer.publish(data)
+            observer.spin_for(0.01)
+
+    stream([10.0], 0.5)
+    last_valid = time.monotonic()
+    bad = 0
+    end = last_valid + 1.0
+    while time.monotonic() < end:
+        observer.publish([math.nan] if bad % 2 == 0 else [1.0, 2.0])
+        bad += 1
+        observer.spin_for(0.01)
+    observer.spin_for(0.5)
+
+    held = [s.effort[5] for s in observer.states if last_valid + 0.03 < s.received < last_valid + 0.15]
+    zeroed = [s.effort[5] for s in observer.states if s.received > last_valid + 0.3]
+    assert held and all(e == 10.0 for e in held), 'a rejected command keeps the previous valid one'
+    assert zeroed and all(e == 0.0 for e in zeroed), 'the watchdog zeroes the torque'
+    values = observer.latest_diagnostic_values()
+    assert int(values['commands_rejected']) == bad
+    assert int(values['commands_received']) > 0 and int(values['watchdog_steps']) > 0
+
+    observer.states.clear()
+    stream([1000.0], 0.3)
+    assert observer.states[-1].effort[5] == 150.0, 'effort saturates at effort_limit'
+    assert 'rejected command' in sim.output()
+
+
+def test_lockstep_stall_steps_on_with_zero_torque(launch, observer) -> None:
+    sim = launch('sim_node', {'mode': 'lockstep', 'watchdog_timeout': 0.2, 'diagnostics_period': 0.2})
+    controller = launch('pd_node', {})
+    wait_for_states(observer, sim, count=500)
+    controller.stop(signal.SIGKILL)
+    observer.spin_for(1.0)
+    observer.states.clear()
+    observer.spin_for(2.0)
+    assert len(observer.states) > 1500, 'stalled lockstep keeps stepping at about the real-time rate'
+    assert all(s.effort[5] == 0.0 for s in observer.states)
+    assert any(d.message.startswith('lockstep stalled') for d in observer.diagnostics)
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_shutdown_is_clean_and_controller_leaves_zero(launch, observer, sig) -> None:
+    sim = launch('sim_node', {})
+    controller = launch('pd_node', {'reference.position': 1.0})
+    wait_for_states(observer, sim, count=200)
+    observer.spin_until(lambda: len(observer.commands) > 100, 10.0)
+    assert observer.commands[-1][0] != 0.0
+    assert controller.stop(sig) == 0
+    observer.spin_for(0.5)
+    assert observer.commands[-1] == [0.0], 'pd_node sends an explicit zero when it stops'
+    assert sim.stop(sig) == 0
+    for process in (sim, controller):
+        text = process.output()
+        assert 'Traceback' not in text and 'terminate called' not in text, text
+
+
+@pytest.mark.parametrize(('parameters', 'message'), [
+    ({'rate': 0.0}, 'rate'), ({'joints': ['joint_1']}, 'joints'), ({'payload': 'anvil'}, 'payload'),
+    ({'k2': -1.0}, 'k2'), ({'mode': 'fast'}, 'mode')])
+def test_bad_parameters_exit_with_a_clear_error(launch, parameters, message) -> None:
+    sim = launch('sim_node', parameters)
+    assert sim.wait(timeout=30) == 2
+    text = sim.output()
+    assert message in text and 'Traceback' not in text, text
