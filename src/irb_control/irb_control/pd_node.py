@@ -10,15 +10,15 @@ import math
 import sys
 from typing import Any
 
-from irb_common.parameters import ParamSpec, declare_parameters
-from irb_common.qos import CONTROL_QOS
-from irb_common.runner import StoppableNode, run_node
-from irb_model.trajectories import HoldReference, SineReference
 from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.qos import CONTROL_QOS
+from irb_common.runner import StoppableNode, run_node
 from irb_model import JOINT_NAMES, Joint6Params, Joint6Plant, load_joint6_params
+from irb_model.trajectories import HoldReference, SineReference
 
 SUMMARY = """\
 Baseline PD controller for one joint (joint_6 by default), with optional gravity compensation from the joint-6

@@ -16,13 +16,13 @@ from typing import Any
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from irb_common.parameters import ParamSpec, declare_parameters
-from irb_common.qos import CONTROL_QOS, STREAM_QOS
-from irb_common.runner import StoppableNode, run_node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.qos import CONTROL_QOS, STREAM_QOS
+from irb_common.runner import StoppableNode, run_node
 from irb_model import (
     JOINT_NAMES,
     PAYLOADS,
