@@ -216,3 +216,12 @@ def test_parameter_files(tmp_path) -> None:
     assert TABLE_3_2.replace(k2=-1.0, ku=0.0).physical_problems() and not TABLE_3_2.physical_problems()
     with pytest.raises(ValueError, match='unphysical'):
         build_joint6_simulator(Joint6SimConfig(params=TABLE_3_2.replace(ku=-0.5)))
+
+
+def test_irb_model_does_not_import_ros() -> None:
+    import subprocess
+    import sys
+
+    code = 'import sys, irb_model, irb_model.trajectories; print(any(m.startswith("rclpy") for m in sys.modules))'
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == 'False'

@@ -104,9 +104,9 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
     return values
 
 
-def format_help(executable: str, summary: str, specs: Sequence[ParamSpec], extra: str = '') -> str:
+def format_help(package: str, executable: str, summary: str, specs: Sequence[ParamSpec], extra: str = '') -> str:
     """The --help text: usage, what the node does, and the parameter table."""
-    lines = [f'usage: ros2 run PKG {executable} [--ros-args -p NAME:=VALUE ... --params-file FILE]',
+    lines = [f'usage: ros2 run {package} {executable} [--ros-args -p NAME:=VALUE ... --params-file FILE]',
              f'       {executable} [--help] [--ros-args ...]', '', summary.strip(), '', 'parameters:']
     width = max(len(s.name) for s in specs) + 2
     for spec in specs:

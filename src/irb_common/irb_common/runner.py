@@ -24,7 +24,8 @@ class StoppableNode(Node):
         """Last work before the node goes (send a safe command, write logs); must not raise."""
 
 
-def run_node(factory: Callable[[], StoppableNode], executable: str, summary: str, specs: Sequence[ParamSpec],
+def run_node(factory: Callable[[], StoppableNode], package: str, executable: str, summary: str,
+             specs: Sequence[ParamSpec],
              argv: Sequence[str] | None = None, extra_help: str = '') -> int:
     """Run a node until Ctrl-C, SIGTERM, rclpy shutdown or `node.finished`; return the exit code.
 
@@ -36,7 +37,7 @@ def run_node(factory: Callable[[], StoppableNode], executable: str, summary: str
     args = list(sys.argv if argv is None else argv)
     ros_start = args.index('--ros-args') if '--ros-args' in args else len(args)
     if any(a in ('-h', '--help') for a in args[1:ros_start]):
-        sys.stdout.write(format_help(executable, summary, specs, extra_help))
+        sys.stdout.write(format_help(package, executable, summary, specs, extra_help))
         return 0
     unknown = [a for a in args[1:ros_start]]
     if unknown:

@@ -101,7 +101,7 @@ class PdNode(StoppableNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(PdNode, 'pd_node', SUMMARY, SPECS, argv)
+    return run_node(PdNode, 'irb_control', 'pd_node', SUMMARY, SPECS, argv)
 
 
 if __name__ == '__main__':

@@ -363,7 +363,7 @@ class SimNode(StoppableNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(SimNode, 'sim_node', SUMMARY, _help_specs(), argv)
+    return run_node(SimNode, 'irb_sim', 'sim_node', SUMMARY, _help_specs(), argv)
 
 
 if __name__ == '__main__':
