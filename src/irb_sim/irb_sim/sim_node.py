@@ -180,8 +180,10 @@ class SimNode(StoppableNode):
         self.wall_start = time.monotonic()
         self._diag_window = (0, 0, 0, 0)  # steps, rejects, watchdog steps, saturated steps at the last report
 
+        self.run_start: tuple[float, int] | None = None  # (wall time, steps) when stepping began
         if self.mode == 'realtime':
             self.phase = 'running'
+            self.run_start = (time.monotonic(), 0)
             self.pace_origin = (time.monotonic(), 0)
             self.create_timer(1.0 / self.rate, self._on_realtime_tick)
         else:
@@ -304,6 +306,7 @@ class SimNode(StoppableNode):
         elif self.phase == 'settling':
             if now >= self.settle_deadline:
                 self.phase = 'running'
+                self.run_start = (now, self.sim.steps)
                 self._step_and_publish()
         elif self.phase == 'running':
             if now - self.awaiting_since > self.watchdog_timeout and not (self.finished or self.error):
@@ -355,11 +358,15 @@ class SimNode(StoppableNode):
             data = np.array(self.log, dtype=float).reshape(-1, 6)
             np.savez(self.log_path, t=data[:, 0], q=data[:, 1], qd=data[:, 2], q_measured=data[:, 3],
                      qd_measured=data[:, 4], effort=data[:, 5], rate=self.rate, mode=self.mode)
-        wall = time.monotonic() - self.wall_start
+        now = time.monotonic()
+        started, first_step = self.run_start or (now, self.sim.steps)
+        run_wall = now - started
+        factor = (self.sim.steps - first_step) * self.sim.dt / run_wall if run_wall > 0 else 0.0
         self.get_logger().info(
-            f'stopped at t = {self.sim.time:.3f} s after {self.sim.steps} steps in {wall:.2f} s wall '
-            f'({self.sim.time / wall if wall > 0 else 0:.2f}x real time); commands {self.commands_received} '
-            f'valid, {self.commands_rejected} rejected; watchdog steps {self.watchdog_steps}')
+            f'stopped at t = {self.sim.time:.3f} s after {self.sim.steps} steps; stepping took {run_wall:.3f} s '
+            f'wall ({factor:.2f}x real time; start-up {started - self.wall_start:.2f} s); commands '
+            f'{self.commands_received} valid, {self.commands_rejected} rejected; watchdog steps '
+            f'{self.watchdog_steps}')
 
 
 def main(argv: list[str] | None = None) -> int:

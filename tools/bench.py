@@ -1,0 +1,114 @@
+"""make bench: speed of the simulator, measured side by side in one run and printed as ratios.
+
+1. The plant integrator alone (irb_model.PlantSimulator, RK4 at 1 kHz) as a multiple of real time.
+2. Lockstep simulation over DDS (sim_node + pd_node in separate processes) as a multiple of real time,
+   next to the middleware floor: a bare ping-pong of the same messages between two processes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from irb_common.processes import NodeProcess
+from irb_model import CableTubeOptions, Joint6SimConfig, MeasurementOptions, build_joint6_simulator, load_joint6_params
+
+PLANT_TARGET = 200.0
+LOCKSTEP_TARGET = 10.0
+
+
+def bench_plant(steps: int) -> list[tuple[str, float]]:
+    theta = load_joint6_params()
+    configs = {
+        'plant, eq. 3.11 only': Joint6SimConfig(params=theta, seed=1),
+        'plant, every true-plant effect on': Joint6SimConfig(
+            params=theta, seed=1, payload='broom', stribeck_static_level=0.3, cable=CableTubeOptions(),
+            measurement=MeasurementOptions(1e-5, 1e-3, 1e-6, 1e-4, 0.1)),
+    }
+    results = []
+    for label, config in configs.items():
+        sim = build_joint6_simulator(config)
+        torques = [20.0 * math.sin(2 * math.pi * 0.5 * k * config.dt) for k in range(steps)]
+        start = time.perf_counter()
+        for torque in torques:
+            sim.step(torque)
+            sim.measure()
+        elapsed = time.perf_counter() - start
+        results.append((label, steps * config.dt / elapsed))
+    return results
+
+
+def bench_lockstep(duration: float, domain_id: int, publish_clock: bool) -> float:
+    log = Path(tempfile.mkdtemp(prefix='irb-bench-'))
+    sim = NodeProcess('sim_node', {'mode': 'lockstep', 'duration': duration, 'publish_clock': publish_clock},
+                      domain_id=domain_id, log_path=log / 'sim.log')
+    controller = NodeProcess('pd_node', {}, domain_id=domain_id, log_path=log / 'pd.log')
+    try:
+        if sim.wait(timeout=duration * 5 + 60) != 0:
+            raise RuntimeError(f'sim_node failed:\n{sim.output()}')
+    finally:
+        controller.stop()
+        sim.stop()
+    match = re.search(r'\(([\d.]+)x real time', sim.output())
+    if not match:
+        raise RuntimeError(f'no timing line in sim_node output:\n{sim.output()}')
+    return float(match.group(1))
+
+
+def bench_floor(round_trips: int, domain_id: int) -> float:
+    script = str(Path(__file__).with_name('pingpong.py'))
+    log = Path(tempfile.mkdtemp(prefix='irb-bench-'))
+    pong = subprocess.Popen([sys.executable, script, 'pong'], env=_env(domain_id),
+                            stdout=open(log / 'pong.log', 'w'), stderr=subprocess.STDOUT)
+    try:
+        result = subprocess.run([sys.executable, script, 'ping', str(round_trips)], env=_env(domain_id),
+                                capture_output=True, text=True, timeout=300)
+    finally:
+        pong.terminate()
+        pong.wait(timeout=10)
+    match = re.search(r'round trips per second: ([\d.]+)', result.stdout)
+    if not match:
+        raise RuntimeError(f'ping-pong failed:\n{result.stdout}{result.stderr}')
+    return float(match.group(1))
+
+
+def _env(domain_id: int) -> dict[str, str]:
+    import os
+    return {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--plant-steps', type=int, default=200_000, help='RK4 steps per plant benchmark')
+    parser.add_argument('--lockstep-duration', type=float, default=10.0, help='simulated seconds per DDS run [s]')
+    parser.add_argument('--domain-id', type=int, default=97, help='ROS_DOMAIN_ID for the DDS benchmarks')
+    args = parser.parse_args(argv)
+
+    print('Benchmark (2-core machine; ratios measured side by side in this run)\n')
+    print(f'{"case":<52}{"x real time @1 kHz":>20}{"target":>10}')
+    for label, factor in bench_plant(args.plant_steps):
+        print(f'{label:<52}{factor:>20.1f}{PLANT_TARGET:>9.0f}x  {"ok" if factor >= PLANT_TARGET else "MISSED"}')
+    lockstep = {}
+    for clock in (True, False):
+        print(f'  running lockstep over DDS (publish_clock={clock}) ...', file=sys.stderr, flush=True)
+        lockstep[clock] = bench_lockstep(args.lockstep_duration, args.domain_id, clock)
+    print('  running the DDS ping-pong floor ...', file=sys.stderr, flush=True)
+    floor = bench_floor(round(args.lockstep_duration * 1000), args.domain_id) / 1000.0
+    for clock in (True, False):
+        label = f'lockstep sim_node + pd_node over DDS, /clock {"on" if clock else "off"}'
+        ok = 'ok' if lockstep[clock] >= LOCKSTEP_TARGET else 'MISSED'
+        print(f'{label:<52}{lockstep[clock]:>20.2f}{LOCKSTEP_TARGET:>9.0f}x  {ok}')
+    print(f'{"floor: bare DDS ping-pong, same messages":<52}{floor:>20.2f}')
+    print(f'\nlockstep / floor = {lockstep[True] / floor:.2f} (/clock on), {lockstep[False] / floor:.2f} (off): '
+          'the share of the middleware round-trip rate the simulator keeps.')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
