@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import subprocess
 import sys
@@ -64,14 +65,15 @@ def bench_lockstep(duration: float, domain_id: int, publish_clock: bool) -> floa
 def bench_floor(round_trips: int, domain_id: int) -> float:
     script = str(Path(__file__).with_name('pingpong.py'))
     log = Path(tempfile.mkdtemp(prefix='irb-bench-'))
-    pong = subprocess.Popen([sys.executable, script, 'pong'], env=_env(domain_id),
-                            stdout=open(log / 'pong.log', 'w'), stderr=subprocess.STDOUT)
-    try:
-        result = subprocess.run([sys.executable, script, 'ping', str(round_trips)], env=_env(domain_id),
-                                capture_output=True, text=True, timeout=300)
-    finally:
-        pong.terminate()
-        pong.wait(timeout=10)
+    with open(log / 'pong.log', 'w') as pong_log:
+        pong = subprocess.Popen([sys.executable, script, 'pong'], env=_env(domain_id), stdout=pong_log,
+                                stderr=subprocess.STDOUT)
+        try:
+            result = subprocess.run([sys.executable, script, 'ping', str(round_trips)], env=_env(domain_id),
+                                    capture_output=True, text=True, timeout=300)
+        finally:
+            pong.terminate()
+            pong.wait(timeout=10)
     match = re.search(r'round trips per second: ([\d.]+)', result.stdout)
     if not match:
         raise RuntimeError(f'ping-pong failed:\n{result.stdout}{result.stderr}')
@@ -79,7 +81,6 @@ def bench_floor(round_trips: int, domain_id: int) -> float:
 
 
 def _env(domain_id: int) -> dict[str, str]:
-    import os
     return {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
 
 
