@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from irb_common.observer import Observer
 from irb_model import JOINT_NAMES, Joint6Plant, PlantSimulator, load_joint6_params
-from ros_helpers import Observer
 
 TABLE_3_2 = load_joint6_params()
 DT = 1e-3

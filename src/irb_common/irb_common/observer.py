@@ -1,4 +1,4 @@
-"""An in-test observer node: records /joint_states and /diagnostics, publishes commands."""
+"""An observer node for tests, the demo and tools: records /joint_states, commands and /diagnostics."""
 
 from __future__ import annotations
 
