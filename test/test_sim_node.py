@@ -121,50 +121,60 @@ def test_lockstep_pd_follows_the_closed_form_sampled_response(launch, tmp_path) 
 
 
 def test_bad_commands_fall_back_and_watchdog_zeroes(launch, observer) -> None:
-    sim = launch('sim_node', {'watchdog_timeout': 0.2, 'effort_limit': 150.0, 'diagnostics_period': 0.2})
+    watchdog, rate = 0.2, 1000.0
+    sim = launch('sim_node', {'watchdog_timeout': watchdog, 'rate': rate, 'effort_limit': 150.0,
+                              'diagnostics_period': 0.2})
     wait_for_states(observer, sim)
     observer.spin_until(lambda: observer.command_pub.get_subscription_count() > 0, 10.0)
 
-    def stream(data: list[float], seconds: float) -> None:
-        end = time.monotonic() + seconds
+    def stream(data: list[float], seconds: float) -> int:
+        sent, end = 0, time.monotonic() + seconds
         while time.monotonic() < end:
             observer.publish(data)
+            sent += 1
             observer.spin_for(0.01)
+        return sent
 
     stream([10.0], 0.5)
-    last_valid = time.monotonic()
-    bad = 0
-    end = last_valid + 1.0
-    while time.monotonic() < end:
-        observer.publish([math.nan] if bad % 2 == 0 else [1.0, 2.0])
-        bad += 1
-        observer.spin_for(0.01)
-    observer.spin_for(0.5)
+    observer.publish([20.0])  # the last valid command
+    observer.spin_for(0.01)
+    bad = stream([math.nan], 0.5) + stream([1.0, 2.0], 0.5)
+    observer.spin_for(0.3)
+    stream([1000.0], 0.3)
+    observer.spin_for(0.3)
 
-    held = [s.effort[5] for s in observer.states if last_valid + 0.03 < s.received < last_valid + 0.15]
-    zeroed = [s.effort[5] for s in observer.states if s.received > last_valid + 0.3]
-    assert held and all(e == 10.0 for e in held), 'a rejected command keeps the previous valid one'
-    assert zeroed and all(e == 0.0 for e in zeroed), 'the watchdog zeroes the torque'
+    by_stamp = {s.stamp_ns: s.effort[5] for s in observer.states}
+    efforts = [by_stamp[k] for k in sorted(by_stamp)]
+    assert set(efforts) <= {0.0, 10.0, 20.0, 150.0}, 'no rejected value ever reaches the plant'
+    # Rejected commands keep the last valid one until it is `watchdog` s old (simulated time): 20 N m is applied
+    # on exactly the steps whose age is 0 .. watchdog, then zero. (Were a rejection to zero the torque, 20 N m
+    # would last about 10 steps, the gap before the first bad command.)
+    first = efforts.index(20.0)
+    run = next(i for i in range(first, len(efforts)) if efforts[i] != 20.0) - first
+    assert run in (round(watchdog * rate), round(watchdog * rate) + 1), run
+    assert efforts[first + run] == 0.0
+    assert 150.0 in efforts, 'effort saturates at effort_limit'
     values = observer.latest_diagnostic_values()
     assert int(values['commands_rejected']) == bad
-    assert int(values['commands_received']) > 0 and int(values['watchdog_steps']) > 0
-
-    observer.states.clear()
-    stream([1000.0], 0.3)
-    assert observer.states[-1].effort[5] == 150.0, 'effort saturates at effort_limit'
+    assert int(values['watchdog_steps']) > 0 and int(values['saturated_steps']) > 0
     assert 'rejected command' in sim.output()
 
 
 def test_lockstep_stall_steps_on_with_zero_torque(launch, observer) -> None:
-    sim = launch('sim_node', {'mode': 'lockstep', 'watchdog_timeout': 0.2, 'diagnostics_period': 0.2})
-    controller = launch('pd_node', {})
+    watchdog = 0.2
+    sim = launch('sim_node', {'mode': 'lockstep', 'watchdog_timeout': watchdog, 'diagnostics_period': 0.2})
+    controller = launch('pd_node', {'reference.position': 0.5})
     wait_for_states(observer, sim, count=500)
     controller.stop(signal.SIGKILL)
-    observer.spin_for(1.0)
-    observer.states.clear()
-    observer.spin_for(2.0)
-    assert len(observer.states) > 1500, 'stalled lockstep keeps stepping at about the real-time rate'
-    assert all(s.effort[5] == 0.0 for s in observer.states)
+    observer.spin_for(3.0)
+    # After the controller dies the simulator waits `watchdog` s, then steps on in real time; the last command
+    # stays in force for `watchdog` s of simulated time, then the torque is zero. Judged by stamps (simulated
+    # time), so a subscriber that lags behind cannot blur the result: the last 1.5 s are well past both.
+    stamps = np.array([s.stamp_ns for s in observer.states]) * 1e-9
+    tail = [s for s, t in zip(observer.states, stamps, strict=True) if t > stamps.max() - 1.5]
+    assert len({s.stamp_ns for s in tail}) > 1400, 'stalled lockstep keeps stepping at about the real-time rate'
+    nonzero = [(s.stamp_ns, s.effort[5]) for s in tail if s.effort[5] != 0.0]
+    assert not nonzero, (nonzero[:5], len(nonzero), sim.output())
     assert any(d.message.startswith('lockstep stalled') for d in observer.diagnostics)
 
 
