@@ -183,8 +183,7 @@ class SimNode(StoppableNode):
         self.run_start: tuple[float, int] | None = None  # (wall time, steps) when stepping began
         if self.mode == 'realtime':
             self.phase = 'running'
-            self.run_start = (time.monotonic(), 0)
-            self.pace_origin = (time.monotonic(), 0)
+            self.pace_origin: tuple[float, int] | None = None  # set by the first tick: start-up is not lateness
             self.create_timer(1.0 / self.rate, self._on_realtime_tick)
         else:
             self.phase = 'handshake'
@@ -295,7 +294,10 @@ class SimNode(StoppableNode):
             self._step_and_publish()
 
     def _on_realtime_tick(self) -> None:
-        self._step_due(time.monotonic())
+        now = time.monotonic()
+        if self.pace_origin is None:
+            self.pace_origin = self.run_start = (now, self.sim.steps)
+        self._step_due(now)
 
     def _on_lockstep_tick(self) -> None:
         now = time.monotonic()
