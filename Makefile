@@ -1,5 +1,5 @@
 # Documented entry points. `demo`, `test` and `bench` run `setup` first, so each works on a fresh clone.
-PYTHON ?= python3
+PYTHON ?= python3.11  # the pins in constraints.txt are for CPython 3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.setup-done
@@ -9,7 +9,8 @@ PACKAGES := irb_model irb_common irb_sim irb_ident irb_control
 
 setup: $(STAMP)
 
-$(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/package.xml)
+$(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml)
+	@command -v $(PYTHON) >/dev/null || { echo "make setup: $(PYTHON) not found; install CPython 3.11 or run make PYTHON=/path/to/python3.11"; exit 1; }
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --disable-pip-version-check -q -r requirements.txt -c constraints.txt
 	$(BIN)/python -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation \

@@ -1,10 +1,11 @@
-"""Fixtures: a fresh ROS_DOMAIN_ID per test, an rclpy context on it, and node processes that are always stopped."""
+"""Fixtures: a ROS_DOMAIN_ID of its own for each test, an rclpy context on it, node processes always stopped."""
 
 from __future__ import annotations
 
-import itertools
+import fcntl
 import os
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 import rclpy
@@ -12,13 +13,30 @@ from rclpy.context import Context
 
 from irb_common.processes import NodeProcess
 
-_domain_ids = itertools.count()
+# Tests take ids 1-89 (the demo uses 95, the benchmarks 97). Each id is claimed with an exclusive lock file, so
+# two pytest runs on one machine never share a domain.
+TEST_DOMAIN_IDS = range(1, 90)
+_LOCK_DIR = Path(os.environ.get('TMPDIR', '/tmp'))
 
 
 @pytest.fixture
-def domain_id() -> int:
-    """A ROS domain of its own for each test (ids 1-100), offset by the pid so concurrent runs differ."""
-    return (os.getpid() * 7 + next(_domain_ids)) % 100 + 1
+def domain_id() -> Iterator[int]:
+    start = os.getpid() % len(TEST_DOMAIN_IDS)
+    for offset in range(len(TEST_DOMAIN_IDS)):
+        candidate = TEST_DOMAIN_IDS[(start + offset) % len(TEST_DOMAIN_IDS)]
+        handle = open(_LOCK_DIR / f'irb-ros-domain-{candidate}.lock', 'w')  # noqa: SIM115 - held for the test
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.close()
+            continue
+        try:
+            yield candidate
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+            handle.close()
+        return
+    raise RuntimeError('every test ROS domain id is in use')
 
 
 @pytest.fixture
@@ -34,9 +52,10 @@ def launch(domain_id: int, tmp_path) -> Iterator:
     """launch(executable, parameters) starts a node process on the test's domain; all are stopped afterwards."""
     started: list[NodeProcess] = []
 
-    def start(executable: str, parameters: dict | None = None, name: str | None = None) -> NodeProcess:
+    def start(executable: str, parameters: dict | None = None, name: str | None = None,
+              extra_args: tuple[str, ...] | list[str] = ()) -> NodeProcess:
         log = tmp_path / f'{name or executable}-{len(started)}.log'
-        process = NodeProcess(executable, parameters, domain_id=domain_id, log_path=log)
+        process = NodeProcess(executable, parameters, domain_id=domain_id, log_path=log, extra_args=extra_args)
         started.append(process)
         return process
 

@@ -60,8 +60,9 @@ def _oscillator_error(dt: float, w0: float = 10.0, zeta: float = 0.1, duration: 
 
 
 def test_rk4_matches_closed_form_within_its_error_bound() -> None:
-    # For x' = A x with |eig| = w0, one RK4 step errs by at most (w0 dt)^5 / 120 relative to the exact flow;
-    # over N steps the global error is bounded by N (w0 dt)^5 / 120 |x|max (|x|max = 1 here).
+    # RK4's amplification factor R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 differs from exp(z) by z^5/120 + O(z^6).
+    # On the oscillator's eigenvalues z = w0 dt (-zeta +- i sqrt(1 - zeta^2)), |z| = w0 dt, each step adds at
+    # most |z|^5 / 120 relative error to the decaying mode (|x| <= 1), so N steps stay below N (w0 dt)^5 / 120.
     w0, dt, duration = 10.0, 1e-3, 5.0
     bound = (duration / dt) * (w0 * dt) ** 5 / 120
     assert _oscillator_error(dt, w0=w0, duration=duration) < bound
@@ -96,9 +97,11 @@ def test_simulator_zero_order_hold_equals_rk4_step_and_saturates() -> None:
     assert sim.time == pytest.approx(1e-3)
 
 
-def test_divergence_is_reported_not_propagated() -> None:
-    # RK4 is unstable for real eigenvalues below about -2.785/dt: k2 = 1e4 with dt = 1e-3 blows up.
-    sim = PlantSimulator(Joint6Plant(TABLE_3_2.replace(k2=1e4)), dt=1e-3, initial_velocity=1.0)
+@pytest.mark.parametrize('initial_velocity', [1.0, 5.0])
+def test_divergence_is_reported_not_propagated(initial_velocity: float) -> None:
+    # RK4 is unstable for real eigenvalues below about -2.785/dt: k2 = 1e4 with dt = 1e-3 blows up, whether the
+    # state overflows to inf or a stage first feeds inf into sin().
+    sim = PlantSimulator(Joint6Plant(TABLE_3_2.replace(k2=1e4)), dt=1e-3, initial_velocity=initial_velocity)
     with pytest.raises(PlantDivergedError):
         for _ in range(2000):
             sim.step(0.0)
@@ -126,6 +129,10 @@ def test_cable_tube_differs_between_runs_and_repeats_with_a_seed() -> None:
 
     assert run(3) == run(3)
     assert run(3) != run(4)
+    drag_only = CableTubeDisturbance(CableTubeOptions(amplitude_position=0.0, amplitude_random=0.0),
+                                     np.random.default_rng(0))
+    for qd in (-2.0, -0.05, 0.05, 2.0):
+        assert drag_only.torque(0.3, qd) * qd < 0, 'the tube drags: it never pushes the joint along'
     standstill = CableTubeDisturbance(CableTubeOptions(amplitude_drag=0.0, amplitude_position=0.0),
                                       np.random.default_rng(0))
     assert standstill.torque(0.3, 0.0) == 0.0  # the tube only slides when the joint moves
@@ -190,9 +197,9 @@ def test_payloads_change_parameters_as_rigid_body_mechanics_says() -> None:
     assert top.inertia == pytest.approx(j + j_stick + 0.25 * 0.25**2)
     assert top.k3 / top.ku == pytest.approx(TABLE_3_2.k3 / TABLE_3_2.ku - 0.25 * 0.25)
     broom = apply_payload(TABLE_3_2, PAYLOADS['broom'])
-    j_broom = 0.45 * (1.2**2 / 12 + 0.30**2) + 0.55 * (0.15**2 / 12 + 0.95**2)
+    j_broom = 0.45 * (1.2**2 / 12 + 0.30**2) + 0.55 * (0.15**2 / 12 + 0.975**2)
     assert broom.inertia == pytest.approx(j + j_broom)
-    assert broom.k3 / broom.ku == pytest.approx(TABLE_3_2.k3 / TABLE_3_2.ku + 0.45 * 0.30 + 0.55 * 0.95)
+    assert broom.k3 / broom.ku == pytest.approx(TABLE_3_2.k3 / TABLE_3_2.ku + 0.45 * 0.30 + 0.55 * 0.975)
     # Friction torques a = k1 J and b = k2 J are unchanged by the load.
     assert broom.k1 / broom.ku == pytest.approx(TABLE_3_2.k1 / TABLE_3_2.ku)
     assert broom.k2 / broom.ku == pytest.approx(TABLE_3_2.k2 / TABLE_3_2.ku)

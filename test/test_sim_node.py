@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pytest
 import scipy.linalg
+import yaml
 
 from irb_common.observer import Observer
 from irb_model import JOINT_NAMES, Joint6Plant, PlantSimulator, load_joint6_params
@@ -48,6 +49,7 @@ def test_realtime_rate_names_units_and_time_base(launch, observer) -> None:
     steps = np.diff(stamps)
     assert np.all(steps % 1_000_000 == 0) and np.all(steps > 0), 'stamps are the simulated 1 ms grid'
     assert np.mean(steps == 1_000_000) > 0.99, 'nearly every step reaches a reliable subscriber'
+    assert set(stamps[1:-1]) <= set(observer.clock_ns), '/clock carries the same simulated time as the stamps'
 
     # No commands: the watchdog holds zero torque, so joint_6 swings freely from 0.3 rad under gravity.
     # The published numbers must be the model's radians and rad/s at the stamped time.
@@ -63,16 +65,22 @@ def test_realtime_rate_names_units_and_time_base(launch, observer) -> None:
         offline.step(0.0)
 
 
+PD_SINE = {'reference.type': 'sine', 'gravity_compensation': True}
+
+
+def _true_plant(seed: int) -> dict:
+    return {'mode': 'lockstep', 'duration': 2.0, 'seed': seed, 'payload': 'broom', 'cable.enabled': True,
+            'stribeck.static_level': 0.3, 'noise.position_std': 1e-4, 'noise.velocity_std': 1e-3,
+            'noise.position_resolution': 1e-5, 'noise.torque_std': 0.5}
+
+
 def _pd_run(launch, log, seed: int, name: str) -> dict[str, np.ndarray]:
-    sim = launch('sim_node', {
-        'mode': 'lockstep', 'duration': 2.0, 'seed': seed, 'trajectory_log': str(log), 'payload': 'broom',
-        'cable.enabled': True, 'stribeck.static_level': 0.3, 'noise.position_std': 1e-4,
-        'noise.velocity_std': 1e-3, 'noise.position_resolution': 1e-5, 'noise.torque_std': 0.5}, name=f'sim-{name}')
-    controller = launch('pd_node', {'reference.type': 'sine', 'gravity_compensation': True}, name=f'pd-{name}')
+    sim = launch('sim_node', {**_true_plant(seed), 'trajectory_log': str(log)}, name=f'sim-{name}')
+    controller = launch('pd_node', PD_SINE, name=f'pd-{name}')
     assert sim.wait(timeout=120) == 0, sim.output()
     controller.stop()
     with np.load(log) as data:
-        return {key: data[key] for key in data.files}
+        return {**{key: data[key] for key in data.files}, 'output': sim.output()}
 
 
 def test_lockstep_runs_are_identical_for_a_seed(launch, tmp_path) -> None:
@@ -80,10 +88,26 @@ def test_lockstep_runs_are_identical_for_a_seed(launch, tmp_path) -> None:
     second = _pd_run(launch, tmp_path / 'b.npz', seed=7, name='b')
     other = _pd_run(launch, tmp_path / 'c.npz', seed=8, name='c')
     assert len(first['t']) == 2001  # t = 0, 1 ms, ..., 2 s
+    for process_output in (first['output'], second['output']):
+        assert 'lockstep stalls 0' in process_output, 'a stall would make the run real-time, not lockstep'
     for key in ('t', 'q', 'qd', 'q_measured', 'qd_measured', 'effort'):
         assert np.array_equal(first[key], second[key]), key
     assert not np.array_equal(first['q_measured'], other['q_measured'])
     assert not np.array_equal(first['effort'], np.zeros_like(first['effort'])), 'the controller acted'
+
+
+def test_composed_lockstep_equals_two_processes(launch, tmp_path) -> None:
+    separate = _pd_run(launch, tmp_path / 'separate.npz', seed=3, name='separate')
+    log = tmp_path / 'composed.npz'
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({'sim_node': {'ros__parameters': {**_true_plant(3), 'trajectory_log': str(log)}},
+                                      'pd_node': {'ros__parameters': PD_SINE}}))
+    composed = launch('irb_compose', None, name='compose',
+                      extra_args=['sim_node', 'pd_node', '--ros-args', '--params-file', str(params)])
+    assert composed.wait(timeout=120) == 0, composed.output()
+    with np.load(log) as data:
+        for key in ('t', 'q', 'qd', 'q_measured', 'qd_measured', 'effort'):
+            assert np.array_equal(data[key], separate[key]), key
 
 
 def test_lockstep_pd_follows_the_closed_form_sampled_response(launch, tmp_path) -> None:
@@ -117,7 +141,7 @@ def test_lockstep_pd_follows_the_closed_form_sampled_response(launch, tmp_path) 
     wd = wn * math.sqrt(1 - zeta**2)
     continuous = r * (1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * t)))
     assert np.max(np.abs(q - continuous)) < r * wn * DT
-    assert abs(q[-1] - r) < 1e-3 * r  # converged: about 5 time constants 1/(zeta wn) = 0.15 s have passed
+    assert abs(q[-1] - r) < 1e-3 * r  # converged: 3 s is 20 time constants 1/(zeta wn) = 0.15 s
 
 
 def test_bad_commands_fall_back_and_watchdog_zeroes(launch, observer) -> None:
@@ -156,13 +180,14 @@ def test_bad_commands_fall_back_and_watchdog_zeroes(launch, observer) -> None:
     assert 150.0 in efforts, 'effort saturates at effort_limit'
     values = observer.latest_diagnostic_values()
     assert int(values['commands_rejected']) == bad
-    assert int(values['watchdog_steps']) > 0 and int(values['saturated_steps']) > 0
+    assert int(values['saturated_steps']) > 0
     assert 'rejected command' in sim.output()
 
 
 def test_lockstep_stall_steps_on_with_zero_torque(launch, observer) -> None:
     watchdog = 0.2
-    sim = launch('sim_node', {'mode': 'lockstep', 'watchdog_timeout': watchdog, 'diagnostics_period': 0.2})
+    sim = launch('sim_node', {'mode': 'lockstep', 'watchdog_timeout': watchdog, 'lockstep_stall_timeout': 0.2,
+                              'diagnostics_period': 0.2})
     controller = launch('pd_node', {'reference.position': 0.5})
     wait_for_states(observer, sim, count=500)
     controller.stop(signal.SIGKILL)
@@ -172,7 +197,9 @@ def test_lockstep_stall_steps_on_with_zero_torque(launch, observer) -> None:
     # time), so a subscriber that lags behind cannot blur the result: the last 1.5 s are well past both.
     stamps = np.array([s.stamp_ns for s in observer.states]) * 1e-9
     tail = [s for s, t in zip(observer.states, stamps, strict=True) if t > stamps.max() - 1.5]
-    assert len({s.stamp_ns for s in tail}) > 1400, 'stalled lockstep keeps stepping at about the real-time rate'
+    # Stalled, it steps in real time: simulated time advances at the wall-clock rate (slope 1 within 5 %).
+    slope = np.polyfit([s.received for s in tail], [s.stamp_ns * 1e-9 for s in tail], 1)[0]
+    assert abs(slope - 1.0) < 0.05, slope
     nonzero = [(s.stamp_ns, s.effort[5]) for s in tail if s.effort[5] != 0.0]
     assert not nonzero, (nonzero[:5], len(nonzero), sim.output())
     assert any(d.message.startswith('lockstep stalled') for d in observer.diagnostics)

@@ -17,6 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import yaml
+
 from irb_common.processes import NodeProcess
 from irb_model import CableTubeOptions, Joint6SimConfig, MeasurementOptions, build_joint6_simulator, load_joint6_params
 
@@ -45,20 +47,39 @@ def bench_plant(steps: int) -> list[tuple[str, float]]:
     return results
 
 
-def bench_lockstep(duration: float, domain_id: int, publish_clock: bool) -> float:
+def bench_lockstep(duration: float, domain_id: int, publish_clock: bool, composed: bool) -> float:
+    """sim_node (lockstep) + pd_node, as two processes or composed in one (irb_compose); x real time."""
     log = Path(tempfile.mkdtemp(prefix='irb-bench-'))
-    sim = NodeProcess('sim_node', {'mode': 'lockstep', 'duration': duration, 'publish_clock': publish_clock},
-                      domain_id=domain_id, log_path=log / 'sim.log')
-    controller = NodeProcess('pd_node', {}, domain_id=domain_id, log_path=log / 'pd.log')
+    sim_parameters = {'mode': 'lockstep', 'duration': duration, 'publish_clock': publish_clock}
+    if composed:
+        params_file = log / 'params.yaml'
+        params_file.write_text(yaml.safe_dump({'sim_node': {'ros__parameters': sim_parameters}}))
+        sim = NodeProcess('irb_compose', None, domain_id=domain_id, log_path=log / 'compose.log',
+                          extra_args=['sim_node', 'pd_node', '--ros-args', '--params-file', str(params_file)])
+        controller = None
+    else:
+        sim = NodeProcess('sim_node', sim_parameters, domain_id=domain_id, log_path=log / 'sim.log')
+        controller = NodeProcess('pd_node', {}, domain_id=domain_id, log_path=log / 'pd.log')
     try:
         if sim.wait(timeout=duration * 5 + 60) != 0:
             raise RuntimeError(f'sim_node failed:\n{sim.output()}')
     finally:
-        controller.stop()
+        if controller is not None:
+            controller.stop()
         sim.stop()
     match = re.search(r'\(([\d.]+)x real time', sim.output())
     if not match:
         raise RuntimeError(f'no timing line in sim_node output:\n{sim.output()}')
+    return float(match.group(1))
+
+
+def bench_floor_one_process(round_trips: int, domain_id: int) -> float:
+    script = str(Path(__file__).with_name('pingpong.py'))
+    result = subprocess.run([sys.executable, script, 'both', str(round_trips)], env=_env(domain_id),
+                            capture_output=True, text=True, timeout=300)
+    match = re.search(r'round trips per second: ([\d.]+)', result.stdout)
+    if not match:
+        raise RuntimeError(f'ping-pong failed:\n{result.stdout}{result.stderr}')
     return float(match.group(1))
 
 
@@ -95,19 +116,23 @@ def main(argv: list[str] | None = None) -> int:
     print(f'{"case":<52}{"x real time @1 kHz":>20}{"target":>10}')
     for label, factor in bench_plant(args.plant_steps):
         print(f'{label:<52}{factor:>20.1f}{PLANT_TARGET:>9.0f}x  {"ok" if factor >= PLANT_TARGET else "MISSED"}')
+    cases = {(composed, clock): f'lockstep sim_node + pd_node, {"1 process" if composed else "2 processes"}, '
+             f'/clock {"on" if clock else "off"}' for composed in (False, True) for clock in (True, False)}
     lockstep = {}
-    for clock in (True, False):
-        print(f'  running lockstep over DDS (publish_clock={clock}) ...', file=sys.stderr, flush=True)
-        lockstep[clock] = bench_lockstep(args.lockstep_duration, args.domain_id, clock)
+    for (composed, clock), label in cases.items():
+        print(f'  running {label} ...', file=sys.stderr, flush=True)
+        lockstep[composed, clock] = bench_lockstep(args.lockstep_duration, args.domain_id, clock, composed)
     print('  running the DDS ping-pong floor ...', file=sys.stderr, flush=True)
     floor = bench_floor(round(args.lockstep_duration * 1000), args.domain_id) / 1000.0
-    for clock in (True, False):
-        label = f'lockstep sim_node + pd_node over DDS, /clock {"on" if clock else "off"}'
-        ok = 'ok' if lockstep[clock] >= LOCKSTEP_TARGET else 'MISSED'
-        print(f'{label:<52}{lockstep[clock]:>20.2f}{LOCKSTEP_TARGET:>9.0f}x  {ok}')
-    print(f'{"floor: bare DDS ping-pong, same messages":<52}{floor:>20.2f}')
-    print(f'\nlockstep / floor = {lockstep[True] / floor:.2f} (/clock on), {lockstep[False] / floor:.2f} (off): '
-          'the share of the middleware round-trip rate the simulator keeps.')
+    floor_one = bench_floor_one_process(round(args.lockstep_duration * 1000), args.domain_id) / 1000.0
+    for key, label in cases.items():
+        ok = 'ok' if lockstep[key] >= LOCKSTEP_TARGET else 'MISSED'
+        print(f'{label:<52}{lockstep[key]:>20.2f}{LOCKSTEP_TARGET:>9.0f}x  {ok}')
+    print(f'{"reference: bare DDS ping-pong, 2 processes":<52}{floor:>20.2f}')
+    print(f'{"reference: bare DDS ping-pong, 1 process":<52}{floor_one:>20.2f}')
+    print(f'\nlockstep / ping-pong with /clock on: {lockstep[False, True] / floor:.2f} (2 processes), '
+          f'{lockstep[True, True] / floor_one:.2f} (1 process). Each lockstep step is one state/command round '
+          'trip over the middleware, so the ping-pong rate bounds it.')
     return 0
 
 

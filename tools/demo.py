@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import re
 import sys
 import time
@@ -97,8 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--out', type=Path, default=Path('out/demo'), help='output folder (default out/demo)')
     parser.add_argument('--duration', type=float, default=10.0, help='simulated seconds of the lockstep run [s]')
-    parser.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', '42')),
-                        help='ROS_DOMAIN_ID to run on (default $ROS_DOMAIN_ID or 42)')
+    parser.add_argument('--domain-id', type=int, default=95,
+                        help='ROS_DOMAIN_ID to run on (default 95, outside the test range 1-89)')
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     context = Context()

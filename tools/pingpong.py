@@ -1,7 +1,8 @@
 """Middleware floor for the lockstep benchmark: the same message types and QoS, no simulation, no control.
 
 `pingpong.py pong` answers every JointState with a Float64MultiArray; `pingpong.py ping N` sends a JointState,
-waits for the answer, N times, and prints `round trips per second: X`.
+waits for the answer, N times, and prints `round trips per second: X`. `pingpong.py both N` runs both nodes in
+one process on one executor (still through the middleware: rclpy has no intra-process shortcut).
 """
 
 from __future__ import annotations
@@ -23,10 +24,14 @@ def main() -> int:
     node = rclpy.create_node(f'pingpong_{role}')
     executor = EventsExecutor()
     executor.add_node(node)
-    if role == 'pong':
-        publisher = node.create_publisher(Float64MultiArray, '/effort_controller/commands', CONTROL_QOS)
+    if role in ('pong', 'both'):
+        pong = node if role == 'pong' else rclpy.create_node('pingpong_pong')
+        if pong is not node:
+            executor.add_node(pong)
+        answer_pub = pong.create_publisher(Float64MultiArray, '/effort_controller/commands', CONTROL_QOS)
         answer = Float64MultiArray(data=[0.0])
-        node.create_subscription(JointState, '/joint_states', lambda m: publisher.publish(answer), CONTROL_QOS)
+        pong.create_subscription(JointState, '/joint_states', lambda m: answer_pub.publish(answer), CONTROL_QOS)
+    if role == 'pong':
         try:
             while rclpy.ok():
                 executor.spin_once(timeout_sec=0.05)

@@ -1,4 +1,4 @@
-"""ament_python packaging for irb_sim (built by colcon or pip)."""
+"""ament_python packaging for irb_common (built by colcon or pip)."""
 import os
 
 from setuptools import find_packages, setup
@@ -26,6 +26,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'irb_compose = irb_common.compose:main',
         ],
     },
 )

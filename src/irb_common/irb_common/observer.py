@@ -10,6 +10,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -34,8 +35,11 @@ class Observer:
         self.states: list[StateSample] = []
         self.diagnostics: list[DiagnosticStatus] = []
         self.commands: list[list[float]] = []
+        self.clock_ns: list[int] = []
         self.node.create_subscription(JointState, '/joint_states', self._on_state, STREAM_QOS)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+        self.node.create_subscription(Clock, '/clock', lambda m: self.clock_ns.append(
+            m.clock.sec * 1_000_000_000 + m.clock.nanosec), STREAM_QOS)
         self.node.create_subscription(Float64MultiArray, '/effort_controller/commands',
                                       lambda m: self.commands.append(list(m.data)), CONTROL_QOS)
         self.command_pub = self.node.create_publisher(Float64MultiArray, '/effort_controller/commands',

@@ -29,40 +29,50 @@ def run_node(factory: Callable[[], StoppableNode], package: str, executable: str
              argv: Sequence[str] | None = None, extra_help: str = '') -> int:
     """Run a node until Ctrl-C, SIGTERM, rclpy shutdown or `node.finished`; return the exit code.
 
-    The EventsExecutor is driven by spin_once: its spin() does not return on shutdown in this rclpy, and
-    spin_until_future_complete leaks (shared notes). SIGINT/SIGTERM only set a flag, so `close()` still runs
-    with a valid context (a controller's final zero command must reach the wire). Start-up errors (bad
-    parameters) print one line and exit 2.
+    `--help` prints the parameter table; other arguments before `--ros-args` are refused (exit 2).
     """
     args = list(sys.argv if argv is None else argv)
     ros_start = args.index('--ros-args') if '--ros-args' in args else len(args)
     if any(a in ('-h', '--help') for a in args[1:ros_start]):
         sys.stdout.write(format_help(package, executable, summary, specs, extra_help))
         return 0
-    unknown = [a for a in args[1:ros_start]]
+    unknown = list(args[1:ros_start])
     if unknown:
         sys.stderr.write(f'{executable}: unknown arguments {" ".join(unknown)} (see --help)\n')
         return 2
+    return spin_nodes([factory], executable, args)
+
+
+def spin_nodes(factories: Sequence[Callable[[], StoppableNode]], executable: str, args: Sequence[str]) -> int:
+    """Create the nodes in one context and spin them on one executor until a stop (any node `finished`).
+
+    The EventsExecutor is driven by spin_once: its spin() does not return on shutdown in this rclpy, and
+    spin_until_future_complete leaks (shared notes). SIGINT/SIGTERM only set a flag, so `close()` still runs
+    with a valid context (a controller's final zero command must reach the wire). Start-up errors (bad
+    parameters) print one line and return 2.
+    """
     stop_requested: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop_requested.append(signum))
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node: StoppableNode | None = None
-    code = 0
+    rclpy.init(args=list(args), signal_handler_options=SignalHandlerOptions.NO)
+    nodes: list[StoppableNode] = []
     try:
-        node = factory()
+        try:
+            for factory in factories:
+                nodes.append(factory())
+        except ValueError as error:  # bad parameters: one line, exit code 2
+            sys.stderr.write(f'{executable}: {error}\n')
+            return 2
         executor = EventsExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not node.finished and not stop_requested:
+        for node in nodes:
+            executor.add_node(node)
+        while rclpy.ok() and not stop_requested and not any(node.finished for node in nodes):
             executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as error:
-        sys.stderr.write(f'{executable}: {error}\n')
-        code = 2
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()
-    return code
+    return 0

@@ -25,7 +25,8 @@ class StribeckFriction:
     """Friction acceleration sign(q')(k1 + (ks - k1) exp(-(q'/vs)^2)) + k2 q' (Stribeck curve).
 
     `static_level` ks [rad/s^2] is the breakaway level in the units of k1 (torque x ku) and must be >= k1;
-    `stribeck_velocity` vs [rad/s] sets how fast friction falls from ks to the Coulomb level k1.
+    `stribeck_velocity` vs [rad/s] sets how fast friction falls from ks to the Coulomb level k1. There is no
+    true stiction (sign(0) = 0): at rest under a small torque the velocity chatters at about ks dt.
     """
 
     static_level: float
@@ -42,7 +43,7 @@ class StribeckFriction:
 class CableTubeOptions:
     """The cable tube of thesis §3.3: a torque [N m] that depends on position and motion, different every run.
 
-    tau_c = s (A_pos sin(q + phi) + A_drag tanh(q'/v0)) + A_rand w(t) tanh(|q'|/v0), where per run the tube's
+    tau_c = s (A_pos sin(q + phi) - A_drag tanh(q'/v0)) + A_rand w(t) tanh(|q'|/v0), where per run the tube's
     placement phi ~ U(0, 2 pi) and its stiffness factor s ~ max(0, 1 + 0.2 N(0, 1)) are drawn, and w(t) is a
     unit-variance Ornstein-Uhlenbeck process with correlation time `correlation_time` (the tube sliding
     alongside the arm). It is zero-mean over a run only by accident: it biases least squares, as on the robot.
@@ -87,7 +88,7 @@ class CableTubeDisturbance:
         o = self.options
         motion = math.tanh(abs(qd) / o.drag_velocity)
         return (self.stiffness * (o.amplitude_position * math.sin(q + self.phase)
-                                  + o.amplitude_drag * math.tanh(qd / o.drag_velocity))
+                                  - o.amplitude_drag * math.tanh(qd / o.drag_velocity))
                 + o.amplitude_random * self._walk * motion)
 
 

@@ -81,9 +81,10 @@ PAYLOADS: dict[str, Payload] = {
     'broom': Payload(
         'broom', 'b',
         'Broom held 0.30 m from the top of its handle, brush down at q6 = 0: handle 1.2 m / 0.45 kg (centre '
-        '0.30 m below the grasp), brush head 0.15 m / 0.55 kg (centre 0.95 m below the grasp).',
+        '0.30 m below the grasp), brush head 0.15 m / 0.55 kg on the end of the handle (centre 0.975 m below '
+        'the grasp).',
         (PayloadPart(0.45, 0.30, 0.0, 0.45 * 1.2**2 / 12.0),
-         PayloadPart(0.55, 0.95, 0.0, 0.55 * 0.15**2 / 12.0))),
+         PayloadPart(0.55, 0.975, 0.0, 0.55 * 0.15**2 / 12.0))),
 }
 
 

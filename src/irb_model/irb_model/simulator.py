@@ -104,7 +104,10 @@ class PlantSimulator:
         if self.measurement.torque_noise_std > 0.0:
             applied += self.measurement.torque_noise_std * self._torque_noise.next()
         self.plant.advance(self.dt)
-        q, qd = rk4_step(self.plant.acceleration, self.position, self.velocity, applied, self.dt)
+        try:
+            q, qd = rk4_step(self.plant.acceleration, self.position, self.velocity, applied, self.dt)
+        except (ValueError, OverflowError):  # math.sin(inf) in a stage of a diverging step
+            q = qd = math.nan
         if not (math.isfinite(q) and math.isfinite(qd)):
             raise PlantDivergedError(f'plant state became non-finite at t = {self.time + self.dt:.6f} s')
         self.position, self.velocity = q, qd
@@ -145,10 +148,12 @@ class Joint6SimConfig:
 
 def build_joint6_simulator(config: Joint6SimConfig) -> PlantSimulator:
     """The true plant of a run: payload applied to theta, then the enabled effects, then the sampler."""
-    params = apply_payload(config.params.require_physical(), payload_by_name(config.payload))
+    base = config.params.require_physical()
+    params = apply_payload(base, payload_by_name(config.payload))
     seeds = np.random.SeedSequence(config.seed)
     plant_seed, sampler_seed = seeds.spawn(2)
-    stribeck = (StribeckFriction(config.stribeck_static_level, config.stribeck_velocity)
+    # Friction torques do not change with the load (irb_model.payload): the breakaway level scales like k1.
+    stribeck = (StribeckFriction(config.stribeck_static_level * params.ku / base.ku, config.stribeck_velocity)
                 if config.stribeck_static_level is not None else None)
     cable = (CableTubeDisturbance(config.cable, np.random.default_rng(plant_seed))
              if config.cable is not None else None)

@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -50,10 +49,12 @@ Timing (parameter mode):
   realtime  one step every 1/rate s of wall time; the latest valid command is held between steps.
   lockstep  a step is taken only when the command answering the last published state arrives: deterministic,
             and as fast as the controller answers. Start-up rule: the initial state (t = 0) is re-published
-            every handshake_period s until a valid command arrives; then commands are collected until none has
-            arrived for handshake_settle s (duplicate answers to the repeated state), and the run starts with
-            the last of them. If no command answers a state within watchdog_timeout s of wall time, the
-            simulator steps on in real time with the watchdog torque until commands return.
+            every handshake_period s until a valid command arrives; then valid commands are collected until
+            none has arrived for handshake_settle s (duplicate answers to the repeated state; at most
+            10 handshake_settle), and the run starts with the last of them. Stall rule: if no command answers
+            a state within lockstep_stall_timeout s of wall time, the simulator steps on in real time (the
+            last command until the watchdog zeroes it) and, when commands return, settles as at start-up
+            before lockstep resumes (so no backlog of answers stays in flight).
 
 Commands: a command with the wrong number of elements or a NaN/inf element is rejected (throttled warning,
 counted in diagnostics) and the previous valid command stays in force; the watchdog applies zero torque once
@@ -106,6 +107,8 @@ def parameter_specs(theta: Joint6Params) -> list[ParamSpec]:
         ParamSpec('handshake_period', 0.1, 'lockstep: re-publish period of the initial state', 's', 0.01, 10.0),
         ParamSpec('handshake_settle', 0.2, 'lockstep: quiet time that ends the start-up handshake', 's',
                   0.01, 10.0),
+        ParamSpec('lockstep_stall_timeout', 1.0, 'lockstep: wall time without an answer before stepping on in '
+                  'real time', 's', 0.01, 60.0),
         ParamSpec('trajectory_log', '', 'write t, true and measured q, q dot, effort to this .npz at exit; '
                   "'' = off"),
     ]
@@ -138,6 +141,7 @@ class SimNode(StoppableNode):
         self.watchdog_timeout: float = p['watchdog_timeout']
         self.handshake_period: float = p['handshake_period']
         self.handshake_settle: float = p['handshake_settle']
+        self.stall_timeout: float = p['lockstep_stall_timeout']
         self.log_path = Path(p['trajectory_log']) if p['trajectory_log'] else None
         stribeck = p['stribeck.static_level']
         config = Joint6SimConfig(
@@ -160,8 +164,8 @@ class SimNode(StoppableNode):
         self.state_msg = JointState()
         self.state_msg.name = list(JOINT_NAMES)
         self.hold_positions = [float(x) for x in p['hold_positions']]
-        self.dynamic_index = JOINT_NAMES.index('joint_6')
-        self.clock_msg = Clock()
+        self.held_zeros = [0.0] * len(self.hold_positions)
+        self.clock_msg = Clock(clock=self.state_msg.header.stamp)
         self.state_pub = self.create_publisher(JointState, STATE_TOPIC, STREAM_QOS)
         self.clock_pub = self.create_publisher(Clock, '/clock', STREAM_QOS) if p['publish_clock'] else None
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -222,16 +226,18 @@ class SimNode(StoppableNode):
             valid = True
         if self.mode != 'lockstep' or self.error or self.finished:
             return
-        if self.phase == 'handshake':
+        now = time.monotonic()
+        if self.phase in ('handshake', 'stalled'):
             if valid:
+                if self.phase == 'stalled':
+                    self.get_logger().info('commands are back: settling, then lockstep resumes')
                 self.phase = 'settling'
-                self.settle_deadline = time.monotonic() + self.handshake_settle
+                self.settle_deadline = now + self.handshake_settle
+                self.settle_limit = now + 10.0 * self.handshake_settle
         elif self.phase == 'settling':
-            self.settle_deadline = time.monotonic() + self.handshake_settle
-        else:  # running or stalled: any command answers the last published state
-            if self.phase == 'stalled':
-                self.get_logger().info('commands are back: lockstep resumes')
-            self.phase = 'running'
+            if valid:
+                self.settle_deadline = min(now + self.handshake_settle, self.settle_limit)
+        else:  # running: any command answers the last published state
             self._step_and_publish()
 
     def _torque(self) -> float:
@@ -261,19 +267,15 @@ class SimNode(StoppableNode):
         """Publish the current step's measurement (re-publishing a step repeats the same noisy sample)."""
         q, qd = self.last_measurement
         stamp_ns = round(self.sim.steps * self.dt_ns)
-        stamp = Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
         msg = self.state_msg
-        msg.header.stamp = stamp
-        position = [*self.hold_positions, 0.0]
-        position[self.dynamic_index] = q
-        velocity = [0.0] * 6
-        velocity[self.dynamic_index] = qd
-        effort = [0.0] * 6
-        effort[self.dynamic_index] = self.sim.applied_effort
-        msg.position, msg.velocity, msg.effort = position, velocity, effort
+        stamp = msg.header.stamp  # one Time object, shared with the Clock message
+        stamp.sec, stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        # joint_6 is the last of JOINT_NAMES; joints 1-5 are held.
+        msg.position = self.hold_positions + [q]
+        msg.velocity = self.held_zeros + [qd]
+        msg.effort = self.held_zeros + [self.sim.applied_effort]
         self.state_pub.publish(msg)
         if self.clock_pub is not None:
-            self.clock_msg.clock = stamp
             self.clock_pub.publish(self.clock_msg)
         self.awaiting_since = time.monotonic()
 
@@ -286,7 +288,7 @@ class SimNode(StoppableNode):
         """Real-time pacing: take every step that wall time says is due since the pacing origin."""
         origin_wall, origin_steps = self.pace_origin
         due = math.floor((now - origin_wall) * self.rate) - (self.sim.steps - origin_steps)
-        if due > MAX_CATCHUP_TIME * self.rate:
+        if due > max(1.0, MAX_CATCHUP_TIME * self.rate):
             self.overruns += 1
             self.pace_origin = (now, self.sim.steps)
             due = 1
@@ -308,15 +310,16 @@ class SimNode(StoppableNode):
         elif self.phase == 'settling':
             if now >= self.settle_deadline:
                 self.phase = 'running'
-                self.run_start = (now, self.sim.steps)
+                if self.run_start is None:
+                    self.run_start = (now, self.sim.steps)
                 self._step_and_publish()
         elif self.phase == 'running':
-            if now - self.awaiting_since > self.watchdog_timeout and not (self.finished or self.error):
+            if now - self.awaiting_since > self.stall_timeout and not (self.finished or self.error):
                 self.phase = 'stalled'
                 self.stalls += 1
                 self.pace_origin = (now, self.sim.steps)
                 self.get_logger().warn(f'no command answered the state at t = {self.sim.time:.4f} s within '
-                                       f'{self.watchdog_timeout} s; stepping on in real time')
+                                       f'{self.stall_timeout} s; stepping on in real time')
         else:  # stalled
             self._step_due(now)
 
@@ -368,7 +371,7 @@ class SimNode(StoppableNode):
             f'stopped at t = {self.sim.time:.3f} s after {self.sim.steps} steps; stepping took {run_wall:.3f} s '
             f'wall ({factor:.2f}x real time; start-up {started - self.wall_start:.2f} s); commands '
             f'{self.commands_received} valid, {self.commands_rejected} rejected; watchdog steps '
-            f'{self.watchdog_steps}')
+            f'{self.watchdog_steps}; lockstep stalls {self.stalls}')
 
 
 def main(argv: list[str] | None = None) -> int:
