@@ -197,9 +197,16 @@ def test_lockstep_stall_steps_on_with_zero_torque(launch, observer) -> None:
     # time), so a subscriber that lags behind cannot blur the result: the last 1.5 s are well past both.
     stamps = np.array([s.stamp_ns for s in observer.states]) * 1e-9
     tail = [s for s, t in zip(observer.states, stamps, strict=True) if t > stamps.max() - 1.5]
-    # Stalled, it steps in real time: simulated time advances at the wall-clock rate (slope 1 within 5 %).
-    slope = np.polyfit([s.received for s in tail], [s.stamp_ns * 1e-9 for s in tail], 1)[0]
-    assert abs(slope - 1.0) < 0.05, slope
+    # Stalled, it steps in real time: between its first and last stalled diagnostics, simulated time advances
+    # as much as their wall-clock stamps. Pacing runs on a 20 ms tick, so each reported sim_time may trail the
+    # due time by one tick plus callback latency (allow 30 ms at each end).
+    reports = [(stamp, {kv.key: kv.value for kv in d.values})
+               for stamp, d in zip(observer.diagnostic_stamps, observer.diagnostics, strict=True)]
+    stalled = [(stamp, float(v['sim_time'])) for stamp, v in reports if v['phase'] == 'stalled']
+    assert len(stalled) >= 5, reports
+    (wall_0, sim_0), (wall_1, sim_1) = stalled[0], stalled[-1]
+    assert reports[-1][1]['overruns'] == '0', 'no pause longer than the 0.5 s catch-up limit'
+    assert abs((sim_1 - sim_0) - (wall_1 - wall_0)) < 0.06, stalled
     nonzero = [(s.stamp_ns, s.effort[5]) for s in tail if s.effort[5] != 0.0]
     assert not nonzero, (nonzero[:5], len(nonzero), sim.output())
     assert any(d.message.startswith('lockstep stalled') for d in observer.diagnostics)

@@ -34,6 +34,7 @@ class Observer:
         self.executor.add_node(self.node)
         self.states: list[StateSample] = []
         self.diagnostics: list[DiagnosticStatus] = []
+        self.diagnostic_stamps: list[float] = []  # wall-clock header stamps, one per status
         self.commands: list[list[float]] = []
         self.clock_ns: list[int] = []
         self.node.create_subscription(JointState, '/joint_states', self._on_state, STREAM_QOS)
@@ -52,6 +53,8 @@ class Observer:
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         self.diagnostics.extend(msg.status)
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        self.diagnostic_stamps.extend([stamp] * len(msg.status))
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds

@@ -38,7 +38,7 @@ from irb_sim.commands import CommandRejectedError, parse_effort_command
 STATE_TOPIC = '/joint_states'
 COMMAND_TOPIC = '/effort_controller/commands'
 SIMULATED_JOINTS = ('joint_6',)
-MAX_CATCHUP_TIME = 0.1  # s: a real-time run further behind than this skips ahead and counts an overrun
+MAX_CATCHUP_TIME = 0.5  # s: pauses up to this long are caught up (a burst of steps); longer ones skip ahead (overrun)
 
 SUMMARY = """\
 Simulated ABB IRB 140: joint 6 follows thesis eq. 3.11 plus the optional true-plant effects (Stribeck friction,
