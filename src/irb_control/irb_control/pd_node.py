@@ -17,7 +17,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS
 from irb_common.runner import StoppableNode, run_node
-from irb_model import JOINT_NAMES, Joint6Params, Joint6Plant, load_joint6_params
+from irb_model import JOINT_NAMES, Joint6Plant, load_joint6_params
+from irb_model.control import PdController
 from irb_model.trajectories import HoldReference, SineReference
 
 SUMMARY = """\
@@ -48,11 +49,8 @@ class PdNode(StoppableNode):
         super().__init__('pd_node')
         p = declare_parameters(self, SPECS, on_change=self._on_parameter_change)
         self.joint: str = p['joint']
-        self.kp, self.kd, self.effort_limit = p['kp'], p['kd'], p['effort_limit']
-        self.gravity: Joint6Plant | None = None
-        if p['gravity_compensation']:
-            theta: Joint6Params = load_joint6_params(p['model_file'] or None)
-            self.gravity = Joint6Plant(theta)
+        gravity = Joint6Plant(load_joint6_params(p['model_file'] or None)) if p['gravity_compensation'] else None
+        self.law = PdController(p['kp'], p['kd'], p['effort_limit'], gravity)
         if p['reference.type'] == 'sine':
             self.reference = SineReference(p['reference.amplitude'], p['reference.omega'], p['reference.offset'])
         else:
@@ -62,13 +60,13 @@ class PdNode(StoppableNode):
         self.command.layout.dim = [MultiArrayDimension(label=self.joint, size=1, stride=1)]
         self.publisher = self.create_publisher(Float64MultiArray, '/effort_controller/commands', CONTROL_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
-        self.get_logger().info(f'PD on {self.joint}: kp={self.kp:g} kd={self.kd:g} '
-                               f'gravity={"on" if self.gravity else "off"} reference={p["reference.type"]}')
+        self.get_logger().info(f'PD on {self.joint}: kp={self.law.kp:g} kd={self.law.kd:g} '
+                               f'gravity={"on" if gravity else "off"} reference={p["reference.type"]}')
 
     def _on_parameter_change(self, changes: dict[str, Any]) -> None:
-        self.kp = changes.get('kp', self.kp)
-        self.kd = changes.get('kd', self.kd)
-        self.effort_limit = changes.get('effort_limit', self.effort_limit)
+        law = self.law
+        self.law = PdController(changes.get('kp', law.kp), changes.get('kd', law.kd),
+                                changes.get('effort_limit', law.effort_limit), law.gravity)
 
     def _on_state(self, msg: JointState) -> None:
         if self.index is None or self.index >= len(msg.name) or msg.name[self.index] != self.joint:
@@ -86,11 +84,7 @@ class PdNode(StoppableNode):
             return
         t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         q_d, qd_d, _ = self.reference(t)
-        u = self.kp * (q_d - q) + self.kd * (qd_d - qd)
-        if self.gravity is not None:
-            u += self.gravity.gravity(q) / self.gravity.params.ku
-        limit = self.effort_limit
-        self.command.data = [limit if u > limit else (-limit if u < -limit else u)]
+        self.command.data = [self.law.torque(q, qd, q_d, qd_d)]
         self.publisher.publish(self.command)
 
     def close(self) -> None:

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from irb_model.control import clamp
 from irb_model.integrator import Plant, rk4_step
 from irb_model.joint6 import CableTubeDisturbance, CableTubeOptions, Joint6Plant, StribeckFriction
 from irb_model.params import Joint6Params
@@ -92,8 +93,7 @@ class PlantSimulator:
         return self.steps * self.dt
 
     def saturate(self, torque: float) -> float:
-        limit = self.effort_limit
-        return limit if torque > limit else (-limit if torque < -limit else torque)
+        return clamp(torque, self.effort_limit)
 
     def step(self, torque: float) -> None:
         """Advance one dt with `torque` [N m] (finite) held constant (zero-order hold)."""

@@ -1,0 +1,136 @@
+"""Excitation references: the thesis's single sine and persistently exciting sums of sines, within limits.
+
+All are sums of sinusoids q_d(t) = offset + sum_k A_k sin(w_k t + phi_k), so position, velocity and
+acceleration have closed forms and scale together: fitting to position / velocity / acceleration limits is one
+scale factor. `fourier_excitation` is the periodic finite Fourier series of Swevers et al. (1997) with its
+coefficients chosen to minimise the condition number of the joint-6 regressor (eq. 3.11).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from irb_model.params import STANDARD_GRAVITY
+
+
+@dataclass(frozen=True)
+class MotionLimits:
+    """Bounds on |q_d - offset| [rad], |q_d'| [rad/s] and |q_d''| [rad/s^2]."""
+
+    position: float
+    velocity: float
+    acceleration: float
+
+    def __post_init__(self) -> None:
+        for name in ('position', 'velocity', 'acceleration'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f'{name} limit must be finite and > 0, got {value!r}')
+
+    @classmethod
+    def of_sine(cls, amplitude: float, omega: float) -> MotionLimits:
+        """The envelope of a sin(w t): the limits a single-sine experiment uses (a, a w, a w^2)."""
+        return cls(amplitude, amplitude * omega, amplitude * omega**2)
+
+
+@dataclass(frozen=True)
+class SumOfSines:
+    """q_d(t) = offset + sum_k amplitudes[k] sin(omegas[k] t + phases[k]); omegas in rad/s."""
+
+    amplitudes: tuple[float, ...]
+    omegas: tuple[float, ...]
+    phases: tuple[float, ...]
+    offset: float = 0.0
+
+    def sample(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_d, q_d', q_d'') at times t [s], vectorised."""
+        t = np.asarray(t, dtype=float)
+        a = np.asarray(self.amplitudes)[:, None]
+        w = np.asarray(self.omegas)[:, None]
+        angle = w * t.reshape(1, -1) + np.asarray(self.phases)[:, None]
+        s, c = np.sin(angle), np.cos(angle)
+        q = self.offset + (a * s).sum(axis=0)
+        qd = (a * w * c).sum(axis=0)
+        qdd = -(a * w * w * s).sum(axis=0)
+        shape = t.shape
+        return q.reshape(shape), qd.reshape(shape), qdd.reshape(shape)
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        q, qd, qdd = self.sample(t)
+        return float(q), float(qd), float(qdd)
+
+    @property
+    def period(self) -> float:
+        """Common period [s] when the omegas are integer multiples of the smallest."""
+        return 2 * math.pi / min(self.omegas)
+
+    def peaks(self) -> tuple[float, float, float]:
+        """max |q_d - offset|, |q_d'|, |q_d''| over one period (sampled densely)."""
+        t = np.linspace(0.0, self.period, 20_000, endpoint=False)
+        q, qd, qdd = self.sample(t)
+        return float(np.max(np.abs(q - self.offset))), float(np.max(np.abs(qd))), float(np.max(np.abs(qdd)))
+
+    def scaled(self, factor: float) -> SumOfSines:
+        return SumOfSines(tuple(a * factor for a in self.amplitudes), self.omegas, self.phases, self.offset)
+
+    def fit_to(self, limits: MotionLimits) -> SumOfSines:
+        """The largest scaled copy that stays within `limits` (touching the tightest one)."""
+        peak_q, peak_qd, peak_qdd = self.peaks()
+        factor = min(limits.position / peak_q, limits.velocity / peak_qd, limits.acceleration / peak_qdd)
+        return self.scaled(factor)
+
+
+def single_sine(amplitude: float, omega: float, offset: float = 0.0) -> SumOfSines:
+    """The thesis's a sin(w t) (Table 3.8, eq. 3.20)."""
+    return SumOfSines((amplitude,), (omega,), (0.0,), offset)
+
+
+def multisine(base_omega: float, harmonics: int, limits: MotionLimits, offset: float = 0.0) -> SumOfSines:
+    """Equal-amplitude harmonics 1..harmonics of base_omega with Schroeder phases (low crest factor)."""
+    if harmonics < 1:
+        raise ValueError('a multisine needs at least one harmonic')
+    k = np.arange(1, harmonics + 1)
+    phases = -np.pi * k * (k - 1) / harmonics
+    return SumOfSines((1.0,) * harmonics, tuple(base_omega * k), tuple(phases), offset).fit_to(limits)
+
+
+def regressor_condition(excitation: SumOfSines, samples: int = 4000, g: float = STANDARD_GRAVITY) -> float:
+    """cond of the column-normalised joint-6 regressor [sign q', q', g sin q, g cos q, q''] over one period.
+
+    q'' stands in for the input column ku u; a design that makes this well conditioned can separate the five
+    parameters of eq. 3.11 from measurements.
+    """
+    t = np.linspace(0.0, excitation.period, samples, endpoint=False)
+    q, qd, qdd = excitation.sample(t)
+    columns = np.column_stack([np.sign(qd), qd, g * np.sin(q), g * np.cos(q), qdd])
+    norms = np.linalg.norm(columns, axis=0)
+    if np.any(norms == 0):
+        return math.inf
+    return float(np.linalg.cond(columns / norms))
+
+
+def fourier_excitation(base_omega: float, harmonics: int, limits: MotionLimits, offset: float = 0.0,
+                       trials: int = 200, seed: int = 0) -> SumOfSines:
+    """Finite Fourier series (Swevers 1997) q_d = offset + sum_l a_l/(l wf) sin(l wf t) - b_l/(l wf) cos(l wf t).
+
+    Random search (seeded, `trials` candidates) over the coefficients a_l, b_l for the lowest
+    `regressor_condition`; each candidate is scaled to `limits` first, so the comparison is fair.
+    """
+    if harmonics < 1:
+        raise ValueError('a Fourier excitation needs at least one harmonic')
+    rng = np.random.default_rng(seed)
+    omegas = tuple(base_omega * np.arange(1, harmonics + 1))
+    best: tuple[float, SumOfSines] | None = None
+    for _ in range(trials):
+        a, b = rng.standard_normal(harmonics), rng.standard_normal(harmonics)
+        amplitudes = np.hypot(a, b) / np.asarray(omegas)
+        phases = np.arctan2(-b, a)  # a sin x - b cos x = hypot(a, b) sin(x + atan2(-b, a))
+        candidate = SumOfSines(tuple(amplitudes), omegas, tuple(phases), offset).fit_to(limits)
+        condition = regressor_condition(candidate)
+        if best is None or condition < best[0]:
+            best = (condition, candidate)
+    assert best is not None
+    return best[1]

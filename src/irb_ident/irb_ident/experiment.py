@@ -1,0 +1,56 @@
+"""Offline excitation experiment: the plant tracks a reference under a baseline PD controller, no ROS graph.
+
+Sample k is taken exactly as sim_node + pd_node do it in lockstep: the measured state at t_k is answered by
+u_k = PD(state_k, reference(t_k)), which the plant holds over [t_k, t_k+1). The record follows JointState's
+convention: the effort stored with state k is the torque applied over the step that led to it, u_{k-1}
+(u_{-1} = 0).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from irb_model.control import PdController
+from irb_model.simulator import Joint6SimConfig, build_joint6_simulator
+
+Reference = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class ExcitationRecord:
+    """What a recording of the experiment holds: stamps t [s], measured q [rad], q' [rad/s], effort u [N m]
+    (JointState convention), and the reference q_d, q_d', q_d''."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    u: np.ndarray
+    q_ref: np.ndarray
+    qd_ref: np.ndarray
+    qdd_ref: np.ndarray
+
+
+def run_excitation(config: Joint6SimConfig, reference: Reference, duration: float, controller: PdController,
+                   progress: Callable[[float], None] | None = None) -> ExcitationRecord:
+    """Simulate `duration` s of closed-loop tracking; `progress(fraction)` is called about 20 times."""
+    sim = build_joint6_simulator(config)
+    steps = round(duration / config.dt)
+    t = np.arange(steps + 1) * config.dt
+    q_ref, qd_ref, qdd_ref = reference(t)
+    q = np.empty(steps + 1)
+    qd = np.empty(steps + 1)
+    u = np.empty(steps + 1)
+    q_ref_list, qd_ref_list = q_ref.tolist(), qd_ref.tolist()
+    report_every = max(1, steps // 20)
+    for k in range(steps + 1):
+        u[k] = sim.applied_effort
+        q[k], qd[k] = sim.measure()
+        if k == steps:
+            break
+        sim.step(controller.torque(q[k], qd[k], q_ref_list[k], qd_ref_list[k]))
+        if progress is not None and k % report_every == 0:
+            progress(k / steps)
+    return ExcitationRecord(t, q, qd, u, q_ref, qd_ref, qdd_ref)

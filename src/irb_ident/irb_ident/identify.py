@@ -1,0 +1,307 @@
+"""Least-squares identification of the joint-6 model on state-variable-filtered signals (thesis ch. 3).
+
+The regression is eq. 3.12-3.18: with F = lambda^2/(p^2 + 2 lambda p + lambda^2),
+    y = p^2 F q = phi^T theta,  phi = [-F sign(q'), -F q', -F g sin q, -F g cos q, F u],
+    theta = (k1, k2, k3, k4, ku).
+Eq. 3.16 prints xi_5 = +F g cos q; eq. 3.11 has -k4 g cos q, so the column must be -F g cos q for theta to be
+k4 (with the printed sign the estimate would be -k4). We implement the sign eq. 3.11 requires.
+
+Sample convention: a JointState record's effort at t_k is the torque applied over [t_(k-1), t_k) (see
+irb_ident.experiment); the regression pairs each state with the torque acting after it, u(t_k) = effort[k+1].
+
+theta2 (thesis §3.2: "an estimated model is created, using phi and u ... an alternative estimate") is read here
+as the instrumental-variable estimate of Söderström and Stoica (IDIM-IV): the model with theta1 is simulated
+on the measured torque from the measured initial state, the regressor rebuilt from the simulated, noise-free
+q and q' serves as instruments Z, and theta2 = (Z^T Phi)^-1 Z^T Y. Noise on the measured q, q' enters Phi but is
+uncorrelated with Z, so theta2 removes the noise bias of least squares that the thesis's conclusions name.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize
+import scipy.signal
+
+from irb_model.integrator import integrate
+from irb_model.joint6 import Joint6Plant
+from irb_model.params import PARAMETER_NAMES, STANDARD_GRAVITY, Joint6Params
+
+DEFAULT_LAMBDA = 20.0  # rad/s: the SVF pole, well above the motion (~1 rad/s) and below sensor noise
+CONDITION_POOR = 100.0  # cond of the column-normalised regressor above which estimates are fragile
+CONDITION_BAD = 1000.0  # ... above which the experiment is not persistently exciting for five parameters
+RELATIVE_STD_LIMIT = 0.10
+
+
+@dataclass(frozen=True)
+class JointSignals:
+    """One joint's samples: t [s], q [rad], q' [rad/s], u [N m] = torque acting over [t_k, t_k+1)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    u: np.ndarray
+
+    @property
+    def dt(self) -> float:
+        return float(np.median(np.diff(self.t)))
+
+    @classmethod
+    def from_record(cls, t: np.ndarray, q: np.ndarray, qd: np.ndarray, effort: np.ndarray,
+                    segment: tuple[int | None, int | None] = (None, None)) -> JointSignals:
+        """From a recording (JointState convention), after cutting samples N_start:N_stop (thesis §3.3.2)."""
+        start, stop = segment
+        t, q, qd, effort = (np.asarray(x, dtype=float)[start:stop] for x in (t, q, qd, effort))
+        if len(t) < 3:
+            raise ValueError(f'segment {start}:{stop} leaves {len(t)} samples; at least 3 are needed')
+        for name, x in (('t', t), ('q', q), ('qd', qd), ('u', effort)):
+            if not np.all(np.isfinite(x)):
+                raise ValueError(f'{name} contains NaN or inf samples')
+        steps = np.diff(t)
+        if np.any(steps <= 0):
+            raise ValueError('time stamps are not strictly increasing')
+        if np.max(np.abs(steps - np.median(steps))) > 0.01 * np.median(steps):
+            raise ValueError('samples are not evenly spaced (a gap in the recording?); pick a segment without it')
+        return cls(t[:-1], q[:-1], qd[:-1], effort[1:])
+
+
+def _svf(x: np.ndarray, lam: float, dt: float, second_derivative: bool, hold: str) -> np.ndarray:
+    """F x (or p^2 F x) by the exact discretisation of the continuous filter (`hold` = 'foh' or 'zoh')."""
+    numerator = [lam**2, 0.0, 0.0] if second_derivative else [lam**2]
+    b, a, _ = scipy.signal.cont2discrete((numerator, [1.0, 2 * lam, lam**2]), dt, method=hold)
+    return scipy.signal.lfilter(np.ravel(b), a, x)
+
+
+def regression(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STANDARD_GRAVITY,
+               q: np.ndarray | None = None, qd: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(Y, Phi) of eq. 3.12-3.18 (eq. 3.16 with the sign of eq. 3.11); `q`, `qd` override the regressor's
+    position and velocity (the instruments of theta2) while Y always comes from the measured position."""
+    dt = signals.dt
+    q = signals.q if q is None else q
+    qd = signals.qd if qd is None else qd
+    y = _svf(signals.q, lam, dt, second_derivative=True, hold='foh')
+    phi = np.column_stack([
+        -_svf(np.sign(qd), lam, dt, False, 'zoh'),
+        -_svf(qd, lam, dt, False, 'foh'),
+        -_svf(g * np.sin(q), lam, dt, False, 'foh'),
+        -_svf(g * np.cos(q), lam, dt, False, 'foh'),
+        _svf(signals.u, lam, dt, False, 'zoh'),
+    ])
+    return y, phi
+
+
+def simulate(theta: Joint6Params, signals: JointSignals) -> tuple[np.ndarray, np.ndarray]:
+    """q, q' of the eq. 3.11 model with theta, driven by the measured torque from the measured initial state."""
+    with np.errstate(over='ignore', invalid='ignore'):
+        try:
+            q, qd = integrate(Joint6Plant(theta), float(signals.q[0]), float(signals.qd[0]), signals.u[:-1],
+                              signals.dt)
+        except (OverflowError, ValueError):
+            return np.full_like(signals.q, np.nan), np.full_like(signals.q, np.nan)
+    return q, qd
+
+
+@dataclass
+class Verification:
+    """The verification simulation (thesis figures 3.9-3.12): errors of the simulated model vs measurement."""
+
+    q_sim: np.ndarray
+    qd_sim: np.ndarray
+    qdd_sim: np.ndarray
+    q_error: np.ndarray
+    qd_error: np.ndarray
+    qdd_error: np.ndarray
+    fit_percent: float
+
+
+def verify(theta: Joint6Params, signals: JointSignals, qdd_measured: np.ndarray) -> Verification:
+    q_sim, qd_sim = simulate(theta, signals)
+    plant = Joint6Plant(theta)
+    with np.errstate(over='ignore', invalid='ignore'):
+        qdd_sim = np.array([plant.acceleration(a, b, c) if math.isfinite(a + b) else math.nan
+                            for a, b, c in zip(q_sim.tolist(), qd_sim.tolist(), signals.u.tolist(), strict=True)])
+        q_error = signals.q - q_sim
+        spread = np.linalg.norm(signals.q - signals.q.mean())
+        fit = 100.0 * (1.0 - np.linalg.norm(q_error) / spread) if spread > 0 else math.nan
+    return Verification(q_sim, qd_sim, qdd_sim, q_error, signals.qd - qd_sim, qdd_measured - qdd_sim,
+                        float(fit) if np.isfinite(fit) else math.nan)
+
+
+def power_spectrum(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided power spectrum |X(f)|^2 / N of the mean-removed signal (thesis §2.9); frequencies in Hz."""
+    x = np.asarray(x, dtype=float) - np.mean(x)
+    spectrum = np.fft.rfft(x)
+    return np.fft.rfftfreq(len(x), dt), (np.abs(spectrum) ** 2) / len(x)
+
+
+def suggest_cutoff(qd: np.ndarray, dt: float, share: float = 0.99, factor: float = 10.0) -> float:
+    """A low-pass cutoff [Hz]: `factor` x the frequency below which `share` of the velocity's power lies
+    (the motion bandwidth), capped at 0.4 x the sampling rate (thesis §2.8; identification anchors)."""
+    freqs, power = power_spectrum(qd, dt)
+    cumulative = np.cumsum(power[1:]) / max(np.sum(power[1:]), np.finfo(float).tiny)
+    bandwidth = float(freqs[1:][np.searchsorted(cumulative, share)]) if len(cumulative) else 0.0
+    return min(factor * bandwidth, 0.4 / dt) if bandwidth > 0 else 0.4 / dt
+
+
+def zero_phase_lowpass(x: np.ndarray, cutoff: float, dt: float, order: int = 4) -> np.ndarray:
+    """Butterworth low-pass applied forward and backward (no phase lag)."""
+    sos = scipy.signal.butter(order, cutoff, fs=1.0 / dt, output='sos')
+    return scipy.signal.sosfiltfilt(sos, x)
+
+
+def filtered_derivative(x: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
+    """d/dt of the zero-phase low-passed signal (central differences)."""
+    return np.gradient(zero_phase_lowpass(x, cutoff, dt), dt)
+
+
+def residual_whiteness(residual: np.ndarray, lags: int = 20) -> float:
+    """Share of normalised autocorrelations at lags 1..`lags` inside the 95 % band +-1.96/sqrt(N); a white
+    residual gives about 0.95."""
+    e = residual - residual.mean()
+    denominator = float(e @ e)
+    if denominator == 0.0:
+        return 1.0
+    r = np.array([e[:-k] @ e[k:] / denominator for k in range(1, lags + 1)])
+    return float(np.mean(np.abs(r) <= 1.96 / math.sqrt(len(e))))
+
+
+@dataclass
+class Identification:
+    """All that `identify` found; `theta1` (LS, eq. 3.18), `theta2` (IV), `theta_bounded` (sign-constrained)."""
+
+    theta1: Joint6Params
+    theta2: Joint6Params | None
+    theta_bounded: Joint6Params | None
+    sigma2: float
+    sigma2_theta2: float | None
+    condition: float
+    condition_raw: float
+    std: dict[str, float]
+    n_samples: int
+    lam: float
+    cutoff_hz: float
+    whiteness: float
+    fit_percent: float
+    fit_percent_theta2: float | None
+    warnings: list[str] = field(default_factory=list)
+    signals: JointSignals | None = None
+    verification: Verification | None = None
+    verification_theta2: Verification | None = None
+
+    @property
+    def persistently_exciting(self) -> bool:
+        return self.condition < CONDITION_BAD
+
+    def as_json(self) -> dict:
+        def theta(p: Joint6Params | None) -> dict[str, float] | None:
+            return None if p is None else {name: getattr(p, name) for name in PARAMETER_NAMES}
+
+        return {
+            'theta1': theta(self.theta1), 'theta2': theta(self.theta2), 'theta_bounded': theta(self.theta_bounded),
+            'sigma2': self.sigma2, 'sigma2_theta2': self.sigma2_theta2, 'cond': self.condition,
+            'cond_raw': self.condition_raw, 'std': self.std, 'n_samples': self.n_samples, 'lambda': self.lam,
+            'cutoff_hz': self.cutoff_hz, 'residual_whiteness': self.whiteness, 'fit_percent': self.fit_percent,
+            'fit_percent_theta2': self.fit_percent_theta2, 'persistently_exciting': self.persistently_exciting,
+            'warnings': self.warnings,
+        }
+
+
+def _theta(vector: np.ndarray, g: float) -> Joint6Params:
+    return Joint6Params(*(float(v) for v in vector), g=g)
+
+
+def identify(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STANDARD_GRAVITY,
+             transient: float | None = None, with_theta2: bool = True, bounded: bool = True,
+             lowpass_hz: float | None = None, verification: bool = True,
+             progress: Callable[[str], None] | None = None) -> Identification:
+    """Identify theta of eq. 3.11 from one joint's signals.
+
+    `transient` [s] of filter start-up is dropped from the regression (default 10/lambda: the SVF starts at rest
+    while q does not). `lowpass_hz` pre-filters q, q' and u with a zero-phase Butterworth (thesis §2.8).
+    """
+    if not (math.isfinite(lam) and lam > 0):
+        raise ValueError(f'lambda must be finite and > 0, got {lam!r}')
+    say = progress or (lambda message: None)
+    dt = signals.dt
+    if lowpass_hz is not None:
+        if not 0 < lowpass_hz < 0.5 / dt:
+            raise ValueError(f'low-pass cutoff must be in (0, {0.5 / dt:g}) Hz, got {lowpass_hz!r}')
+        signals = JointSignals(signals.t, *(zero_phase_lowpass(x, lowpass_hz, dt)
+                                            for x in (signals.q, signals.qd, signals.u)))
+    skip = round((10.0 / lam if transient is None else transient) / dt)
+    d = len(PARAMETER_NAMES)
+    if len(signals.t) - skip <= 2 * d:
+        raise ValueError(f'{len(signals.t)} samples leave too few after the {skip}-sample filter transient')
+    say('building the state-variable-filtered regression (eq. 3.12-3.17)')
+    y, phi = regression(signals, lam, g)
+    y, phi = y[skip:], phi[skip:]
+    n = len(y)
+    say(f'least squares on {n} samples (eq. 3.18)')
+    vector, *_ = np.linalg.lstsq(phi, y, rcond=None)
+    residual = y - phi @ vector
+    sigma2 = float(residual @ residual / (n - d))  # eq. 3.19
+    norms = np.linalg.norm(phi, axis=0)
+    condition = float(np.linalg.cond(phi / np.where(norms > 0, norms, 1.0)))
+    condition_raw = float(np.linalg.cond(phi))
+    gram = phi.T @ phi
+    try:
+        covariance = sigma2 * np.linalg.inv(gram)
+        std = {name: float(math.sqrt(max(covariance[i, i], 0.0))) for i, name in enumerate(PARAMETER_NAMES)}
+    except np.linalg.LinAlgError:
+        std = {name: math.inf for name in PARAMETER_NAMES}
+    theta1 = _theta(vector, g)
+    warnings: list[str] = []
+    if condition > CONDITION_BAD:
+        warnings.append(f'regressor condition number {condition:.3g} > {CONDITION_BAD:g}: the experiment is not '
+                        'persistently exciting for the five parameters (a single sine rarely is); use a '
+                        'multisine or Fourier excitation')
+    elif condition > CONDITION_POOR:
+        warnings.append(f'regressor condition number {condition:.3g} > {CONDITION_POOR:g}: poorly exciting, '
+                        'estimates are sensitive to noise and disturbances')
+    for name in PARAMETER_NAMES:
+        value = getattr(theta1, name)
+        if std[name] > RELATIVE_STD_LIMIT * abs(value):
+            warnings.append(f'{name} = {value:.4g} +- {std[name]:.2g}: relative standard deviation above '
+                            f'{RELATIVE_STD_LIMIT:.0%}')
+    warnings += [f'theta1: {problem}' for problem in theta1.physical_problems()]
+
+    theta_bounded = None
+    if bounded:
+        lower = np.array([0.0, 0.0, -np.inf, -np.inf, 1e-9])
+        result = scipy.optimize.lsq_linear(phi, y, bounds=(lower, np.full(d, np.inf)))
+        theta_bounded = _theta(result.x, g)
+
+    theta2 = sigma2_theta2 = None
+    if with_theta2:
+        say('theta2: instruments from the model simulated with theta1 on the measured torque')
+        basis = theta1 if not theta1.physical_problems() else (theta_bounded or theta1)
+        q_sim, qd_sim = simulate(basis, signals)
+        if np.all(np.isfinite(q_sim)):
+            _, instruments = regression(signals, lam, g, q=q_sim, qd=qd_sim)
+            instruments = instruments[skip:]
+            try:
+                vector2 = np.linalg.solve(instruments.T @ phi, instruments.T @ y)
+                residual2 = y - phi @ vector2
+                sigma2_theta2 = float(residual2 @ residual2 / (n - d))
+                theta2 = _theta(vector2, g)
+                warnings += [f'theta2: {problem}' for problem in theta2.physical_problems()]
+            except np.linalg.LinAlgError:
+                warnings.append('theta2: the instrument matrix is singular; no IV estimate')
+        else:
+            warnings.append('theta2: the simulated model diverged on the measured torque; no IV estimate')
+
+    cutoff = suggest_cutoff(signals.qd, dt)
+    outcome = Identification(theta1, theta2, theta_bounded, sigma2, sigma2_theta2, condition, condition_raw, std,
+                             n, lam, cutoff, residual_whiteness(residual), math.nan, None, warnings, signals)
+    if verification:
+        say('verification simulations (thesis figures 3.9-3.12)')
+        qdd_measured = filtered_derivative(signals.qd, dt, cutoff)
+        outcome.verification = verify(theta1, signals, qdd_measured)
+        outcome.fit_percent = outcome.verification.fit_percent
+        if theta2 is not None:
+            outcome.verification_theta2 = verify(theta2, signals, qdd_measured)
+            outcome.fit_percent_theta2 = outcome.verification_theta2.fit_percent
+    return outcome
