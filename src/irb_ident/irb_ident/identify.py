@@ -84,7 +84,7 @@ def regression(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = ST
     qd = signals.qd if qd is None else qd
     y = _svf(signals.q, lam, dt, second_derivative=True, hold='foh')
     phi = np.column_stack([
-        -_svf(np.sign(qd), lam, dt, False, 'zoh'),
+        -_svf(np.sign(qd), lam, dt, False, 'foh'),
         -_svf(qd, lam, dt, False, 'foh'),
         -_svf(g * np.sin(q), lam, dt, False, 'foh'),
         -_svf(g * np.cos(q), lam, dt, False, 'foh'),
@@ -219,7 +219,8 @@ def identify(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STAN
              progress: Callable[[str], None] | None = None) -> Identification:
     """Identify theta of eq. 3.11 from one joint's signals.
 
-    `transient` [s] of filter start-up is dropped from the regression (default 10/lambda: the SVF starts at rest
+    `transient` [s] of filter start-up is dropped from the regression (default 20/lambda, where the start-up
+    term (1 + lambda t) exp(-lambda t) has fallen below 1e-7: the SVF starts at rest
     while q does not). `lowpass_hz` pre-filters q, q' and u with a zero-phase Butterworth (thesis §2.8).
     """
     if not (math.isfinite(lam) and lam > 0):
@@ -231,7 +232,7 @@ def identify(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STAN
             raise ValueError(f'low-pass cutoff must be in (0, {0.5 / dt:g}) Hz, got {lowpass_hz!r}')
         signals = JointSignals(signals.t, *(zero_phase_lowpass(x, lowpass_hz, dt)
                                             for x in (signals.q, signals.qd, signals.u)))
-    skip = round((10.0 / lam if transient is None else transient) / dt)
+    skip = round((20.0 / lam if transient is None else transient) / dt)
     d = len(PARAMETER_NAMES)
     if len(signals.t) - skip <= 2 * d:
         raise ValueError(f'{len(signals.t)} samples leave too few after the {skip}-sample filter transient')
