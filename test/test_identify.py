@@ -134,3 +134,18 @@ def test_spectrum_cutoff_and_zero_phase_filter() -> None:
     assert abs(math.atan2(clean @ c, clean @ s)) < 1e-4
     # White noise of std 0.1 over 500 Hz of bandwidth keeps about 5/500 of its power below a 5 Hz cutoff.
     assert np.std((smooth - x)[middle]) < 2 * 0.1 * math.sqrt(5.0 / 500.0)
+
+
+def test_online_rls_equals_batch_least_squares() -> None:
+    from irb_ident.rls import OnlineJoint6Identifier
+
+    signals = excite(TABLE_3_2, fourier_excitation(2 * math.pi / 5, 5, MotionLimits.of_sine(1.0, 2.0)), seed=4,
+                     duration=10.0, measurement=MeasurementOptions(1e-4, 1e-2, 0.0, 0.0, 0.5))
+    batch = identify(signals, with_theta2=False, bounded=False, verification=False)
+    online = OnlineJoint6Identifier(signals.dt)
+    for q, qd, u in zip(signals.q.tolist(), signals.qd.tolist(), signals.u.tolist(), strict=True):
+        online.update(q, qd, u)
+    # With forgetting 1 RLS minimises the same loss plus theta^T P0^-1 theta; P0 = 1e6 I makes that prior
+    # negligible next to Phi^T Phi (entries ~1e3-1e5 here): the estimates agree to about 1e-6 relative.
+    assert online.estimate.as_tuple() == pytest.approx(batch.theta1.as_tuple(), rel=1e-5, abs=1e-7)
+    assert online.covariance_trace < 1e-2

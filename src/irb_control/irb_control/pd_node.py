@@ -17,7 +17,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS
 from irb_common.runner import StoppableNode, run_node
-from irb_model import JOINT_NAMES, Joint6Plant, load_joint6_params
+from irb_model import JOINT_NAMES, PARAMETER_NAMES, Joint6Params, Joint6Plant, load_joint6_params
 from irb_model.control import PdController
 from irb_model.trajectories import HoldReference, SineReference
 
@@ -28,6 +28,14 @@ reference.offset + reference.amplitude sin(reference.omega t) (thesis eq. 3.20),
 JointState it answers (simulated time with sim_node). A command is computed on every JointState message, so the
 node works in the simulator's lockstep mode. States with a NaN/inf or without the joint are skipped (throttled
 warning); the output is clamped to +-effort_limit; a zero command is sent at shutdown."""
+
+def parameter_specs(theta: Joint6Params) -> list[ParamSpec]:
+    """The node's parameters; k1..ku default to model_file (thesis Table 3.2 unless given)."""
+    return [*SPECS, *(ParamSpec(name, getattr(theta, name), f'model parameter {name} (eq. 3.11) for gravity '
+                                'compensation; ident_node apply_to sets them', low=low, high=high, read_only=False)
+                      for name, low, high in (('k1', 0.0, 1e3), ('k2', 0.0, 1e3), ('k3', -1e3, 1e3),
+                                              ('k4', -1e3, 1e3), ('ku', 1e-6, 1e3)))]
+
 
 SPECS = [
     ParamSpec('joint', 'joint_6', 'joint to control', choices=JOINT_NAMES),
@@ -47,9 +55,12 @@ SPECS = [
 class PdNode(StoppableNode):
     def __init__(self) -> None:
         super().__init__('pd_node')
-        p = declare_parameters(self, SPECS, on_change=self._on_parameter_change)
+        model_file = declare_parameters(self, [s for s in SPECS if s.name == 'model_file'])['model_file']
+        p = declare_parameters(self, [s for s in parameter_specs(load_joint6_params(model_file or None))
+                                      if s.name != 'model_file'], on_change=self._on_parameter_change)
         self.joint: str = p['joint']
-        gravity = Joint6Plant(load_joint6_params(p['model_file'] or None)) if p['gravity_compensation'] else None
+        self.theta = Joint6Params(p['k1'], p['k2'], p['k3'], p['k4'], p['ku'])
+        gravity = Joint6Plant(self.theta) if p['gravity_compensation'] else None
         self.law = PdController(p['kp'], p['kd'], p['effort_limit'], gravity)
         if p['reference.type'] == 'sine':
             self.reference = SineReference(p['reference.amplitude'], p['reference.omega'], p['reference.offset'])
@@ -65,8 +76,10 @@ class PdNode(StoppableNode):
 
     def _on_parameter_change(self, changes: dict[str, Any]) -> None:
         law = self.law
+        self.theta = self.theta.replace(**{n: float(v) for n, v in changes.items() if n in PARAMETER_NAMES})
+        gravity = Joint6Plant(self.theta) if law.gravity is not None else None
         self.law = PdController(changes.get('kp', law.kp), changes.get('kd', law.kd),
-                                changes.get('effort_limit', law.effort_limit), law.gravity)
+                                changes.get('effort_limit', law.effort_limit), gravity)
 
     def _on_state(self, msg: JointState) -> None:
         if self.index is None or self.index >= len(msg.name) or msg.name[self.index] != self.joint:
@@ -95,7 +108,7 @@ class PdNode(StoppableNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(PdNode, 'irb_control', 'pd_node', SUMMARY, SPECS, argv)
+    return run_node(PdNode, 'irb_control', 'pd_node', SUMMARY, parameter_specs(load_joint6_params()), argv)
 
 
 if __name__ == '__main__':

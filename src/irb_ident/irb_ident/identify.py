@@ -68,11 +68,17 @@ class JointSignals:
         return cls(t[:-1], q[:-1], qd[:-1], effort[1:])
 
 
-def _svf(x: np.ndarray, lam: float, dt: float, second_derivative: bool, hold: str) -> np.ndarray:
-    """F x (or p^2 F x) by the exact discretisation of the continuous filter (`hold` = 'foh' or 'zoh')."""
+def svf_coefficients(lam: float, dt: float, second_derivative: bool, hold: str) -> tuple[np.ndarray, np.ndarray]:
+    """(b, a) of F = lambda^2/(p^2 + 2 lambda p + lambda^2) (or p^2 F) discretised exactly for a first-order
+    ('foh', smooth signals) or zero-order ('zoh', piecewise-constant torque) hold of the input."""
     numerator = [lam**2, 0.0, 0.0] if second_derivative else [lam**2]
     b, a, _ = scipy.signal.cont2discrete((numerator, [1.0, 2 * lam, lam**2]), dt, method=hold)
-    return scipy.signal.lfilter(np.ravel(b), a, x)
+    return np.ravel(b), np.asarray(a)
+
+
+def _svf(x: np.ndarray, lam: float, dt: float, second_derivative: bool, hold: str) -> np.ndarray:
+    """F x (or p^2 F x) of eq. 3.12-3.17 on a whole record."""
+    return scipy.signal.lfilter(*svf_coefficients(lam, dt, second_derivative, hold), x)
 
 
 def regression(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STANDARD_GRAVITY,

@@ -1,0 +1,210 @@
+"""ident_node: identification as a ROS 2 service (offline, from a bag) and online (recursive least squares)."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
+
+from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.qos import STREAM_QOS
+from irb_common.runner import StoppableNode, run_node
+from irb_ident.bags import BagError, latest_bag, read_joint_run
+from irb_ident.cli_identify import chosen_estimate
+from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify
+from irb_ident.rls import OnlineJoint6Identifier
+from irb_model import JOINT_NAMES
+from irb_model.params import PARAMETER_NAMES, Joint6Params
+
+SUMMARY = """\
+Identification of the joint-6 model (thesis eq. 3.11) as services.
+  ~/estimate (std_srvs/Trigger): offline identification of the bag `bag_path` (or the newest bag under
+      `bags_root`, i.e. the recorder's latest run), as irb-identify does; the response message is a readable
+      summary; the chosen estimate (`estimate`) is published on ~/estimate (Float64MultiArray, labels k1..ku).
+  ~/start, ~/stop, ~/reset (std_srvs/Trigger): online recursive least squares with forgetting factor
+      `forgetting_factor` on /joint_states; the estimate, its covariance trace and the sample count are
+      published on ~/online_estimate (labels k1..ku, covariance_trace, samples) and in /diagnostics.
+When `apply_to` names a node, each accepted estimate is pushed to its parameters k1..ku through
+/<apply_to>/set_parameters; unphysical estimates (k1 < 0, k2 < 0, ku <= 0) are not pushed unless `force_apply`."""
+
+SPECS = [
+    ParamSpec('bag_path', '', "bag directory for ~/estimate; '' = newest bag under bags_root", read_only=False),
+    ParamSpec('bags_root', 'bags', 'where recorder_node writes its runs'),
+    ParamSpec('joint', 'joint_6', 'joint to identify', choices=JOINT_NAMES),
+    ParamSpec('lambda', DEFAULT_LAMBDA, 'state-variable filter pole', 'rad/s', 0.1, 1000.0),
+    ParamSpec('estimate', 'theta2', 'estimate published and applied after ~/estimate',
+              choices=('theta2', 'theta1', 'bounded')),
+    ParamSpec('forgetting_factor', 1.0, 'RLS forgetting factor (1 = growing window)', '', 0.9, 1.0),
+    ParamSpec('publish_period', 0.1, 'period of ~/online_estimate', 's', 0.01, 10.0),
+    ParamSpec('apply_to', '', "node whose k1..ku parameters receive accepted estimates; '' = none",
+              read_only=False),
+    ParamSpec('force_apply', False, 'push estimates even when unphysical', read_only=False),
+]
+
+
+def labelled(values: list[float], labels: list[str]) -> Float64MultiArray:
+    msg = Float64MultiArray(data=[float(v) for v in values])
+    msg.layout.dim = [MultiArrayDimension(label=','.join(labels), size=len(values), stride=len(values))]
+    return msg
+
+
+class IdentNode(StoppableNode):
+    def __init__(self) -> None:
+        super().__init__('ident_node')
+        self.p = declare_parameters(self, SPECS, on_change=self.p_update)
+        self.estimate_pub = self.create_publisher(Float64MultiArray, '~/estimate', 10)
+        self.online_pub = self.create_publisher(Float64MultiArray, '~/online_estimate', 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_service(Trigger, '~/estimate', self._on_estimate)
+        self.create_service(Trigger, '~/start', self._on_start)
+        self.create_service(Trigger, '~/stop', self._on_stop)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_subscription(JointState, '/joint_states', self._on_state, STREAM_QOS)
+        self.create_timer(self.p['publish_period'], self._publish_online)
+        self.online: OnlineJoint6Identifier | None = None
+        self.running = False
+        self.previous: tuple[int, float, float] | None = None  # (stamp ns, q, q') awaiting its torque
+        self.dropped = 0
+        self.last_offline = ''
+        self.get_logger().info('ready: ~/estimate (offline), ~/start ~/stop ~/reset (online RLS)')
+
+    def p_update(self, changes: dict[str, Any]) -> None:
+        self.p.update(changes)
+
+    # -- offline ------------------------------------------------------------------------------------------------
+    def _bag(self) -> Path:
+        if self.p['bag_path']:
+            return Path(self.p['bag_path'])
+        return latest_bag(Path(self.p['bags_root']))
+
+    def _on_estimate(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        started = time.monotonic()
+        try:
+            bag = self._bag()
+            run = read_joint_run(bag, self.p['joint'])
+            result = identify(JointSignals.from_record(run.t, run.q, run.qd, run.u), lam=self.p['lambda'])
+        except (BagError, ValueError, OSError) as error:
+            response.success, response.message = False, f'identification failed: {error}'
+            self.get_logger().error(response.message)
+            return response
+        estimate, label = chosen_estimate(result, self.p['estimate'])
+        self.estimate_pub.publish(labelled(list(estimate.as_tuple()), list(PARAMETER_NAMES)))
+        values = ', '.join(f'{n} = {getattr(estimate, n):.6g}' for n in PARAMETER_NAMES)
+        verdict = 'persistently exciting' if result.persistently_exciting else 'NOT persistently exciting'
+        lines = [f'{bag}: {result.n_samples} samples, cond {result.condition:.3g} ({verdict}), '
+                 f'sigma^2 {result.sigma2:.3g}, fit {result.fit_percent:.1f} %', f'{label}: {values}']
+        lines += [f'warning: {w}' for w in result.warnings]
+        lines.append(self._apply(estimate))
+        response.success, response.message = True, '\n'.join(lines)
+        self.last_offline = lines[1]
+        self.get_logger().info(f'estimated in {time.monotonic() - started:.2f} s: {lines[1]}')
+        return response
+
+    def _apply(self, estimate: Joint6Params) -> str:
+        """Push k1..ku to `apply_to` through its set_parameters service (asynchronously)."""
+        target = self.p['apply_to'].strip('/')
+        if not target:
+            return 'not applied (apply_to is empty)'
+        problems = estimate.physical_problems()
+        if problems and not self.p['force_apply']:
+            return f'not applied to {target}: unphysical ({"; ".join(problems)}); set force_apply to override'
+        client = self.create_client(SetParameters, f'/{target}/set_parameters')
+        if not client.service_is_ready() and not client.wait_for_service(timeout_sec=2.0):
+            self.destroy_client(client)
+            return f'not applied: /{target}/set_parameters is not available'
+        request = SetParameters.Request(parameters=[
+            Parameter(name=n, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                   double_value=getattr(estimate, n))) for n in PARAMETER_NAMES])
+
+        def done(future) -> None:
+            results = future.result().results if future.result() else []
+            refused = [r.reason for r in results if not r.successful]
+            if refused:
+                self.get_logger().error(f'{target} refused the estimate: {"; ".join(refused)}')
+            else:
+                self.get_logger().info(f'applied the estimate to {target}')
+            self.destroy_client(client)
+
+        client.call_async(request).add_done_callback(done)
+        return f'applying to {target} (see the log for its answer)'
+
+    # -- online -------------------------------------------------------------------------------------------------
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.running = True
+        response.success, response.message = True, 'online identification running'
+        return response
+
+    def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.running = False
+        samples = self.online.samples if self.online else 0
+        response.success, response.message = True, f'online identification stopped after {samples} samples'
+        return response
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.online, self.previous, self.dropped = None, None, 0
+        response.success, response.message = True, 'online estimate reset'
+        return response
+
+    def _on_state(self, msg: JointState) -> None:
+        if not self.running:
+            return
+        joint = self.p['joint']
+        if joint not in msg.name:
+            return
+        i = msg.name.index(joint)
+        if i >= min(len(msg.position), len(msg.velocity), len(msg.effort)):
+            return
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        q, qd, effort = msg.position[i], msg.velocity[i], msg.effort[i]
+        if not all(math.isfinite(x) for x in (q, qd, effort)):
+            return
+        previous = self.previous
+        self.previous = (stamp, q, qd)
+        if previous is None or stamp <= previous[0]:
+            return  # first sample, or a repeated start-up state
+        dt = (stamp - previous[0]) * 1e-9
+        if self.online is None:
+            self.online = OnlineJoint6Identifier(dt, lam=self.p['lambda'], forgetting=self.p['forgetting_factor'])
+        elif abs(dt - self.online.dt) > 0.01 * self.online.dt:
+            self.dropped += 1  # a gap: the filters assume even sampling; the sample is skipped and counted
+            self.get_logger().warn(f'gap of {dt * 1e3:.2f} ms in /joint_states', throttle_duration_sec=1.0)
+            return
+        # The effort stamped at this sample is the torque that acted after the previous one.
+        self.online.update(previous[1], previous[2], effort)
+
+    def _publish_online(self) -> None:
+        if self.online is None:
+            return
+        estimate = self.online.estimate
+        self.online_pub.publish(labelled([*estimate.as_tuple(), self.online.covariance_trace, self.online.samples],
+                                         [*PARAMETER_NAMES, 'covariance_trace', 'samples']))
+        status = DiagnosticStatus(name='ident_node: online RLS', hardware_id='irb140_joint6')
+        status.level = DiagnosticStatus.WARN if estimate.physical_problems() else DiagnosticStatus.OK
+        status.message = '; '.join(estimate.physical_problems()) or ('running' if self.running else 'stopped')
+        status.values = [KeyValue(key=n, value=f'{getattr(estimate, n):.6g}') for n in PARAMETER_NAMES] + [
+            KeyValue(key='covariance_trace', value=f'{self.online.covariance_trace:.3g}'),
+            KeyValue(key='samples', value=str(self.online.samples)),
+            KeyValue(key='gaps', value=str(self.dropped))]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(array)
+
+    def close(self) -> None:
+        self._publish_online()
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(IdentNode, 'irb_ident', 'ident_node', SUMMARY, SPECS, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
