@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from irb_ident.bags import BagError, write_run_bag
-from irb_ident.excitation import MotionLimits, SumOfSines, fourier_excitation, multisine, single_sine
+from irb_ident.excitation import EXCITATIONS, SumOfSines, make_excitation
 from irb_ident.experiment import run_excitation
 from irb_model import PAYLOADS, CableTubeOptions, Joint6Plant, Joint6SimConfig, MeasurementOptions
 from irb_model.control import PdController
@@ -26,13 +26,8 @@ exciting and are scaled to the sine's envelope: |q| <= a, |q dot| <= a omega, |q
 
 
 def build_excitation(args: argparse.Namespace) -> SumOfSines:
-    limits = MotionLimits(args.amplitude, args.max_velocity or args.amplitude * args.omega,
-                          args.max_acceleration or args.amplitude * args.omega**2)
-    if args.excitation == 'sine':
-        return single_sine(args.amplitude, args.omega)
-    if args.excitation == 'multisine':
-        return multisine(args.base_omega, args.harmonics, limits)
-    return fourier_excitation(args.base_omega, args.harmonics, limits, seed=args.design_seed)
+    return make_excitation(args.excitation, args.amplitude, args.omega, args.base_omega, args.harmonics,
+                           args.max_velocity, args.max_acceleration, args.design_seed)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -40,7 +35,7 @@ def parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--params', type=Path, help='YAML with k1..ku (flat, or as irb-identify --out writes); '
                    'default thesis Table 3.2')
-    p.add_argument('--excitation', choices=('sine', 'multisine', 'fourier'), default='sine')
+    p.add_argument('--excitation', choices=EXCITATIONS, default='sine')
     p.add_argument('--amplitude', type=float, default=math.pi / 2, help='a [rad] (default pi/2)')
     p.add_argument('--omega', type=float, default=math.pi, help='omega of the sine [rad/s] (default pi)')
     p.add_argument('--base-omega', type=float, default=2 * math.pi / 5,

@@ -134,3 +134,21 @@ def fourier_excitation(base_omega: float, harmonics: int, limits: MotionLimits, 
             best = (condition, candidate)
     assert best is not None
     return best[1]
+
+
+EXCITATIONS = ('sine', 'multisine', 'fourier')
+
+
+def make_excitation(kind: str, amplitude: float, omega: float, base_omega: float = 2 * math.pi / 5,
+                    harmonics: int = 5, max_velocity: float | None = None, max_acceleration: float | None = None,
+                    design_seed: int = 0) -> SumOfSines:
+    """The excitation named `kind`: the sine a sin(omega t), or a multisine / Fourier series held to the sine's
+    envelope (|q| <= a, |q'| <= a omega, |q''| <= a omega^2) unless velocity / acceleration limits are given."""
+    if kind == 'sine':
+        return single_sine(amplitude, omega)
+    limits = MotionLimits(amplitude, max_velocity or amplitude * omega, max_acceleration or amplitude * omega**2)
+    if kind == 'multisine':
+        return multisine(base_omega, harmonics, limits)
+    if kind == 'fourier':
+        return fourier_excitation(base_omega, harmonics, limits, seed=design_seed)
+    raise ValueError(f'unknown excitation {kind!r}; choose one of {", ".join(EXCITATIONS)}')

@@ -1,0 +1,126 @@
+"""excitation_node: streams an excitation reference and, optionally, closes the baseline PD loop over DDS."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from builtin_interfaces.msg import Duration as DurationMsg
+from rclpy.duration import Duration
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.qos import CONTROL_QOS, STREAM_QOS
+from irb_common.runner import StoppableNode, run_node
+from irb_ident.excitation import EXCITATIONS, make_excitation
+from irb_model import JOINT_NAMES, Joint6Plant, load_joint6_params
+from irb_model.control import PdController
+
+SUMMARY = """\
+Answers every /joint_states message while running: publishes the excitation reference at the state's stamp
+(t counted from ~/start) on /excitation/reference (trajectory_msgs/JointTrajectory, one point with positions,
+velocities, accelerations for `joint`) and, with close_loop, the baseline PD (+ gravity) torque on
+/effort_controller/commands, so the simulator's lockstep mode works with it as the only controller. Before
+~/start (or after ~/stop or `duration`) it holds reference.offset; with close_loop it keeps answering.
+Excitations: 'sine' a sin(omega t) (thesis Table 3.8); 'multisine' and 'fourier' are persistently exciting and
+held to the sine's envelope (|q| <= a, |q dot| <= a omega, |q ddot| <= a omega^2). On shutdown it sends zero."""
+
+SPECS = [
+    ParamSpec('joint', 'joint_6', 'excited joint', choices=JOINT_NAMES),
+    ParamSpec('excitation', 'sine', 'reference type', choices=EXCITATIONS),
+    ParamSpec('amplitude', math.pi / 2, 'a', 'rad', 1e-4, 2 * math.pi),
+    ParamSpec('omega', math.pi, 'omega of the sine (sets the envelope of the others)', 'rad/s', 1e-3, 100.0),
+    ParamSpec('base_omega', 2 * math.pi / 5, 'fundamental of multisine / fourier', 'rad/s', 1e-3, 100.0),
+    ParamSpec('harmonics', 5, 'harmonics of multisine / fourier', '', 1, 50),
+    ParamSpec('offset', 0.0, 'centre of the motion (held when not running)', 'rad', -2 * math.pi, 2 * math.pi),
+    ParamSpec('duration', 0.0, 'stop the excitation after this long, 0 = until ~/stop', 's', 0.0, 1e6),
+    ParamSpec('autostart', False, 'start with the first state instead of waiting for ~/start'),
+    ParamSpec('close_loop', True, 'publish the PD torque on /effort_controller/commands'),
+    ParamSpec('kp', 400.0, 'PD proportional gain', 'N m/rad', 0.0, 1e5),
+    ParamSpec('kd', 40.0, 'PD derivative gain', 'N m s/rad', 0.0, 1e4),
+    ParamSpec('gravity_compensation', True, 'add the gravity torque of model_file to the PD'),
+    ParamSpec('model_file', '', "joint-6 parameters for gravity compensation; '' = thesis Table 3.2"),
+    ParamSpec('effort_limit', 150.0, 'output clamp', 'N m', 1e-3, 1e4),
+]
+
+
+class ExcitationNode(StoppableNode):
+    def __init__(self) -> None:
+        super().__init__('excitation_node')
+        p = declare_parameters(self, SPECS)
+        self.joint = p['joint']
+        self.excitation = make_excitation(p['excitation'], p['amplitude'], p['omega'], p['base_omega'],
+                                          p['harmonics'])
+        self.offset, self.duration = p['offset'], p['duration']
+        gravity = Joint6Plant(load_joint6_params(p['model_file'] or None)) if p['gravity_compensation'] else None
+        self.law = PdController(p['kp'], p['kd'], p['effort_limit'], gravity) if p['close_loop'] else None
+        self.start_requested = p['autostart']
+        self.start_stamp: int | None = None  # ns of the state at which the excitation began
+        self.reference_pub = self.create_publisher(JointTrajectory, '/excitation/reference', STREAM_QOS)
+        self.command_pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands', CONTROL_QOS)
+        self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
+        self.create_service(Trigger, '~/start', self._on_start)
+        self.create_service(Trigger, '~/stop', self._on_stop)
+        self.trajectory = JointTrajectory(joint_names=[self.joint])
+        self.point = JointTrajectoryPoint(time_from_start=DurationMsg())
+        self.command = Float64MultiArray()
+        peaks = self.excitation.peaks()
+        self.get_logger().info(f'{p["excitation"]} excitation on {self.joint}: peaks |q| {peaks[0]:.3f} rad, '
+                               f'|q dot| {peaks[1]:.3f} rad/s, |q ddot| {peaks[2]:.3f} rad/s^2; '
+                               f'{"closing the PD loop" if self.law else "reference only"}')
+
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.start_requested, self.start_stamp = True, None
+        response.success, response.message = True, 'excitation starts with the next state'
+        return response
+
+    def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.start_requested, self.start_stamp = False, None
+        response.success, response.message = True, f'excitation stopped; holding {self.offset:g} rad'
+        return response
+
+    def _on_state(self, msg: JointState) -> None:
+        if self.joint not in msg.name:
+            return
+        i = msg.name.index(self.joint)
+        if i >= min(len(msg.position), len(msg.velocity)):
+            return
+        q, qd = msg.position[i], msg.velocity[i]
+        if not (math.isfinite(q) and math.isfinite(qd)):
+            self.get_logger().warn('non-finite state; no command', throttle_duration_sec=1.0)
+            return
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self.start_requested and self.start_stamp is None:
+            self.start_stamp = stamp
+        reference = (self.offset, 0.0, 0.0)
+        if self.start_stamp is not None:
+            t = (stamp - self.start_stamp) * 1e-9
+            if self.duration > 0 and t > self.duration:
+                self.start_requested, self.start_stamp = False, None
+                self.get_logger().info(f'excitation finished after {self.duration:g} s')
+            else:
+                reference = self.excitation(t)
+        self.point.positions, self.point.velocities, self.point.accelerations = ([x] for x in reference)
+        self.trajectory.header.stamp = msg.header.stamp
+        self.trajectory.points = [self.point]
+        self.reference_pub.publish(self.trajectory)
+        if self.law is not None:
+            self.command.data = [self.law.torque(q, qd, reference[0], reference[1])]
+            self.command_pub.publish(self.command)
+
+    def close(self) -> None:
+        if self.law is not None:
+            self.command.data = [0.0]
+            self.command_pub.publish(self.command)
+            self.command_pub.wait_for_all_acked(Duration(seconds=1.0))
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(ExcitationNode, 'irb_ident', 'excitation_node', SUMMARY, SPECS, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

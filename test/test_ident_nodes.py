@@ -1,0 +1,156 @@
+"""irb-excite / irb-identify end to end, and ident_node + excitation_node over DDS in separate processes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from irb_ident.identify import JointSignals, identify
+from irb_model.params import PARAMETER_NAMES, load_joint6_params
+
+BIN = Path(sys.executable).parent
+TABLE_3_2 = load_joint6_params()
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([str(BIN / args[0]), *args[1:]], capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope='module')
+def fourier_bag(tmp_path_factory) -> Path:
+    bag = tmp_path_factory.mktemp('bags') / 'fourier'
+    result = run_cli('irb-excite', '--excitation', 'fourier', '--duration', '20', '--seed', '5', '--cable',
+                     '--position-noise', '1e-4', '--velocity-noise', '1e-2', '--out', str(bag))
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == str(bag)
+    return bag
+
+
+def test_cli_replicates_the_thesis_two_command_workflow(tmp_path) -> None:
+    bag = tmp_path / 'sine'
+    assert run_cli('irb-excite', '--duration', '20', '--seed', '1', '--out', str(bag)).returncode == 0
+    out = tmp_path / 'params.yaml'
+    result = run_cli('irb-identify', str(bag), '--json', '--out', str(out), '--report', str(tmp_path / 'report'))
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    for key in ('theta1', 'theta2', 'sigma2', 'cond', 'std', 'n_samples', 'warnings'):
+        assert key in report
+    for name in PARAMETER_NAMES:  # noise-free thesis sine: within the thesis's 0.25 %
+        assert report['theta2'][name] == pytest.approx(getattr(TABLE_3_2, name), rel=0.25e-2)
+    assert load_joint6_params(out).as_tuple() == pytest.approx(tuple(report['theta2'][n] for n in PARAMETER_NAMES))
+    assert {p.name for p in (tmp_path / 'report').iterdir()} >= {
+        'spectrum.png', 'verification_theta1.png', 'verification_theta2.png', 'friction_gravity.png', 'summary.md'}
+    table = run_cli('irb-identify', str(bag), '--segment', '1000:15000')
+    assert table.returncode == 0 and 'persistently exciting' in table.stdout and 'theta1' in table.stdout
+
+
+@pytest.mark.parametrize('make_bad', [
+    lambda d: d / 'missing',
+    lambda d: (d / 'empty').mkdir() or d / 'empty',
+    lambda d: ((d / 'junk').mkdir(), (d / 'junk' / 'metadata.yaml').write_text('rosbag2_bagfile_information: [')
+               )[0] or d / 'junk',
+], ids=['missing', 'empty-dir', 'corrupt-metadata'])
+def test_cli_errors_are_one_line(tmp_path, make_bad) -> None:
+    result = run_cli('irb-identify', str(make_bad(tmp_path)))
+    assert result.returncode == 2
+    assert 'Traceback' not in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert run_cli('irb-excite', '--duration', '-1').returncode == 2
+
+
+def _call(node, executor, service: str, timeout: float = 60.0) -> Trigger.Response:
+    client = node.create_client(Trigger, service)
+    assert client.wait_for_service(timeout_sec=20.0), f'{service} not available'
+    future = client.call_async(Trigger.Request())
+    deadline = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    assert future.done(), f'{service} did not answer'
+    return future.result()
+
+
+def test_estimate_service_matches_the_cli_and_applies(launch, ros_context: Context, fourier_bag) -> None:
+    cli = json.loads(run_cli('irb-identify', str(fourier_bag), '--json').stdout)
+    controller = launch('pd_node', {'gravity_compensation': True})
+    ident = launch('ident_node', {'bag_path': str(fourier_bag), 'apply_to': 'pd_node'})
+    node = rclpy.create_node('test_client', context=ros_context)
+    executor = EventsExecutor(context=ros_context)
+    executor.add_node(node)
+    published: list[list[float]] = []
+    node.create_subscription(Float64MultiArray, '/ident_node/estimate', lambda m: published.append(list(m.data)), 10)
+    try:
+        response = _call(node, executor, '/ident_node/estimate')
+        assert response.success, response.message
+        deadline = time.monotonic() + 10
+        while not published and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert published and published[-1] == pytest.approx([cli['theta2'][n] for n in PARAMETER_NAMES], rel=1e-12)
+        assert 'applying to pd_node' in response.message
+        assert ident.wait_for_output('applied the estimate to pd_node', timeout=10), ident.output()
+        values = _get_parameters(node, executor, 'pd_node', list(PARAMETER_NAMES))
+        assert values == pytest.approx([cli['theta2'][n] for n in PARAMETER_NAMES], rel=1e-12)
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+    controller.stop()
+
+
+def _get_parameters(node, executor, target: str, names: list[str]) -> list[float]:
+    from rcl_interfaces.srv import GetParameters
+
+    client = node.create_client(GetParameters, f'/{target}/get_parameters')
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(GetParameters.Request(names=names))
+    while not future.done():
+        executor.spin_once(timeout_sec=0.05)
+    return [value.double_value for value in future.result().values]
+
+
+def test_online_rls_over_dds_converges_to_the_offline_estimate(launch, ros_context: Context, tmp_path) -> None:
+    log = tmp_path / 'run.npz'
+    sim = launch('sim_node', {'mode': 'lockstep', 'duration': 12.0, 'seed': 2, 'trajectory_log': str(log),
+                              'noise.position_std': 1e-4, 'noise.velocity_std': 1e-2, 'lockstep_stall_timeout': 5.0})
+    ident = launch('ident_node', {'publish_period': 0.05})
+    node = rclpy.create_node('test_client', context=ros_context)
+    executor = EventsExecutor(context=ros_context)
+    executor.add_node(node)
+    online: list[list[float]] = []
+    node.create_subscription(Float64MultiArray, '/ident_node/online_estimate', lambda m: online.append(list(m.data)),
+                             10)
+    try:
+        assert _call(node, executor, '/ident_node/start').success
+        excitation = launch('excitation_node', {'excitation': 'fourier', 'autostart': True})
+        assert sim.wait(timeout=180) == 0, sim.output()
+        deadline = time.monotonic() + 5
+        count = len(online)
+        while time.monotonic() < deadline and len(online) < count + 3:
+            executor.spin_once(timeout_sec=0.05)
+        stopped = _call(node, executor, '/ident_node/stop')
+        assert stopped.success
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+    excitation.stop()
+    assert 'lockstep stalls 0' in sim.output()
+    with np.load(log) as data:
+        signals = JointSignals.from_record(data['t'], data['q_measured'], data['qd_measured'], data['effort'])
+    offline = identify(signals, with_theta2=False, bounded=False, verification=False)
+    estimate = online[-1]
+    samples = estimate[6]
+    # ident_node sees the same samples (the sim's first state is repeated during the handshake and is skipped),
+    # so recursive and batch least squares agree up to the RLS prior (relative ~1e-5, see test_identify).
+    assert samples == len(signals.t)
+    # Recursive least squares with forgetting 1 is batch least squares plus the prior theta^T P0^-1 theta
+    # (P0 = 1e6 I), negligible next to Phi^T Phi: agreement to about 1e-5 relative (test_identify), so 1e-4.
+    assert estimate[:5] == pytest.approx(list(offline.theta1.as_tuple()), rel=1e-4, abs=1e-6)
+    assert 'gap' not in ident.output()
