@@ -1,8 +1,10 @@
-"""make bench: speed of the simulator, measured side by side in one run and printed as ratios.
+"""make bench: speed of the simulator and of identification, measured side by side in one run, as ratios.
 
 1. The plant integrator alone (irb_model.PlantSimulator, RK4 at 1 kHz) as a multiple of real time.
-2. Lockstep simulation over DDS (sim_node + pd_node in separate processes) as a multiple of real time,
-   next to the middleware floor: a bare ping-pong of the same messages between two processes.
+2. Lockstep simulation over DDS (sim_node + pd_node, two processes or composed in one) as a multiple of real
+   time, next to the middleware floor: a bare ping-pong of the same messages.
+3. Identification of a 100 s, 1 kHz bag end to end (read, regression, theta1, theta2, bounded LS,
+   verification) against the floor of reading that bag plus one numpy least-squares solve on its regressor.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from irb_common.processes import NodeProcess
@@ -24,6 +27,7 @@ from irb_model import CableTubeOptions, Joint6SimConfig, MeasurementOptions, bui
 
 PLANT_TARGET = 200.0
 LOCKSTEP_TARGET = 10.0
+IDENTIFICATION_TARGET = 3.0
 
 
 def bench_plant(steps: int) -> list[tuple[str, float]]:
@@ -101,6 +105,38 @@ def bench_floor(round_trips: int, domain_id: int) -> float:
     return float(match.group(1))
 
 
+def bench_identification(duration: float, repeats: int = 3) -> tuple[float, float, float]:
+    """(end-to-end s, floor s, ratio), each the best of `repeats`."""
+    from irb_ident.bags import read_joint_run
+    from irb_ident.cli_excite import main as excite
+    from irb_ident.identify import JointSignals, identify, regression
+
+    bag = Path(tempfile.mkdtemp(prefix='irb-bench-')) / 'fourier-100s'
+    with open(os.devnull, 'w') as sink:
+        stdout, stderr = sys.stdout, sys.stderr
+        sys.stdout = sys.stderr = sink
+        try:
+            code = excite(['--excitation', 'fourier', '--duration', str(duration), '--seed', '1', '--cable',
+                           '--position-noise', '1e-4', '--velocity-noise', '1e-2', '--out', str(bag)])
+        finally:
+            sys.stdout, sys.stderr = stdout, stderr
+    if code != 0:
+        raise RuntimeError('irb-excite failed in the benchmark')
+    end_to_end, floor = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run = read_joint_run(bag)
+        identify(JointSignals.from_record(run.t, run.q, run.qd, run.u))
+        end_to_end.append(time.perf_counter() - start)
+        signals = JointSignals.from_record(run.t, run.q, run.qd, run.u)
+        y, phi = regression(signals)
+        start = time.perf_counter()
+        run = read_joint_run(bag)
+        np.linalg.lstsq(phi, y, rcond=None)
+        floor.append(time.perf_counter() - start)
+    return min(end_to_end), min(floor), min(end_to_end) / min(floor)
+
+
 def _env(domain_id: int) -> dict[str, str]:
     return {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
 
@@ -110,6 +146,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--plant-steps', type=int, default=200_000, help='RK4 steps per plant benchmark')
     parser.add_argument('--lockstep-duration', type=float, default=10.0, help='simulated seconds per DDS run [s]')
     parser.add_argument('--domain-id', type=int, default=97, help='ROS_DOMAIN_ID for the DDS benchmarks')
+    parser.add_argument('--identification-duration', type=float, default=100.0,
+                        help='length of the identified bag [s] (default 100)')
     args = parser.parse_args(argv)
 
     print('Benchmark (2-core machine; ratios measured side by side in this run)\n')
@@ -130,6 +168,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f'{label:<52}{lockstep[key]:>20.2f}{LOCKSTEP_TARGET:>9.0f}x  {ok}')
     print(f'{"reference: bare DDS ping-pong, 2 processes":<52}{floor:>20.2f}')
     print(f'{"reference: bare DDS ping-pong, 1 process":<52}{floor_one:>20.2f}')
+    print('  running identification of a 100 s bag ...', file=sys.stderr, flush=True)
+    total, floor_time, ratio = bench_identification(args.identification_duration)
+    ok = 'ok' if ratio <= IDENTIFICATION_TARGET else 'MISSED'
+    print(f'\n{"case":<52}{"seconds":>20}{"target":>10}')
+    print(f'{"identification, 100 s at 1 kHz, end to end":<52}{total:>20.3f}')
+    print(f'{"floor: read the bag + one lstsq on its regressor":<52}{floor_time:>20.3f}')
+    print(f'{"ratio end to end / floor":<52}{ratio:>20.2f}{IDENTIFICATION_TARGET:>9.0f}x  {ok}')
     print(f'\nlockstep / ping-pong with /clock on: {lockstep[False, True] / floor:.2f} (2 processes), '
           f'{lockstep[True, True] / floor_one:.2f} (1 process). Each lockstep step is one state/command round '
           'trip over the middleware, so the ping-pong rate bounds it.')

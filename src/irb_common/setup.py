@@ -27,6 +27,7 @@ setup(
     entry_points={
         'console_scripts': [
             'irb_compose = irb_common.compose:main',
+            'irb_trigger = irb_common.trigger:main',
         ],
     },
 )
