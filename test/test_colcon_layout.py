@@ -72,7 +72,8 @@ def test_every_executable_resolves_like_ros2_run_and_answers_help(install: Path)
             assert result.returncode == 0, result.stderr
             assert f'ros2 run {package} {executable}' in result.stdout
             found[executable] = package
-    assert found == {'sim_node': 'irb_sim', 'pd_node': 'irb_control', 'irb_compose': 'irb_common'}
+    assert found == {'sim_node': 'irb_sim', 'pd_node': 'irb_control', 'irb_compose': 'irb_common',
+                     'irb-bag': 'irb_ident', 'recorder_node': 'irb_ident'}
     # Parameter files travel with the packages.
     assert (install / 'irb_model' / 'share' / 'irb_model' / 'config' / 'irb140_joint6_table3_2.yaml').is_file()
     assert (install / 'irb_sim' / 'share' / 'irb_sim' / 'config' / 'sim_node.yaml').is_file()

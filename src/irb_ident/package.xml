@@ -8,8 +8,18 @@
   <license>Apache-2.0</license>
 
   <exec_depend>irb_model</exec_depend>
+  <exec_depend>irb_common</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- pip dependencies (no rosdep keys; pinned in requirements.txt / constraints.txt): rosbags (bag writing and
+       reading), mcap and mcap-ros2-support (crash recovery, independent reader in the tests). -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -26,6 +26,8 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'irb-bag = irb_ident.bag_cli:main',
+            'recorder_node = irb_ident.recorder_node:main',
         ],
     },
 )

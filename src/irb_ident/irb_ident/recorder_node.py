@@ -1,0 +1,263 @@
+"""recorder_node: records topics into rosbag2 MCAP bags, one timestamped bag directory per run.
+
+Subscriptions are raw (the CDR bytes as received are written, never re-serialized: see the shared notes),
+reliable with a deep queue. Runs start and stop with the std_srvs/Trigger services ~/start and ~/stop, or with
+`autostart` and `duration`. The bag is flushed to disk every `flush_period` s, so kill -9 loses at most that
+much (irb_ident.bags); a clean stop or shutdown closes the bag (MCAP summary, metadata.yaml).
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.runner import StoppableNode, run_node
+from irb_ident.bags import DEFAULT_FLUSH_PERIOD, TOPICS, TYPESTORE, BagError, BagWriter
+
+HOUSEKEEPING_PERIOD = 0.05  # s of wall time: flushes of a stream that has stopped, the duration check
+
+_TOPIC_LINES = '\n'.join(f'  {topic} ({msgtype})' for topic, msgtype in TOPICS.items())
+SUMMARY = f"""\
+Records topics into rosbag2 bags (metadata.yaml version 9, MCAP storage): one directory
+ROOT/rosbag2_YYYY_MM_DD-HH_MM_SS per run. Default topics:
+{_TOPIC_LINES}
+
+Services (std_srvs/Trigger): ~/start begins a run in a new bag directory, ~/stop closes it (MCAP summary and
+metadata.yaml written); both answer with the bag path. With autostart a run begins at start-up; with
+duration > 0 every run stops after that long (node clock), and an autostarted timed run ends the node.
+
+Log time of a message = the node clock when it arrived (use_sim_time:=true for simulated time); messages are
+written as the raw CDR bytes received. Subscriptions are reliable, keep last queue_depth, volatile (they match
+the reliable publishers of sim_node and ros2_control). Crash safety: the bag is flushed to disk every
+flush_period s of wall time, so kill -9 loses at most the last flush_period of data (measured: at most
+0.25 s at 1 kHz); `irb-bag recover DIR` rebuilds a readable bag from what is on disk. /diagnostics reports the
+state, the bag path, and per topic the messages recorded and the publishers seen."""
+
+
+def parameter_specs() -> list[ParamSpec]:
+    return [
+        ParamSpec('topics', list(TOPICS), 'topics to record'),
+        ParamSpec('types', [f'{topic}={msgtype}' for topic, msgtype in TOPICS.items()],
+                  'message type of each topic as TOPIC=TYPE (ROS 2 type names); add entries for other topics'),
+        ParamSpec('root', 'bags', 'directory holding one bag directory per run'),
+        ParamSpec('autostart', False, 'start a run at start-up (else on ~/start)'),
+        ParamSpec('duration', 0.0, 'stop each run after this long, 0 = until ~/stop or shutdown', 's', 0.0, 1e6),
+        ParamSpec('flush_period', DEFAULT_FLUSH_PERIOD, 'flush the bag to disk this often (wall time): the most '
+                  'data kill -9 can lose', 's', 0.01, 10.0),
+        ParamSpec('queue_depth', 1000, 'subscription queue per topic (messages)', '', 1, 100000),
+        ParamSpec('diagnostics_period', 1.0, 'period of /diagnostics', 's', 0.05, 60.0),
+    ]
+
+
+def _message_class(msgtype: str) -> Any:
+    """The rclpy message class of a ROS 2 type name like 'sensor_msgs/msg/JointState'."""
+    package, _, name = msgtype.rpartition('/')
+    try:
+        return getattr(importlib.import_module(package.replace('/', '.')), name)
+    except (ImportError, AttributeError, ValueError):
+        raise ValueError(f'message type {msgtype!r} is not available to rclpy') from None
+
+
+def _topic_types(topics: list[str], entries: list[str]) -> dict[str, str]:
+    """Each recorded topic's type from the TOPIC=TYPE entries; ValueError names what is wrong."""
+    types: dict[str, str] = {}
+    for entry in entries:
+        topic, separator, msgtype = entry.partition('=')
+        if not separator or not topic or not msgtype:
+            raise ValueError(f'types entry {entry!r} is not TOPIC=TYPE')
+        types[topic.strip()] = msgtype.strip()
+    if not topics or len(set(topics)) != len(topics):
+        raise ValueError(f'topics must list at least one topic, each once: {topics}')
+    missing = [topic for topic in topics if topic not in types]
+    if missing:
+        raise ValueError(f'no type for {", ".join(missing)}: add TOPIC=TYPE to parameter types')
+    for topic in topics:
+        if types[topic] not in TYPESTORE.types:
+            raise ValueError(f'{topic}: {types[topic]!r} is not a ROS 2 Jazzy message type')
+    return {topic: types[topic] for topic in topics}
+
+
+class RecorderNode(StoppableNode):
+    """Raw subscriptions feeding a BagWriter while a run is on."""
+
+    def __init__(self) -> None:
+        super().__init__('recorder_node')
+        p = declare_parameters(self, parameter_specs())
+        self.types = _topic_types(p['topics'], p['types'])
+        self.root = Path(p['root'])
+        self.duration: float = p['duration']
+        self.flush_period: float = p['flush_period']
+        self.autostart: bool = p['autostart']
+        qos = QoSProfile(depth=p['queue_depth'], history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        for topic, msgtype in self.types.items():
+            self.create_subscription(_message_class(msgtype), topic, functools.partial(self._on_message, topic),
+                                     qos, raw=True)
+        self.writer: BagWriter | None = None
+        self.run_start_ns = 0
+        self.runs = 0
+        self.last_bag = ''
+        self.error = ''
+        self.received = dict.fromkeys(self.types, 0)  # this run's messages per topic
+        self._received_at_last_report = dict(self.received)
+        self.create_service(Trigger, '~/start', self._on_start)
+        self.create_service(Trigger, '~/stop', self._on_stop)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(min(HOUSEKEEPING_PERIOD, self.flush_period), self._housekeeping, clock=steady)
+        self.create_timer(p['diagnostics_period'], self._publish_diagnostics, clock=steady)
+        self.get_logger().info(f'ready to record {", ".join(self.types)} under {self.root}/')
+        if self.autostart:
+            try:
+                self.start_run()
+            except BagError as error:  # start-up error: one line, exit code 2
+                raise ValueError(str(error)) from None
+
+    # -- runs ---------------------------------------------------------------------------------------------------
+    def _new_bag_path(self) -> Path:
+        name = time.strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+        path, suffix = self.root / name, 1
+        while path.exists():
+            suffix += 1
+            path = self.root / f'{name}_{suffix}'
+        return path
+
+    def start_run(self) -> Path:
+        """Open a new bag; BagError if it cannot be created."""
+        writer = BagWriter(self._new_bag_path(), self.flush_period).open()
+        try:
+            for topic, msgtype in self.types.items():
+                writer.add_topic(topic, msgtype)
+        except BagError:
+            writer.close()
+            raise
+        self.writer = writer
+        self.runs += 1
+        self.error = ''
+        self.last_bag = str(writer.path)
+        self.received = dict.fromkeys(self.types, 0)
+        self._received_at_last_report = dict(self.received)
+        self.run_start_ns = self.get_clock().now().nanoseconds
+        self.get_logger().info(f'recording {", ".join(self.types)} to {writer.path}')
+        return writer.path
+
+    def stop_run(self) -> str:
+        """Close the bag; returns what was recorded, as one line."""
+        writer, self.writer = self.writer, None
+        assert writer is not None
+        writer.close()
+        counts = ', '.join(f'{topic} {count}' for topic, count in writer.counts.items())
+        summary = f'{writer.path}: {sum(writer.counts.values())} messages ({counts})'
+        self.get_logger().info(f'stopped recording: {summary}')
+        return summary
+
+    def _fail(self, error: BagError) -> None:
+        """A bag that cannot be written ends the run (what was flushed stays on disk)."""
+        self.error = str(error)
+        self.get_logger().error(f'{error}; recording stopped')
+        writer, self.writer = self.writer, None
+        if writer is not None:
+            try:
+                writer.close()
+            except BagError as close_error:
+                self.get_logger().error(str(close_error))
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        self.received[topic] += 1
+        if self.writer is None:
+            return
+        try:
+            self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+        except BagError as error:
+            self._fail(error)
+
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self.writer is not None:
+            response.success, response.message = False, f'already recording to {self.writer.path}'
+            return response
+        try:
+            path = self.start_run()
+        except BagError as error:
+            response.success, response.message = False, str(error)
+        else:
+            response.success, response.message = True, f'recording to {path}'
+        return response
+
+    def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self.writer is None:
+            response.success, response.message = False, 'not recording' + (
+                f' (last bag {self.last_bag})' if self.last_bag else '')
+            return response
+        try:
+            response.success, response.message = True, f'stopped; {self.stop_run()}'
+        except BagError as error:
+            response.success, response.message = False, str(error)
+        return response
+
+    def _housekeeping(self) -> None:
+        if self.writer is None:
+            return
+        try:
+            self.writer.flush_if_due()
+        except BagError as error:
+            self._fail(error)
+            return
+        elapsed = (self.get_clock().now().nanoseconds - self.run_start_ns) * 1e-9
+        if self.duration > 0.0 and elapsed >= self.duration:
+            try:
+                self.stop_run()
+            except BagError as error:
+                self._fail(error)
+            if self.autostart and self.runs == 1:
+                self.finished = True
+
+    # -- diagnostics and exit -----------------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        recording = self.writer is not None
+        silent = [topic for topic, count in self.received.items() if count == self._received_at_last_report[topic]]
+        self._received_at_last_report = dict(self.received)
+        status = DiagnosticStatus(name='recorder_node: bag recorder', hardware_id='recorder')
+        if self.error:
+            status.level, status.message = DiagnosticStatus.ERROR, self.error
+        elif recording:
+            status.level = DiagnosticStatus.WARN if len(silent) == len(self.received) else DiagnosticStatus.OK
+            status.message = f'recording to {self.writer.path}' + (
+                f'; no messages on {", ".join(silent)}' if silent else '')
+        else:
+            status.level, status.message = DiagnosticStatus.OK, 'idle'
+        counts = self.writer.counts if recording else dict.fromkeys(self.types, 0)
+        values = {'state': 'recording' if recording else 'idle', 'bag': self.last_bag, 'runs': str(self.runs),
+                  'flush_period': f'{self.flush_period:g}',
+                  **{f'messages {topic}': str(count) for topic, count in counts.items()},
+                  **{f'publishers {topic}': str(self.count_publishers(topic)) for topic in self.types},
+                  'messages total': str(sum(counts.values()))}
+        status.values = [KeyValue(key=key, value=value) for key, value in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(array)
+
+    def close(self) -> None:
+        """A clean shutdown closes the open bag."""
+        if self.writer is not None:
+            try:
+                self.stop_run()
+            except BagError as error:
+                self.get_logger().error(str(error))
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(RecorderNode, 'irb_ident', 'recorder_node', SUMMARY, parameter_specs(), argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
