@@ -34,6 +34,7 @@ from irb_ident.bags import (
     bag_info,
     float64_array_cdr,
     joint_state_cdr,
+    latest_bag,
     read_joint_run,
     recover_bag,
     write_run_bag,
@@ -198,6 +199,16 @@ def test_damaged_record_length_ends_the_recovery(tmp_path) -> None:
     (bag / 'metadata.yaml').unlink()
     back = read_joint_run(recover_bag(bag))
     assert 0 < len(back) < len(run['t']) and np.array_equal(back.q, run['q'][:len(back)])
+
+
+def test_latest_bag_is_the_last_completed_one(tmp_path) -> None:
+    with pytest.raises(BagError, match='no complete bag'):
+        latest_bag(tmp_path)
+    run = synthetic_run(10)
+    first = write_run_bag(tmp_path / 'b-first', **run)
+    second = write_run_bag(tmp_path / 'a-second', **run)
+    (tmp_path / 'c-open').mkdir()  # a recording in progress has no metadata.yaml yet
+    assert latest_bag(tmp_path) == second and first != second
 
 
 def test_offline_speed_100k_samples(tmp_path) -> None:

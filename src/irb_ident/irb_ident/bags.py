@@ -382,6 +382,16 @@ def _bag_directory(path: str | Path) -> Path:
     return directory
 
 
+def latest_bag(root: str | Path) -> Path:
+    """The bag directory under `root` completed last (by its metadata.yaml); a recording still open (no
+    metadata.yaml yet) does not count."""
+    directory = Path(root)
+    completed = [meta for meta in directory.glob('*/metadata.yaml') if meta.is_file()] if directory.is_dir() else []
+    if not completed:
+        raise BagError(f'{directory}: no complete bag (a directory with metadata.yaml) yet')
+    return max(completed, key=lambda meta: (meta.stat().st_mtime_ns, meta.parent.name)).parent
+
+
 @contextmanager
 def _bag_errors(directory: Path) -> Iterator[None]:
     """Turn what rosbags raises on a damaged bag into a BagError."""
