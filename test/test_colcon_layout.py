@@ -70,10 +70,14 @@ def test_every_executable_resolves_like_ros2_run_and_answers_help(install: Path)
             path = ros2_run_resolve(package, executable, env['AMENT_PREFIX_PATH'])
             result = subprocess.run([str(path), '--help'], env=env, capture_output=True, text=True, timeout=60)
             assert result.returncode == 0, result.stderr
-            assert f'ros2 run {package} {executable}' in result.stdout
+            # Nodes print the ros2 run form; command-line tools at least name themselves in their usage.
+            expected = f'ros2 run {package} {executable}' if executable.endswith('_node') else executable
+            assert expected in result.stdout, result.stdout
             found[executable] = package
     assert found == {'sim_node': 'irb_sim', 'pd_node': 'irb_control', 'irb_compose': 'irb_common',
-                     'irb-bag': 'irb_ident', 'recorder_node': 'irb_ident'}
+                     'irb_trigger': 'irb_common', 'irb-bag': 'irb_ident', 'recorder_node': 'irb_ident',
+                     'ident_node': 'irb_ident', 'excitation_node': 'irb_ident', 'irb-excite': 'irb_ident',
+                     'irb-identify': 'irb_ident'}
     # Parameter files travel with the packages.
     assert (install / 'irb_model' / 'share' / 'irb_model' / 'config' / 'irb140_joint6_table3_2.yaml').is_file()
     assert (install / 'irb_sim' / 'share' / 'irb_sim' / 'config' / 'sim_node.yaml').is_file()

@@ -64,7 +64,8 @@ def test_cli_replicates_the_thesis_two_command_workflow(tmp_path) -> None:
 def test_cli_errors_are_one_line(tmp_path, make_bad) -> None:
     result = run_cli('irb-identify', str(make_bad(tmp_path)))
     assert result.returncode == 2
-    assert 'Traceback' not in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    errors = [line for line in result.stderr.splitlines() if not line.startswith('  ')]  # not progress lines
+    assert 'Traceback' not in result.stderr and len(errors) == 1 and errors[0].startswith('irb-identify: ')
     assert run_cli('irb-excite', '--duration', '-1').returncode == 2
 
 

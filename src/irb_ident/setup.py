@@ -28,6 +28,10 @@ setup(
         'console_scripts': [
             'irb-bag = irb_ident.bag_cli:main',
             'recorder_node = irb_ident.recorder_node:main',
+            'ident_node = irb_ident.ident_node:main',
+            'excitation_node = irb_ident.excitation_node:main',
+            'irb-excite = irb_ident.cli_excite:main',
+            'irb-identify = irb_ident.cli_identify:main',
         ],
     },
 )

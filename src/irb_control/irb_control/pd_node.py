@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from irb_common.parameters import ParamSpec, declare_parameters
-from irb_common.qos import CONTROL_QOS
+from irb_common.qos import CONTROL_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_model import JOINT_NAMES, PARAMETER_NAMES, Joint6Params, Joint6Plant, load_joint6_params
 from irb_model.control import PdController
@@ -69,7 +69,7 @@ class PdNode(StoppableNode):
         self.index: int | None = None
         self.command = Float64MultiArray()
         self.command.layout.dim = [MultiArrayDimension(label=self.joint, size=1, stride=1)]
-        self.publisher = self.create_publisher(Float64MultiArray, '/effort_controller/commands', CONTROL_QOS)
+        self.publisher = self.create_publisher(Float64MultiArray, '/effort_controller/commands', STREAM_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
         self.get_logger().info(f'PD on {self.joint}: kp={self.law.kp:g} kd={self.law.kd:g} '
                                f'gravity={"on" if gravity else "off"} reference={p["reference.type"]}')

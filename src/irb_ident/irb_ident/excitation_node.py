@@ -60,7 +60,7 @@ class ExcitationNode(StoppableNode):
         self.start_requested = p['autostart']
         self.start_stamp: int | None = None  # ns of the state at which the excitation began
         self.reference_pub = self.create_publisher(JointTrajectory, '/excitation/reference', STREAM_QOS)
-        self.command_pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands', CONTROL_QOS)
+        self.command_pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands', STREAM_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)

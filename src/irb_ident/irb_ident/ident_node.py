@@ -8,13 +8,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
+from irb_common.diagnostics import OK, WARN, diagnostics_publisher, publish_status
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
@@ -63,7 +63,7 @@ class IdentNode(StoppableNode):
         self.p = declare_parameters(self, SPECS, on_change=self.p_update)
         self.estimate_pub = self.create_publisher(Float64MultiArray, '~/estimate', 10)
         self.online_pub = self.create_publisher(Float64MultiArray, '~/online_estimate', 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.diag_pub = diagnostics_publisher(self)
         self.create_service(Trigger, '~/estimate', self._on_estimate)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
@@ -187,16 +187,12 @@ class IdentNode(StoppableNode):
         estimate = self.online.estimate
         self.online_pub.publish(labelled([*estimate.as_tuple(), self.online.covariance_trace, self.online.samples],
                                          [*PARAMETER_NAMES, 'covariance_trace', 'samples']))
-        status = DiagnosticStatus(name='ident_node: online RLS', hardware_id='irb140_joint6')
-        status.level = DiagnosticStatus.WARN if estimate.physical_problems() else DiagnosticStatus.OK
-        status.message = '; '.join(estimate.physical_problems()) or ('running' if self.running else 'stopped')
-        status.values = [KeyValue(key=n, value=f'{getattr(estimate, n):.6g}') for n in PARAMETER_NAMES] + [
-            KeyValue(key='covariance_trace', value=f'{self.online.covariance_trace:.3g}'),
-            KeyValue(key='samples', value=str(self.online.samples)),
-            KeyValue(key='gaps', value=str(self.dropped))]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(array)
+        problems = estimate.physical_problems()
+        values = {**{n: f'{getattr(estimate, n):.6g}' for n in PARAMETER_NAMES},
+                  'covariance_trace': f'{self.online.covariance_trace:.3g}', 'samples': self.online.samples,
+                  'gaps': self.dropped}
+        publish_status(self, self.diag_pub, 'ident_node: online RLS', 'irb140_joint6', WARN if problems else OK,
+                       '; '.join(problems) or ('running' if self.running else 'stopped'), values)
 
     def close(self) -> None:
         self._publish_online()

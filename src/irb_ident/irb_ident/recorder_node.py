@@ -15,11 +15,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
+from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.runner import StoppableNode, run_node
 from irb_ident.bags import DEFAULT_FLUSH_PERIOD, TOPICS, TYPESTORE, BagError, BagWriter
@@ -112,7 +112,7 @@ class RecorderNode(StoppableNode):
         self._received_at_last_report = dict(self.received)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.diag_pub = diagnostics_publisher(self)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(HOUSEKEEPING_PERIOD, self.flush_period), self._housekeeping, clock=steady)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics, clock=steady)
@@ -226,25 +226,20 @@ class RecorderNode(StoppableNode):
         recording = self.writer is not None
         silent = [topic for topic, count in self.received.items() if count == self._received_at_last_report[topic]]
         self._received_at_last_report = dict(self.received)
-        status = DiagnosticStatus(name='recorder_node: bag recorder', hardware_id='recorder')
         if self.error:
-            status.level, status.message = DiagnosticStatus.ERROR, self.error
+            level, message = ERROR, self.error
         elif recording:
-            status.level = DiagnosticStatus.WARN if len(silent) == len(self.received) else DiagnosticStatus.OK
-            status.message = f'recording to {self.writer.path}' + (
-                f'; no messages on {", ".join(silent)}' if silent else '')
+            level = WARN if len(silent) == len(self.received) else OK
+            message = f'recording to {self.writer.path}' + (f'; no messages on {", ".join(silent)}' if silent else '')
         else:
-            status.level, status.message = DiagnosticStatus.OK, 'idle'
+            level, message = OK, 'idle'
         counts = self.writer.counts if recording else dict.fromkeys(self.types, 0)
         values = {'state': 'recording' if recording else 'idle', 'bag': self.last_bag, 'runs': str(self.runs),
                   'flush_period': f'{self.flush_period:g}',
                   **{f'messages {topic}': str(count) for topic, count in counts.items()},
                   **{f'publishers {topic}': str(self.count_publishers(topic)) for topic in self.types},
                   'messages total': str(sum(counts.values()))}
-        status.values = [KeyValue(key=key, value=value) for key, value in values.items()]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(array)
+        publish_status(self, self.diag_pub, 'recorder_node: bag recorder', 'recorder', level, message, values)
 
     def close(self) -> None:
         """A clean shutdown closes the open bag."""

@@ -14,11 +14,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
@@ -168,7 +168,7 @@ class SimNode(StoppableNode):
         self.clock_msg = Clock(clock=self.state_msg.header.stamp)
         self.state_pub = self.create_publisher(JointState, STATE_TOPIC, STREAM_QOS)
         self.clock_pub = self.create_publisher(Clock, '/clock', STREAM_QOS) if p['publish_clock'] else None
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.diag_pub = diagnostics_publisher(self)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, CONTROL_QOS)
 
         self.command: float | None = None  # last valid command [N m]
@@ -330,7 +330,6 @@ class SimNode(StoppableNode):
         last = self._diag_window
         self._diag_window = (steps, rejects, watchdog, saturated)
         wall = time.monotonic() - self.wall_start
-        status = DiagnosticStatus(name='sim_node: IRB 140 joint 6', hardware_id='irb140_joint6_sim')
         problems = []
         if self.error:
             problems.append(self.error)
@@ -342,9 +341,7 @@ class SimNode(StoppableNode):
             problems.append(f'rejected commands: {self.last_reject_reason}')
         if saturated > last[3]:
             problems.append('effort saturated')
-        status.level = DiagnosticStatus.ERROR if self.error else (
-            DiagnosticStatus.WARN if problems else DiagnosticStatus.OK)
-        status.message = '; '.join(problems) if problems else 'running'
+        level = ERROR if self.error else (WARN if problems else OK)
         values = {
             'mode': self.mode, 'phase': self.phase, 'payload': self.payload, 'sim_time': f'{self.sim.time:.6f}',
             'steps': str(steps), 'real_time_factor': f'{self.sim.time / wall:.3f}' if wall > 0 else '0',
@@ -352,10 +349,8 @@ class SimNode(StoppableNode):
             'watchdog_steps': str(watchdog), 'saturated_steps': str(saturated), 'overruns': str(self.overruns),
             'lockstep_stalls': str(self.stalls), 'position': f'{self.sim.position:.6f}',
             'velocity': f'{self.sim.velocity:.6f}', 'effort': f'{self.sim.applied_effort:.6f}'}
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(array)
+        publish_status(self, self.diag_pub, 'sim_node: IRB 140 joint 6', 'irb140_joint6_sim', level,
+                       '; '.join(problems) if problems else 'running', values)
 
     def close(self) -> None:
         """Write the trajectory log; report the run."""
