@@ -16,6 +16,7 @@ setup(
         (os.path.join('share', PACKAGE), ['package.xml']),
         (os.path.join('share', PACKAGE, 'config'), [
             os.path.join(CONFIG_DIR, 'pd_node.yaml'),
+            os.path.join(CONFIG_DIR, 'pbrc_node.yaml'),
         ]),
     ],
     install_requires=['setuptools'],
@@ -28,6 +29,7 @@ setup(
     entry_points={
         'console_scripts': [
             'pd_node = irb_control.pd_node:main',
+            'pbrc_node = irb_control.pbrc_node:main',
         ],
     },
 )

@@ -15,6 +15,10 @@ from irb_common.runner import StoppableNode, spin_nodes
 KNOWN_NODES = {
     'sim_node': 'irb_sim.sim_node:SimNode',
     'pd_node': 'irb_control.pd_node:PdNode',
+    'pbrc_node': 'irb_control.pbrc_node:PbrcNode',
+    'excitation_node': 'irb_ident.excitation_node:ExcitationNode',
+    'recorder_node': 'irb_ident.recorder_node:RecorderNode',
+    'ident_node': 'irb_ident.ident_node:IdentNode',
 }
 
 USAGE = f"""\

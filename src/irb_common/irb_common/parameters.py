@@ -97,7 +97,10 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
             if problem:
                 return SetParametersResult(successful=False, reason=problem)
         if on_change is not None:
-            on_change({c.name: c.value for c in changes if c.name in by_name})
+            try:
+                on_change({c.name: c.value for c in changes if c.name in by_name})
+            except ValueError as error:  # the node found the combination inconsistent
+                return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(validate)

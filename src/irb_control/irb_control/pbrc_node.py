@@ -1,0 +1,218 @@
+"""pbrc_node: the passivity-based robust controller (thesis eq. 4.3-4.6, 2.80) for one joint over ROS 2."""
+
+from __future__ import annotations
+
+import bisect
+import math
+import sys
+import time
+from typing import Any
+
+from rclpy.duration import Duration
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+
+from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
+from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.qos import CONTROL_QOS, STREAM_QOS
+from irb_common.runner import StoppableNode, run_node
+from irb_control.pbrc import PassivityBasedController, PbrcGains
+from irb_model import JOINT_NAMES, PARAMETER_NAMES, Joint6Params, load_joint6_params
+
+SUMMARY = """\
+Passivity-based robust controller for one joint (joint_6): u = Y(q, q', a, v)(theta_0 + delta_theta) - K r/ku
+(thesis eq. 4.3-4.6 with the robust term of eq. 2.80; see irb_control/pbrc.py for how Y maps onto eq. 4.3).
+A torque is computed on every /joint_states message and published on /effort_controller/commands, so it works
+in the simulator's lockstep mode and at 1 kHz in real time.
+
+Reference: trajectory_msgs/JointTrajectory on `reference_topic` (a new message replaces the old one, as in
+ros2_control's trajectory controller). Point i applies from header.stamp + time_from_start_i (stamp 0 = the
+latest state's time) until the next point; between points the reference is extended from the last point with
+its velocity and acceleration (q_i + q_i' dt + q_i'' dt^2/2). excitation_node publishes one such point per state.
+The reference is sampled at the state's stamp + lookahead (half a control period compensates the hold's lag).
+
+Safety: no fresh state for state_timeout s (wall clock), or a reference that ended more than reference_timeout
+s ago (or never came) -> zero torque and an ERROR diagnostic; |q'| above velocity_limit -> zero torque and
+ERROR; NaN/inf or wrong-size states and references are rejected (throttled warning; a rejected state is
+answered with zero torque); the output is clamped to +-effort_limit; an explicit zero command is sent at
+shutdown (the ros2_control forward controller holds the last command forever)."""
+
+GAIN_SPECS = [
+    ParamSpec('lambda1', 2.0, 'lambda1 of eq. 4.4 / 4.6', '1/s', 1e-3, 1e3, read_only=False),
+    ParamSpec('lambda2', 1.0, 'lambda2 of eq. 4.5', '1/s', 1e-3, 1e3, read_only=False),
+    ParamSpec('K', 2.0, 'K of eq. 4.3 (acceleration gain; torque gain K/ku)', '1/s', 1e-3, 1e4, read_only=False),
+    ParamSpec('rho', 0.0, 'bound on |theta - theta_0| in physical units (eq. 2.79); 0 = no robust term', '',
+              0.0, 1e4, read_only=False),
+    ParamSpec('epsilon', 0.01, 'boundary layer of eq. 2.80', 'N m rad/s', 1e-9, 1e3, read_only=False),
+    ParamSpec('friction_compensation', True, "k1, k2 in theta_0; false = the thesis's 'eNFC' case",
+              read_only=False),
+]
+SPECS = [
+    ParamSpec('joint', 'joint_6', 'controlled joint', choices=JOINT_NAMES),
+    ParamSpec('reference_topic', '~/reference', 'JointTrajectory reference topic'),
+    ParamSpec('model_file', '', "theta_hat as irb-identify --out writes it; '' = thesis Table 3.2; sets the "
+              'defaults of k1..ku'),
+    *GAIN_SPECS,
+    ParamSpec('effort_limit', 150.0, 'output clamp', 'N m', 1e-3, 1e4, read_only=False),
+    ParamSpec('velocity_limit', 6.0, 'zero torque and ERROR above this joint speed', 'rad/s', 1e-3, 100.0,
+              read_only=False),
+    ParamSpec('lookahead', 0.5e-3, 'reference and position evaluated this far ahead (half the period)', 's',
+              0.0, 0.1, read_only=False),
+    ParamSpec('state_timeout', 0.1, 'zero torque when no state came for this long', 's', 1e-3, 10.0,
+              read_only=False),
+    ParamSpec('reference_timeout', 0.1, 'zero torque when the reference ended this long ago', 's', 1e-3, 10.0,
+              read_only=False),
+    ParamSpec('diagnostics_period', 1.0, 'period of /diagnostics', 's', 0.05, 60.0),
+]
+
+
+def model_specs(theta: Joint6Params) -> list[ParamSpec]:
+    ranges = {'k1': (0.0, 1e3), 'k2': (0.0, 1e3), 'k3': (-1e3, 1e3), 'k4': (-1e3, 1e3), 'ku': (1e-6, 1e3)}
+    return [ParamSpec(n, getattr(theta, n), f'theta_hat {n} (eq. 3.11); ident_node apply_to sets them',
+                      low=ranges[n][0], high=ranges[n][1], read_only=False) for n in PARAMETER_NAMES]
+
+
+class Reference:
+    """The current trajectory for one joint: point times [ns] and (q, q', q'') per point."""
+
+    def __init__(self, times_ns: list[int], points: list[tuple[float, float, float]]) -> None:
+        self.times_ns, self.points = times_ns, points
+
+    @property
+    def end_ns(self) -> int:
+        return self.times_ns[-1]
+
+    def sample(self, t_ns: int) -> tuple[float, float, float]:
+        i = max(0, bisect.bisect_right(self.times_ns, t_ns) - 1)
+        q, qd, qdd = self.points[i]
+        dt = max(0.0, (t_ns - self.times_ns[i]) * 1e-9)
+        return q + qd * dt + 0.5 * qdd * dt * dt, qd + qdd * dt, qdd
+
+
+class PbrcNode(StoppableNode):
+    def __init__(self) -> None:
+        super().__init__('pbrc_node')
+        model_file = declare_parameters(self, [s for s in SPECS if s.name == 'model_file'])['model_file']
+        theta = load_joint6_params(model_file or None)
+        self.p = declare_parameters(self, [s for s in SPECS if s.name != 'model_file'] + model_specs(theta),
+                                    on_change=self._on_parameter_change)
+        self.joint = self.p['joint']
+        self._build_controller(self.p)
+        self.command = Float64MultiArray()
+        self.publisher = self.create_publisher(Float64MultiArray, '/effort_controller/commands', STREAM_QOS)
+        self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
+        self.create_subscription(JointTrajectory, self.p['reference_topic'], self._on_reference, STREAM_QOS)
+        self.diag_pub = diagnostics_publisher(self)
+        self.create_timer(0.02, self._watchdog)
+        self.create_timer(self.p['diagnostics_period'], self._publish_diagnostics)
+        self.reference: Reference | None = None
+        self.index: int | None = None
+        self.last_state_wall = -math.inf
+        self.last_state_ns = 0
+        self.fault = 'waiting for the first state'
+        self.rejected = 0
+        self.errors: list[float] = []
+        self.get_logger().info(f'PBRC on {self.joint}: lambda1={self.p["lambda1"]:g} lambda2={self.p["lambda2"]:g} '
+                               f'K={self.p["K"]:g} rho={self.p["rho"]:g}; reference on {self.p["reference_topic"]}')
+
+    def _build_controller(self, p: dict[str, Any]) -> None:
+        gains = PbrcGains(p['lambda1'], p['lambda2'], p['K'], p['rho'], p['epsilon'], p['friction_compensation'])
+        theta = Joint6Params(*(float(p[n]) for n in PARAMETER_NAMES))
+        self.controller = PassivityBasedController(theta, gains, p['effort_limit'])
+
+    def _on_parameter_change(self, changes: dict[str, Any]) -> None:
+        candidate = {**self.p, **changes}
+        self._build_controller(candidate)  # raises ValueError for an inconsistent set; rclpy then refuses it
+        self.p = candidate
+
+    # -- inputs -------------------------------------------------------------------------------------------------
+    def _reject(self, what: str) -> None:
+        self.rejected += 1
+        self.get_logger().warn(f'rejected {what}', throttle_duration_sec=1.0)
+
+    def _on_reference(self, msg: JointTrajectory) -> None:
+        if self.joint not in msg.joint_names:
+            return self._reject(f'reference without {self.joint}')
+        j, n = msg.joint_names.index(self.joint), len(msg.joint_names)
+        start = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec or self.last_state_ns
+        times, points = [], []
+        for point in msg.points:
+            if len(point.positions) != n or len(point.velocities) not in (0, n) or len(point.accelerations) not in (
+                    0, n):
+                return self._reject('reference point with wrong sizes')
+            values = (point.positions[j], point.velocities[j] if point.velocities else 0.0,
+                      point.accelerations[j] if point.accelerations else 0.0)
+            if not all(math.isfinite(x) for x in values):
+                return self._reject('reference point with NaN/inf')
+            times.append(start + point.time_from_start.sec * 1_000_000_000 + point.time_from_start.nanosec)
+            points.append(values)
+        if not points or any(b < a for a, b in zip(times, times[1:], strict=False)):
+            return self._reject('empty reference or points out of time order')
+        self.reference = Reference(times, points)
+
+    def _on_state(self, msg: JointState) -> None:
+        if self.index is None or self.index >= len(msg.name) or msg.name[self.index] != self.joint:
+            self.index = msg.name.index(self.joint) if self.joint in msg.name else None
+        i = self.index
+        if i is None or i >= len(msg.position) or i >= len(msg.velocity):
+            self._reject(f'state without position/velocity of {self.joint}')
+            return self._send(0.0)
+        q, qd = msg.position[i], msg.velocity[i]
+        if not (math.isfinite(q) and math.isfinite(qd)):
+            self._reject('state with NaN/inf')
+            return self._send(0.0)
+        self.last_state_wall = time.monotonic()
+        self.last_state_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        p = self.p
+        if abs(qd) > p['velocity_limit']:
+            return self._fail(f'|q dot| = {abs(qd):.3f} rad/s above velocity_limit {p["velocity_limit"]:g}')
+        reference = self.reference
+        if reference is None:
+            return self._fail('no reference yet')
+        if self.last_state_ns > reference.end_ns + p['reference_timeout'] * 1e9:
+            return self._fail('reference is stale (ended more than reference_timeout ago)')
+        lookahead = p['lookahead']
+        q_d, qd_d, qdd_d = reference.sample(self.last_state_ns + round(lookahead * 1e9))
+        output = self.controller.torque(q, qd, q_d, qd_d, qdd_d, lookahead)
+        self.fault = ''
+        self.errors.append(q - reference.sample(self.last_state_ns)[0])
+        self._send(output.torque)
+
+    def _fail(self, reason: str) -> None:
+        if reason != self.fault:
+            self.get_logger().error(f'{reason}: zero torque')
+        self.fault = reason
+        self._send(0.0)
+
+    def _send(self, torque: float) -> None:
+        self.command.data = [torque]
+        self.publisher.publish(self.command)
+
+    def _watchdog(self) -> None:
+        stale = time.monotonic() - self.last_state_wall > self.p['state_timeout']
+        if stale and self.last_state_wall > -math.inf and self.fault != 'state is stale':
+            self._fail('state is stale')
+
+    def _publish_diagnostics(self) -> None:
+        errors, self.errors = self.errors, []
+        values = {'fault': self.fault or 'none', 'rejected_inputs': self.rejected, 'samples': len(errors),
+                  'max_abs_error': f'{max(map(abs, errors)):.3e}' if errors else 'nan',
+                  'rms_error': f'{math.sqrt(sum(e * e for e in errors) / len(errors)):.3e}' if errors else 'nan',
+                  **{n: self.p[n] for n in ('lambda1', 'lambda2', 'K', 'rho', *PARAMETER_NAMES)}}
+        level = ERROR if self.fault else (WARN if self.rejected else OK)
+        publish_status(self, self.diag_pub, f'pbrc_node: {self.joint}', 'irb140_joint6', level,
+                       self.fault or 'tracking', values)
+
+    def close(self) -> None:
+        self._send(0.0)
+        self.publisher.wait_for_all_acked(Duration(seconds=1.0))
+
+
+def main(argv: list[str] | None = None) -> int:
+    specs = [*SPECS, *model_specs(load_joint6_params())]
+    return run_node(PbrcNode, 'irb_control', 'pbrc_node', SUMMARY, specs, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,121 @@
+"""pbrc_node over DDS: closed-loop tracking with the simulator, and its safety behaviour."""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+import yaml
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from irb_common.observer import Observer
+from irb_common.qos import STREAM_QOS
+from irb_model import JOINT_NAMES, load_joint6_params
+
+TABLE_3_2 = load_joint6_params()
+
+
+def closed_loop(launch, tmp_path, name: str, pbrc: dict, omega: float = 0.1, duration: float = 40.0) -> float:
+    """sim_node (lockstep) + excitation_node (reference only) + pbrc_node composed; max |q~| after 20 s."""
+    log = tmp_path / f'{name}.npz'
+    params = tmp_path / f'{name}.yaml'
+    params.write_text(yaml.safe_dump({
+        'sim_node': {'ros__parameters': {'mode': 'lockstep', 'duration': duration, 'trajectory_log': str(log)}},
+        'excitation_node': {'ros__parameters': {'close_loop': False, 'autostart': True, 'omega': omega}},
+        'pbrc_node': {'ros__parameters': {'reference_topic': '/excitation/reference', **pbrc}}}))
+    run = launch('irb_compose', None, name=name, extra_args=['sim_node', 'excitation_node', 'pbrc_node',
+                                                             '--ros-args', '--params-file', str(params)])
+    assert run.wait(timeout=240) == 0, run.output()
+    with np.load(log) as data:
+        t, q = data['t'], data['q']
+    error = q - (math.pi / 2) * np.sin(omega * t)
+    return float(np.max(np.abs(error[t > 20.0])))
+
+
+def test_tracking_target_with_exact_parameters_and_robust_term_under_mismatch(launch, tmp_path) -> None:
+    # Target of the issue: max |q~| <= 2e-4 rad at 0.1 rad/s after the transient (thesis robot: 2e-3).
+    assert closed_loop(launch, tmp_path, 'exact', {}) < 2e-4
+    wrong = {'k3': TABLE_3_2.k3 * 0.8, 'ku': TABLE_3_2.ku * 1.2, 'lambda2': 2.0}
+    plain = closed_loop(launch, tmp_path, 'wrong', wrong, omega=0.5, duration=30.0)
+    robust = closed_loop(launch, tmp_path, 'robust', {**wrong, 'rho': 2.0}, omega=0.5, duration=30.0)
+    assert robust < 0.2 * plain, (robust, plain)
+
+
+def _state(q: float, qd: float, stamp_ns: int) -> JointState:
+    msg = JointState(name=list(JOINT_NAMES), position=[0.0] * 5 + [q], velocity=[0.0] * 5 + [qd],
+                     effort=[0.0] * 6)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    return msg
+
+
+def test_safety_rejections_stale_inputs_ranges_and_shutdown(launch, ros_context) -> None:
+    controller = launch('pbrc_node', {'state_timeout': 0.2})
+    observer = Observer(ros_context)
+    node = observer.node
+    states = node.create_publisher(JointState, '/joint_states', STREAM_QOS)
+    references = node.create_publisher(JointTrajectory, '/pbrc_node/reference', STREAM_QOS)
+    try:
+        assert observer.spin_until(lambda: states.get_subscription_count() > 0
+                                   and references.get_subscription_count() > 0, 20.0), controller.output()
+
+        def send_state(q: float, qd: float, k: int) -> None:
+            states.publish(_state(q, qd, k * 1_000_000))
+            observer.spin_for(0.01)
+
+        send_state(0.1, 0.0, 1)
+        assert observer.spin_until(lambda: observer.commands, 5.0)
+        assert observer.commands[-1] == [0.0], 'no reference yet: zero torque'
+        hold = JointTrajectory(joint_names=['joint_6'], points=[JointTrajectoryPoint(
+            positions=[0.3], velocities=[0.0], accelerations=[0.0])])
+        references.publish(hold)  # stamp 0: starts at the latest state's time and is held from then on
+        observer.spin_for(0.2)
+        for k in range(2, 40):
+            send_state(0.1, 0.0, k)
+        expected = load_joint6_params()
+        # u = Y theta - K r/ku at q = 0.1 below a hold at 0.3 (q~ = -0.2): v = 0.4, a = 0, r = -0.4.
+        v, r = 2.0 * 0.2, -2.0 * 0.2
+        gravity = expected.g * (expected.k3 * math.sin(0.1) + expected.k4 * math.cos(0.1))
+        u = (expected.k1 * 1 + expected.k2 * v + gravity - 2.0 * r) / expected.ku
+        assert observer.commands[-1][0] == pytest.approx(u, rel=1e-9)
+
+        bad = JointTrajectory(joint_names=['joint_6'], points=[JointTrajectoryPoint(positions=[0.3, 0.4])])
+        references.publish(bad)
+        nan_reference = JointTrajectory(joint_names=['joint_6'], points=[JointTrajectoryPoint(positions=[math.nan])])
+        references.publish(nan_reference)
+        observer.spin_for(0.2)
+        send_state(0.1, 0.0, 40)
+        assert observer.commands[-1][0] == pytest.approx(u, rel=1e-9), 'bad references leave the last one'
+        send_state(math.nan, 0.0, 41)
+        assert observer.spin_until(lambda: observer.commands[-1] == [0.0], 2.0), 'a NaN state gets zero torque'
+        send_state(0.1, 0.0, 42)
+        assert observer.spin_until(lambda: observer.commands[-1][0] != 0.0, 2.0)
+        count = len(observer.commands)
+        observer.spin_for(0.6)  # no states: after state_timeout = 0.2 s the watchdog sends zero
+        assert len(observer.commands) > count and observer.commands[-1] == [0.0]
+        send_state(0.1, 7.0, 43)  # above velocity_limit (6 rad/s)
+        assert observer.spin_until(lambda: observer.commands[-1] == [0.0], 2.0)
+
+        client = node.create_client(SetParameters, '/pbrc_node/set_parameters')
+        assert client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(SetParameters.Request(parameters=[Parameter(
+            name='lambda1', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0))]))
+        observer.spin_until(future.done, 10.0)
+        assert not future.result().results[0].successful, 'lambda1 outside its range is refused'
+
+        send_state(0.1, 0.0, 44)
+        assert observer.spin_until(lambda: observer.commands[-1][0] != 0.0, 2.0)
+        assert controller.stop(signal.SIGINT) == 0
+        observer.spin_for(0.5)
+        assert observer.commands[-1] == [0.0], 'explicit zero command at shutdown'
+        text = controller.output()
+        assert 'rejected reference point with wrong sizes' in text  # (the NaN one falls in the 1 s log throttle)
+        assert 'Traceback' not in text
+    finally:
+        observer.close()
+    time.sleep(0.1)
