@@ -155,3 +155,19 @@ def test_online_rls_over_dds_converges_to_the_offline_estimate(launch, ros_conte
     # (P0 = 1e6 I), negligible next to Phi^T Phi: agreement to about 1e-5 relative (test_identify), so 1e-4.
     assert estimate[:5] == pytest.approx(list(offline.theta1.as_tuple()), rel=1e-4, abs=1e-6)
     assert 'gap' not in ident.output()
+
+
+def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path) -> None:
+    from irb_ident.bags import COMMANDS, TOPICS, BagWriter, float64_array_cdr, write_run_bag
+
+    t = np.arange(5000) * 1e-3
+    resting = write_run_bag(tmp_path / 'resting', t, np.full_like(t, 0.2), np.zeros_like(t), np.full_like(t, 5.0))
+    result = run_cli('irb-identify', str(resting))
+    assert result.returncode == 0 and 'not persistently exciting' in result.stdout, result.stdout + result.stderr
+    with BagWriter(tmp_path / 'commands-only') as writer:
+        writer.add_topic(COMMANDS, TOPICS[COMMANDS])
+        for k in range(100):
+            writer.write(COMMANDS, k * 1_000_000, float64_array_cdr([1.0]))
+    result = run_cli('irb-identify', str(tmp_path / 'commands-only'))
+    errors = [line for line in result.stderr.splitlines() if not line.startswith('  ')]
+    assert result.returncode == 2 and len(errors) == 1 and '/joint_states' in errors[0], result.stderr

@@ -40,9 +40,13 @@ def test_noise_free_replication_within_the_thesis_bound(truth: Joint6Params) -> 
     for estimate in (result.theta1, result.theta2):
         errors = relative_errors(estimate, truth)
         assert np.max(errors) < 0.25e-2, errors
+        # Far below it, by the error sources: sign(q') is sampled, so each velocity reversal misplaces up to dt of
+        # Coulomb "area" in a half period of 1 s (dt / 1 s = 0.1 %), and the filter discretisation is O(dt^2).
+        assert np.max(errors) < 0.1e-2, errors
     # The sign constraints are inactive on a physical plant: the bounded estimate is the plain one.
     assert result.theta_bounded.as_tuple() == pytest.approx(result.theta1.as_tuple(), rel=1e-9)
-    assert not result.warnings
+    # A single sine is never a strong experiment: the only warning allowed is the conditioning one.
+    assert all('poorly exciting' in w for w in result.warnings), result.warnings
 
 
 def test_remaining_error_is_second_order_in_the_sampling_step() -> None:
@@ -62,9 +66,15 @@ def test_single_sine_is_far_less_exciting_than_a_fourier_series_of_the_same_enve
     limits = MotionLimits.of_sine(math.pi / 4, math.pi)
     sine = single_sine(math.pi / 4, math.pi)
     fourier = fourier_excitation(2 * math.pi / 5, 5, limits)
-    q, qd, qdd = fourier.peaks()
-    assert q <= limits.position * (1 + 1e-9) and qd <= limits.velocity * (1 + 1e-9)
-    assert qdd <= limits.acceleration * (1 + 1e-9)
+    # The closed-form derivatives are the derivatives (central differences agree to O(h^2)), and the limits hold
+    # on a grid finer than the one the scaling used.
+    t = np.linspace(0.0, fourier.period, 200_001)
+    q, qd, qdd = fourier.sample(t)
+    h = t[1] - t[0]
+    assert np.max(np.abs(np.gradient(q, h)[1:-1] - qd[1:-1])) < 1e-6
+    assert np.max(np.abs(np.gradient(qd, h)[1:-1] - qdd[1:-1])) < 1e-5
+    assert np.max(np.abs(q)) <= limits.position * 1.0001 and np.max(np.abs(qd)) <= limits.velocity * 1.0001
+    assert np.max(np.abs(qdd)) <= limits.acceleration * 1.0001
     realistic = dict(cable=CableTubeOptions(), measurement=MeasurementOptions(1e-4, 1e-2, 1e-5, 0.0, 0.5))
 
     def study(excitation) -> tuple[float, float]:
@@ -81,8 +91,10 @@ def test_single_sine_is_far_less_exciting_than_a_fourier_series_of_the_same_enve
     assert sine_condition > 10 * fourier_condition, (sine_condition, fourier_condition)
     assert sine_error > 5 * fourier_error, (sine_error, fourier_error)
     assert fourier_error < 0.1
-    # The design criterion agrees with what the experiments show.
+    # The design criterion agrees with what the experiments show, and the tool says so.
     assert regressor_condition(sine) > 10 * regressor_condition(fourier)
+    verdict = identify(excite(TABLE_3_2, sine, seed=0, **realistic), verification=False)
+    assert any('exciting' in w for w in verdict.warnings), verdict.warnings
 
 
 def test_multisine_respects_limits_and_beats_the_sine_design_criterion() -> None:

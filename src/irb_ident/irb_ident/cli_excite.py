@@ -11,7 +11,7 @@ from pathlib import Path
 from irb_ident.bags import BagError, write_run_bag
 from irb_ident.excitation import EXCITATIONS, SumOfSines, make_excitation
 from irb_ident.experiment import run_excitation
-from irb_model import PAYLOADS, CableTubeOptions, Joint6Plant, Joint6SimConfig, MeasurementOptions
+from irb_model import PAYLOADS, CableTubeOptions, Joint6Plant, Joint6SimConfig, MeasurementOptions, PlantDivergedError
 from irb_model.control import PdController
 from irb_model.params import load_joint6_params
 
@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         print('\r  simulating 100%', file=sys.stderr)
         write_run_bag(out, record.t, record.q, record.qd, record.u,
                       reference=(record.q_ref, record.qd_ref, record.qdd_ref))
-    except (ValueError, BagError, OSError) as error:
+    except (ValueError, BagError, OSError, PlantDivergedError) as error:
         print(f'irb-excite: {error}', file=sys.stderr)
         return 2
     print(out)

@@ -56,10 +56,11 @@ def parser() -> argparse.ArgumentParser:
 def chosen_estimate(result: Identification, which: str) -> tuple[Joint6Params, str]:
     """The estimate --out writes; an unphysical choice falls back to the sign-constrained one."""
     candidates = {'theta1': result.theta1, 'theta2': result.theta2, 'bounded': result.theta_bounded}
-    estimate = candidates[which] or result.theta1
+    label = which if candidates[which] is not None else 'theta1'
+    estimate = candidates[label] or result.theta1
     if estimate.physical_problems() and result.theta_bounded is not None:
-        return result.theta_bounded, f'{which} is unphysical ({"; ".join(estimate.physical_problems())}): bounded'
-    return estimate, which
+        return result.theta_bounded, f'{label} is unphysical ({"; ".join(estimate.physical_problems())}): bounded'
+    return estimate, label
 
 
 def _finite(value):

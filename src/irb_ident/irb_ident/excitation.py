@@ -141,14 +141,18 @@ EXCITATIONS = ('sine', 'multisine', 'fourier')
 
 def make_excitation(kind: str, amplitude: float, omega: float, base_omega: float = 2 * math.pi / 5,
                     harmonics: int = 5, max_velocity: float | None = None, max_acceleration: float | None = None,
-                    design_seed: int = 0) -> SumOfSines:
+                    design_seed: int = 0, offset: float = 0.0) -> SumOfSines:
     """The excitation named `kind`: the sine a sin(omega t), or a multisine / Fourier series held to the sine's
     envelope (|q| <= a, |q'| <= a omega, |q''| <= a omega^2) unless velocity / acceleration limits are given."""
-    if kind == 'sine':
-        return single_sine(amplitude, omega)
     limits = MotionLimits(amplitude, max_velocity or amplitude * omega, max_acceleration or amplitude * omega**2)
+    if kind == 'sine':
+        if amplitude * omega > limits.velocity * (1 + 1e-12) or amplitude * omega**2 > limits.acceleration * (
+                1 + 1e-12):
+            raise ValueError(f'a sine of amplitude {amplitude:g} rad at {omega:g} rad/s exceeds the velocity or '
+                             'acceleration limit; lower the amplitude or omega')
+        return single_sine(amplitude, omega, offset)
     if kind == 'multisine':
-        return multisine(base_omega, harmonics, limits)
+        return multisine(base_omega, harmonics, limits, offset)
     if kind == 'fourier':
-        return fourier_excitation(base_omega, harmonics, limits, seed=design_seed)
+        return fourier_excitation(base_omega, harmonics, limits, offset, seed=design_seed)
     raise ValueError(f'unknown excitation {kind!r}; choose one of {", ".join(EXCITATIONS)}')

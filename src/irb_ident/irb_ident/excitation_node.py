@@ -53,7 +53,7 @@ class ExcitationNode(StoppableNode):
         p = declare_parameters(self, SPECS)
         self.joint = p['joint']
         self.excitation = make_excitation(p['excitation'], p['amplitude'], p['omega'], p['base_omega'],
-                                          p['harmonics'])
+                                          p['harmonics'], offset=p['offset'])
         self.offset, self.duration = p['offset'], p['duration']
         gravity = Joint6Plant(load_joint6_params(p['model_file'] or None)) if p['gravity_compensation'] else None
         self.law = PdController(p['kp'], p['kd'], p['effort_limit'], gravity) if p['close_loop'] else None

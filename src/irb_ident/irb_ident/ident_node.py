@@ -18,7 +18,7 @@ from irb_common.diagnostics import OK, WARN, diagnostics_publisher, publish_stat
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
-from irb_ident.bags import BagError, latest_bag, read_joint_run
+from irb_ident.bags import latest_bag, read_joint_run
 from irb_ident.cli_identify import chosen_estimate
 from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify
 from irb_ident.rls import OnlineJoint6Identifier
@@ -92,7 +92,7 @@ class IdentNode(StoppableNode):
             bag = self._bag()
             run = read_joint_run(bag, self.p['joint'])
             result = identify(JointSignals.from_record(run.t, run.q, run.qd, run.u), lam=self.p['lambda'])
-        except (BagError, ValueError, OSError) as error:
+        except Exception as error:  # noqa: BLE001 - a service must answer, never take the node down
             response.success, response.message = False, f'identification failed: {error}'
             self.get_logger().error(response.message)
             return response
@@ -175,11 +175,16 @@ class IdentNode(StoppableNode):
         if self.online is None:
             self.online = OnlineJoint6Identifier(dt, lam=self.p['lambda'], forgetting=self.p['forgetting_factor'])
         elif abs(dt - self.online.dt) > 0.01 * self.online.dt:
-            self.dropped += 1  # a gap: the filters assume even sampling; the sample is skipped and counted
+            self.dropped += 1  # a gap: the filters assume even sampling; restart them (theta and P are kept)
             self.get_logger().warn(f'gap of {dt * 1e3:.2f} ms in /joint_states', throttle_duration_sec=1.0)
+            self.online.restart_filters()
             return
         # The effort stamped at this sample is the torque that acted after the previous one.
-        self.online.update(previous[1], previous[2], effort)
+        try:
+            self.online.update(previous[1], previous[2], effort)
+        except ValueError as error:
+            self.get_logger().error(f'{error}; online estimate reset')
+            self.online.reset()
 
     def _publish_online(self) -> None:
         if self.online is None:

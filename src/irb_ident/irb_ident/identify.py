@@ -12,8 +12,10 @@ irb_ident.experiment); the regression pairs each state with the torque acting af
 theta2 (thesis §3.2: "an estimated model is created, using phi and u ... an alternative estimate") is read here
 as the instrumental-variable estimate of Söderström and Stoica (IDIM-IV): the model with theta1 is simulated
 on the measured torque from the measured initial state, the regressor rebuilt from the simulated, noise-free
-q and q' serves as instruments Z, and theta2 = (Z^T Phi)^-1 Z^T Y. Noise on the measured q, q' enters Phi but is
-uncorrelated with Z, so theta2 removes the noise bias of least squares that the thesis's conclusions name.
+q and q' serves as instruments Z, and theta2 = (Z^T Phi)^-1 Z^T Y. In open loop, sensor noise in Phi is
+uncorrelated with Z and theta2 removes the noise bias of least squares; in closed loop the measured torque
+carries the feedback of that noise into the simulation, so the correction is only partial (closed-loop
+simulated instruments, as in IDIM-IV proper, are future work).
 """
 
 from __future__ import annotations
@@ -31,9 +33,13 @@ from irb_model.joint6 import Joint6Plant
 from irb_model.params import PARAMETER_NAMES, STANDARD_GRAVITY, Joint6Params
 
 DEFAULT_LAMBDA = 20.0  # rad/s: the SVF pole, well above the motion (~1 rad/s) and below sensor noise
-CONDITION_POOR = 100.0  # cond of the column-normalised regressor above which estimates are fragile
-CONDITION_BAD = 1000.0  # ... above which the experiment is not persistently exciting for five parameters
+# Thresholds on cond of the column-normalised regressor, from what the tests measure on the simulated joint:
+# Fourier / multisine designs give 3-16, the thesis's a = pi/2 sine about 22, its a = pi/4 sine about 80 (with
+# k2, k3, ku then 50-75 % off under noise and the cable tube), holding still thousands.
+CONDITION_POOR = 20.0
+CONDITION_BAD = 200.0
 RELATIVE_STD_LIMIT = 0.10
+SPLIT_HALF_LIMIT = 0.05  # relative disagreement of the two halves' estimates that earns a warning
 
 
 @dataclass(frozen=True)
@@ -57,6 +63,8 @@ class JointSignals:
         t, q, qd, effort = (np.asarray(x, dtype=float)[start:stop] for x in (t, q, qd, effort))
         if len(t) < 3:
             raise ValueError(f'segment {start}:{stop} leaves {len(t)} samples; at least 3 are needed')
+        if len(q) != len(t) or len(qd) != len(t) or len(effort) != len(t):
+            raise ValueError('t, q, qd and effort must have the same length')
         for name, x in (('t', t), ('q', q), ('qd', qd), ('u', effort)):
             if not np.all(np.isfinite(x)):
                 raise ValueError(f'{name} contains NaN or inf samples')
@@ -147,8 +155,11 @@ def suggest_cutoff(qd: np.ndarray, dt: float, share: float = 0.99, factor: float
     """A low-pass cutoff [Hz]: `factor` x the frequency below which `share` of the velocity's power lies
     (the motion bandwidth), capped at 0.4 x the sampling rate (thesis §2.8; identification anchors)."""
     freqs, power = power_spectrum(qd, dt)
-    cumulative = np.cumsum(power[1:]) / max(np.sum(power[1:]), np.finfo(float).tiny)
-    bandwidth = float(freqs[1:][np.searchsorted(cumulative, share)]) if len(cumulative) else 0.0
+    total = float(np.sum(power[1:]))
+    if len(freqs) < 2 or total <= 0.0:  # the joint did not move
+        return 0.4 / dt
+    cumulative = np.cumsum(power[1:]) / total
+    bandwidth = float(freqs[1:][min(np.searchsorted(cumulative, share), len(cumulative) - 1)])
     return min(factor * bandwidth, 0.4 / dt) if bandwidth > 0 else 0.4 / dt
 
 
@@ -161,6 +172,19 @@ def zero_phase_lowpass(x: np.ndarray, cutoff: float, dt: float, order: int = 4) 
 def filtered_derivative(x: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
     """d/dt of the zero-phase low-passed signal (central differences)."""
     return np.gradient(zero_phase_lowpass(x, cutoff, dt), dt)
+
+
+def variance_inflation(residual: np.ndarray, lags: int) -> float:
+    """1 + 2 sum_k (1 - k/L) rho_k: how much a coloured residual inflates the variance of LS estimates over the
+    white-noise formula (Bartlett window over the filter's memory). The SVF colours the equation error, so
+    sigma^2 (Phi^T Phi)^-1 alone understates the spread of theta by far."""
+    e = residual - residual.mean()
+    denominator = float(e @ e)
+    if denominator == 0.0 or lags < 1:
+        return 1.0
+    rho = np.array([e[:-k] @ e[k:] / denominator for k in range(1, lags + 1)])
+    weights = 1.0 - np.arange(1, lags + 1) / (lags + 1)
+    return max(1.0, float(1.0 + 2.0 * np.sum(weights * rho)))
 
 
 def residual_whiteness(residual: np.ndarray, lags: int = 20) -> float:
@@ -254,8 +278,9 @@ def identify(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STAN
     condition = float(np.linalg.cond(phi / np.where(norms > 0, norms, 1.0)))
     condition_raw = float(np.linalg.cond(phi))
     gram = phi.T @ phi
+    inflation = variance_inflation(residual, lags=min(n // 4, round(5.0 / (lam * dt))))
     try:
-        covariance = sigma2 * np.linalg.inv(gram)
+        covariance = inflation * sigma2 * np.linalg.inv(gram)
         std = {name: float(math.sqrt(max(covariance[i, i], 0.0))) for i, name in enumerate(PARAMETER_NAMES)}
     except np.linalg.LinAlgError:
         std = {name: math.inf for name in PARAMETER_NAMES}
@@ -274,6 +299,14 @@ def identify(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STAN
             warnings.append(f'{name} = {value:.4g} +- {std[name]:.2g}: relative standard deviation above '
                             f'{RELATIVE_STD_LIMIT:.0%}')
     warnings += [f'theta1: {problem}' for problem in theta1.physical_problems()]
+    half = n // 2
+    halves = [np.linalg.lstsq(phi[part], y[part], rcond=None)[0] for part in (slice(0, half), slice(half, n))]
+    scale = np.maximum(np.abs(vector), 1e-12)
+    disagreement = np.abs(halves[0] - halves[1]) / scale
+    for i, name in enumerate(PARAMETER_NAMES):
+        if disagreement[i] > SPLIT_HALF_LIMIT:
+            warnings.append(f'{name}: the two halves of the record give {halves[0][i]:.4g} and {halves[1][i]:.4g} '
+                            f'({disagreement[i]:.0%} apart): an unmodelled or varying effect (e.g. the cable tube)')
 
     theta_bounded = None
     if bounded:

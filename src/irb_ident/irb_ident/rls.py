@@ -46,6 +46,12 @@ class OnlineJoint6Identifier:
         self.transient = round(20.0 / lam / dt) if transient is None else transient
         self.reset()
 
+    def restart_filters(self) -> None:
+        """After a gap in the samples: restart the filters (and their start-up transient), keep theta and P."""
+        theta, covariance = self.theta, self.covariance
+        self.reset()
+        self.theta, self.covariance = theta, covariance
+
     def reset(self) -> None:
         lam, dt = self.lam, self.dt
         foh, zoh = svf_coefficients(lam, dt, False, 'foh'), svf_coefficients(lam, dt, False, 'zoh')
@@ -68,8 +74,14 @@ class OnlineJoint6Identifier:
             return
         p_phi = self.covariance @ phi
         gain = p_phi / (self.forgetting + phi @ p_phi)
-        self.theta = self.theta + gain * (y - phi @ self.theta)
-        self.covariance = (self.covariance - np.outer(gain, p_phi)) / self.forgetting
+        theta = self.theta + gain * (y - phi @ self.theta)
+        covariance = (self.covariance - np.outer(gain, p_phi)) / self.forgetting
+        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(covariance))):
+            raise ValueError('the recursive estimate became non-finite; reset it')
+        # Without excitation (joint at rest) forgetting < 1 makes P grow like forgetting^-t: cap it at the prior.
+        if np.trace(covariance) > self.initial_covariance * len(theta):
+            covariance *= self.initial_covariance * len(theta) / np.trace(covariance)
+        self.theta, self.covariance = theta, covariance
 
     @property
     def estimate(self) -> Joint6Params:
