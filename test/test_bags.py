@@ -440,5 +440,7 @@ def test_kill_9_loses_at_most_the_flush_period(launch, observer, tmp_path) -> No
     assert lost_received <= DEFAULT_FLUSH_PERIOD + 0.05, (lost_received, lost_seen)
     assert lost_seen <= DEFAULT_FLUSH_PERIOD + 0.3, (lost_received, lost_seen)
     counts = assert_readers_agree(recovered)
-    assert counts[COMMANDS] > 0.5 * counts[JOINT_STATES]
+    # Both streams were confirmed flowing, then 1.5 s passed before the kill, of which at most the flush period
+    # (+ a tick) is lost: at least 1.2 s of 1 kHz commands survive (10 % allowance for delivery under load).
+    assert counts[COMMANDS] >= 0.9 * (1.5 - DEFAULT_FLUSH_PERIOD - 0.05) * RATE, counts
     assert bag_info(recovered)['topics'][REFERENCE] == {'type': TOPICS[REFERENCE], 'count': 0}, 'topics kept'
