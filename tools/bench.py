@@ -5,6 +5,7 @@
    time, next to the middleware floor: a bare ping-pong of the same messages.
 3. Identification of a 100 s, 1 kHz bag end to end (read, regression, theta1, theta2, bounded LS,
    verification) against the floor of reading that bag plus one numpy least-squares solve on its regressor.
+4. Closed-loop latency of pbrc_node at 1 kHz in real time over DDS (tools/latency.py plays the robot).
 """
 
 from __future__ import annotations
@@ -137,6 +138,19 @@ def bench_identification(duration: float, repeats: int = 3) -> tuple[float, floa
     return min(end_to_end), min(floor), min(end_to_end) / min(floor)
 
 
+def bench_latency(duration: float, domain_id: int) -> str:
+    log = Path(tempfile.mkdtemp(prefix='irb-bench-'))
+    controller = NodeProcess('pbrc_node', {}, domain_id=domain_id, log_path=log / 'pbrc.log')
+    try:
+        result = subprocess.run([sys.executable, str(Path(__file__).with_name('latency.py')), str(duration)],
+                                env=_env(domain_id), capture_output=True, text=True, timeout=duration + 120)
+    finally:
+        controller.stop()
+    if result.returncode != 0:
+        raise RuntimeError(f'latency probe failed:\n{result.stdout}{result.stderr}')
+    return result.stdout.strip()
+
+
 def _env(domain_id: int) -> dict[str, str]:
     return {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
 
@@ -146,6 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--plant-steps', type=int, default=200_000, help='RK4 steps per plant benchmark')
     parser.add_argument('--lockstep-duration', type=float, default=10.0, help='simulated seconds per DDS run [s]')
     parser.add_argument('--domain-id', type=int, default=97, help='ROS_DOMAIN_ID for the DDS benchmarks')
+    parser.add_argument('--latency-duration', type=float, default=60.0, help='latency run [s] (default 60)')
     parser.add_argument('--identification-duration', type=float, default=100.0,
                         help='length of the identified bag [s] (default 100)')
     args = parser.parse_args(argv)
@@ -175,6 +190,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f'{"identification, 100 s at 1 kHz, end to end":<52}{total:>20.3f}')
     print(f'{"floor: read the bag + one lstsq on its regressor":<52}{floor_time:>20.3f}')
     print(f'{"ratio end to end / floor":<52}{ratio:>20.2f}{IDENTIFICATION_TARGET:>9.0f}x  {ok}')
+    print(f'  running pbrc_node latency at 1 kHz for {args.latency_duration:g} s ...', file=sys.stderr, flush=True)
+    print('\npbrc_node closed-loop latency at 1 kHz, real time, 2 processes (target p99 <= 1 ms, no lost cycles):')
+    print('  ' + bench_latency(args.latency_duration, args.domain_id).replace('\n', '\n  '))
     print(f'\nlockstep / ping-pong with /clock on: {lockstep[False, True] / floor:.2f} (2 processes), '
           f'{lockstep[True, True] / floor_one:.2f} (1 process). Each lockstep step is one state/command round '
           'trip over the middleware, so the ping-pong rate bounds it.')
