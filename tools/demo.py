@@ -1,130 +1,150 @@
-"""make demo: the simulated IRB 140 joint 6 over ROS 2, driven by a short excitation, and what it saw.
+"""make demo: the thesis redone in simulation over ROS 2, end to end.
 
-1. Lockstep: sim_node (true plant: cable tube, sensor noise and quantization, seed 1) and pd_node tracking the
-   thesis excitation q_d = pi/2 sin(pi t) (Table 3.8, experiment 2) with gravity compensation, 10 s simulated.
-   This process subscribes to /joint_states like any other node and reports what it received.
-2. Real time: the same pair for 3 s of wall time at 1 kHz; the message rate this process saw.
-Writes out/demo/joint6.png and the simulator's trajectory log out/demo/lockstep.npz.
+1. Excitation and recording: sim_node (true plant: sensor and torque noise, seed 1), excitation_node (Fourier
+   excitation, baseline PD loop) and recorder_node, composed in one process (lockstep), 20 s -> an MCAP bag.
+2. Identification: ident_node's ~/estimate on that bag, the estimate applied to a running pbrc_node (apply_to).
+3. Control: pbrc_node with the identified parameters tracks the thesis's Table 4.2 references pi/2 sin(w t),
+   w = 0.1, 0.5, 1.5, 2.3 rad/s, composed with sim_node (lockstep) and excitation_node (the reference as one
+   trajectory); max |q~| after the transient and RMS.
+Writes out/demo/{bags/, tracking.png, tracking.csv} and the node logs.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
+import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
-import rclpy
-from rclpy.context import Context
+import yaml
 
-from irb_common.observer import Observer
-from irb_common.processes import NodeProcess
+from irb_common.processes import NodeProcess, find_executable
 
-AMPLITUDE, OMEGA = math.pi / 2, math.pi
-TRUE_PLANT = {'cable.enabled': True, 'noise.position_std': 1e-5, 'noise.velocity_std': 1e-3,
-              'noise.position_resolution': 1e-6, 'seed': 1}
-CONTROLLER = {'reference.type': 'sine', 'reference.amplitude': AMPLITUDE, 'reference.omega': OMEGA,
-              'gravity_compensation': True, 'kp': 400.0, 'kd': 40.0}
-
-
-def run_pair(observer: Observer, out: Path, sim_parameters: dict, domain_id: int, wall_limit: float,
-             name: str) -> NodeProcess:
-    sim = NodeProcess('sim_node', sim_parameters, domain_id=domain_id, log_path=out / f'{name}-sim.log')
-    controller = NodeProcess('pd_node', CONTROLLER, domain_id=domain_id, log_path=out / f'{name}-pd.log')
-    try:
-        deadline = time.monotonic() + wall_limit
-        while sim.running() and time.monotonic() < deadline:
-            observer.spin_for(0.05)
-    finally:
-        controller.stop()
-        observer.spin_for(0.2)
-        sim.stop()
-    return sim
+OMEGAS = (0.1, 0.5, 1.5, 2.3)  # thesis Table 4.2
+# Sensor noise, encoder quantization and actuator noise. The cable tube is off here: its default 1 N m torque is
+# an unmodelled disturbance that the thesis's low gains (K/ku = 3.4 N m s/rad, lambda1 = 2) cannot reject to
+# better than about 0.1 rad, as `--cable` shows; the thesis robot's 2e-3 rad implies far smaller disturbances.
+TRUE_PLANT = {'noise.position_std': 1e-5, 'noise.velocity_std': 1e-3, 'noise.position_resolution': 1e-6,
+              'noise.torque_std': 0.05}
+TRANSIENT = 10.0  # s of each tracking run left out of the statistics
 
 
-def report_lockstep(observer: Observer, sim: NodeProcess, out: Path) -> None:
-    states = observer.states
-    if not states:
-        raise SystemExit(f'demo: no /joint_states received; sim_node said:\n{sim.output()}')
-    t = np.array([s.stamp_ns for s in states]) * 1e-9
-    q = np.array([s.position[5] for s in states])
-    qd = np.array([s.velocity[5] for s in states])
-    u = np.array([s.effort[5] for s in states])
-    reference = AMPLITUDE * np.sin(OMEGA * t)
-    error = q - reference
-    settled = t > 1.0
-    speed = re.search(r'\(([\d.]+)x real time', sim.output())
-    print('Lockstep run (deterministic; sim_node waits for each command):')
-    repeats = len(t) - len(np.unique(t))
-    print(f'  /joint_states received here : {len(states)} messages ({repeats} start-up handshake repeats of t = 0), '
-          f't = {t[0]:.3f} .. {t[-1]:.3f} s simulated')
-    print(f'  joints                      : {", ".join(states[0].name)} (joint_1..5 held)')
-    print(f'  speed                       : {speed.group(1) if speed else "?"}x real time')
-    print(f'  joint_6 position            : {q.min():+.4f} .. {q.max():+.4f} rad  (reference +-{AMPLITUDE:.4f})')
-    print(f'  joint_6 velocity            : {qd.min():+.4f} .. {qd.max():+.4f} rad/s')
-    print(f'  joint_6 applied effort      : {u.min():+.2f} .. {u.max():+.2f} N m')
-    print(f'  PD tracking error after 1 s : RMS {np.sqrt(np.mean(error[settled] ** 2)):.2e} rad, '
-          f'max {np.max(np.abs(error[settled])):.2e} rad')
-    plot(t, q, reference, u, out / 'joint6.png')
+def record_excitation(out: Path, domain_id: int, duration: float) -> Path:
+    params = out / 'excitation.yaml'
+    params.write_text(yaml.safe_dump({
+        'sim_node': {'ros__parameters': {'mode': 'lockstep', 'duration': duration, 'seed': 1, **TRUE_PLANT}},
+        'excitation_node': {'ros__parameters': {'excitation': 'fourier', 'autostart': True}},
+        'recorder_node': {'ros__parameters': {'root': str(out / 'bags'), 'autostart': True}}}))
+    run = NodeProcess('irb_compose', None, domain_id=domain_id, log_path=out / 'excitation.log',
+                      extra_args=['sim_node', 'excitation_node', 'recorder_node', '--ros-args', '--params-file',
+                                  str(params)])
+    if run.wait(timeout=duration * 10 + 60) != 0:
+        raise SystemExit(f'demo: the excitation run failed:\n{run.output()}')
+    bags = sorted(p for p in (out / 'bags').iterdir() if (p / 'metadata.yaml').is_file())
+    if not bags:
+        raise SystemExit(f'demo: no bag was recorded:\n{run.output()}')
+    return bags[-1]
 
 
-def plot(t: np.ndarray, q: np.ndarray, reference: np.ndarray, u: np.ndarray, path: Path) -> None:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    axes[0].plot(t, reference, 'k--', lw=1, label='reference $q_d$')
-    axes[0].plot(t, q, lw=1, label='measured $q_6$')
-    axes[0].set_ylabel('position [rad]')
-    axes[0].legend(loc='upper right')
-    axes[1].plot(t, q - reference, lw=1)
-    axes[1].set_ylabel('error $q_6 - q_d$ [rad]')
-    axes[2].plot(t, u, lw=1)
-    axes[2].set_ylabel('effort [N m]')
-    axes[2].set_xlabel('simulated time [s]')
-    fig.suptitle('IRB 140 joint 6 (simulated, cable tube + sensor noise), PD + gravity on pi/2 sin(pi t)')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def track(out: Path, domain_id: int, omega: float, duration: float, theta: dict[str, float]
+          ) -> tuple[np.ndarray, np.ndarray, str]:
+    """sim_node (lockstep) + excitation_node (the reference as one trajectory) + pbrc_node with `theta`,
+    composed in one process; returns t, q - q_d and the simulator's speed line."""
+    log = out / f'tracking-{omega:g}.npz'
+    params = out / f'tracking-{omega:g}.yaml'
+    params.write_text(yaml.safe_dump({
+        'sim_node': {'ros__parameters': {'mode': 'lockstep', 'duration': duration, 'seed': 2,
+                                         'trajectory_log': str(log), **TRUE_PLANT}},
+        'excitation_node': {'ros__parameters': {'close_loop': False, 'autostart': True, 'omega': omega,
+                                                'publish_mode': 'trajectory', 'duration': duration}},
+        'pbrc_node': {'ros__parameters': {'reference_topic': '/excitation/reference', **theta}}}))
+    run = NodeProcess('irb_compose', None, domain_id=domain_id, log_path=out / f'tracking-{omega:g}.log',
+                      extra_args=['sim_node', 'excitation_node', 'pbrc_node', '--ros-args', '--params-file',
+                                  str(params)])
+    if run.wait(timeout=duration * 5 + 60) != 0:
+        raise SystemExit(f'demo: tracking run at w = {omega} failed:\n{run.output()}')
+    with np.load(log) as data:
+        t, q = data['t'], data['q']
+    speed = re.findall(r'\(([\d.]+)x real time', run.output())
+    return t, q - (math.pi / 2) * np.sin(omega * t), speed[-1] if speed else '?'
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--out', type=Path, default=Path('out/demo'), help='output folder (default out/demo)')
-    parser.add_argument('--duration', type=float, default=10.0, help='simulated seconds of the lockstep run [s]')
-    parser.add_argument('--domain-id', type=int, default=95,
-                        help='ROS_DOMAIN_ID to run on (default 95, outside the test range 1-89)')
+    parser.add_argument('--excitation-duration', type=float, default=20.0, help='recorded excitation [s]')
+    parser.add_argument('--tracking-duration', type=float, default=30.0, help='each tracking run [s]')
+    parser.add_argument('--domain-id', type=int, default=95, help='ROS_DOMAIN_ID (default 95, outside the tests)')
+    parser.add_argument('--cable', action='store_true', help='add the cable-tube disturbance to the true plant')
     args = parser.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    context = Context()
-    rclpy.init(context=context, domain_id=args.domain_id)
-    observer = Observer(context)
+    if args.cable:
+        TRUE_PLANT['cable.enabled'] = True
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(args.domain_id)}
+
+    effects = 'sensor and torque noise' + (', cable tube' if args.cable else '')
+    print(f'1/3 excitation: Fourier series, {args.excitation_duration:g} s, true plant with {effects}', flush=True)
+    bag = record_excitation(out, args.domain_id, args.excitation_duration)
+    print(f'    recorded {bag}', flush=True)
+
+    print('2/3 identification: ident_node ~/estimate, applied to pbrc_node', flush=True)
+    controller = NodeProcess('pbrc_node', {'reference_topic': '/excitation/reference'}, domain_id=args.domain_id,
+                             log_path=out / 'pbrc.log')
+    ident = NodeProcess('ident_node', {'bag_path': str(bag), 'apply_to': 'pbrc_node'}, domain_id=args.domain_id,
+                        log_path=out / 'ident.log')
     try:
-        print(f'Starting sim_node + pd_node on ROS_DOMAIN_ID {args.domain_id} (logs in {args.out}) ...',
-              flush=True)
-        sim = run_pair(observer, args.out, {'mode': 'lockstep', 'duration': args.duration,
-                                            'trajectory_log': str(args.out / 'lockstep.npz'), **TRUE_PLANT},
-                       args.domain_id, wall_limit=args.duration * 5 + 30, name='lockstep')
-        report_lockstep(observer, sim, args.out)
-        observer.states.clear()
-        print('\nReal-time run (1 kHz wall-clock timer), 3 s ...', flush=True)
-        run_pair(observer, args.out, {'mode': 'realtime', **TRUE_PLANT}, args.domain_id, wall_limit=4.0,
-                 name='realtime')
-        received = [s.received for s in observer.states]
-        if len(received) > 1:
-            window = [r for r in received if r > received[0] + 0.5]
-            if len(window) > 1:
-                rate = (len(window) - 1) / (window[-1] - window[0])
-                print(f'  /joint_states rate seen here: {rate:.1f} messages/s (configured 1000)')
-        print(f'\nPlot: {args.out / "joint6.png"}   trajectory log: {args.out / "lockstep.npz"}')
+        answer = subprocess.run([find_executable('irb_trigger'), '/ident_node/estimate', '--timeout', '60'],
+                                env=env, capture_output=True, text=True, timeout=120)
+        if answer.returncode != 0:
+            raise SystemExit(f'demo: ~/estimate failed: {answer.stdout}{answer.stderr}\n{ident.output()}')
+        print('    ' + answer.stdout.strip().replace('\n', '\n    '), flush=True)
+        if not ident.wait_for_output('applied the estimate to pbrc_node', timeout=20):
+            raise SystemExit(f'demo: the estimate did not reach pbrc_node:\n{ident.output()}')
+        ident.stop()
+        controller.stop()  # the tracking runs compose their own pbrc_node; two controllers must never answer
+        theta = {name: float(value) for name, value in re.findall(r'(k1|k2|k3|k4|ku) = ([-+\d.eE]+)', answer.stdout)}
+
+        print(f'3/3 tracking thesis Table 4.2 with pbrc_node (the identified parameters, thesis gains), '
+              f'{args.tracking_duration:g} s each, composed with sim_node in lockstep', flush=True)
+        rows, curves = [], {}
+        for omega in OMEGAS:
+            t, error, speed = track(out, args.domain_id, omega, args.tracking_duration, theta)
+            settled = t > TRANSIENT
+            rows.append((omega, float(np.max(np.abs(error[settled]))), float(np.sqrt(np.mean(error[settled] ** 2)))))
+            curves[omega] = (t, error)
+            print(f'    w = {omega:<4g} rad/s   max |q~| {rows[-1][1]:.2e} rad   RMS {rows[-1][2]:.2e} rad', flush=True)
     finally:
-        observer.close()
-        rclpy.try_shutdown(context=context)
+        controller.stop()
+        ident.stop()
+    with open(out / 'tracking.csv', 'w') as table:
+        table.write('omega_rad_s,max_abs_error_rad,rms_error_rad\n')
+        table.writelines(f'{w},{m:.6e},{r:.6e}\n' for w, m, r in rows)
+    plot(curves, out / 'tracking.png')
+    print(f'\nTracking after {TRANSIENT:g} s (thesis robot: about +-2e-3 rad at 0.1 rad/s); lockstep ran at '
+          f'{speed}x real time.\nFiles: {out}/tracking.png, {out}/tracking.csv, {bag}')
     return 0
+
+
+def plot(curves: dict[float, tuple[np.ndarray, np.ndarray]], path: Path) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(curves), 1, figsize=(9, 8), sharex=True)
+    for ax, (omega, (t, error)) in zip(axes, curves.items(), strict=True):
+        ax.plot(t, error, lw=0.8)
+        ax.set_ylabel(f'q~ [rad]\nw = {omega:g}')
+        ax.axvline(TRANSIENT, color='k', ls=':', lw=0.8)
+    axes[-1].set_xlabel('simulated time [s]')
+    fig.suptitle('pbrc_node with identified parameters, thesis Table 4.2 references (cf. thesis fig. 4.2-4.11)')
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 if __name__ == '__main__':

@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from irb_common.qos import CONTROL_QOS, STREAM_QOS
+from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
 from irb_model import JOINT_NAMES
 
 
@@ -29,7 +29,7 @@ def main() -> int:
     executor = EventsExecutor()
     executor.add_node(node)
     states = node.create_publisher(JointState, '/joint_states', STREAM_QOS)
-    reference = node.create_publisher(JointTrajectory, '/pbrc_node/reference', STREAM_QOS)
+    reference = node.create_publisher(JointTrajectory, '/pbrc_node/reference', REFERENCE_QOS)
     sent: list[float] = []
     latencies: list[float] = []
     answered_cycle = [-1]  # the last cycle that got its answer

@@ -13,3 +13,8 @@ CONTROL_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=
 # acknowledged once `depth` newer ones exist, so a recorder that pauses for 10 ms would otherwise lose data.
 STREAM_QOS = QoSProfile(depth=200, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+
+# References are latched (transient local): a controller that subscribes after a whole trajectory was published
+# still receives it. Volatile subscribers (recorders) are compatible; a transient-local subscriber needs this.
+REFERENCE_QOS = QoSProfile(depth=200, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)

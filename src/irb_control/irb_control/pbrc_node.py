@@ -15,7 +15,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
 from irb_common.parameters import ParamSpec, declare_parameters
-from irb_common.qos import CONTROL_QOS, STREAM_QOS
+from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_control.pbrc import PassivityBasedController, PbrcGains
 from irb_model import JOINT_NAMES, PARAMETER_NAMES, Joint6Params, load_joint6_params
@@ -102,7 +102,7 @@ class PbrcNode(StoppableNode):
         self.command = Float64MultiArray()
         self.publisher = self.create_publisher(Float64MultiArray, '/effort_controller/commands', STREAM_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
-        self.create_subscription(JointTrajectory, self.p['reference_topic'], self._on_reference, STREAM_QOS)
+        self.create_subscription(JointTrajectory, self.p['reference_topic'], self._on_reference, REFERENCE_QOS)
         self.diag_pub = diagnostics_publisher(self)
         self.create_timer(0.02, self._watchdog)
         self.create_timer(self.p['diagnostics_period'], self._publish_diagnostics)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import sys
 
+import numpy as np
 from builtin_interfaces.msg import Duration as DurationMsg
 from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
@@ -13,7 +14,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from irb_common.parameters import ParamSpec, declare_parameters
-from irb_common.qos import CONTROL_QOS, STREAM_QOS
+from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_ident.excitation import EXCITATIONS, make_excitation
 from irb_model import JOINT_NAMES, Joint6Plant, load_joint6_params
@@ -38,6 +39,10 @@ SPECS = [
     ParamSpec('offset', 0.0, 'centre of the motion (held when not running)', 'rad', -2 * math.pi, 2 * math.pi),
     ParamSpec('duration', 0.0, 'stop the excitation after this long, 0 = until ~/stop', 's', 0.0, 1e6),
     ParamSpec('autostart', False, 'start with the first state instead of waiting for ~/start'),
+    ParamSpec('publish_mode', 'per_state', "'per_state': one reference point per state; 'trajectory': the whole "
+              'run as one JointTrajectory at the start (needs duration > 0; a controller in another process then '
+              'never waits for the reference)', choices=('per_state', 'trajectory')),
+    ParamSpec('point_period', 0.01, "spacing of the points in 'trajectory' mode", 's', 1e-4, 1.0),
     ParamSpec('close_loop', True, 'publish the PD torque on /effort_controller/commands'),
     ParamSpec('kp', 400.0, 'PD proportional gain', 'N m/rad', 0.0, 1e5),
     ParamSpec('kd', 40.0, 'PD derivative gain', 'N m s/rad', 0.0, 1e4),
@@ -55,11 +60,15 @@ class ExcitationNode(StoppableNode):
         self.excitation = make_excitation(p['excitation'], p['amplitude'], p['omega'], p['base_omega'],
                                           p['harmonics'], offset=p['offset'])
         self.offset, self.duration = p['offset'], p['duration']
+        self.whole_trajectory = p['publish_mode'] == 'trajectory'
+        self.point_period = p['point_period']
+        if self.whole_trajectory and self.duration <= 0:
+            raise ValueError("publish_mode 'trajectory' needs duration > 0")
         gravity = Joint6Plant(load_joint6_params(p['model_file'] or None)) if p['gravity_compensation'] else None
         self.law = PdController(p['kp'], p['kd'], p['effort_limit'], gravity) if p['close_loop'] else None
         self.start_requested = p['autostart']
         self.start_stamp: int | None = None  # ns of the state at which the excitation began
-        self.reference_pub = self.create_publisher(JointTrajectory, '/excitation/reference', STREAM_QOS)
+        self.reference_pub = self.create_publisher(JointTrajectory, '/excitation/reference', REFERENCE_QOS)
         self.command_pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands', STREAM_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
         self.create_service(Trigger, '~/start', self._on_start)
@@ -95,6 +104,8 @@ class ExcitationNode(StoppableNode):
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if self.start_requested and self.start_stamp is None:
             self.start_stamp = stamp
+            if self.whole_trajectory:
+                self._publish_whole(msg)
         reference = (self.offset, 0.0, 0.0)
         if self.start_stamp is not None:
             t = (stamp - self.start_stamp) * 1e-9
@@ -103,13 +114,27 @@ class ExcitationNode(StoppableNode):
                 self.get_logger().info(f'excitation finished after {self.duration:g} s')
             else:
                 reference = self.excitation(t)
-        self.point.positions, self.point.velocities, self.point.accelerations = ([x] for x in reference)
-        self.trajectory.header.stamp = msg.header.stamp
-        self.trajectory.points = [self.point]
-        self.reference_pub.publish(self.trajectory)
+        if not self.whole_trajectory:
+            self.point.positions, self.point.velocities, self.point.accelerations = ([x] for x in reference)
+            self.trajectory.header.stamp = msg.header.stamp
+            self.trajectory.points = [self.point]
+            self.reference_pub.publish(self.trajectory)
         if self.law is not None:
             self.command.data = [self.law.torque(q, qd, reference[0], reference[1])]
             self.command_pub.publish(self.command)
+
+    def _publish_whole(self, state: JointState) -> None:
+        """The run as one trajectory starting at this state's stamp, points every point_period s."""
+        times = np.arange(0.0, self.duration + 0.5 * self.point_period, self.point_period)
+        q, qd, qdd = self.excitation.sample(times)
+        trajectory = JointTrajectory(joint_names=[self.joint])
+        trajectory.header.stamp = state.header.stamp
+        for t, a, b, c in zip(times.tolist(), q.tolist(), qd.tolist(), qdd.tolist(), strict=True):
+            sec, nanosec = divmod(round(t * 1e9), 1_000_000_000)
+            trajectory.points.append(JointTrajectoryPoint(positions=[a], velocities=[b], accelerations=[c],
+                                                          time_from_start=DurationMsg(sec=sec, nanosec=nanosec)))
+        self.reference_pub.publish(trajectory)
+        self.get_logger().info(f'published the whole reference: {len(times)} points over {self.duration:g} s')
 
     def close(self) -> None:
         if self.law is not None:
