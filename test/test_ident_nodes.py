@@ -143,14 +143,17 @@ def test_online_rls_over_dds_converges_to_the_offline_estimate(launch, ros_conte
         node.destroy_node()
     excitation.stop()
     assert 'lockstep stalls 0' in sim.output()
-    with np.load(log) as data:
-        signals = JointSignals.from_record(data['t'], data['q_measured'], data['qd_measured'], data['effort'])
-    offline = identify(signals, with_theta2=False, bounded=False, verification=False)
     estimate = online[-1]
-    samples = estimate[6]
-    # ident_node sees the same samples (the sim's first state is repeated during the handshake and is skipped),
-    # so recursive and batch least squares agree up to the RLS prior (relative ~1e-5, see test_identify).
-    assert samples == len(signals.t)
+    samples = int(estimate[6])
+    # ident_node sees every state from the moment its subscription matched (discovery may take a moment after
+    # the simulator started, so the first few hundred may be missed), then all of them ('gap' would say not).
+    with np.load(log) as data:
+        total = len(data['t']) - 1
+        assert 0.9 * total <= samples <= total
+        signals = JointSignals.from_record(data['t'], data['q_measured'], data['qd_measured'], data['effort'],
+                                           segment=(total - samples, None))
+    offline = identify(signals, with_theta2=False, bounded=False, verification=False)
+    assert len(signals.t) == samples
     # Recursive least squares with forgetting 1 is batch least squares plus the prior theta^T P0^-1 theta
     # (P0 = 1e6 I), negligible next to Phi^T Phi: agreement to about 1e-5 relative (test_identify), so 1e-4.
     assert estimate[:5] == pytest.approx(list(offline.theta1.as_tuple()), rel=1e-4, abs=1e-6)
