@@ -119,7 +119,7 @@ def _get_parameters(node, executor, target: str, names: list[str]) -> list[float
 
 def test_online_rls_over_dds_converges_to_the_offline_estimate(launch, ros_context: Context, tmp_path) -> None:
     log = tmp_path / 'run.npz'
-    sim = launch('sim_node', {'mode': 'lockstep', 'duration': 12.0, 'seed': 2, 'trajectory_log': str(log),
+    sim = launch('sim_node', {'mode': 'lockstep', 'duration': 20.0, 'seed': 2, 'trajectory_log': str(log),
                               'noise.position_std': 1e-4, 'noise.velocity_std': 1e-2, 'lockstep_stall_timeout': 5.0})
     ident = launch('ident_node', {'publish_period': 0.05})
     node = rclpy.create_node('test_client', context=ros_context)
@@ -145,11 +145,12 @@ def test_online_rls_over_dds_converges_to_the_offline_estimate(launch, ros_conte
     assert 'lockstep stalls 0' in sim.output()
     estimate = online[-1]
     samples = int(estimate[6])
-    # ident_node sees every state from the moment its subscription matched (discovery may take a moment after
-    # the simulator started, so the first few hundred may be missed), then all of them ('gap' would say not).
+    # ident_node sees every state from the moment its subscription matched, then all of them ('gap' would say
+    # not). Discovery between fresh processes can take seconds here (3 s seen on a cold CI run), so the first
+    # states may be missed; the comparison below uses exactly the samples it saw, and most of the run must be.
     with np.load(log) as data:
         total = len(data['t']) - 1
-        assert 0.9 * total <= samples <= total
+        assert total / 2 < samples <= total
         signals = JointSignals.from_record(data['t'], data['q_measured'], data['qd_measured'], data['effort'],
                                            segment=(total - samples, None))
     offline = identify(signals, with_theta2=False, bounded=False, verification=False)
