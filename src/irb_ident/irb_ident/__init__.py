@@ -1,4 +1,5 @@
 """Excitation, recording and identification of ABB IRB joint dynamics (thesis chapter 3).
 
-The identification issue fills this package; for now it holds no modules.
+ROS-free maths: excitation, experiment, identify, rls, bags, report; nodes: excitation_node, recorder_node,
+ident_node; tools: irb-excite, irb-identify, irb-bag.
 """
