@@ -10,8 +10,9 @@ CONTROL_QOS = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=
                          durability=DurabilityPolicy.VOLATILE)
 
 # Publishers of 1 kHz streams keep more history: a reliable KEEP_LAST writer drops samples a slow reader has not
-# acknowledged once `depth` newer ones exist, so a recorder that pauses for 10 ms would otherwise lose data.
-STREAM_QOS = QoSProfile(depth=200, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+# acknowledged once `depth` newer ones exist: 1000 samples ride out a 1 s pause of a reader at 1 kHz (these VMs
+# pause processes for 50-150 ms now and then); with depth 10 a recorder pausing for 10 ms would lose data.
+STREAM_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 
 # References are latched (transient local): a controller that subscribes after a whole trajectory was published
