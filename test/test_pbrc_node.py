@@ -88,9 +88,10 @@ def test_safety_rejections_stale_inputs_ranges_and_shutdown(launch, ros_context)
         references.publish(bad)
         nan_reference = JointTrajectory(joint_names=['joint_6'], points=[JointTrajectoryPoint(positions=[math.nan])])
         references.publish(nan_reference)
-        observer.spin_for(0.2)
+        observer.spin_for(0.05)  # shorter than state_timeout (0.2 s): the watchdog must not interfere here
         send_state(0.1, 0.0, 40)
-        assert observer.commands[-1][0] == pytest.approx(u, rel=1e-9), 'bad references leave the last one'
+        assert observer.spin_until(lambda: observer.commands[-1][0] == pytest.approx(u, rel=1e-9), 2.0), (
+            'bad references leave the last one')
         send_state(math.nan, 0.0, 41)
         assert observer.spin_until(lambda: observer.commands[-1] == [0.0], 2.0), 'a NaN state gets zero torque'
         send_state(0.1, 0.0, 42)
