@@ -14,6 +14,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from irb_common.effort import COMMAND_TOPIC
 from irb_common.qos import CONTROL_QOS, STREAM_QOS
 
 
@@ -41,9 +42,9 @@ class Observer:
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
         self.node.create_subscription(Clock, '/clock', lambda m: self.clock_ns.append(
             m.clock.sec * 1_000_000_000 + m.clock.nanosec), STREAM_QOS)
-        self.node.create_subscription(Float64MultiArray, '/effort_controller/commands',
+        self.node.create_subscription(Float64MultiArray, COMMAND_TOPIC,
                                       lambda m: self.commands.append(list(m.data)), CONTROL_QOS)
-        self.command_pub = self.node.create_publisher(Float64MultiArray, '/effort_controller/commands',
+        self.command_pub = self.node.create_publisher(Float64MultiArray, COMMAND_TOPIC,
                                                       CONTROL_QOS)
 
     def _on_state(self, msg: JointState) -> None:

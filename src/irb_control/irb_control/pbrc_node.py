@@ -8,12 +8,12 @@ import sys
 import time
 from typing import Any
 
-from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
+from irb_common.effort import COMMAND_TOPIC, send_final_zero
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
@@ -100,7 +100,7 @@ class PbrcNode(StoppableNode):
         self.joint = self.p['joint']
         self._build_controller(self.p)
         self.command = Float64MultiArray()
-        self.publisher = self.create_publisher(Float64MultiArray, '/effort_controller/commands', STREAM_QOS)
+        self.publisher = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STREAM_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
         self.create_subscription(JointTrajectory, self.p['reference_topic'], self._on_reference, REFERENCE_QOS)
         self.diag_pub = diagnostics_publisher(self)
@@ -205,8 +205,7 @@ class PbrcNode(StoppableNode):
                        self.fault or 'tracking', values)
 
     def close(self) -> None:
-        self._send(0.0)
-        self.publisher.wait_for_all_acked(Duration(seconds=1.0))
+        send_final_zero(self.publisher)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,10 +10,10 @@ import math
 import sys
 from typing import Any
 
-from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from irb_common.effort import COMMAND_TOPIC, send_final_zero
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
@@ -69,7 +69,7 @@ class PdNode(StoppableNode):
         self.index: int | None = None
         self.command = Float64MultiArray()
         self.command.layout.dim = [MultiArrayDimension(label=self.joint, size=1, stride=1)]
-        self.publisher = self.create_publisher(Float64MultiArray, '/effort_controller/commands', STREAM_QOS)
+        self.publisher = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STREAM_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
         self.get_logger().info(f'PD on {self.joint}: kp={self.law.kp:g} kd={self.law.kd:g} '
                                f'gravity={"on" if gravity else "off"} reference={p["reference.type"]}')
@@ -102,9 +102,7 @@ class PdNode(StoppableNode):
 
     def close(self) -> None:
         """The effort forward controller holds the last command forever: leave it at zero."""
-        self.command.data = [0.0]
-        self.publisher.publish(self.command)
-        self.publisher.wait_for_all_acked(Duration(seconds=1.0))
+        send_final_zero(self.publisher)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,12 +7,12 @@ import sys
 
 import numpy as np
 from builtin_interfaces.msg import Duration as DurationMsg
-from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from irb_common.effort import COMMAND_TOPIC, send_final_zero
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
@@ -69,7 +69,7 @@ class ExcitationNode(StoppableNode):
         self.start_requested = p['autostart']
         self.start_stamp: int | None = None  # ns of the state at which the excitation began
         self.reference_pub = self.create_publisher(JointTrajectory, '/excitation/reference', REFERENCE_QOS)
-        self.command_pub = self.create_publisher(Float64MultiArray, '/effort_controller/commands', STREAM_QOS)
+        self.command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STREAM_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
@@ -138,9 +138,7 @@ class ExcitationNode(StoppableNode):
 
     def close(self) -> None:
         if self.law is not None:
-            self.command.data = [0.0]
-            self.command_pub.publish(self.command)
-            self.command_pub.wait_for_all_acked(Duration(seconds=1.0))
+            send_final_zero(self.command_pub)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,6 +19,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
+from irb_common.effort import COMMAND_TOPIC
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
@@ -36,7 +37,6 @@ from irb_model import (
 from irb_sim.commands import CommandRejectedError, parse_effort_command
 
 STATE_TOPIC = '/joint_states'
-COMMAND_TOPIC = '/effort_controller/commands'
 SIMULATED_JOINTS = ('joint_6',)
 MAX_CATCHUP_TIME = 0.5  # s: pauses up to this long are caught up (a burst of steps); longer ones skip ahead (overrun)
 
