@@ -21,7 +21,7 @@ from std_msgs.msg import Float64MultiArray
 from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
 from irb_common.effort import COMMAND_TOPIC
 from irb_common.parameters import ParamSpec, declare_parameters
-from irb_common.qos import CONTROL_QOS, STREAM_QOS
+from irb_common.qos import STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_model import (
     JOINT_NAMES,
@@ -169,7 +169,8 @@ class SimNode(StoppableNode):
         self.state_pub = self.create_publisher(JointState, STATE_TOPIC, STREAM_QOS)
         self.clock_pub = self.create_publisher(Clock, '/clock', STREAM_QOS) if p['publish_clock'] else None
         self.diag_pub = diagnostics_publisher(self)
-        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, CONTROL_QOS)
+        # A deep queue: every command is seen (and counted when rejected) even after the process pauses.
+        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, STREAM_QOS)
 
         self.command: float | None = None  # last valid command [N m]
         self.command_time = -math.inf  # simulated time it arrived [s]
