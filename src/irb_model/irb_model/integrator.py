@@ -25,8 +25,9 @@ class Plant(Protocol):
         """q'' for position q [rad], velocity q' [rad/s] and joint torque tau [N m]."""
         ...
 
-    def advance(self, dt: float) -> None:
-        """Advance internal random processes (disturbances) by one step; called once per integration step."""
+    def advance(self, dt: float, q: State, qd: State, tau: State) -> None:
+        """Advance internal processes (disturbances, a slipping grasp) over the step about to be integrated from
+        state (q, q') with torque tau; called once per integration step, before it."""
         ...
 
 
@@ -61,7 +62,7 @@ def integrate(plant: Plant, q0: State, qd0: State, torques: np.ndarray, dt: floa
     q_out[0], qd_out[0] = q, qd
     values = torques.tolist() if np.ndim(q0) == 0 else torques
     for k in range(steps):
-        plant.advance(dt)
+        plant.advance(dt, q, qd, values[k])
         q, qd = rk4_step(plant.acceleration, q, qd, values[k], dt)
         q_out[k + 1], qd_out[k + 1] = q, qd
     return q_out, qd_out

@@ -128,6 +128,7 @@ class Joint6Plant:
             tau = tau + self.cable.torque(q, qd)
         return -self.friction(qd) - self.gravity(q) + self._ku * tau
 
-    def advance(self, dt: float) -> None:
+    def advance(self, dt: float, q: float = 0.0, qd: float = 0.0, tau: float = 0.0) -> None:
+        """The cable tube's random process; the state does not matter here."""
         if self.cable is not None:
             self.cable.advance(dt)

@@ -30,6 +30,8 @@ class Payload:
     abbreviation: str
     description: str
     parts: tuple[PayloadPart, ...] = ()
+    slip_travel: tuple[float, float] = (0.0, 0.0)  # how far [m] it can slide inwards / outwards (along -x / +x)
+                                                    # before the grip leaves the part (irb_model.grasp)
 
     @property
     def mass(self) -> float:
@@ -49,6 +51,12 @@ class Payload:
     def moment_y(self) -> float:
         """Added m lmy [kg m]."""
         return sum(p.mass * p.y for p in self.parts)
+
+
+    def shifted(self, distance: float) -> Payload:
+        """The payload slid by `distance` [m] along +x in the grasp (irb_model.grasp)."""
+        parts = tuple(PayloadPart(p.mass, p.x + distance, p.y, p.inertia_about_centre) for p in self.parts)
+        return Payload(self.name, self.abbreviation, self.description, parts, self.slip_travel)
 
 
 def apply_payload(params: Joint6Params, payload: Payload) -> Joint6Params:
@@ -73,18 +81,18 @@ PAYLOADS: dict[str, Payload] = {
     'stick_centre': Payload(
         'stick_centre', 'm',
         'Stick (1.0 m, 0.25 kg) held at its centre, perpendicular to the joint axis: inertia only.',
-        (PayloadPart(_STICK_MASS, 0.0, 0.0, _STICK_INERTIA),)),
+        (PayloadPart(_STICK_MASS, 0.0, 0.0, _STICK_INERTIA),), slip_travel=(0.5, 0.5)),
     'stick_top': Payload(
         'stick_top', 't',
         'Same stick held 0.25 m from one end, the long end (0.75 m) up at q6 = 0: centre 0.25 m above the axis.',
-        (PayloadPart(_STICK_MASS, -0.25, 0.0, _STICK_INERTIA),)),
+        (PayloadPart(_STICK_MASS, -0.25, 0.0, _STICK_INERTIA),), slip_travel=(0.25, 0.75)),
     'broom': Payload(
         'broom', 'b',
         'Broom held 0.30 m from the top of its handle, brush down at q6 = 0: handle 1.2 m / 0.45 kg (centre '
         '0.30 m below the grasp), brush head 0.15 m / 0.55 kg on the end of the handle (centre 0.975 m below '
         'the grasp).',
         (PayloadPart(0.45, 0.30, 0.0, 0.45 * 1.2**2 / 12.0),
-         PayloadPart(0.55, 0.975, 0.0, 0.55 * 0.15**2 / 12.0))),
+         PayloadPart(0.55, 0.975, 0.0, 0.55 * 0.15**2 / 12.0)), slip_travel=(0.90, 0.30)),
 }
 
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from irb_model.control import clamp
+from irb_model.grasp import GraspedPayloadPlant, GraspOptions
 from irb_model.integrator import Plant, rk4_step
 from irb_model.joint6 import CableTubeDisturbance, CableTubeOptions, Joint6Plant, StribeckFriction
 from irb_model.params import Joint6Params
@@ -103,7 +104,7 @@ class PlantSimulator:
         self.applied_effort = applied
         if self.measurement.torque_noise_std > 0.0:
             applied += self.measurement.torque_noise_std * self._torque_noise.next()
-        self.plant.advance(self.dt)
+        self.plant.advance(self.dt, self.position, self.velocity, applied)
         try:
             q, qd = rk4_step(self.plant.acceleration, self.position, self.velocity, applied, self.dt)
         except (ValueError, OverflowError):  # math.sin(inf) in a stage of a diverging step
@@ -130,6 +131,7 @@ class Joint6SimConfig:
 
     stribeck_static_level: breakaway friction level [rad/s^2] (k1's units), None = Stribeck effect off.
     cable: cable-tube disturbance options, None = off. payload: a name from irb_model.payload.PAYLOADS.
+    grasp: the friction limit of the gripper's hold (irb_model.grasp), None = the payload is rigidly attached.
     seed: None draws fresh entropy (a different cable tube and noise every run, like the robot).
     """
 
@@ -137,6 +139,7 @@ class Joint6SimConfig:
     dt: float = 1e-3
     effort_limit: float = 150.0
     payload: str = 'empty'
+    grasp: GraspOptions | None = None
     stribeck_static_level: float | None = None
     stribeck_velocity: float = 0.05
     cable: CableTubeOptions | None = None
@@ -149,7 +152,8 @@ class Joint6SimConfig:
 def build_joint6_simulator(config: Joint6SimConfig) -> PlantSimulator:
     """The true plant of a run: payload applied to theta, then the enabled effects, then the sampler."""
     base = config.params.require_physical()
-    params = apply_payload(base, payload_by_name(config.payload))
+    payload = payload_by_name(config.payload)
+    params = apply_payload(base, payload)
     seeds = np.random.SeedSequence(config.seed)
     plant_seed, sampler_seed = seeds.spawn(2)
     # Friction torques do not change with the load (irb_model.payload): the breakaway level scales like k1.
@@ -157,7 +161,13 @@ def build_joint6_simulator(config: Joint6SimConfig) -> PlantSimulator:
                 if config.stribeck_static_level is not None else None)
     cable = (CableTubeDisturbance(config.cable, np.random.default_rng(plant_seed))
              if config.cable is not None else None)
-    plant = Joint6Plant(params, stribeck=stribeck, cable=cable)
+    plant: Plant
+    if config.grasp is not None and payload.parts:
+        arm_stribeck = (StribeckFriction(config.stribeck_static_level, config.stribeck_velocity)
+                        if config.stribeck_static_level is not None else None)
+        plant = GraspedPayloadPlant(base, payload, config.grasp, stribeck=arm_stribeck, cable=cable)
+    else:
+        plant = Joint6Plant(params, stribeck=stribeck, cable=cable)
     return PlantSimulator(plant, config.dt, config.effort_limit, config.measurement,
                           seed=int(sampler_seed.generate_state(1)[0]),
                           initial_position=config.initial_position, initial_velocity=config.initial_velocity)

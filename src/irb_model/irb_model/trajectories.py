@@ -1,9 +1,28 @@
-"""Reference trajectories q_d(t) with their derivatives, shared by excitation and control."""
+"""Reference trajectories q_d(t) with their derivatives, shared by excitation, reference generation and control.
+
+Every reference is called at one time, `ref(t) -> (q_d, q_d', q_d'')`, or sampled at many, `ref.sample(times)`
+(numpy arrays); `TimeScaled` slows any of them down by a factor (irb_model.limits picks the factor).
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+Samples = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+class Reference(Protocol):
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        """(q_d [rad], q_d' [rad/s], q_d'' [rad/s^2]) at time t [s]."""
+        ...
+
+    def sample(self, times: np.ndarray) -> Samples:
+        """The same at an array of times."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -15,8 +34,13 @@ class SineReference:
     offset: float = 0.0
 
     def __call__(self, t: float) -> tuple[float, float, float]:
-        """(q_d [rad], q_d' [rad/s], q_d'' [rad/s^2]) at time t [s]."""
         s, c = math.sin(self.omega * t), math.cos(self.omega * t)
+        return (self.offset + self.amplitude * s, self.amplitude * self.omega * c,
+                -self.amplitude * self.omega**2 * s)
+
+    def sample(self, times: np.ndarray) -> Samples:
+        angle = self.omega * np.asarray(times, dtype=float)
+        s, c = np.sin(angle), np.cos(angle)
         return (self.offset + self.amplitude * s, self.amplitude * self.omega * c,
                 -self.amplitude * self.omega**2 * s)
 
@@ -29,3 +53,62 @@ class HoldReference:
 
     def __call__(self, t: float) -> tuple[float, float, float]:
         return (self.position, 0.0, 0.0)
+
+    def sample(self, times: np.ndarray) -> Samples:
+        times = np.asarray(times, dtype=float)
+        return np.full_like(times, self.position), np.zeros_like(times), np.zeros_like(times)
+
+
+@dataclass(frozen=True)
+class PointToPoint:
+    """Minimum-jerk moves through `waypoints` [rad] in a cycle (back to the first), `move_time` [s] per move and
+    `dwell` [s] at each waypoint: q = q0 + (q1 - q0)(10 s^3 - 15 s^4 + 6 s^5), s = t/move_time (Flash and Hogan
+    1985); velocity and acceleration are zero at every waypoint, peak velocity 1.875 |dq|/move_time."""
+
+    waypoints: tuple[float, ...]
+    move_time: float
+    dwell: float = 0.0
+
+    def __post_init__(self) -> None:
+        if len(self.waypoints) < 2 or not all(math.isfinite(w) for w in self.waypoints):
+            raise ValueError('point-to-point needs at least two finite waypoints')
+        if not (math.isfinite(self.move_time) and self.move_time > 0.0):
+            raise ValueError(f'move_time must be finite and > 0 s, got {self.move_time!r}')
+        if not (math.isfinite(self.dwell) and self.dwell >= 0.0):
+            raise ValueError(f'dwell must be finite and >= 0 s, got {self.dwell!r}')
+
+    def sample(self, times: np.ndarray) -> Samples:
+        times = np.asarray(times, dtype=float)
+        segment_time = self.dwell + self.move_time
+        count = len(self.waypoints)
+        cycle = np.mod(times, count * segment_time)
+        index = np.minimum((cycle // segment_time).astype(int), count - 1)
+        start = np.asarray(self.waypoints)[index]
+        step = np.asarray(self.waypoints)[(index + 1) % count] - start
+        s = np.clip((cycle - index * segment_time - self.dwell) / self.move_time, 0.0, 1.0)
+        shape = s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
+        rate = 30.0 * s * s * (1.0 - s) ** 2 / self.move_time
+        curvature = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / self.move_time**2
+        return start + step * shape, step * rate, step * curvature
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        q, qd, qdd = self.sample(np.array([t]))
+        return float(q[0]), float(qd[0]), float(qdd[0])
+
+
+@dataclass(frozen=True)
+class TimeScaled:
+    """`reference` slowed down by `factor` >= 1: q(t/c), q'(t/c)/c, q''(t/c)/c^2 (irb_model.limits)."""
+
+    reference: Reference
+    factor: float
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        c = self.factor
+        q, qd, qdd = self.reference(t / c)
+        return q, qd / c, qdd / (c * c)
+
+    def sample(self, times: np.ndarray) -> Samples:
+        c = self.factor
+        q, qd, qdd = self.reference.sample(np.asarray(times, dtype=float) / c)
+        return q, qd / c, qdd / (c * c)

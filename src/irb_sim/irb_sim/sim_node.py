@@ -27,6 +27,8 @@ from irb_model import (
     JOINT_NAMES,
     PAYLOADS,
     CableTubeOptions,
+    GraspedPayloadPlant,
+    GraspOptions,
     Joint6Params,
     Joint6SimConfig,
     MeasurementOptions,
@@ -34,6 +36,7 @@ from irb_model import (
     build_joint6_simulator,
     load_joint6_params,
 )
+from irb_model.grasp import HELD, LOST
 from irb_sim.commands import CommandRejectedError, parse_effort_command
 
 STATE_TOPIC = '/joint_states'
@@ -87,6 +90,11 @@ def parameter_specs(theta: Joint6Params) -> list[ParamSpec]:
         ParamSpec('ku', theta.ku, 'input gain 1/J, eq. 3.11', 'rad/(N m s^2)', 1e-6, 1e3),
         ParamSpec('g', theta.g, 'gravitational acceleration', 'm/s^2', 0.0, 100.0),
         ParamSpec('payload', 'empty', 'payload scenario of thesis Table 4.1 (see README)', choices=tuple(PAYLOADS)),
+        ParamSpec('grasp.enabled', True, 'the payload is held by friction and can slip and be lost (irb_model.grasp); '
+                  'false = rigidly attached'),
+        ParamSpec('grasp.static_force', 10.6, 'axial force the grasp holds without slipping', 'N', 0.0, 1e4),
+        ParamSpec('grasp.kinetic_force', 9.9, 'sliding friction of the grasp (<= static_force)', 'N', 0.0, 1e4),
+        ParamSpec('grasp.slip_damping', 20.0, 'damping of the sliding payload', 'N s/m', 0.0, 1e6),
         ParamSpec('stribeck.static_level', 0.0, 'breakaway friction (units of k1; >= k1), 0 = Stribeck off',
                   'rad/s^2', 0.0, 1e3),
         ParamSpec('stribeck.velocity', 0.05, 'Stribeck velocity', 'rad/s', 1e-4, 10.0),
@@ -109,8 +117,8 @@ def parameter_specs(theta: Joint6Params) -> list[ParamSpec]:
                   0.01, 10.0),
         ParamSpec('lockstep_stall_timeout', 1.0, 'lockstep: wall time without an answer before stepping on in '
                   'real time', 's', 0.01, 60.0),
-        ParamSpec('trajectory_log', '', 'write t, true and measured q, q dot, effort to this .npz at exit; '
-                  "'' = off"),
+        ParamSpec('trajectory_log', '', 'write t, true and measured q, q dot, effort, grasp slip, payload_lost '
+                  "to this .npz at exit; '' = off"),
     ]
 
 
@@ -147,6 +155,8 @@ class SimNode(StoppableNode):
         config = Joint6SimConfig(
             params=Joint6Params(p['k1'], p['k2'], p['k3'], p['k4'], p['ku'], p['g']),
             dt=1.0 / self.rate, effort_limit=p['effort_limit'], payload=p['payload'],
+            grasp=GraspOptions(p['grasp.static_force'], p['grasp.kinetic_force'], p['grasp.slip_damping'])
+            if p['grasp.enabled'] else None,
             stribeck_static_level=stribeck if stribeck > 0.0 else None, stribeck_velocity=p['stribeck.velocity'],
             cable=CableTubeOptions(p['cable.amplitude_position'], p['cable.amplitude_drag'],
                                    p['cable.amplitude_random'], p['cable.drag_velocity'],
@@ -157,6 +167,8 @@ class SimNode(StoppableNode):
             seed=None if p['seed'] < 0 else p['seed'],
             initial_position=p['initial_position'], initial_velocity=p['initial_velocity'])
         self.sim = build_joint6_simulator(config)
+        self.grasp = self.sim.plant if isinstance(self.sim.plant, GraspedPayloadPlant) else None
+        self.grasp_reported = HELD
         self.payload = p['payload']
         self.dt_ns = 1e9 / self.rate
 
@@ -259,10 +271,21 @@ class SimNode(StoppableNode):
             self.get_logger().error(f'{error}; the simulation stops (safe state), diagnostics report ERROR')
             return
         self.last_measurement = self.sim.measure()
+        if self.grasp is not None and self.grasp.phase != self.grasp_reported:
+            self._report_grasp()
         self._publish_state()
         self._log_step()
         if self.duration > 0.0 and self.sim.steps * self.sim.dt >= self.duration - 0.5 * self.sim.dt:
             self.finished = True
+
+    def _report_grasp(self) -> None:
+        grasp, self.grasp_reported = self.grasp, self.grasp.phase
+        message = (f'{self.payload} {grasp.phase} at t = {self.sim.time:.3f} s (axial load {grasp.load:.2f} N, '
+                   f'static capacity {grasp.grasp.static_force:g} N, slip {grasp.slip * 1e3:.1f} mm)')
+        if grasp.phase == LOST:
+            self.get_logger().error(f'payload lost: {message}; the joint carries the empty gripper from now on')
+        else:
+            self.get_logger().info(message, throttle_duration_sec=1.0)
 
     def _publish_state(self) -> None:
         """Publish the current step's measurement (re-publishing a step repeats the same noisy sample)."""
@@ -282,8 +305,10 @@ class SimNode(StoppableNode):
 
     def _log_step(self) -> None:
         if self.log_path is not None:
+            slip = self.grasp.slip if self.grasp is not None else 0.0
+            lost = 1.0 if self.grasp is not None and self.grasp.phase == LOST else 0.0
             self.log.append((self.sim.time, self.sim.position, self.sim.velocity, *self.last_measurement,
-                             self.sim.applied_effort))
+                             self.sim.applied_effort, slip, lost))
 
     def _step_due(self, now: float) -> None:
         """Real-time pacing: take every step that wall time says is due since the pacing origin."""
@@ -342,23 +367,32 @@ class SimNode(StoppableNode):
             problems.append(f'rejected commands: {self.last_reject_reason}')
         if saturated > last[3]:
             problems.append('effort saturated')
-        level = ERROR if self.error else (WARN if problems else OK)
+        grasp = self.grasp
+        if grasp is not None and grasp.phase != HELD:
+            problems.append(f'payload {grasp.phase}' + (f' at t = {grasp.lost_after_steps * self.sim.dt:.3f} s'
+                                                        if grasp.phase == LOST else ''))
+        lost = grasp is not None and grasp.phase == LOST
+        level = ERROR if self.error or lost else (WARN if problems else OK)
         values = {
             'mode': self.mode, 'phase': self.phase, 'payload': self.payload, 'sim_time': f'{self.sim.time:.6f}',
             'steps': str(steps), 'real_time_factor': f'{self.sim.time / wall:.3f}' if wall > 0 else '0',
             'commands_received': str(self.commands_received), 'commands_rejected': str(rejects),
             'watchdog_steps': str(watchdog), 'saturated_steps': str(saturated), 'overruns': str(self.overruns),
             'lockstep_stalls': str(self.stalls), 'position': f'{self.sim.position:.6f}',
-            'velocity': f'{self.sim.velocity:.6f}', 'effort': f'{self.sim.applied_effort:.6f}'}
+            'velocity': f'{self.sim.velocity:.6f}', 'effort': f'{self.sim.applied_effort:.6f}',
+            'grasp': grasp.phase if grasp is not None else 'rigid',
+            'grasp_slip': f'{grasp.slip:.6f}' if grasp is not None else '0',
+            'grasp_load': f'{grasp.load:.3f}' if grasp is not None else '0'}
         publish_status(self, self.diag_pub, 'sim_node: IRB 140 joint 6', 'irb140_joint6_sim', level,
                        '; '.join(problems) if problems else 'running', values)
 
     def close(self) -> None:
         """Write the trajectory log; report the run."""
         if self.log_path is not None:
-            data = np.array(self.log, dtype=float).reshape(-1, 6)
+            data = np.array(self.log, dtype=float).reshape(-1, 8)
             np.savez(self.log_path, t=data[:, 0], q=data[:, 1], qd=data[:, 2], q_measured=data[:, 3],
-                     qd_measured=data[:, 4], effort=data[:, 5], rate=self.rate, mode=self.mode)
+                     qd_measured=data[:, 4], effort=data[:, 5], slip=data[:, 6], payload_lost=data[:, 7] > 0.5,
+                     rate=self.rate, mode=self.mode, payload=self.payload)
         now = time.monotonic()
         started, first_step = self.run_start or (now, self.sim.steps)
         run_wall = now - started

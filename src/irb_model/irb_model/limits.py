@@ -1,0 +1,138 @@
+"""The motion limiter: slow a reference down (uniform time scaling) until it respects the joint's velocity,
+acceleration and effort limits and what the grasp can hold (irb_model.grasp).
+
+Time scaling by c >= 1 keeps the path and stretches time: q_c(t) = q_d(t / c), so q_c' = q_d'/c and
+q_c'' = q_d''/c^2 (a sine a sin(w t) becomes a sin((w/c) t)). With u = 1/c^2 in (0, 1]:
+
+- velocity:      |q_d'| sqrt(u) <= v_max;   acceleration: |q_d''| u <= a_max;
+- grasp (eq. of irb_model.grasp): |m g cos q + (m x_c q_d'^2 + m y_c q_d'') u| <= utilisation * static_force,
+  one interval of u per sample, intersected;
+- effort (eq. 3.11 solved for u): |(q_d'' u + k1 sign(q_d') + k2 q_d' sqrt(u) + k3 g sin q + k4 g cos q)/ku|
+  <= utilisation * effort_limit, by bisection on u (the required torque grows with u for these paths).
+
+The limits are checked on samples of the reference (dense enough to resolve it); a path that no slowing down
+makes feasible (the payload's weight alone above the grasp's allowance, gravity above the effort allowance)
+is an error, not a silent clamp.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from irb_model.grasp import GraspOptions
+from irb_model.params import Joint6Params
+from irb_model.payload import Payload, apply_payload
+from irb_model.trajectories import Samples
+
+Sampler = Callable[[np.ndarray], Samples]
+
+
+@dataclass(frozen=True)
+class MotionLimitSet:
+    """What the commanded motion must respect. velocity [rad/s], acceleration [rad/s^2]: inf = no limit.
+
+    effort_limit [N m] with `model` (theta of the joint, empty gripper) and `payload`: the torque eq. 3.11
+    needs. grasp with `payload`: the axial force the grasp can hold. utilisation: the fraction of the effort and
+    grasp capacities the planned motion may use (the rest is margin for tracking error and model error).
+    """
+
+    velocity: float = math.inf
+    acceleration: float = math.inf
+    effort_limit: float = math.inf
+    model: Joint6Params | None = None
+    payload: Payload | None = None
+    grasp: GraspOptions | None = None
+    utilisation: float = 0.97
+
+    def __post_init__(self) -> None:
+        for name in ('velocity', 'acceleration', 'effort_limit'):
+            value = getattr(self, name)
+            if not value > 0.0:
+                raise ValueError(f'{name} limit must be > 0, got {value!r}')
+        if not 0.0 < self.utilisation <= 1.0:
+            raise ValueError(f'utilisation must be in (0, 1], got {self.utilisation!r}')
+        if math.isfinite(self.effort_limit) and self.model is None:
+            raise ValueError('an effort limit needs the joint model')
+
+
+@dataclass(frozen=True)
+class TimeScaling:
+    """The result: factor c >= 1 (1 = unchanged) and the constraint that set it ('' when none had to)."""
+
+    factor: float
+    binding: str
+
+    def omega(self, omega: float) -> float:
+        """The angular frequency a sine gets under this scaling [rad/s]."""
+        return omega / self.factor
+
+
+def _grasp_interval(limits: MotionLimitSet, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, g: float
+                    ) -> tuple[float, float]:
+    """[u_low, u_high] with |A + B u| <= F at every sample (A = m g cos q, B = m (x_c q'^2 + y_c q''))."""
+    payload, allowance = limits.payload, limits.utilisation * limits.grasp.static_force
+    a = payload.mass * g * np.cos(q)
+    b = payload.moment_x * qd * qd + payload.moment_y * qdd
+    worst = float(np.max(np.abs(a)))
+    if worst > allowance:
+        raise ValueError(f'the grasp cannot hold the {payload.name} even at rest: its weight needs {worst:.2f} N '
+                         f'of the {allowance:.2f} N allowed ({limits.utilisation:g} x static_force '
+                         f'{limits.grasp.static_force:g} N); grip harder or hold it elsewhere')
+    low, high = 0.0, math.inf
+    moving = np.abs(b) > 1e-12
+    if np.any(moving):
+        bounds = np.stack([(allowance - a[moving]) / b[moving], (-allowance - a[moving]) / b[moving]])
+        low = max(low, float(np.max(np.min(bounds, axis=0))))
+        high = min(high, float(np.min(np.max(bounds, axis=0))))
+    if low > high:
+        raise ValueError(f'no time scaling keeps the grasp load of the {payload.name} within {allowance:.2f} N')
+    return low, high
+
+
+def _torque_peak(model: Joint6Params, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, u: float) -> float:
+    """max |tau| eq. 3.11 needs for the path at scaling u = 1/c^2 [N m]."""
+    speed = qd * math.sqrt(u)
+    acceleration = (qdd * u + model.k1 * np.sign(speed) + model.k2 * speed
+                    + model.g * (model.k3 * np.sin(q) + model.k4 * np.cos(q)))
+    return float(np.max(np.abs(acceleration))) / model.ku
+
+
+def time_scaling(sample: Sampler, times: np.ndarray, limits: MotionLimitSet) -> TimeScaling:
+    """The smallest slow-down c >= 1 under which the reference `sample`(times) meets every limit."""
+    q, qd, qdd = sample(np.asarray(times, dtype=float))
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))):
+        raise ValueError('the reference has NaN/inf samples')
+    candidates: list[tuple[float, str]] = [(1.0, '')]  # (u, binding constraint)
+    peak_velocity, peak_acceleration = float(np.max(np.abs(qd))), float(np.max(np.abs(qdd)))
+    if peak_velocity > limits.velocity:
+        candidates.append(((limits.velocity / peak_velocity) ** 2, f'velocity limit {limits.velocity:g} rad/s'))
+    if peak_acceleration > limits.acceleration:
+        candidates.append((limits.acceleration / peak_acceleration,
+                           f'acceleration limit {limits.acceleration:g} rad/s^2'))
+    model = limits.model
+    if limits.grasp is not None and limits.payload is not None and limits.payload.parts:
+        g = model.g if model is not None else 9.81
+        low, high = _grasp_interval(limits, q, qd, qdd, g)
+        if high < 1.0:
+            candidates.append((high, f'grasp ({limits.utilisation:g} x {limits.grasp.static_force:g} N holding '
+                                     f'the {limits.payload.name})'))
+        if low > 0.0:
+            raise ValueError('the grasp needs this path faster than it is, which the limiter does not do')
+    if math.isfinite(limits.effort_limit):
+        loaded = apply_payload(model, limits.payload) if limits.payload is not None else model
+        allowance = limits.utilisation * limits.effort_limit
+        if _torque_peak(loaded, q, qd, qdd, 0.0) > allowance:
+            raise ValueError(f'holding this path against gravity alone needs more than {allowance:.1f} N m '
+                             f'({limits.utilisation:g} x effort_limit)')
+        if _torque_peak(loaded, q, qd, qdd, 1.0) > allowance:
+            low, high = 0.0, 1.0
+            for _ in range(60):
+                middle = 0.5 * (low + high)
+                low, high = (middle, high) if _torque_peak(loaded, q, qd, qdd, middle) <= allowance else (low, middle)
+            candidates.append((low, f'effort limit ({limits.utilisation:g} x {limits.effort_limit:g} N m)'))
+    u, binding = min(candidates, key=lambda c: c[0])
+    return TimeScaling(1.0 / math.sqrt(u), binding)
