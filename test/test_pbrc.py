@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from irb_control.closed_loop import run_closed_loop
 from irb_control.pbrc import PassivityBasedController, PbrcGains, physical_parameters
 from irb_ident.excitation import single_sine
 from irb_model import Joint6Params, Joint6SimConfig, build_joint6_simulator, load_joint6_params
@@ -19,14 +20,8 @@ def track(controller_theta: Joint6Params, gains: PbrcGains, plant: Joint6Params 
     """Closed loop at 1 kHz on the simulator (sampled, ZOH), reference pi/2 sin(omega t); returns t, q - q_d."""
     sim = build_joint6_simulator(Joint6SimConfig(params=plant, seed=0))
     controller = PassivityBasedController(controller_theta, gains, effort_limit=1e4)
-    reference = single_sine(math.pi / 2, omega)
-    steps = round(duration / sim.dt)
-    errors = np.empty(steps)
-    for k in range(steps):
-        errors[k] = sim.position - reference(k * sim.dt)[0]
-        q_d, qd_d, qdd_d = reference(k * sim.dt + lookahead)
-        sim.step(controller.torque(sim.position, sim.velocity, q_d, qd_d, qdd_d, lookahead).torque)
-    return np.arange(steps) * sim.dt, errors
+    run = run_closed_loop(sim, controller, single_sine(math.pi / 2, omega), duration, lookahead)
+    return run.t, run.error
 
 
 def test_eq_4_3_is_y_theta_minus_k_r_over_ku() -> None:
