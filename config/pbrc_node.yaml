@@ -3,7 +3,7 @@
 pbrc_node:
   ros__parameters:
     joint: joint_6
-    reference_topic: /excitation/reference
+    reference_topic: /reference_node/reference
     lambda1: 2.0              # 1/s
     lambda2: 1.0              # 1/s
     K: 2.0                    # 1/s (torque gain K/ku)

@@ -75,6 +75,7 @@ def test_every_executable_resolves_like_ros2_run_and_answers_help(install: Path)
             assert expected in result.stdout, result.stdout
             found[executable] = package
     assert found == {'sim_node': 'irb_sim', 'pd_node': 'irb_control', 'pbrc_node': 'irb_control',
+                     'reference_node': 'irb_control', 'irb-experiments': 'irb_control',
                      'irb_compose': 'irb_common',
                      'irb_trigger': 'irb_common', 'irb-bag': 'irb_ident', 'recorder_node': 'irb_ident',
                      'ident_node': 'irb_ident', 'excitation_node': 'irb_ident', 'irb-excite': 'irb_ident',

@@ -17,6 +17,7 @@ setup(
         (os.path.join('share', PACKAGE, 'config'), [
             os.path.join(CONFIG_DIR, 'pd_node.yaml'),
             os.path.join(CONFIG_DIR, 'pbrc_node.yaml'),
+            os.path.join(CONFIG_DIR, 'reference_node.yaml'),
         ]),
     ],
     install_requires=['setuptools'],
@@ -30,6 +31,8 @@ setup(
         'console_scripts': [
             'pd_node = irb_control.pd_node:main',
             'pbrc_node = irb_control.pbrc_node:main',
+            'reference_node = irb_control.reference_node:main',
+            'irb-experiments = irb_control.cli_experiments:main',
         ],
     },
 )

@@ -16,6 +16,7 @@ KNOWN_NODES = {
     'sim_node': 'irb_sim.sim_node:SimNode',
     'pd_node': 'irb_control.pd_node:PdNode',
     'pbrc_node': 'irb_control.pbrc_node:PbrcNode',
+    'reference_node': 'irb_control.reference_node:ReferenceNode',
     'excitation_node': 'irb_ident.excitation_node:ExcitationNode',
     'recorder_node': 'irb_ident.recorder_node:RecorderNode',
     'ident_node': 'irb_ident.ident_node:IdentNode',

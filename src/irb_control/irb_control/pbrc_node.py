@@ -50,7 +50,8 @@ GAIN_SPECS = [
 ]
 SPECS = [
     ParamSpec('joint', 'joint_6', 'controlled joint', choices=JOINT_NAMES),
-    ParamSpec('reference_topic', '~/reference', 'JointTrajectory reference topic'),
+    ParamSpec('reference_topic', '/reference_node/reference', 'JointTrajectory reference topic (reference_node '
+              "publishes here; excitation_node on /excitation/reference)"),
     ParamSpec('model_file', '', "theta_hat as irb-identify --out writes it; '' = thesis Table 3.2; sets the "
               'defaults of k1..ku'),
     *GAIN_SPECS,

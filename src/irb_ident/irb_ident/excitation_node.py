@@ -16,6 +16,7 @@ from irb_common.effort import COMMAND_TOPIC, send_final_zero
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
+from irb_common.trajectory import trajectory_message
 from irb_ident.excitation import EXCITATIONS, make_excitation
 from irb_model import JOINT_NAMES, Joint6Plant, load_joint6_params
 from irb_model.control import PdController
@@ -126,14 +127,8 @@ class ExcitationNode(StoppableNode):
     def _publish_whole(self, state: JointState) -> None:
         """The run as one trajectory starting at this state's stamp, points every point_period s."""
         times = np.arange(0.0, self.duration + 0.5 * self.point_period, self.point_period)
-        q, qd, qdd = self.excitation.sample(times)
-        trajectory = JointTrajectory(joint_names=[self.joint])
-        trajectory.header.stamp = state.header.stamp
-        for t, a, b, c in zip(times.tolist(), q.tolist(), qd.tolist(), qdd.tolist(), strict=True):
-            sec, nanosec = divmod(round(t * 1e9), 1_000_000_000)
-            trajectory.points.append(JointTrajectoryPoint(positions=[a], velocities=[b], accelerations=[c],
-                                                          time_from_start=DurationMsg(sec=sec, nanosec=nanosec)))
-        self.reference_pub.publish(trajectory)
+        self.reference_pub.publish(trajectory_message(self.joint, state.header.stamp, times,
+                                                      *self.excitation.sample(times)))
         self.get_logger().info(f'published the whole reference: {len(times)} points over {self.duration:g} s')
 
     def close(self) -> None:

@@ -1,0 +1,140 @@
+"""reference_node: smooth joint references for pbrc_node, slowed down to what the joint and the grasp allow."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from irb_common.diagnostics import OK, WARN, diagnostics_publisher, publish_status
+from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.qos import CONTROL_QOS, REFERENCE_QOS
+from irb_common.runner import StoppableNode, run_node
+from irb_common.trajectory import trajectory_message
+from irb_model import JOINT_NAMES, PAYLOADS, GraspOptions, load_joint6_params, payload_by_name
+from irb_model.limits import MotionLimitSet, TimeScaling, time_scaling
+from irb_model.trajectories import HoldReference, PointToPoint, Reference, SineReference, TimeScaled
+
+REFERENCE_TOPIC = '/reference_node/reference'
+
+SUMMARY = f"""\
+Publishes one reference trajectory (trajectory_msgs/JointTrajectory: positions, velocities and
+accelerations of `joint`, a point every point_period s over `duration` s) on
+{REFERENCE_TOPIC}, latched (transient local), timed from the stamp of the first
+/joint_states message after start-up or ~/start (std_srvs/Trigger). pbrc_node follows it (its default
+reference_topic).
+
+Trajectories: 'sine' offset + amplitude sin(omega t) (thesis eq. 4.1, Table 4.2: amplitude pi/2, omega 0.1, 0.5,
+1.5, 2.3 rad/s); 'point_to_point' minimum-jerk moves through `waypoints` (move_time s each, dwell s at each
+waypoint, cyclic); 'hold' stays at offset.
+
+Limiter (limits.enabled): the trajectory is slowed down uniformly in time (q(t/c), c >= 1: the path is kept,
+a sine's omega becomes omega/c) until its velocity, acceleration, the torque eq. 3.11 needs (model_file plus
+`payload`) and the axial load on the grasp holding `payload` (grasp.static_force, irb_model.grasp) stay within
+limits.utilisation of their limits. A path no slowing down makes feasible (the payload's weight alone above
+the grasp's allowance) is refused at start-up with the reason (exit code 2). The scaling, the binding limit
+and the effective omega are logged and reported in /diagnostics."""
+
+SPECS = [
+    ParamSpec('joint', 'joint_6', 'joint the reference is for', choices=JOINT_NAMES),
+    ParamSpec('trajectory', 'sine', 'reference type', choices=('sine', 'point_to_point', 'hold')),
+    ParamSpec('amplitude', math.pi / 2, "a of 'sine'", 'rad', 0.0, 2 * math.pi),
+    ParamSpec('omega', 0.1, "omega of 'sine' (thesis Table 4.2: 0.1, 0.5, 1.5, 2.3)", 'rad/s', 1e-4, 100.0),
+    ParamSpec('offset', 0.0, "centre of 'sine', position of 'hold'", 'rad', -2 * math.pi, 2 * math.pi),
+    ParamSpec('waypoints', [0.0, 1.0], "positions of 'point_to_point' (at least two)", 'rad',
+              -2 * math.pi, 2 * math.pi),
+    ParamSpec('move_time', 2.0, "duration of each 'point_to_point' move before limiting", 's', 1e-2, 1e4),
+    ParamSpec('dwell', 0.5, "rest at each waypoint of 'point_to_point'", 's', 0.0, 1e4),
+    ParamSpec('duration', 60.0, 'length of the published trajectory', 's', 1e-2, 1e5),
+    ParamSpec('point_period', 0.01, 'spacing of the trajectory points', 's', 1e-4, 1.0),
+    ParamSpec('autostart', True, 'start at the first state; false = wait for ~/start'),
+    ParamSpec('limits.enabled', True, 'slow the trajectory down to the limits below'),
+    ParamSpec('limits.velocity', 5.0, 'joint speed limit', 'rad/s', 1e-3, 100.0),
+    ParamSpec('limits.acceleration', 20.0, 'joint acceleration limit', 'rad/s^2', 1e-3, 1e4),
+    ParamSpec('limits.effort', 150.0, 'joint torque limit (eq. 3.11 with model_file and payload)', 'N m',
+              1e-3, 1e4),
+    ParamSpec('limits.utilisation', 0.97, 'fraction of the effort and grasp capacities the plan may use', '',
+              0.01, 1.0),
+    ParamSpec('payload', 'empty', 'what the gripper holds (thesis Table 4.1)', choices=tuple(PAYLOADS)),
+    ParamSpec('grasp.static_force', 10.6, 'axial force the grasp holds without slipping', 'N', 1e-3, 1e4),
+    ParamSpec('model_file', '', "joint-6 parameters for the effort limit; '' = thesis Table 3.2"),
+]
+
+
+def make_reference(p: dict) -> Reference:
+    """The unlimited reference the parameters describe."""
+    if p['trajectory'] == 'sine':
+        return SineReference(p['amplitude'], p['omega'], p['offset'])
+    if p['trajectory'] == 'point_to_point':
+        return PointToPoint(tuple(p['waypoints']), p['move_time'], p['dwell'])
+    return HoldReference(p['offset'])
+
+
+def limit_reference(reference: Reference, p: dict) -> tuple[Reference, TimeScaling]:
+    """The reference slowed to the limits in `p` (the node's parameters), and the scaling used."""
+    if not p['limits.enabled']:
+        return reference, TimeScaling(1.0, '')
+    limits = MotionLimitSet(p['limits.velocity'], p['limits.acceleration'], p['limits.effort'],
+                            load_joint6_params(p['model_file'] or None), payload_by_name(p['payload']),
+                            GraspOptions(p['grasp.static_force'], 0.0, 0.0), p['limits.utilisation'])
+    times = np.arange(0.0, p['duration'] + 0.5 * p['point_period'], p['point_period'])
+    scaling = time_scaling(reference.sample, times, limits)
+    return (TimeScaled(reference, scaling.factor) if scaling.factor > 1.0 else reference), scaling
+
+
+class ReferenceNode(StoppableNode):
+    def __init__(self) -> None:
+        super().__init__('reference_node')
+        p = declare_parameters(self, SPECS)
+        self.joint, self.duration, self.point_period = p['joint'], p['duration'], p['point_period']
+        self.reference, self.scaling = limit_reference(make_reference(p), p)
+        self.describe = p['trajectory'] + (f' a={p["amplitude"]:g} rad omega={p["omega"]:g} rad/s'
+                                           if p['trajectory'] == 'sine' else '')
+        self.effective_omega = self.scaling.omega(p['omega']) if p['trajectory'] == 'sine' else math.nan
+        self.start_requested = p['autostart']
+        self.started = False
+        self.publisher = self.create_publisher(JointTrajectory, REFERENCE_TOPIC, REFERENCE_QOS)
+        self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
+        self.create_service(Trigger, '~/start', self._on_start)
+        self.diag_pub = diagnostics_publisher(self)
+        self.create_timer(1.0, self._publish_diagnostics)
+        slowed = (f'slowed down by {self.scaling.factor:.4f} to stay within the {self.scaling.binding}'
+                  + (f' (omega {self.effective_omega:.4f} rad/s)' if math.isfinite(self.effective_omega) else '')
+                  if self.scaling.factor > 1.0 else 'within all limits')
+        self.get_logger().info(f'{self.describe} on {self.joint}: {slowed}; time_scale={self.scaling.factor:.6f}')
+
+    def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.start_requested, self.started = True, False
+        response.success, response.message = True, 'the reference starts at the next state'
+        return response
+
+    def _on_state(self, msg: JointState) -> None:
+        if not self.start_requested or self.started:
+            return
+        self.started = True
+        times = np.arange(0.0, self.duration + 0.5 * self.point_period, self.point_period)
+        self.publisher.publish(trajectory_message(self.joint, msg.header.stamp, times,
+                                                  *self.reference.sample(times)))
+        start = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        self.get_logger().info(f'published {len(times)} points over {self.duration:g} s from t = {start:.3f} s')
+
+    def _publish_diagnostics(self) -> None:
+        values = {'trajectory': self.describe, 'time_scale': f'{self.scaling.factor:.6f}',
+                  'binding_limit': self.scaling.binding or 'none', 'published': str(self.started).lower()}
+        if math.isfinite(self.effective_omega):
+            values['effective_omega'] = f'{self.effective_omega:.6f}'
+        level = WARN if self.scaling.factor > 1.0 else OK
+        publish_status(self, self.diag_pub, f'reference_node: {self.joint}', 'reference', level,
+                       f'slowed by the {self.scaling.binding}' if level == WARN else 'within limits', values)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(ReferenceNode, 'irb_control', 'reference_node', SUMMARY, SPECS, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
