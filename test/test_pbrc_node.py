@@ -16,6 +16,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from irb_common.observer import Observer
 from irb_common.qos import REFERENCE_QOS, STREAM_QOS
+from irb_control.reference_node import REFERENCE_TOPIC
 from irb_model import JOINT_NAMES, load_joint6_params
 
 TABLE_3_2 = load_joint6_params()
@@ -59,7 +60,7 @@ def test_safety_rejections_stale_inputs_ranges_and_shutdown(launch, ros_context)
     observer = Observer(ros_context)
     node = observer.node
     states = node.create_publisher(JointState, '/joint_states', STREAM_QOS)
-    references = node.create_publisher(JointTrajectory, '/pbrc_node/reference', REFERENCE_QOS)
+    references = node.create_publisher(JointTrajectory, REFERENCE_TOPIC, REFERENCE_QOS)
     try:
         assert observer.spin_until(lambda: states.get_subscription_count() > 0
                                    and references.get_subscription_count() > 0, 20.0), controller.output()

@@ -11,6 +11,7 @@ import pytest
 import scipy.linalg
 import yaml
 
+from irb_common.effort import unsolicited_zero
 from irb_common.observer import Observer
 from irb_model import JOINT_NAMES, Joint6Plant, PlantSimulator, load_joint6_params
 
@@ -210,6 +211,36 @@ def test_lockstep_stall_steps_on_with_zero_torque(launch, observer) -> None:
     nonzero = [(s.stamp_ns, s.effort[5]) for s in tail if s.effort[5] != 0.0]
     assert not nonzero, (nonzero[:5], len(nonzero), sim.output())
     assert any(d.message.startswith('lockstep stalled') for d in observer.diagnostics)
+
+
+def test_lockstep_takes_no_unsolicited_command_as_an_answer(launch, observer) -> None:
+    """A controller's watchdog zero (marked unsolicited, irb_common.effort) must not step a lockstep simulator:
+    otherwise every later answer would be taken for the next state's and the loop would run one step late."""
+    sim = launch('sim_node', {'mode': 'lockstep', 'lockstep_stall_timeout': 5.0})
+    wait_for_states(observer, sim)
+
+    def newest_stamp() -> int:
+        return max(s.stamp_ns for s in observer.states)
+
+    def publish_unsolicited() -> None:
+        observer.command_pub.publish(unsolicited_zero())
+
+    for _ in range(3):  # in the handshake: not an answer, so the run does not start
+        publish_unsolicited()
+        observer.spin_for(0.1)
+    observer.spin_for(0.4)  # longer than handshake_settle (0.2 s)
+    assert newest_stamp() == 0, sim.output()
+    observer.publish([1.0])  # a real answer: settles, then steps to t = 1 ms
+    assert observer.spin_until(lambda: newest_stamp() == 1_000_000, 5.0), sim.output()
+    for _ in range(3):  # running: still no step
+        publish_unsolicited()
+        observer.spin_for(0.1)
+    assert newest_stamp() == 1_000_000
+    observer.publish([2.0])  # the answer to t = 1 ms: exactly one step, applying 2 N m
+    assert observer.spin_until(lambda: newest_stamp() == 2_000_000, 5.0), sim.output()
+    observer.spin_for(0.2)
+    latest = max(observer.states, key=lambda s: s.stamp_ns)
+    assert latest.stamp_ns == 2_000_000 and latest.effort[5] == 2.0
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])

@@ -38,10 +38,11 @@ TRUE_PLANT = {'noise.position_std': 1e-5, 'noise.velocity_std': 1e-3, 'noise.pos
               'noise.torque_std': 0.05}
 
 
-def case_parameters(case: Case, theta_hat: Joint6Params, log: Path, seed: int) -> tuple[list[str], dict]:
+def case_parameters(case: Case, theta_hat: Joint6Params, log: Path, seed: int, true_plant: dict
+                    ) -> tuple[list[str], dict]:
     """The nodes and the --params-file content of one case."""
     sim = {'mode': 'lockstep', 'duration': case.duration, 'seed': seed, 'payload': case.payload,
-           'trajectory_log': str(log), **TRUE_PLANT}
+           'trajectory_log': str(log), **true_plant}
     theta = {name: float(getattr(theta_hat, name)) for name in PARAMETER_NAMES}
     if case.controller == 'pd':
         kp, kd = case.pd_gains(theta_hat)
@@ -58,10 +59,11 @@ def case_parameters(case: Case, theta_hat: Joint6Params, log: Path, seed: int) -
         'pbrc_node': {'ros__parameters': pbrc}}
 
 
-def run_case(case: Case, theta_hat: Joint6Params, runs: Path, domain_id: int, seed: int) -> CaseResult:
+def run_case(case: Case, theta_hat: Joint6Params, runs: Path, domain_id: int, seed: int = 2,
+             true_plant: dict | None = None) -> CaseResult:
     """One case over DDS; raises RuntimeError with the process output when it fails."""
     log = runs / f'{case.name}.npz'
-    nodes, parameters = case_parameters(case, theta_hat, log, seed)
+    nodes, parameters = case_parameters(case, theta_hat, log, seed, TRUE_PLANT if true_plant is None else true_plant)
     params_file = runs / f'{case.name}.yaml'
     params_file.write_text(yaml.safe_dump(parameters))
     process = NodeProcess('irb_compose', None, domain_id=domain_id, log_path=runs / f'{case.name}.log',
@@ -152,7 +154,8 @@ def write_csv(results: list[CaseResult], path: Path) -> None:
 
 
 def run_experiments(cases: list[Case], identified_arm: Joint6Params, out: Path, jobs: int, domain_id: int,
-                    seed: int = 2, true_arm: Joint6Params | None = None) -> list[CaseResult]:
+                    seed: int = 2, true_arm: Joint6Params | None = None, true_plant: dict | None = None
+                    ) -> list[CaseResult]:
     """Run the cases, `jobs` at a time (domain ids domain_id .. domain_id + jobs - 1), printing progress."""
     true_arm = true_arm or load_joint6_params()
     runs = out / 'runs'
@@ -166,7 +169,7 @@ def run_experiments(cases: list[Case], identified_arm: Joint6Params, out: Path, 
     def one(case: Case) -> CaseResult:
         domain = domains.get()
         try:
-            result = run_case(case, case.theta_hat(true_arm, identified_arm), runs, domain, seed)
+            result = run_case(case, case.theta_hat(true_arm, identified_arm), runs, domain, seed, true_plant)
         finally:
             domains.put(domain)
         done.append(result)

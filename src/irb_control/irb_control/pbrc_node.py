@@ -13,7 +13,7 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
-from irb_common.effort import COMMAND_TOPIC, send_final_zero
+from irb_common.effort import COMMAND_TOPIC, send_final_zero, unsolicited_zero
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
@@ -37,6 +37,8 @@ s ago (or never came) -> zero torque and an ERROR diagnostic; |q'| above velocit
 ERROR; NaN/inf or wrong-size states and references are rejected (throttled warning; a rejected state is
 answered with zero torque); the output is clamped to +-effort_limit; an explicit zero command is sent at
 shutdown (the ros2_control forward controller holds the last command forever)."""
+
+WATCHDOG_PERIOD = 0.02  # s: the state watchdog's tick
 
 GAIN_SPECS = [
     ParamSpec('lambda1', 2.0, 'lambda1 of eq. 4.4 / 4.6', '1/s', 1e-3, 1e3, read_only=False),
@@ -105,11 +107,12 @@ class PbrcNode(StoppableNode):
         self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
         self.create_subscription(JointTrajectory, self.p['reference_topic'], self._on_reference, REFERENCE_QOS)
         self.diag_pub = diagnostics_publisher(self)
-        self.create_timer(0.02, self._watchdog)
+        self.create_timer(WATCHDOG_PERIOD, self._watchdog)
         self.create_timer(self.p['diagnostics_period'], self._publish_diagnostics)
         self.reference: Reference | None = None
         self.index: int | None = None
         self.last_state_wall = -math.inf
+        self.last_watchdog = time.monotonic()
         self.last_state_ns = 0
         self.fault = 'waiting for the first state'
         self.rejected = 0
@@ -180,20 +183,31 @@ class PbrcNode(StoppableNode):
         self.errors.append(q - reference.sample(self.last_state_ns)[0])
         self._send(output.torque)
 
-    def _fail(self, reason: str) -> None:
+    def _fail(self, reason: str, solicited: bool = True) -> None:
         if reason != self.fault:
             self.get_logger().error(f'{reason}: zero torque')
         self.fault = reason
-        self._send(0.0)
+        if solicited:
+            self._send(0.0)
+        else:  # not an answer to a state: marked, so a lockstep simulator does not take it as one
+            self.publisher.publish(unsolicited_zero())
 
     def _send(self, torque: float) -> None:
         self.command.data = [torque]
         self.publisher.publish(self.command)
 
     def _watchdog(self) -> None:
-        stale = time.monotonic() - self.last_state_wall > self.p['state_timeout']
+        """Zero torque once no state came for state_timeout. A tick that comes late (this process was paused)
+        cannot tell stale states from its own pause: it restarts the clock and lets queued states arrive."""
+        now = time.monotonic()
+        late, self.last_watchdog = now - self.last_watchdog > 2.5 * WATCHDOG_PERIOD, now
+        if late:
+            if self.last_state_wall > -math.inf:
+                self.last_state_wall = now
+            return
+        stale = now - self.last_state_wall > self.p['state_timeout']
         if stale and self.last_state_wall > -math.inf and self.fault != 'state is stale':
-            self._fail('state is stale')
+            self._fail('state is stale', solicited=False)
 
     def _publish_diagnostics(self) -> None:
         errors, self.errors = self.errors, []

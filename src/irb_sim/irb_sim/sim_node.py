@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
-from irb_common.effort import COMMAND_TOPIC
+from irb_common.effort import COMMAND_TOPIC, is_unsolicited
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
@@ -237,8 +237,8 @@ class SimNode(StoppableNode):
             self.command_time = self.sim.time
             self.commands_received += 1
             valid = True
-        if self.mode != 'lockstep' or self.error or self.finished:
-            return
+        if self.mode != 'lockstep' or self.error or self.finished or is_unsolicited(msg):
+            return  # an unsolicited command (a controller's watchdog zero) answers no state
         now = time.monotonic()
         if self.phase in ('handshake', 'stalled'):
             if valid:
