@@ -35,6 +35,8 @@ def test_realtime_rate_names_units_and_time_base(launch, observer) -> None:
     hold = [0.1, -0.2, 0.3, -0.4, 0.5]
     sim = launch('sim_node', {'rate': 1000.0, 'initial_position': 0.3, 'hold_positions': hold, 'seed': 1})
     wait_for_states(observer, sim)
+    # The /clock subscription may match a little after /joint_states (discovery is per topic): wait for both.
+    assert observer.spin_until(lambda: observer.clock_ns, 10.0), sim.output()
     observer.states.clear()
     window = 5.0
     observer.spin_for(window)
@@ -50,7 +52,9 @@ def test_realtime_rate_names_units_and_time_base(launch, observer) -> None:
     steps = np.diff(stamps)
     assert np.all(steps % 1_000_000 == 0) and np.all(steps > 0), 'stamps are the simulated 1 ms grid'
     assert np.mean(steps == 1_000_000) > 0.99, 'nearly every step reaches a reliable subscriber'
-    assert set(stamps[1:-1]) <= set(observer.clock_ns), '/clock carries the same simulated time as the stamps'
+    clock = set(observer.clock_ns)
+    common = stamps[(stamps >= min(clock)) & (stamps <= max(clock))]
+    assert len(common) > 0.9 * len(stamps) and set(common) <= clock, '/clock carries the stamps\' simulated time'
 
     # No commands: the watchdog holds zero torque, so joint_6 swings freely from 0.3 rad under gravity.
     # The published numbers must be the model's radians and rad/s at the stamped time.
