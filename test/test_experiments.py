@@ -30,6 +30,17 @@ def test_parameter_sets_follow_their_definitions() -> None:
         assert np.allclose(wrong, np.array(physical_parameters(truth)) * scale, rtol=1e-12)
 
 
+def test_robust_rho_bounds_the_deliberate_error() -> None:
+    # eq. 2.79 needs |theta - theta_hat| <= rho in physical units; the +-20 % sets are off by 0.2 |theta*|.
+    truth = np.array(physical_parameters(apply_payload(TABLE_3_2, payload_by_name('broom'))))
+    for label in ('+20%', '-20%'):
+        case = Case('b', 0.5, parameters=label, robust=True)
+        theta_hat = case.theta_hat(TABLE_3_2, IDENTIFIED)
+        error = np.linalg.norm(np.array(physical_parameters(theta_hat)) - truth)
+        assert error == pytest.approx(0.2 * np.linalg.norm(truth)) and case.robust_rho(theta_hat) >= error * (1 - 1e-12)
+    assert Case('b', 0.5, parameters='+20%').robust_rho(theta_hat) == 0.0
+
+
 def test_baseline_gains_are_the_pbrc_feedback_linearised() -> None:
     # Eq. 4.3 around the reference: -(K/ku)(q~' + lambda1 q~) - (1/ku) lambda2 q~' -> kp = K lambda1/ku,
     # kd = (K + lambda2)/ku.

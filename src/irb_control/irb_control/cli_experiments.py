@@ -52,7 +52,7 @@ def case_parameters(case: Case, theta_hat: Joint6Params, log: Path, seed: int, t
     gains = case.gains()
     reference = {'trajectory': 'sine', 'amplitude': AMPLITUDE, 'omega': case.omega, 'duration': case.duration,
                  'payload': case.payload, 'limits.enabled': case.limited}
-    pbrc = {'lambda1': gains.lambda1, 'lambda2': gains.lambda2, 'K': gains.K,
+    pbrc = {'lambda1': gains.lambda1, 'lambda2': gains.lambda2, 'K': gains.K, 'rho': case.robust_rho(theta_hat),
             'friction_compensation': gains.friction_compensation, **theta}
     return ['sim_node', 'reference_node', 'pbrc_node'], {
         'sim_node': {'ros__parameters': sim}, 'reference_node': {'ros__parameters': reference},
@@ -108,12 +108,12 @@ def identify_arm(out: Path) -> Path:
 def format_table(results: list[CaseResult]) -> str:
     """PBRC (the chosen parameters) against the PD + gravity baseline, per scenario and omega."""
     by_key = {(r.case.scenario, r.case.omega, r.case.controller, r.case.parameters, r.case.limited): r
-              for r in results}
-    lines = [f'{"scenario":<8} {"omega":>5} {"omega_eff":>9}  {"params":<10} {"PBRC max|q~|":>12} {"RMS":>9}'
+              for r in results if not r.case.robust}
+    lines = [f'{"scenario":<9} {"omega":>5} {"omega_eff":>9}  {"params":<10} {"PBRC max|q~|":>12} {"RMS":>9}'
              f'  {"PD+g max|q~|":>12} {"RMS":>9} {"PD/PBRC":>8}  payload',
              '-' * 108]
     for r in sorted((r for r in results if r.case.controller == 'pbrc'),
-                    key=lambda r: (r.case.parameters != 'identified', r.case.parameters, r.case.omega,
+                    key=lambda r: (r.case.parameters != 'identified', r.case.parameters, r.case.robust, r.case.omega,
                                    list('emtb').index(r.case.scenario[0]) if r.case.scenario in 'emtb' else 9,
                                    r.case.scenario, r.case.limited)):
         c = r.case
@@ -124,8 +124,8 @@ def format_table(results: list[CaseResult]) -> str:
         payload = f'lost at {r.lost_at:.1f} s' if r.lost_at is not None else held
         if baseline is not None and baseline.lost_at is not None:
             payload += f' (PD: lost at {baseline.lost_at:.1f} s)'
-        scenario = c.scenario + (' lim' if c.limited else '')
-        lines.append(f'{scenario:<8} {c.omega:5g} {r.effective_omega:9.4f}  {c.parameters:<10} {r.max_error:12.2e} '
+        scenario = c.scenario + (' lim' if c.limited else '') + (' rob' if c.robust else '')
+        lines.append(f'{scenario:<9} {c.omega:5g} {r.effective_omega:9.4f}  {c.parameters:<10} {r.max_error:12.2e} '
                      f'{r.rms_error:9.2e}  {pd_text}  {payload}')
     return '\n'.join(lines)
 
@@ -135,7 +135,7 @@ def baseline_verdict(results: list[CaseResult]) -> tuple[bool, list[str]]:
     pd = {(r.case.scenario, r.case.omega): r for r in results if r.case.controller == 'pd'}
     failures = [f'{r.case.name}: {r.max_error:.2e} >= PD {pd[(r.case.scenario, r.case.omega)].max_error:.2e}'
                 for r in results if r.case.controller == 'pbrc' and r.case.parameters == 'identified'
-                and not r.case.limited and (r.case.scenario, r.case.omega) in pd
+                and not r.case.limited and not r.case.robust and (r.case.scenario, r.case.omega) in pd
                 and r.max_error >= pd[(r.case.scenario, r.case.omega)].max_error]
     return not failures, failures
 
@@ -174,7 +174,7 @@ def run_experiments(cases: list[Case], identified_arm: Joint6Params, out: Path, 
             domains.put(domain)
         done.append(result)
         lost = f', payload lost at {result.lost_at:.1f} s' if result.lost_at is not None else ''
-        print(f'    [{len(done):>3}/{len(cases)}] {case.name:<32} max |q~| {result.max_error:.2e} rad, '
+        print(f'    [{len(done):>3}/{len(cases)}] {case.name:<38} max |q~| {result.max_error:.2e} rad, '
               f'RMS {result.rms_error:.2e} rad{lost} ({time.monotonic() - started:.0f} s)', flush=True)
         return result
 
@@ -190,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--set', choices=sorted(CASE_SETS), default='thesis',
                         help="'thesis': e/m/t/b x Table 4.2 with identified parameters, eNFC, el5k5, the PD "
                              "baseline, the broom at 0.8 rad/s with and without the limiter (44 cases); 'full': "
-                             'also true, thesis-style and +-20 %% parameters (108 cases)')
+                             'also true, thesis-style and +-20 %% parameters, the latter also with the robust '
+                             'term (140 cases)')
     parser.add_argument('--identified', type=Path,
                         help='identified arm parameters (irb-identify --out); default: identify them here from a '
                              '20 s simulated Fourier excitation')
@@ -233,7 +234,10 @@ def report(results: list[CaseResult], out: Path, plots: bool = True) -> bool:
     """Print and write the table (table.txt, results.csv), the verdict against the baseline, the figures."""
     table = format_table(results)
     ok, failures = baseline_verdict(results)
-    verdict = ('PBRC (identified) is below the PD + gravity baseline in every scenario' if ok else
+    compared = any(r.case.controller == 'pd' for r in results) and any(
+        r.case.controller == 'pbrc' and r.case.parameters == 'identified' for r in results)
+    verdict = ('(no PD baseline and identified PBRC pair in this selection)' if not compared else
+               'PBRC (identified) is below the PD + gravity baseline in every scenario' if ok else
                'PBRC (identified) is NOT below the PD baseline in: ' + '; '.join(failures))
     text = (f'{table}\n\nmax |q~| and RMS after the first {TRANSIENT:g} s; PD/PBRC = ratio of the max errors.\n'
             f'{verdict}\n')

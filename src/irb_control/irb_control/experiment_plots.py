@@ -73,14 +73,18 @@ def plot_all(results: list[CaseResult], runs: Path, out: Path) -> list[Path]:
         variants = [(s, r) for s, r in variants if r is not None]
         if len(variants) < 2:
             continue
-        fig, ax = plt.subplots(figsize=(9, 4))
+        fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
         for scenario, result in variants:
             t, q, q_d, _ = _curve(result, runs)
-            ax.plot(t, q - q_d, lw=0.8, label=f'{scenario} (max {result.max_error:.1e} rad)')
-        ax.axvline(TRANSIENT, color='k', ls=':', lw=0.8)
-        ax.set(xlabel='simulated time [s]', ylabel='q~ [rad]', title=f'e, eNFC, el5k5 at w = {omega:g} rad/s',
-               ylim=(-3 * variants[0][1].max_error, 3 * variants[0][1].max_error))
-        ax.legend()
+            for ax in axes:
+                ax.plot(t, q - q_d, lw=0.8, label=f'{scenario} (max {result.max_error:.1e} rad)')
+        scale = 3 * variants[0][1].max_error
+        axes[0].set(ylabel='q~ [rad]', title=f'e, eNFC, el5k5 at w = {omega:g} rad/s (zoomed on e)',
+                    ylim=(-scale, scale))
+        axes[1].set(xlabel='simulated time [s]', ylabel='q~ [rad]', title='full scale')
+        for ax in axes:
+            ax.axvline(TRANSIENT, color='k', ls=':', lw=0.8)
+            ax.legend(loc='upper right')
         save(fig, f'fig4_{number}_variants_w{omega:g}.png')
     broom = [(label, pick('b', BROOM_LOSS_OMEGA, limited=limited)) for label, limited in
              (('unlimited', False), ('limited', True))]

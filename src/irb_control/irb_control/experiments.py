@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from irb_control.pbrc import PbrcGains
+from irb_control.pbrc import PbrcGains, physical_parameters
 from irb_model.params import Joint6Params
 from irb_model.payload import apply_payload, payload_by_name
 
@@ -42,6 +42,7 @@ class Case:
     controller: str = 'pbrc'  # 'pbrc' | 'pd'
     parameters: str = 'identified'
     limited: bool = False  # reference_node's limiter on (grasp, velocity, acceleration, effort)
+    robust: bool = False  # the robust term of eq. 2.80 with rho = robust_rho(theta_hat)
     duration: float = field(default=0.0)
 
     def __post_init__(self) -> None:
@@ -61,8 +62,8 @@ class Case:
 
     @property
     def name(self) -> str:
-        limited = '-limited' if self.limited else ''
-        return f'{self.scenario}-w{self.omega:g}-{self.controller}-{self.parameters}{limited}'.replace('%', 'pct')
+        suffix = ('-limited' if self.limited else '') + ('-robust' if self.robust else '')
+        return f'{self.scenario}-w{self.omega:g}-{self.controller}-{self.parameters}{suffix}'.replace('%', 'pct')
 
     def gains(self) -> PbrcGains:
         """Thesis gains (lambda1 = 2, lambda2 = 1, K = 2); el5k5: lambda1 = K = 5; eNFC: no friction terms."""
@@ -80,6 +81,13 @@ class Case:
         loaded = apply_payload(true_arm, payload)
         scale = {'true': 1.0, '+20%': 1.2, '-20%': 0.8}[self.parameters]
         return loaded.replace(ku=loaded.ku / scale)
+
+    def robust_rho(self, theta_hat: Joint6Params) -> float:
+        """rho of eq. 2.79 for the +-20 % sets: |theta - theta_hat| = 0.2 |theta*| <= 0.25 |theta_hat| (theta_hat
+        = 1.2 or 0.8 theta* in physical units), so rho = 0.25 |theta_hat|; 0 when not `robust`."""
+        if not self.robust:
+            return 0.0
+        return 0.25 * math.sqrt(sum(x * x for x in physical_parameters(theta_hat)))
 
     def pd_gains(self, theta_hat: Joint6Params) -> tuple[float, float]:
         """(kp [N m/rad], kd [N m s/rad]) matching the PBRC feedback: K lambda1 / ku, (K + lambda2) / ku."""
@@ -102,9 +110,12 @@ def thesis_cases() -> list[Case]:
 
 
 def full_cases() -> list[Case]:
-    """thesis_cases plus the true, thesis-style and +-20 % parameter sets for e/m/t/b x Table 4.2."""
+    """thesis_cases plus the true, thesis-style and +-20 % parameter sets (the latter without and with the
+    robust term) for e/m/t/b x Table 4.2."""
     extra = [Case(scenario, omega, parameters=parameters)
              for parameters in ('true', 'thesis', '+20%', '-20%') for omega in OMEGAS for scenario in 'emtb']
+    extra += [Case(scenario, omega, parameters=parameters, robust=True)
+              for parameters in ('+20%', '-20%') for omega in OMEGAS for scenario in 'emtb']
     return thesis_cases() + extra
 
 
