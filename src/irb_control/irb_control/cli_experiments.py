@@ -28,6 +28,7 @@ from irb_control.experiments import (
     TRANSIENT,
     Case,
     CaseResult,
+    index_results,
     tracking_statistics,
 )
 from irb_model import PARAMETER_NAMES, Joint6Params, load_joint6_params
@@ -107,8 +108,7 @@ def identify_arm(out: Path) -> Path:
 
 def format_table(results: list[CaseResult]) -> str:
     """PBRC (the chosen parameters) against the PD + gravity baseline, per scenario and omega."""
-    by_key = {(r.case.scenario, r.case.omega, r.case.controller, r.case.parameters, r.case.limited): r
-              for r in results if not r.case.robust}
+    by_key = index_results(results)
     lines = [f'{"scenario":<9} {"omega":>5} {"omega_eff":>9}  {"params":<10} {"PBRC max|q~|":>12} {"RMS":>9}'
              f'  {"PD+g max|q~|":>12} {"RMS":>9} {"PD/PBRC":>8}  payload',
              '-' * 108]
@@ -117,7 +117,7 @@ def format_table(results: list[CaseResult]) -> str:
                                    list('emtb').index(r.case.scenario[0]) if r.case.scenario in 'emtb' else 9,
                                    r.case.scenario, r.case.limited)):
         c = r.case
-        baseline = None if c.limited else by_key.get((c.scenario, c.omega, 'pd', 'identified', False))
+        baseline = None if c.limited else by_key.get((c.scenario, c.omega, 'pd', 'identified', False, False))
         pd_text = (f'{baseline.max_error:12.2e} {baseline.rms_error:9.2e} {baseline.max_error / r.max_error:8.1f}'
                    if baseline else f'{"":12} {"":9} {"":8}')
         held = 'held' if c.payload != 'empty' else '-'

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from irb_control.experiments import AMPLITUDE, BROOM_LOSS_OMEGA, OMEGAS, TRANSIENT, CaseResult
+from irb_control.experiments import AMPLITUDE, BROOM_LOSS_OMEGA, OMEGAS, TRANSIENT, CaseResult, index_results
 
 
 def _curve(result: CaseResult, runs: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -21,11 +21,10 @@ def plot_all(results: list[CaseResult], runs: Path, out: Path) -> list[Path]:
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    found = {(r.case.scenario, r.case.omega, r.case.controller, r.case.parameters, r.case.limited): r
-             for r in results}
+    found = index_results(results)
 
     def pick(scenario: str, omega: float, controller: str = 'pbrc', limited: bool = False) -> CaseResult | None:
-        return found.get((scenario, omega, controller, 'identified', limited))
+        return found.get((scenario, omega, controller, 'identified', limited, False))
 
     written: list[Path] = []
 

@@ -57,6 +57,11 @@ class Case:
             object.__setattr__(self, 'duration', TRANSIENT + max(20.0, period))
 
     @property
+    def key(self) -> tuple:
+        """What identifies a case in a result set (`index_results`)."""
+        return (self.scenario, self.omega, self.controller, self.parameters, self.limited, self.robust)
+
+    @property
     def payload(self) -> str:
         return SCENARIOS[self.scenario]
 
@@ -130,6 +135,11 @@ class CaseResult:
     rms_error: float  # RMS q~ after TRANSIENT [rad]
     lost_at: float | None  # payload lost at this simulated time [s]
     real_time_factor: float
+
+
+def index_results(results: list[CaseResult]) -> dict[tuple, CaseResult]:
+    """Results by `Case.key`."""
+    return {r.case.key: r for r in results}
 
 
 def tracking_statistics(t: np.ndarray, q: np.ndarray, omega: float) -> tuple[float, float]:

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from irb_model.grasp import GraspOptions
-from irb_model.params import Joint6Params
+from irb_model.params import STANDARD_GRAVITY, Joint6Params
 from irb_model.payload import Payload, apply_payload
 from irb_model.trajectories import Samples
 
@@ -115,7 +115,7 @@ def time_scaling(sample: Sampler, times: np.ndarray, limits: MotionLimitSet) -> 
                            f'acceleration limit {limits.acceleration:g} rad/s^2'))
     model = limits.model
     if limits.grasp is not None and limits.payload is not None and limits.payload.parts:
-        g = model.g if model is not None else 9.81
+        g = model.g if model is not None else STANDARD_GRAVITY
         low, high = _grasp_interval(limits, q, qd, qdd, g)
         if high < 1.0:
             candidates.append((high, f'grasp ({limits.utilisation:g} x {limits.grasp.static_force:g} N holding '
