@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.setup-done
 PACKAGES := irb_model irb_common irb_sim irb_ident irb_control
 
-.PHONY: setup demo test bench lint clean
+.PHONY: setup demo test faults bench lint clean
 
 setup: $(STAMP)
 
@@ -27,6 +27,9 @@ lint: setup
 
 test: lint
 	$(BIN)/python -m pytest test
+
+faults: setup
+	$(BIN)/python -m pytest -m faults test
 
 bench: setup
 	$(BIN)/python tools/bench.py

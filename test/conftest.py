@@ -62,3 +62,20 @@ def launch(domain_id: int, tmp_path) -> Iterator:
     yield start
     for process in started:
         process.stop()
+
+
+def pytest_configure(config) -> None:
+    config.addinivalue_line('markers', 'faults: fault-injection cases (make faults); each records a table row')
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """Print the fault-injection table when fault cases ran, and keep it in out/faults/table.md."""
+    import fault_table
+
+    if not fault_table.ROWS:
+        return
+    text = fault_table.markdown()
+    fault_table.TABLE_PATH.parent.mkdir(parents=True, exist_ok=True)
+    fault_table.TABLE_PATH.write_text(text)
+    terminalreporter.write_sep('=', f'fault injection: {len(fault_table.ROWS)} cases')
+    terminalreporter.write(text)
