@@ -1,5 +1,9 @@
 # Documented entry points. `demo`, `test` and `bench` run `setup` first, so each works on a fresh clone.
-PYTHON ?= python3.11  # the pins in constraints.txt are for CPython 3.11
+# The interpreter .venv is made with: CPython 3.12 (Jazzy's platform, Ubuntu 24.04) or 3.11, the first of
+# python3.12, python3.11 found on PATH; `make setup PYTHON=/path/to/python3.11` picks one. The pins in
+# constraints.txt hold for both. An existing .venv keeps the Python it was made with (`make clean` to change it).
+PYTHON ?=
+PYTHON_CANDIDATES := python3.12 python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.setup-done
@@ -10,8 +14,27 @@ PACKAGES := irb_model irb_common irb_sim irb_ident irb_control
 setup: $(STAMP)
 
 $(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml)
-	@command -v $(PYTHON) >/dev/null || { echo "make setup: $(PYTHON) not found; install CPython 3.11 or run make PYTHON=/path/to/python3.11"; exit 1; }
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	@version() { "$$1" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null; }; \
+	if [ -n "$(PYTHON)" ]; then \
+		py='$(PYTHON)'; \
+		command -v "$$py" >/dev/null || { echo "make setup: PYTHON=$$py not found"; exit 1; }; \
+		version "$$py" >/dev/null || { echo "make setup: PYTHON=$$py does not run: $$("$$py" -V 2>&1 | head -n 1)"; exit 1; }; \
+	else \
+		py=; for candidate in $(PYTHON_CANDIDATES); do \
+			version $$candidate >/dev/null && { py=$$candidate; break; }; done; \
+	fi; \
+	if [ -x $(BIN)/python ]; then \
+		have=$$(version $(BIN)/python) || { echo "make setup: $(BIN)/python does not run; make clean, then make setup"; exit 1; }; \
+		if [ -n "$(PYTHON)" ] && [ "$$(version "$$py")" != "$$have" ]; then \
+			echo "make setup: $(VENV) was made with Python $$have, PYTHON=$$py is Python $$(version "$$py"); make clean first to switch"; exit 1; fi; \
+		echo "make setup: updating $(VENV) ($$($(BIN)/python -V))"; \
+	else \
+		[ -n "$$py" ] || { echo "make setup: no CPython 3.12 or 3.11 runs from PATH (tried $(PYTHON_CANDIDATES)); install one, or run make setup PYTHON=/path/to/python3.12"; exit 1; }; \
+		case "$$(version "$$py")" in 3.11|3.12) ;; \
+			*) echo "make setup: $$py is Python $$(version "$$py"); the pins in constraints.txt are for CPython 3.11 and 3.12"; exit 1;; esac; \
+		echo "make setup: creating $(VENV) with $$py ($$("$$py" -V), $$(command -v "$$py"))"; \
+		"$$py" -m venv $(VENV); \
+	fi
 	$(BIN)/python -m pip install --disable-pip-version-check -q -r requirements.txt -c constraints.txt
 	$(BIN)/python -m pip install --disable-pip-version-check -q --no-deps --no-build-isolation \
 		$(foreach p,$(PACKAGES),-e src/$(p))
