@@ -20,6 +20,7 @@ from irb_ident.identify import JointSignals, identify
 from irb_model.params import PARAMETER_NAMES, load_joint6_params
 
 BIN = Path(sys.executable).parent
+CONFIG = Path(__file__).resolve().parent.parent / 'config'
 TABLE_3_2 = load_joint6_params()
 
 
@@ -69,18 +70,21 @@ def test_cli_errors_are_one_line(tmp_path, make_bad) -> None:
     assert run_cli('irb-excite', '--duration', '-1').returncode == 2
 
 
-def _call(node, executor, service: str, timeout: float = 60.0) -> Trigger.Response:
+def _call(node, executor, service: str, timeout: float = 60.0, detail=lambda: '') -> Trigger.Response:
     client = node.create_client(Trigger, service)
     assert client.wait_for_service(timeout_sec=20.0), f'{service} not available'
     future = client.call_async(Trigger.Request())
     deadline = time.monotonic() + timeout
     while not future.done() and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
-    assert future.done(), f'{service} did not answer'
+    assert future.done(), f'{service} did not answer: {detail()}'
     return future.result()
 
 
-def test_estimate_service_matches_the_cli_and_applies(launch, ros_context: Context, fourier_bag) -> None:
+def test_estimate_service_refuses_an_implausible_estimate_then_applies_it_when_forced(
+        launch, ros_context: Context, fourier_bag) -> None:
+    """The cable tube biases k1 about 5x (see test_identify): against pd_node's Table 3.2 that is a change far
+    above the policy's 50 %, so the estimate is refused, not published, not applied; forced, it is applied."""
     cli = json.loads(run_cli('irb-identify', str(fourier_bag), '--json').stdout)
     controller = launch('pd_node', {'gravity_compensation': True})
     ident = launch('ident_node', {'bag_path': str(fourier_bag), 'apply_to': 'pd_node'})
@@ -90,12 +94,20 @@ def test_estimate_service_matches_the_cli_and_applies(launch, ros_context: Conte
     published: list[list[float]] = []
     node.create_subscription(Float64MultiArray, '/ident_node/estimate', lambda m: published.append(list(m.data)), 10)
     try:
-        response = _call(node, executor, '/ident_node/estimate')
-        assert response.success, response.message
+        assert ident.wait_for_output('/pd_node holds k1..ku', timeout=20), ident.output()
+        refused = _call(node, executor, '/ident_node/estimate', detail=ident.output)
+        assert not refused.success and 'implausible against the previous model: k1 0.088 ->' in refused.message
+        assert 'not published, not applied' in refused.message
+        assert _get_parameters(node, executor, 'pd_node', list(PARAMETER_NAMES)) == pytest.approx(
+            list(TABLE_3_2.as_tuple()), rel=1e-12)
+        _set_parameters(node, executor, 'ident_node', {'force_apply': True})
+        response = _call(node, executor, '/ident_node/estimate', detail=ident.output)
+        assert response.success and 'FORCED' in response.message, response.message
         deadline = time.monotonic() + 10
         while not published and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
-        assert published and published[-1] == pytest.approx([cli['theta2'][n] for n in PARAMETER_NAMES], rel=1e-12)
+        assert len(published) == 1, 'the refused estimate must not have been published'
+        assert published[-1] == pytest.approx([cli['theta2'][n] for n in PARAMETER_NAMES], rel=1e-12)
         assert 'applying to pd_node' in response.message
         assert ident.wait_for_output('applied the estimate to pd_node', timeout=10), ident.output()
         values = _get_parameters(node, executor, 'pd_node', list(PARAMETER_NAMES))
@@ -104,6 +116,51 @@ def test_estimate_service_matches_the_cli_and_applies(launch, ros_context: Conte
         executor.remove_node(node)
         node.destroy_node()
     controller.stop()
+
+
+def test_a_resting_record_never_reaches_a_running_controller(launch, ros_context: Context, tmp_path) -> None:
+    """Issue 8 case 1: a recording of a resting joint (cond = inf) must not change pbrc_node's parameters."""
+    from fault_table import record
+
+    from irb_ident.bags import write_run_bag
+
+    t = np.arange(5000) * 1e-3
+    rng = np.random.default_rng(8)
+    bags = tmp_path / 'bags'
+    write_run_bag(bags / 'resting', t, 1e-4 * rng.standard_normal(len(t)), 1e-2 * rng.standard_normal(len(t)),
+                  np.full_like(t, 0.05))
+    controller = launch('pbrc_node', extra_args=['--ros-args', '--params-file', str(CONFIG / 'pbrc_node.yaml')])
+    ident = launch('ident_node', {'bags_root': str(bags), 'apply_to': 'pbrc_node'})
+    node = rclpy.create_node('test_client', context=ros_context)
+    executor = EventsExecutor(context=ros_context)
+    executor.add_node(node)
+    try:
+        assert ident.wait_for_output('/pbrc_node holds k1..ku', timeout=20), ident.output()
+        before = _get_parameters(node, executor, 'pbrc_node', list(PARAMETER_NAMES))
+        response = _call(node, executor, '/ident_node/estimate', detail=ident.output)
+        assert not response.success and 'not persistently exciting: regressor condition' in response.message
+        time.sleep(0.5)  # an (erroneous) asynchronous push would land within this
+        assert _get_parameters(node, executor, 'pbrc_node', list(PARAMETER_NAMES)) == before
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+    controller.stop()
+    assert 'applied the estimate' not in ident.output()
+    record('estimates', 'resting-joint bag -> ident_node ~/estimate, apply_to pbrc_node', 1,
+           'success=false (not persistently exciting); pbrc_node unchanged', '-', 'no parameter changed')
+
+
+def _set_parameters(node, executor, target: str, values: dict) -> None:
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    client = node.create_client(SetParameters, f'/{target}/set_parameters')
+    assert client.wait_for_service(timeout_sec=10.0)
+    request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+    future = client.call_async(request)
+    while not future.done():
+        executor.spin_once(timeout_sec=0.05)
+    assert all(r.successful for r in future.result().results), future.result()
 
 
 def _get_parameters(node, executor, target: str, names: list[str]) -> list[float]:
@@ -168,6 +225,12 @@ def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path) -> N
     resting = write_run_bag(tmp_path / 'resting', t, np.full_like(t, 0.2), np.zeros_like(t), np.full_like(t, 5.0))
     result = run_cli('irb-identify', str(resting))
     assert result.returncode == 0 and 'not persistently exciting' in result.stdout, result.stdout + result.stderr
+    out = tmp_path / 'p.yaml'
+    refused = run_cli('irb-identify', str(resting), '--out', str(out))  # issue 8 case 1: never written
+    assert refused.returncode == 3 and not out.exists(), refused.stdout + refused.stderr
+    assert 'not written' in refused.stderr and 'not persistently exciting' in refused.stderr
+    forced = run_cli('irb-identify', str(resting), '--out', str(out), '--force')
+    assert forced.returncode == 0 and out.exists() and 'FORCED' in out.read_text()
     with BagWriter(tmp_path / 'commands-only') as writer:
         writer.add_topic(COMMANDS, TOPICS[COMMANDS])
         for k in range(100):

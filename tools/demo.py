@@ -26,7 +26,7 @@ import yaml
 from irb_common.processes import NodeProcess, find_executable
 from irb_control.cli_experiments import TRUE_PLANT, report, run_experiments
 from irb_control.experiments import thesis_cases
-from irb_model import Joint6Params, save_joint6_params
+from irb_model import Joint6Params, load_joint6_params, save_joint6_params
 
 
 def record_excitation(out: Path, domain_id: int, duration: float, true_plant: dict) -> Path:
@@ -73,16 +73,22 @@ def main(argv: list[str] | None = None) -> int:
     try:
         answer = subprocess.run([find_executable('irb_trigger'), '/ident_node/estimate', '--timeout', '60'],
                                 env=env, capture_output=True, text=True, timeout=120)
-        if answer.returncode != 0:
+        refused = answer.returncode != 0 and 'refused:' in answer.stdout
+        if answer.returncode != 0 and not refused:
             raise SystemExit(f'demo: ~/estimate failed: {answer.stdout}{answer.stderr}\n{ident.output()}')
         print('    ' + answer.stdout.strip().replace('\n', '\n    '), flush=True)
-        if not ident.wait_for_output('applied the estimate to pbrc_node', timeout=20):
+        if not refused and not ident.wait_for_output('applied the estimate to pbrc_node', timeout=20):
             raise SystemExit(f'demo: the estimate did not reach pbrc_node:\n{ident.output()}')
     finally:
         ident.stop()
         controller.stop()  # the experiments compose their own controllers; two must never answer one simulator
-    theta = dict(re.findall(r'(k1|k2|k3|k4|ku) = ([-+\d.eE]+)', answer.stdout))
-    identified = Joint6Params(*(float(theta[name]) for name in ('k1', 'k2', 'k3', 'k4', 'ku')))
+    if refused:  # the acceptance policy kept the estimate away from pbrc_node: go on with what it holds
+        print('    the acceptance policy refused the estimate; chapter 4 runs with the model pbrc_node holds '
+              '(thesis Table 3.2)', flush=True)
+        identified = load_joint6_params()
+    else:
+        theta = dict(re.findall(r'(k1|k2|k3|k4|ku) = ([-+\d.eE]+)', answer.stdout))
+        identified = Joint6Params(*(float(theta[name]) for name in ('k1', 'k2', 'k3', 'k4', 'ku')))
     experiments = out / 'experiments'
     experiments.mkdir(exist_ok=True)
     save_joint6_params(identified, experiments / 'identified.yaml', f'identified by ident_node from {bag}')

@@ -8,18 +8,29 @@ import math
 import sys
 from pathlib import Path
 
+from irb_ident.acceptance import AcceptancePolicy
 from irb_ident.bags import BagError, read_joint_run
-from irb_ident.identify import DEFAULT_LAMBDA, Identification, JointSignals, identify
+from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
 from irb_ident.report import summary_table, write_report
 from irb_model import JOINT_NAMES
-from irb_model.params import Joint6Params, load_joint6_params, save_joint6_params
+from irb_model.params import load_joint6_params, save_joint6_params
 
 DESCRIPTION = """\
 Reads /joint_states of JOINT from BAG (a rosbag2 MCAP directory from recorder_node or irb-excite), builds the
 thesis's state-variable-filtered regression (eq. 3.12-3.17, lambda^2/(p^2 + 2 lambda p + lambda^2)), and prints
 theta1 (least squares, eq. 3.18), theta2 (instrumental variables from the simulated model), a sign-constrained
 least-squares estimate, sigma^2 (eq. 3.19), standard deviations, the regressor's condition number with a
-persistent-excitation verdict, the verification fit and warnings (impossible signs, poor excitation)."""
+persistent-excitation verdict, the verification fit and warnings (impossible signs, poor excitation).
+
+The estimate --out would write is judged by the acceptance policy (irb_ident.acceptance): persistent
+excitation (cond <= --max-condition), physical signs, split-half agreement (the two halves' estimates predict
+the record within --max-split-half of ||y||) and, with --previous, plausibility against the model it replaces
+(prediction change <= --max-change of ||y||). A refused estimate is not written unless --force.
+
+exit codes: 0 done; 2 bad input (missing/corrupt bag, bad option); 3 --out refused by the acceptance policy
+(nothing written; the reasons are on stderr)."""
+
+EXIT_REFUSED = 3
 
 
 def _segment(text: str | None) -> tuple[int | None, int | None]:
@@ -49,18 +60,21 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--json', action='store_true', help='print one JSON object instead of the table')
     p.add_argument('--out', type=Path, help='write the chosen estimate as the parameter YAML controllers load')
     p.add_argument('--report', type=Path, metavar='DIR', help='write PNG plots and summary.md to DIR')
+    p.add_argument('--previous', type=Path, metavar='FILE',
+                   help='the model the estimate would replace (YAML k1..ku): enables the plausibility check')
+    p.add_argument('--force', action='store_true', help='write --out even when the acceptance policy refuses it')
+    defaults = AcceptancePolicy()
+    p.add_argument('--max-condition', type=float, default=defaults.max_condition, metavar='C',
+                   help='persistent excitation: largest accepted regressor condition '
+                        f'(default {defaults.max_condition:g})')
+    p.add_argument('--max-split-half', type=float, default=defaults.max_split_half, metavar='F',
+                   help='largest accepted split-half prediction difference, share of ||y|| '
+                        f'(default {defaults.max_split_half:g})')
+    p.add_argument('--max-change', type=float, default=defaults.max_change, metavar='F',
+                   help='largest accepted prediction change against --previous, share of ||y|| '
+                        f'(default {defaults.max_change:g})')
     p.add_argument('--reference', type=Path, help='true parameters (YAML) to show beside the estimates')
     return p
-
-
-def chosen_estimate(result: Identification, which: str) -> tuple[Joint6Params, str]:
-    """The estimate --out writes; an unphysical choice falls back to the sign-constrained one."""
-    candidates = {'theta1': result.theta1, 'theta2': result.theta2, 'bounded': result.theta_bounded}
-    label = which if candidates[which] is not None else 'theta1'
-    estimate = candidates[label] or result.theta1
-    if estimate.physical_problems() and result.theta_bounded is not None:
-        return result.theta_bounded, f'{label} is unphysical ({"; ".join(estimate.physical_problems())}): bounded'
-    return estimate, label
 
 
 def _finite(value):
@@ -90,22 +104,33 @@ def main(argv: list[str] | None = None) -> int:
         result = identify(signals, lam=args.lam, lowpass_hz=args.lowpass, with_theta2=not args.no_theta2,
                           progress=say)
         reference = load_joint6_params(args.reference) if args.reference else None
-        estimate, label = chosen_estimate(result, args.estimate)
-        if args.out:
-            save_joint6_params(estimate, args.out, comment=f'irb-identify {args.bag} ({label}); eq. 3.11 parameters')
+        previous = load_joint6_params(args.previous) if args.previous else None
+        policy = AcceptancePolicy(args.max_condition, args.max_split_half, args.max_change)
+        estimate, label, verdict = judge(result, args.estimate, previous, policy)
+        write = args.out is not None and (verdict.accepted or args.force)
+        if write:
+            forced = '' if verdict.accepted else f' FORCED, {verdict.summary()}'
+            save_joint6_params(estimate, args.out,
+                               comment=f'irb-identify {args.bag} ({label}{forced}); eq. 3.11 parameters')
         if args.report:
             files = write_report(result, args.report, f'{args.bag.name} ({args.joint})')
             say(f'report: {len(files)} files in {args.report}')
     except (ValueError, BagError, OSError) as error:
         print(f'irb-identify: {error}', file=sys.stderr)
         return 2
+    acceptance = {'accepted': verdict.accepted, 'reasons': list(verdict.reasons), **verdict.figures}
     if args.json:
         print(json.dumps(_finite({**result.as_json(), 'bag': str(args.bag), 'joint': args.joint,
-                                  'written_estimate': label if args.out else None})))
+                                  'acceptance': acceptance, 'written_estimate': label if write else None})))
     else:
         print(summary_table(result, reference))
-        if args.out:
-            print(f'\nwrote {label} to {args.out}')
+        print(f'\nacceptance of {label}: {verdict.summary()}')
+        if write:
+            print(f'wrote {label} to {args.out}' + ('' if verdict.accepted else ' (forced)'))
+    if args.out is not None and not write:
+        print(f'irb-identify: {args.out} not written: {label} {verdict.summary()} (--force writes it anyway)',
+              file=sys.stderr)
+        return EXIT_REFUSED
     return 0
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
@@ -18,12 +18,12 @@ from irb_common.diagnostics import OK, WARN, diagnostics_publisher, publish_stat
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
+from irb_ident.acceptance import AcceptancePolicy
 from irb_ident.bags import latest_bag, read_joint_run
-from irb_ident.cli_identify import chosen_estimate
-from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify
+from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
 from irb_ident.rls import OnlineJoint6Identifier
 from irb_model import JOINT_NAMES
-from irb_model.params import PARAMETER_NAMES, Joint6Params
+from irb_model.params import PARAMETER_NAMES, Joint6Params, load_joint6_params
 
 SUMMARY = """\
 Identification of the joint-6 model (thesis eq. 3.11) as services.
@@ -33,8 +33,13 @@ Identification of the joint-6 model (thesis eq. 3.11) as services.
   ~/start, ~/stop, ~/reset (std_srvs/Trigger): online recursive least squares with forgetting factor
       `forgetting_factor` on /joint_states; the estimate, its covariance trace and the sample count are
       published on ~/online_estimate (labels k1..ku, covariance_trace, samples) and in /diagnostics.
-When `apply_to` names a node, each accepted estimate is pushed to its parameters k1..ku through
-/<apply_to>/set_parameters; unphysical estimates (k1 < 0, k2 < 0, ku <= 0) are not pushed unless `force_apply`."""
+Every ~/estimate is judged by the acceptance policy (irb_ident.acceptance): persistent excitation (regressor
+condition <= acceptance.max_condition), physical signs (k1 >= 0, k2 >= 0, ku > 0), split-half agreement
+(acceptance.max_split_half) and plausibility against the model it would replace (acceptance.max_change): the
+parameters `previous_model` holds, else the k1..ku that `apply_to` holds now (read through its get_parameters
+service). A refused estimate is neither published nor applied, and ~/estimate answers success=false with the
+reasons, unless `force_apply`. When `apply_to` names a node, each accepted estimate is pushed to its
+parameters k1..ku through /<apply_to>/set_parameters."""
 
 SPECS = [
     ParamSpec('bag_path', '', "bag directory for ~/estimate; '' = newest bag under bags_root", read_only=False),
@@ -47,8 +52,18 @@ SPECS = [
     ParamSpec('publish_period', 0.1, 'period of ~/online_estimate', 's', 0.01, 10.0),
     ParamSpec('apply_to', '', "node whose k1..ku parameters receive accepted estimates; '' = none",
               read_only=False),
-    ParamSpec('force_apply', False, 'push estimates even when unphysical', read_only=False),
+    ParamSpec('force_apply', False, 'publish and push estimates even when the acceptance policy refuses them',
+              read_only=False),
+    ParamSpec('previous_model', '', "YAML k1..ku an estimate must be plausible against; '' = what apply_to holds "
+              '(nothing to compare with when apply_to is empty too)', read_only=False),
+    ParamSpec('acceptance.max_condition', AcceptancePolicy().max_condition, 'largest accepted regressor '
+              'condition (persistent excitation)', '', 1.0, 1e6, read_only=False),
+    ParamSpec('acceptance.max_split_half', AcceptancePolicy().max_split_half, 'largest accepted prediction '
+              'difference of the two halves\' estimates, share of ||y||', '', 1e-6, 10.0, read_only=False),
+    ParamSpec('acceptance.max_change', AcceptancePolicy().max_change, 'largest accepted prediction change '
+              'against the previous model, share of ||y||', '', 1e-6, 10.0, read_only=False),
 ]
+PREVIOUS_REFRESH_PERIOD = 1.0  # s: how often the parameters apply_to holds are read back
 
 
 def labelled(values: list[float], labels: list[str]) -> Float64MultiArray:
@@ -75,6 +90,10 @@ class IdentNode(StoppableNode):
         self.previous: tuple[int, float, float] | None = None  # (stamp ns, q, q') awaiting its torque
         self.dropped = 0
         self.last_offline = ''
+        self.target_model: tuple[str, Joint6Params] | None = None  # (node, the k1..ku it held when last read)
+        self.target_request: Any = None
+        self.create_timer(PREVIOUS_REFRESH_PERIOD, self._read_target_model)
+        self._read_target_model()
         self.get_logger().info('ready: ~/estimate (offline), ~/start ~/stop ~/reset (online RLS)')
 
     def p_update(self, changes: dict[str, Any]) -> None:
@@ -86,37 +105,86 @@ class IdentNode(StoppableNode):
             return Path(self.p['bag_path'])
         return latest_bag(Path(self.p['bags_root']))
 
+    def _policy(self) -> AcceptancePolicy:
+        return AcceptancePolicy(self.p['acceptance.max_condition'], self.p['acceptance.max_split_half'],
+                                self.p['acceptance.max_change'])
+
+    def _previous(self) -> tuple[Joint6Params | None, str]:
+        """The model an estimate replaces and where it comes from; ValueError when it should be known but is not."""
+        if self.p['previous_model']:
+            return load_joint6_params(self.p['previous_model']), self.p['previous_model']
+        target = self.p['apply_to'].strip('/')
+        if not target:
+            return None, 'none (apply_to and previous_model are empty)'
+        if self.target_model is None or self.target_model[0] != target:
+            raise ValueError(f'the parameters /{target} holds are not known yet (its get_parameters service has '
+                             'not answered), so the estimate cannot be checked against them')
+        return self.target_model[1], f'/{target} now'
+
     def _on_estimate(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         started = time.monotonic()
         try:
             bag = self._bag()
             run = read_joint_run(bag, self.p['joint'])
             result = identify(JointSignals.from_record(run.t, run.q, run.qd, run.u), lam=self.p['lambda'])
+            previous, source = self._previous()
+            estimate, label, verdict = judge(result, self.p['estimate'], previous, self._policy())
         except Exception as error:  # noqa: BLE001 - a service must answer, never take the node down
             response.success, response.message = False, f'identification failed: {error}'
             self.get_logger().error(response.message)
             return response
-        estimate, label = chosen_estimate(result, self.p['estimate'])
-        self.estimate_pub.publish(labelled(list(estimate.as_tuple()), list(PARAMETER_NAMES)))
         values = ', '.join(f'{n} = {getattr(estimate, n):.6g}' for n in PARAMETER_NAMES)
-        verdict = 'persistently exciting' if result.persistently_exciting else 'NOT persistently exciting'
-        lines = [f'{bag}: {result.n_samples} samples, cond {result.condition:.3g} ({verdict}), '
-                 f'sigma^2 {result.sigma2:.3g}, fit {result.fit_percent:.1f} %', f'{label}: {values}']
+        exciting = 'persistently exciting' if result.persistently_exciting else 'NOT persistently exciting'
+        lines = [f'{bag}: {result.n_samples} samples, cond {result.condition:.3g} ({exciting}), '
+                 f'sigma^2 {result.sigma2:.3g}, fit {result.fit_percent:.1f} %', f'{label}: {values}',
+                 f'acceptance (previous model: {source}): {verdict.summary()}']
         lines += [f'warning: {w}' for w in result.warnings]
-        lines.append(self._apply(estimate))
-        response.success, response.message = True, '\n'.join(lines)
+        usable = verdict.accepted or self.p['force_apply']
+        if usable:
+            self.estimate_pub.publish(labelled(list(estimate.as_tuple()), list(PARAMETER_NAMES)))
+            lines.append(self._apply(estimate) + ('' if verdict.accepted else ' (FORCED: force_apply is true)'))
+        else:
+            lines.append('not published, not applied (force_apply overrides)')
+        response.success, response.message = usable, '\n'.join(lines)
         self.last_offline = lines[1]
-        self.get_logger().info(f'estimated in {time.monotonic() - started:.2f} s: {lines[1]}')
+        summary = f'estimated in {time.monotonic() - started:.2f} s: {lines[1]}; {lines[2]}'
+        if usable:  # two call sites: rclpy refuses one call site logging at two severities
+            self.get_logger().info(summary)
+        else:
+            self.get_logger().error(summary)
         return response
+
+    def _read_target_model(self) -> None:
+        """Read k1..ku back from `apply_to` (asynchronously): the previous model of the plausibility check."""
+        target = self.p['apply_to'].strip('/')
+        if not target or self.p['previous_model'] or self.target_request is not None:
+            return
+        client = self.create_client(GetParameters, f'/{target}/get_parameters')
+        if not client.service_is_ready():
+            self.destroy_client(client)
+            return
+
+        def done(future) -> None:
+            self.target_request = None
+            self.destroy_client(client)
+            values = future.result().values if future.result() else []
+            try:
+                model = Joint6Params(*(v.double_value for v in values))
+            except (TypeError, ValueError):  # not a joint-6 controller (wrong count or types)
+                self.get_logger().warn(f'/{target} does not hold the parameters k1..ku', throttle_duration_sec=10.0)
+                return
+            if self.target_model is None or self.target_model[1] != model:
+                self.get_logger().info(f'/{target} holds k1..ku = {", ".join(f"{v:.6g}" for v in model.as_tuple())}')
+            self.target_model = (target, model)
+
+        self.target_request = client.call_async(GetParameters.Request(names=list(PARAMETER_NAMES)))
+        self.target_request.add_done_callback(done)
 
     def _apply(self, estimate: Joint6Params) -> str:
         """Push k1..ku to `apply_to` through its set_parameters service (asynchronously)."""
         target = self.p['apply_to'].strip('/')
         if not target:
             return 'not applied (apply_to is empty)'
-        problems = estimate.physical_problems()
-        if problems and not self.p['force_apply']:
-            return f'not applied to {target}: unphysical ({"; ".join(problems)}); set force_apply to override'
         client = self.create_client(SetParameters, f'/{target}/set_parameters')
         if not client.service_is_ready() and not client.wait_for_service(timeout_sec=2.0):
             self.destroy_client(client)
@@ -131,6 +199,7 @@ class IdentNode(StoppableNode):
             if refused:
                 self.get_logger().error(f'{target} refused the estimate: {"; ".join(refused)}')
             else:
+                self.target_model = (target, estimate)
                 self.get_logger().info(f'applied the estimate to {target}')
             self.destroy_client(client)
 

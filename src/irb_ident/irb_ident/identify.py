@@ -28,6 +28,7 @@ import numpy as np
 import scipy.optimize
 import scipy.signal
 
+from irb_ident.acceptance import CONDITION_BAD, AcceptancePolicy, Evidence, Verdict, assess, normalised_condition
 from irb_model.integrator import integrate
 from irb_model.joint6 import Joint6Plant
 from irb_model.params import PARAMETER_NAMES, STANDARD_GRAVITY, Joint6Params
@@ -36,8 +37,8 @@ DEFAULT_LAMBDA = 20.0  # rad/s: the SVF pole, well above the motion (~1 rad/s) a
 # Thresholds on cond of the column-normalised regressor, from what the tests measure on the simulated joint:
 # Fourier / multisine designs give 3-16, the thesis's a = pi/2 sine about 22, its a = pi/4 sine about 80 (with
 # k2, k3, ku then 50-75 % off under noise and the cable tube), holding still thousands.
+# CONDITION_BAD (200) is the acceptance policy's limit (irb_ident.acceptance).
 CONDITION_POOR = 20.0
-CONDITION_BAD = 200.0
 RELATIVE_STD_LIMIT = 0.10
 SPLIT_HALF_LIMIT = 0.05  # relative disagreement of the two halves' estimates that earns a warning
 
@@ -220,10 +221,19 @@ class Identification:
     signals: JointSignals | None = None
     verification: Verification | None = None
     verification_theta2: Verification | None = None
+    regressand: np.ndarray | None = None   # y of eq. 3.18 after the filter transient
+    regressor: np.ndarray | None = None    # Phi of eq. 3.18, same rows
 
     @property
     def persistently_exciting(self) -> bool:
         return self.condition < CONDITION_BAD
+
+    def evidence(self, estimate: Joint6Params) -> Evidence:
+        """The regression and `estimate` in the form the acceptance policy judges (irb_ident.acceptance)."""
+        if self.regressor is None or self.regressand is None:
+            raise ValueError('this identification kept no regression to judge an estimate by')
+        return Evidence(PARAMETER_NAMES, np.array(estimate.as_tuple()), self.regressor, self.regressand,
+                        tuple(estimate.physical_problems()))
 
     def as_json(self) -> dict:
         def theta(p: Joint6Params | None) -> dict[str, float] | None:
@@ -237,6 +247,25 @@ class Identification:
             'fit_percent_theta2': self.fit_percent_theta2, 'persistently_exciting': self.persistently_exciting,
             'warnings': self.warnings,
         }
+
+
+def chosen_estimate(result: Identification, which: str) -> tuple[Joint6Params, str]:
+    """The estimate to write or apply ('theta2', 'theta1', 'bounded'); an unphysical choice falls back to the
+    sign-constrained one (which the acceptance policy then judges like any other)."""
+    candidates = {'theta1': result.theta1, 'theta2': result.theta2, 'bounded': result.theta_bounded}
+    label = which if candidates[which] is not None else 'theta1'
+    estimate = candidates[label] or result.theta1
+    if estimate.physical_problems() and result.theta_bounded is not None:
+        return result.theta_bounded, f'{label} is unphysical ({"; ".join(estimate.physical_problems())}): bounded'
+    return estimate, label
+
+
+def judge(result: Identification, which: str, previous: Joint6Params | None = None,
+          policy: AcceptancePolicy | None = None) -> tuple[Joint6Params, str, Verdict]:
+    """The chosen estimate, its label, and the acceptance policy's verdict on it (irb_ident.acceptance)."""
+    estimate, label = chosen_estimate(result, which)
+    verdict = assess(result.evidence(estimate), None if previous is None else previous.as_tuple(), policy)
+    return estimate, label, verdict
 
 
 def _theta(vector: np.ndarray, g: float) -> Joint6Params:
@@ -274,8 +303,7 @@ def identify(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STAN
     vector, *_ = np.linalg.lstsq(phi, y, rcond=None)
     residual = y - phi @ vector
     sigma2 = float(residual @ residual / (n - d))  # eq. 3.19
-    norms = np.linalg.norm(phi, axis=0)
-    condition = float(np.linalg.cond(phi / np.where(norms > 0, norms, 1.0)))
+    condition = normalised_condition(phi)
     condition_raw = float(np.linalg.cond(phi))
     gram = phi.T @ phi
     inflation = variance_inflation(residual, lags=min(n // 4, round(5.0 / (lam * dt))))
@@ -335,7 +363,8 @@ def identify(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STAN
 
     cutoff = suggest_cutoff(signals.qd, dt)
     outcome = Identification(theta1, theta2, theta_bounded, sigma2, sigma2_theta2, condition, condition_raw, std,
-                             n, lam, cutoff, residual_whiteness(residual), math.nan, None, warnings, signals)
+                             n, lam, cutoff, residual_whiteness(residual), math.nan, None, warnings, signals,
+                             regressand=y, regressor=phi)
     if verification:
         say('verification simulations (thesis figures 3.9-3.12)')
         qdd_measured = filtered_derivative(signals.qd, dt, cutoff)
