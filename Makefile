@@ -11,10 +11,20 @@ PACKAGES := irb_model irb_common irb_sim irb_ident irb_control
 
 .PHONY: setup demo test faults bench lint clean
 
+# Shell function: the major.minor of interpreter $1, nothing (and non-zero) if it does not run.
+VERSION_FN := version() { "$$1" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null; }
+# An explicit PYTHON= must match the Python of an existing .venv (checked even when .venv is up to date).
+CHECK_VENV_PYTHON := if [ -n "$(PYTHON)" ] && [ -x $(BIN)/python ] && have=$$(version $(BIN)/python) \
+		&& [ "$$(version '$(PYTHON)')" != "$$have" ]; then \
+		echo "make setup: $(VENV) was made with Python $$have, PYTHON=$(PYTHON) is \
+		$$(v=$$(version '$(PYTHON)') && echo "Python $$v" || echo 'not a runnable Python'); \
+		make clean first to switch"; exit 1; fi
+
 setup: $(STAMP)
+	@$(VERSION_FN); $(CHECK_VENV_PYTHON)
 
 $(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml)
-	@version() { "$$1" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null; }; \
+	@$(VERSION_FN); $(CHECK_VENV_PYTHON); \
 	if [ -n "$(PYTHON)" ]; then \
 		py='$(PYTHON)'; \
 		command -v "$$py" >/dev/null || { echo "make setup: PYTHON=$$py not found"; exit 1; }; \
@@ -24,9 +34,7 @@ $(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),src/$(p)/setu
 			version $$candidate >/dev/null && { py=$$candidate; break; }; done; \
 	fi; \
 	if [ -x $(BIN)/python ]; then \
-		have=$$(version $(BIN)/python) || { echo "make setup: $(BIN)/python does not run; make clean, then make setup"; exit 1; }; \
-		if [ -n "$(PYTHON)" ] && [ "$$(version "$$py")" != "$$have" ]; then \
-			echo "make setup: $(VENV) was made with Python $$have, PYTHON=$$py is Python $$(version "$$py"); make clean first to switch"; exit 1; fi; \
+		version $(BIN)/python >/dev/null || { echo "make setup: $(BIN)/python does not run; make clean, then make setup"; exit 1; }; \
 		echo "make setup: updating $(VENV) ($$($(BIN)/python -V))"; \
 	else \
 		[ -n "$$py" ] || { echo "make setup: no CPython 3.12 or 3.11 runs from PATH (tried $(PYTHON_CANDIDATES)); install one, or run make setup PYTHON=/path/to/python3.12"; exit 1; }; \
