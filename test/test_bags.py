@@ -1,44 +1,61 @@
 """Run bags: offline and live bags read back identically by our reader and two independent ones; kill -9 and
-truncation recovery; damaged bags give one-line errors (irb_ident.bags, recorder_node, irb-bag)."""
+truncation recovery; damaged bags give one-line errors; chunk CRCs, validated recovery; header-stamp gaps (and
+a stalled recorder reporting them); bags holding two runs (irb_ident.bags, recorder_node, irb-bag)."""
 
 from __future__ import annotations
 
 import hashlib
+import logging
+import os
 import shutil
 import signal
 import subprocess
 import sys
 import time
+import zlib
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap.records import Chunk
+from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from std_srvs.srv import Trigger
 
+from irb_common.diagnostics import OK, WARN
 from irb_common.observer import Observer
 from irb_common.processes import find_executable
 from irb_ident import bag_cli
 from irb_ident.bags import (
     COMMANDS,
     DEFAULT_FLUSH_PERIOD,
+    GAP_FACTOR,
     JOINT_STATES,
+    MIN_STEPS,
     REFERENCE,
     TOPICS,
     TYPESTORE,
     BagError,
     BagWriter,
+    Gap,
+    GapTracker,
     bag_info,
     float64_array_cdr,
+    header_stamp_ns,
+    is_stamped,
     joint_state_cdr,
+    joint_trajectory_cdr,
     latest_bag,
     read_joint_run,
     recover_bag,
+    stamp_gaps,
+    stamp_runs,
     write_run_bag,
 )
+from irb_ident.recorder_node import DEFAULT_QUEUE_DEPTH, PUBLISHER_DEPTH, RESEND_DELAY, SHM_QUEUE, STALL_BOUND
 from irb_model import JOINT_NAMES
 
 RATE = 1000.0
@@ -182,23 +199,39 @@ def test_repeated_stamps_are_dropped(tmp_path) -> None:
     assert np.array_equal(np.round(run.t * NS), np.arange(4) * STEP_NS)
 
 
-def test_damaged_record_length_ends_the_recovery(tmp_path) -> None:
+def mcap_records(data: bytes) -> list[tuple[int, int, int]]:
+    """(offset, opcode, length) of each top-level record of an MCAP file's bytes, after the 8-byte magic."""
+    records, offset = [], 8
+    while offset + 9 <= len(data) - 8:
+        opcode, length = data[offset], int.from_bytes(data[offset + 1:offset + 9], 'little')
+        records.append((offset, opcode, length))
+        offset += 9 + length
+    return records
+
+
+def test_damaged_record_length_costs_one_chunk(tmp_path) -> None:
     run = synthetic_run(12_000, seed=6)
     bag = write_run_bag(tmp_path / 'run', **run)
     mcap_file = next(bag.glob('*.mcap'))
     data = bytearray(mcap_file.read_bytes())
-    # Walk the records (opcode, uint64 length, body) after the 8-byte magic to the second chunk (opcode 6).
-    offset, chunks = 8, 0
-    while chunks < 2:
-        opcode, length = data[offset], int.from_bytes(data[offset + 1:offset + 9], 'little')
-        chunks += opcode == 6
-        if chunks < 2:
-            offset += 9 + length
-    data[offset + 1:offset + 9] = (2**45).to_bytes(8, 'little')  # a length no file holds
+    chunks = [offset for offset, opcode, _ in mcap_records(bytes(data)) if opcode == 6]
+    assert len(chunks) >= 3
+    data[chunks[1] + 1:chunks[1] + 9] = (2**45).to_bytes(8, 'little')  # a length no file holds
     mcap_file.write_bytes(bytes(data))
     (bag / 'metadata.yaml').unlink()
-    back = read_joint_run(recover_bag(bag))
-    assert 0 < len(back) < len(run['t']) and np.array_equal(back.q, run['q'][:len(back)])
+    recovery = recover_bag(bag)
+    back = read_joint_run(recovery.path)
+    # The recovery searches on after the damaged record: only the second chunk's messages are missing, as one
+    # gap in the stamps, and it says where the damage was and what it cost.
+    (gap,) = back.gaps
+    lost = len(run['t']) - len(back)
+    assert 0 < lost < len(run['t']) / 2 and gap.missing == lost
+    assert recovery.dropped == {} and len(recovery.problems) == 1
+    assert f'bytes {chunks[1]}-{chunks[2] - 1}: a record with a damaged length' in recovery.problems[0]
+    stamps = np.round(back.t * NS).astype(np.int64)
+    originals = {stamp: k for k, stamp in enumerate(np.round(run['t'] * NS).astype(np.int64))}
+    rows = [originals[stamp] for stamp in stamps]
+    assert np.array_equal(back.q, run['q'][rows]) and np.array_equal(back.u, run['u'][rows])
 
 
 def test_latest_bag_is_the_last_completed_one(tmp_path) -> None:
@@ -247,6 +280,7 @@ def test_truncated_mcap_is_recoverable(tmp_path, capsys) -> None:
         assert code == 0, err
         recovered = cut.with_name(cut.name + '-recovered')
         assert f'recovered {cut} into {recovered}' in out and JOINT_STATES in out
+        assert 'the file ends inside a record' in out or 'nothing was damaged' in out
         assert sha256(next(cut.glob('*.mcap'))) == original, 'the original is never modified'
         back = read_joint_run(recovered)
         m = len(back)
@@ -294,9 +328,6 @@ def damaged_bag(kind: str, root: Path) -> Path:
         write_bag(bag, dict.fromkeys(TOPICS, []))
     elif kind == 'wrong-topic':
         write_bag(bag, {COMMANDS: [float64_array_cdr([1.0])] * 5})
-    elif kind == 'two-runs':
-        write_bag(bag, {JOINT_STATES: [joint_state_cdr(k % 3 * STEP_NS, JOINT_NAMES, [0.0] * 6, [0.0] * 6, [0.0] * 6)
-                                       for k in range(6)]})
     elif kind in ('missing-joint', 'no-effort'):
         names = JOINT_NAMES[:5] if kind == 'missing-joint' else JOINT_NAMES
         write_bag(bag, {JOINT_STATES: [joint_state_cdr(k * STEP_NS, names, [0.0] * len(names),
@@ -314,7 +345,6 @@ BAD_BAGS = [  # kind, what read_joint_run says, whether `irb-bag info` refuses i
     ('wrong-topic', r'no topic /joint_states in the bag \(topics: /effort_controller/commands\)', False),
     ('missing-joint', 'joint joint_6 is not in /joint_states', False),
     ('no-effort', 'has no effort for joint_6', False),
-    ('two-runs', r'stamps go backwards at sample 3 \(0.002000 s -> 0.000000 s\)', False),
 ]
 
 
@@ -349,7 +379,275 @@ def test_info_lists_topics_types_and_counts(tmp_path, capsys) -> None:
     for topic, msgtype in TOPICS.items():
         line = next(line for line in out.splitlines() if line.strip().startswith(topic))
         assert msgtype in line and ' 2001 msgs' in line and '1000.0 Hz' in line
-    assert 'duration:  2.000 s' in out and 'messages:  6003' in out and 'mcap (rosbag2 version 9)' in out
+    assert 'duration:  2.000 s' in out and 'messages:  6003, each decoded' in out and 'mcap (rosbag2 version 9)' in out
+    assert out.count('no gaps; 1 run') == 2, 'two stamped topics'
+
+
+
+# -- header stamps: gaps and runs ------------------------------------------------------------------------------
+def test_header_stamp_is_read_from_the_raw_bytes() -> None:
+    stamp = 1_722_000_123 * NS + 456_789_012
+    little = joint_state_cdr(stamp, JOINT_NAMES, [0.0] * 6, [0.0] * 6, [])
+    msg = TYPESTORE.deserialize_cdr(little, TOPICS[JOINT_STATES])
+    big = bytes(TYPESTORE.serialize_cdr(msg, TOPICS[JOINT_STATES], little_endian=False))
+    reference = joint_trajectory_cdr(stamp, ['joint_6'], [1.0], [2.0], [3.0])
+    assert header_stamp_ns(little) == header_stamp_ns(big) == header_stamp_ns(reference) == stamp
+    assert is_stamped(TOPICS[JOINT_STATES]) and is_stamped(TOPICS[REFERENCE]) and not is_stamped(TOPICS[COMMANDS])
+
+
+def test_stamp_gaps_count_the_missing_messages() -> None:
+    stamps = np.arange(1000) * STEP_NS
+    removed = [(100, 101), (300, 350), (600, 617)]  # 1, 50 and 17 messages lost
+    kept = np.delete(stamps, np.concatenate([np.arange(a, b) for a, b in removed]))
+    expected = [Gap(int(stamps[a - 1]), int(stamps[b]), b - a) for a, b in removed]
+    assert stamp_gaps(kept) == expected
+    assert [round(gap.duration * RATE) - 1 for gap in expected] == [1, 50, 17]
+    # The lockstep hand-shake repeats t = 0: repeated stamps are not steps. Jitter below the factor is no gap.
+    assert stamp_gaps(np.r_[[0, 0, 0], kept]) == expected
+    jitter = np.cumsum(np.where(np.arange(500) % 2, 0.9, 1.1) * STEP_NS).astype(np.int64)
+    assert stamp_gaps(jitter) == []
+    # The boundary: a step of exactly GAP_FACTOR median steps is not a gap, one nanosecond more is.
+    edge = np.r_[stamps[:20], stamps[19] + GAP_FACTOR * STEP_NS + np.array([0, 1])].astype(np.int64)
+    assert stamp_gaps(edge[:-1]) == [] and stamp_gaps(np.delete(edge, -2)) == [Gap(int(stamps[19]), int(edge[-1]), 1)]
+    # A restart (the stamps go back) is a new run, not a gap; too few steps to know the period: no verdict.
+    restarted = np.r_[stamps[:400], stamps[:300]]
+    assert stamp_gaps(restarted) == [] and stamp_runs(restarted) == [(0, 400), (400, 700)]
+    assert stamp_gaps(stamps[[0, 1, 5]]) == [] and stamp_runs([]) == []
+
+
+def test_gap_tracker_finds_what_stamp_gaps_finds() -> None:
+    rng = np.random.default_rng(11)
+    stamps = np.arange(20_000) * STEP_NS
+    holes = np.sort(rng.choice(np.arange(20, 20_000), 40, replace=False))
+    lengths = rng.integers(1, 30, 40)
+    drop = np.unique(np.concatenate([np.arange(a, min(a + n, 19_999)) for a, n in zip(holes, lengths, strict=True)]))
+    kept = np.r_[[0, 0, 0], np.delete(stamps, np.r_[3, 4, 5, drop])]  # a hand-shake, and a gap within MIN_STEPS
+    offline = stamp_gaps(kept)
+    tracker = GapTracker()
+    started = time.perf_counter()
+    online = [gap for stamp in kept.tolist() for gap in tracker.add(stamp)]
+    per_stamp = (time.perf_counter() - started) / len(kept)
+    assert online == offline and offline[0] == Gap(2 * STEP_NS, 6 * STEP_NS, 3)
+    assert tracker.gaps == len(offline) and tracker.missing == sum(g.missing for g in offline) == len(drop) + 3
+    assert tracker.largest == max(offline, key=lambda g: g.duration) and tracker.restarts == 0
+    assert per_stamp < 20e-6, f'{per_stamp * 1e6:.1f} us a stamp: a recorder at 1 kHz has 1000 us for everything'
+    assert tracker.add(0) == [] and tracker.restarts == 1, 'a restart is counted, not a gap'
+    assert MIN_STEPS > 2
+
+
+def test_info_and_read_report_gaps(tmp_path, capsys) -> None:
+    run = synthetic_run(3000, seed=8)
+    keep = np.ones(3000, bool)
+    keep[1000:1250] = False  # 250 samples lost
+    bag = write_run_bag(tmp_path / 'gap', **{key: value[keep] for key, value in run.items()})
+    back = read_joint_run(bag)
+    assert back.gaps == (Gap(999 * STEP_NS, 1250 * STEP_NS, 250),)
+    (warning,) = back.warnings
+    assert 'about 250 messages missing, the largest 0.251 s at t = 0.999 s' in warning
+    code, out, err = run_cli('info', str(bag), capsys=capsys)
+    assert code == 0, err
+    line = next(line for line in out.splitlines() if line.startswith(f'  {JOINT_STATES}') and 'gap' in line)
+    assert '1 gap in the header stamps, about 250 messages missing, the largest 0.251 s' in line
+    assert bag_info(bag)['topics'][JOINT_STATES]['gaps'] == [Gap(999 * STEP_NS, 1250 * STEP_NS, 250)]
+
+
+def two_run_bag(path: Path, lengths: tuple[int, ...] = (2000, 3000), handshake: int = 3) -> Path:
+    """/joint_states of sim_node restarted during a recording: each run repeats t = 0 (the lockstep hand-shake)
+    `handshake` times, then steps at 1 kHz; joint_6's position is 1000 * run + sample, log times keep rising."""
+    messages = []
+    for index, length in enumerate(lengths):
+        steps = [0] * handshake + list(range(length))
+        messages += [joint_state_cdr(k * STEP_NS, JOINT_NAMES, [0.0] * 5 + [1000.0 * index + k], [0.0] * 6,
+                                     [0.0] * 6) for k in steps]
+    return write_bag(path, {JOINT_STATES: messages})
+
+
+def test_two_runs_are_split_at_the_restart(tmp_path, capsys, caplog) -> None:
+    bag = two_run_bag(tmp_path / 'two')
+    with caplog.at_level(logging.WARNING, logger='irb_ident.bags'):
+        run = read_joint_run(bag)  # the longest: run 1, 3000 samples
+    assert run.run == 1 and len(run) == 3000 and [(r.start, r.stop) for r in run.runs] == [(0, 2000), (2000, 5000)]
+    assert np.array_equal(run.q, 1000.0 + np.arange(3000)) and np.array_equal(np.round(run.t * NS),
+                                                                            np.arange(3000) * STEP_NS)
+    assert run.gaps == () and run.rate == pytest.approx(RATE)
+    (warning,) = run.warnings
+    assert caplog.messages == [warning] and '\n' not in warning
+    for part in ('holds 2 runs', 'run 0: samples 0-1999, t 0.000-1.999 s (1.999 s)',
+                 'run 1: samples 2000-4999, t 0.000-2.999 s (2.999 s)', 'reading run 1, the longest'):
+        assert part in warning, (part, warning)
+    first = read_joint_run(bag, run=0)
+    assert first.run == 0 and len(first) == 2000 and np.array_equal(first.q, np.arange(2000.0))
+    with pytest.raises(BagError, match=r'no run 2: /joint_states holds 2 run\(s\): run 0: samples 0-1999'):
+        read_joint_run(bag, run=2)
+    code, out, err = run_cli('info', str(bag), capsys=capsys)
+    assert code == 0, err
+    assert 'no gaps; 2 runs: run 0: samples 0-1999, t 0.000-1.999 s (1.999 s); run 1: samples 2000-4999' in out
+    # Equally long runs: the later one; a run of one distinct stamp cannot be read.
+    assert read_joint_run(two_run_bag(tmp_path / 'equal', (50, 50))).run == 1
+    with pytest.raises(BagError, match='run 1 of /joint_states has 1 distinct stamp'):
+        read_joint_run(two_run_bag(tmp_path / 'short', (50, 1)), run=1)
+
+
+# -- damage: CRCs, validated recovery --------------------------------------------------------------------------
+def chunked_bag(path: Path, n: int, per_chunk: int, seed: int = 0) -> Path:
+    """n samples of the three topics at 1 kHz, a chunk closed every `per_chunk` samples (as a recorder's
+    flushes do), every message different from every other."""
+    run = synthetic_run(n, seed)
+    stamps = np.round(run['t'] * NS).astype(np.int64)
+    with BagWriter(path, flush_period=None) as writer:
+        for topic, msgtype in TOPICS.items():
+            writer.add_topic(topic, msgtype)
+        for k, stamp in enumerate(stamps.tolist()):
+            q, qd, u = run['q'][k], run['qd'][k], run['u'][k]
+            writer.write(JOINT_STATES, stamp, joint_state_cdr(stamp, JOINT_NAMES, [0.0] * 5 + [q], [0.0] * 5 + [qd],
+                                                              [0.0] * 5 + [u]))
+            writer.write(COMMANDS, stamp, float64_array_cdr([u]))
+            writer.write(REFERENCE, stamp, joint_trajectory_cdr(stamp, ['joint_6'], [q], [qd], [u]))
+            if (k + 1) % per_chunk == 0:
+                writer.flush()
+    return path
+
+
+def raw_messages(bag: Path) -> list[tuple[str, int, bytes]]:
+    """Every message of a bag as (topic, log time, CDR bytes), read and decoded by mcap + mcap_ros2 with CRC
+    checks (raises on anything unreadable)."""
+    found = []
+    for mcap_file in bag.glob('*.mcap'):
+        with mcap_file.open('rb') as stream:
+            reader = make_reader(stream, validate_crcs=True, decoder_factories=[DecoderFactory()])
+            for _, channel, message, _ in reader.iter_decoded_messages(log_time_order=False):
+                found.append((channel.topic, message.log_time, bytes(message.data)))
+    return found
+
+
+def damage(bag: Path, target: Path, offsets, rng: np.random.Generator | None = None) -> Path:
+    """A copy of `bag` with the bytes at `offsets` of its .mcap changed (to random other values)."""
+    shutil.copytree(bag, target)
+    (mcap_file,) = target.glob('*.mcap')
+    data = bytearray(mcap_file.read_bytes())
+    rng = rng or np.random.default_rng(0)
+    for offset in offsets:
+        data[offset] ^= int(rng.integers(1, 256))
+    mcap_file.write_bytes(bytes(data))
+    return target
+
+
+def chunk_offsets(bag: Path) -> list[tuple[int, int]]:
+    """(start, end) byte offsets of each chunk record of a bag's .mcap."""
+    (mcap_file,) = bag.glob('*.mcap')
+    return [(offset, offset + 9 + length) for offset, opcode, length in mcap_records(mcap_file.read_bytes())
+            if opcode == 6]
+
+
+def test_chunks_carry_their_crc(tmp_path) -> None:
+    bag = chunked_bag(tmp_path / 'crc', 1000, per_chunk=100)
+    (mcap_file,) = bag.glob('*.mcap')
+    chunks = [r for r in StreamReader(str(mcap_file), emit_chunks=True).records if isinstance(r, Chunk)]
+    assert len(chunks) == 10
+    assert all(chunk.uncompressed_crc == zlib.crc32(chunk.data) != 0 for chunk in chunks), 'rosbags alone writes 0'
+    assert bag_info(bag)['chunks'] == 10 and bag_info(bag)['unchecked_chunks'] == 0
+
+
+def test_overwritten_bytes_are_detected_and_recover_keeps_only_intact_messages(tmp_path, capsys) -> None:
+    # Issue 8, case 5: 20 random bytes overwritten. Before: info exit 0, recover exit 0 with an unreadable bag.
+    good = chunked_bag(tmp_path / 'good', 3000, per_chunk=250)
+    original = set(raw_messages(good))
+    size = next(good.glob('*.mcap')).stat().st_size
+    chunks = chunk_offsets(good)
+    rng = np.random.default_rng(5)
+    offsets = rng.integers(0, size, 20)
+    bag = damage(good, tmp_path / 'bad', offsets, rng)
+    code, out, err = run_cli('info', str(bag), capsys=capsys)
+    assert code == 2 and out == '' and err.count('\n') == 1 and 'corrupt bag' in err, err
+    with pytest.raises(BagError, match='unreadable bag') as raised:
+        read_joint_run(bag)
+    assert '\n' not in str(raised.value)
+    code, out, err = run_cli('recover', str(bag), capsys=capsys)
+    assert code == 0, err
+    recovered = raw_messages(bag.with_name('bad-recovered'))
+    assert recovered and set(recovered) <= original, 'every kept message is an original one, byte for byte'
+    hit = {k for k, (a, b) in enumerate(chunks) if any(a <= o < b for o in offsets)}
+    per_chunk = 3 * 250  # messages in one chunk
+    assert 0 < len(hit) < len(chunks)
+    assert len(recovered) >= len(original) - per_chunk * len(hit), 'at most the damaged chunks are lost'
+    dropped = next(line for line in out.splitlines() if line.startswith('dropped'))
+    counted = int(dropped.split()[1])
+    assert 0 < counted <= len(original) - len(recovered) and JOINT_STATES in dropped, dropped
+    assert out.count('a chunk that fails its CRC check') >= 1, out
+
+
+def test_recover_is_suggested_only_when_it_can_help(tmp_path, capsys) -> None:
+    good = chunked_bag(tmp_path / 'good', 1000, per_chunk=250)
+    every_chunk = [start + 60 for start, _ in chunk_offsets(good)]  # a byte inside each chunk's records
+    bag = damage(good, tmp_path / 'hopeless', every_chunk)
+    code, _, err = run_cli('info', str(bag), capsys=capsys)
+    assert code == 2 and 'cannot rebuild it' in err and 'rebuilds' not in err, err
+    with pytest.raises(BagError, match='no intact MCAP chunk is left, so `irb-bag recover` cannot rebuild it'):
+        read_joint_run(bag)
+    code, out, err = run_cli('recover', str(bag), capsys=capsys)
+    assert code == 2 and out == '' and err.count('\n') == 1 and 'nothing intact to recover' in err, err
+    assert not bag.with_name('hopeless-recovered').exists()
+    one = damage(good, tmp_path / 'one', every_chunk[1:2])
+    code, _, err = run_cli('info', str(one), capsys=capsys)
+    assert code == 2 and f'`irb-bag recover {one}` rebuilds a bag from the 2250 messages of its intact chunks' in err
+
+
+def test_undecodable_message_is_refused_and_dropped(tmp_path, capsys) -> None:
+    # A chunk whose CRC holds can still hold a message that does not decode (a bad writer): info refuses the
+    # bag, recover drops exactly that message and says so.
+    states = [joint_state_cdr(k * STEP_NS, JOINT_NAMES, [k] * 6, [0.0] * 6, [0.0] * 6) for k in range(100)]
+    broken = bytearray(states[40])
+    broken[16:20] = (3_640_655_880).to_bytes(4, 'little')  # a name's string length (the issue's error)
+    states[40] = bytes(broken)
+    bag = write_bag(tmp_path / 'undecodable', {JOINT_STATES: states})
+    code, _, err = run_cli('info', str(bag), capsys=capsys)
+    assert code == 2 and 'does not decode as sensor_msgs/msg/JointState' in err and err.count('\n') == 1, err
+    recovery = recover_bag(bag)
+    assert recovery.kept == {JOINT_STATES: 99} and recovery.dropped == {JOINT_STATES: 1}
+    assert any(f'{JOINT_STATES}: 1 messages do not decode' in problem for problem in recovery.problems)
+    assert [data for _, _, data in raw_messages(recovery.path)] == states[:40] + states[41:]
+
+
+@pytest.mark.parametrize(('offset', 'message'), [
+    (20, 'the recovered bag does not read back'),  # the names' sequence length: undecodable
+    (-8, 'the recovered bag does not hold the messages written to it'),  # the last effort value: decodes
+])
+def test_recover_never_reports_an_unreadable_output(offset, message, tmp_path, monkeypatch) -> None:
+    bag = chunked_bag(tmp_path / 'good', 300, per_chunk=100)
+    write = BagWriter.write
+
+    def write_garbage(self, topic: str, log_time_ns: int, data: bytes) -> None:  # a writer bug after the checks
+        if topic == JOINT_STATES:
+            data = bytearray(data)
+            data[offset:offset + 4 if offset + 4 else None] = b'\xff\xff\xff\x7f'
+        write(self, topic, log_time_ns, bytes(data))
+
+    monkeypatch.setattr(BagWriter, 'write', write_garbage)
+    with pytest.raises(BagError, match=f'{message}.*so nothing was recovered') as raised:
+        recover_bag(bag)
+    assert '\n' not in str(raised.value) and not (tmp_path / 'good-recovered').exists()
+
+
+def test_an_index_that_hides_messages_is_detected(tmp_path, capsys) -> None:
+    # rosbags reads chunks through the summary's chunk index and skips messages outside its time range: an
+    # index entry with a damaged end time would silently hide messages from read_joint_run.
+    bag = chunked_bag(tmp_path / 'index', 1000, per_chunk=250)
+    (mcap_file,) = bag.glob('*.mcap')
+    data = bytearray(mcap_file.read_bytes())
+    offset, _, _ = next(r for r in mcap_records(bytes(data)) if r[1] == 8)  # the first chunk index
+    start = int.from_bytes(data[offset + 9:offset + 17], 'little')
+    data[offset + 17:offset + 25] = (start + 100 * STEP_NS).to_bytes(8, 'little')  # the end time
+    mcap_file.write_bytes(bytes(data))
+    assert len(read_joint_run(bag)) < 1000, 'what the index hides, rosbags does not read'
+    code, _, err = run_cli('info', str(bag), capsys=capsys)
+    assert code == 2 and 'its MCAP index disagrees with its data' in err and 'rebuilds' in err, err
+    recovery = recover_bag(bag)
+    assert recovery.problems == () and len(read_joint_run(recovery.path)) == 1000
+    metadata = bag / 'metadata.yaml'
+    metadata.write_text(metadata.read_text().replace('message_count: 1000', 'message_count: 999', 1))
+    shutil.copy(recovery.path / f'{recovery.path.name}.mcap', mcap_file)
+    code, _, err = run_cli('info', str(bag), capsys=capsys)
+    assert code == 2 and 'metadata.yaml disagrees with the MCAP data' in err, err
 
 
 # -- live, over DDS ---------------------------------------------------------------------------------------------
@@ -422,7 +720,7 @@ def test_kill_9_loses_at_most_the_flush_period(launch, observer, tmp_path) -> No
         read_joint_run(bag)
     original = sha256(next(bag.glob('*.mcap')))
 
-    recovered = recover_bag(bag)
+    recovered = recover_bag(bag).path
     assert recovered == bag.with_name(bag.name + '-recovered')
     assert sha256(next(bag.glob('*.mcap'))) == original
     run = read_joint_run(recovered)
@@ -443,4 +741,75 @@ def test_kill_9_loses_at_most_the_flush_period(launch, observer, tmp_path) -> No
     # Both streams were confirmed flowing, then 1.5 s passed before the kill, of which at most the flush period
     # (+ a tick) is lost: at least 1.2 s of 1 kHz commands survive (10 % allowance for delivery under load).
     assert counts[COMMANDS] >= 0.9 * (1.5 - DEFAULT_FLUSH_PERIOD - 0.05) * RATE, counts
-    assert bag_info(recovered)['topics'][REFERENCE] == {'type': TOPICS[REFERENCE], 'count': 0}, 'topics kept'
+    reference = bag_info(recovered)['topics'][REFERENCE]
+    assert (reference['type'], reference['count']) == (TOPICS[REFERENCE], 0), 'topics kept'
+
+
+def stall(observer: Observer, node, seconds: float) -> float:
+    """SIGSTOP a node's process group for `seconds` while this process keeps spinning; the stall's length [s]."""
+    os.killpg(node.process.pid, signal.SIGSTOP)
+    started = time.monotonic()
+    try:
+        observer.spin_for(seconds)
+    finally:
+        os.killpg(node.process.pid, signal.SIGCONT)
+    return time.monotonic() - started
+
+
+def stalled_recording(launch, observer: Observer, tmp_path: Path, seconds: float):
+    """Record sim_node at 1 kHz, stall the recorder for `seconds` after 1 s, let it catch up for 1.5 s, stop:
+    the ~/stop reply, the bag, the stall's length [s], the recorder's last diagnostics before the stop, and it."""
+    recorder = launch('recorder_node', {'root': str(tmp_path / 'bags'), 'diagnostics_period': 0.05})
+    started = call_trigger(observer, '/recorder_node/start')
+    assert started.success, started.message
+    launch('sim_node', {'publish_clock': False, 'seed': 7})
+    assert observer.spin_until(lambda: recorder_count(observer) > 0, 30.0), recorder.output()
+    observer.spin_for(1.0)
+    stalled = stall(observer, recorder, seconds)
+    observer.spin_for(1.5)
+    status = [d for d in observer.diagnostics if d.name.startswith('recorder_node')][-1]
+    stopped = call_trigger(observer, '/recorder_node/stop')
+    assert stopped.success, stopped.message
+    return stopped, Path(started.message.removeprefix('recording to ')), stalled, status, recorder
+
+
+def test_a_stall_within_the_bound_loses_nothing(launch, observer, tmp_path) -> None:
+    # sim_node's publisher keeps PUBLISHER_DEPTH states (1.0 s at 1 kHz) for a reader that does not acknowledge,
+    # until the recorder asks for them again (RESEND_DELAY after it resumes); the recorder's subscription holds
+    # that backlog plus 1 s of new states while it catches up.
+    assert STALL_BOUND + RESEND_DELAY <= PUBLISHER_DEPTH / RATE and DEFAULT_QUEUE_DEPTH >= PUBLISHER_DEPTH + RATE
+    seconds = 2 * STALL_BOUND / 3
+    stopped, bag, stalled, status, _ = stalled_recording(launch, observer, tmp_path, seconds)
+    assert stalled >= seconds and 'no gaps in the header stamps' in stopped.message, stopped.message
+    run = read_joint_run(bag)
+    assert run.gaps == () and np.all(np.diff(np.round(run.t * RATE).astype(int)) == 1), 'every state recorded'
+    assert len(run) >= (1.0 + stalled + 1.5 - 0.5) * RATE
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.level == OK and values[f'gaps {JOINT_STATES}'] == '0' and values[f'missing {JOINT_STATES}'] == '0'
+
+
+def test_a_longer_stall_is_reported_as_a_gap_of_the_right_size(launch, observer, tmp_path, capsys) -> None:
+    # Issue 8, case 4: a 2 s SIGSTOP lost about 1 s of states without a word.
+    stopped, bag, stalled, status, recorder = stalled_recording(launch, observer, tmp_path, 2.0)
+    run = read_joint_run(bag)
+    steps = np.diff(np.round(run.t * RATE).astype(int))
+    lost = int(np.sum(steps - 1))  # the states missing from the bag
+    largest = max(run.gaps, key=lambda gap: gap.duration)
+    # The gaps are the holes, each with the right size (a second, small one can open as the stall begins).
+    assert [gap.missing for gap in run.gaps] == (steps[steps > 1] - 1).tolist() and 1 <= len(run.gaps) <= 2
+    # Of the stall x RATE states published meanwhile, the publisher kept the last PUBLISHER_DEPTH for the
+    # recorder, until it asks again a resend round trip after SIGCONT; Fast DDS's shared-memory transport may
+    # have queued up to SHM_QUEUE more (5 % for the simulator's own timing).
+    high = (stalled + RESEND_DELAY) * RATE - PUBLISHER_DEPTH
+    low = 0.95 * stalled * RATE - PUBLISHER_DEPTH - SHM_QUEUE
+    assert low <= lost <= high, (stalled, lost, low, high)
+    assert (f'gaps in the header stamps: {JOINT_STATES} {len(run.gaps)} (about {lost} messages lost, the largest '
+            f'{largest.duration:.3f} s)') in stopped.message, stopped.message
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.level == WARN and 'gaps in the header stamps' in status.message
+    assert (values[f'gaps {JOINT_STATES}'], values[f'missing {JOINT_STATES}'],
+            values[f'largest gap {JOINT_STATES}']) == (str(len(run.gaps)), str(lost), f'{largest.duration:.3f} s')
+    log = next(line for line in recorder.output().splitlines() if 'gap in the header stamps' in line)
+    assert '[WARN]' in log and f'about {run.gaps[0].missing} messages lost' in log, log
+    code, out, err = run_cli('info', str(bag), capsys=capsys)
+    assert code == 0 and f'in the header stamps, about {lost} messages missing' in out, err

@@ -15,13 +15,20 @@ write them. Installed with colcon, run it as: ros2 run irb_ident irb-bag COMMAND
 
 commands:
   info DIR                  topics with their types, message counts and rates; duration, start and end
-                            (log time, s), storage, version and size. A bag without messages is an error.
+                            (log time, s), storage, version, size and chunks; for topics with a header
+                            (JointState, JointTrajectory) the gaps in the stamps (a step > 1.5 median steps:
+                            lost messages, with an estimate of how many) and the runs (a new run where the
+                            stamps go back: a restarted simulator). It checks the whole bag first: every
+                            chunk's CRC, every message decoded, the index and metadata.yaml against the data.
   recover DIR [--out DIR2]  rebuild a readable bag (MCAP summary, metadata.yaml) from the .mcap data a
-                            crashed recording left in DIR: every message in a complete MCAP chunk is kept,
-                            a chunk cut short is dropped. Writes DIR2 (default DIR-recovered next to DIR);
-                            DIR itself is only read. Prints the info of the recovered bag.
+                            crashed recording or a damaged file left in DIR: every decodable message of an
+                            intact chunk (its CRC holds) is kept, a chunk cut short or damaged is dropped.
+                            Writes DIR2 (default DIR-recovered next to DIR) and reads it back with an
+                            independent reader before it reports success; DIR itself is only read. Prints
+                            what it kept and dropped (per topic, and why), then the info of the new bag.
 
-Errors (missing, empty, corrupt bags) print one line on stderr and exit with code 2."""
+Errors (missing, empty, corrupt bags, nothing left to recover) print one line on stderr and exit with code 2;
+they suggest recover only when it has intact data to work with."""
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -50,8 +57,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == 'info':
             sys.stdout.write(format_bag_info(bag_info(args.bag)))
         else:
-            target = recover_bag(args.bag, args.out)
-            sys.stdout.write(f'recovered {args.bag} into {target}\n' + format_bag_info(bag_info(target)))
+            recovery = recover_bag(args.bag, args.out)
+            sys.stdout.write(f'recovered {args.bag} into {recovery.path}\n{recovery.summary()}'
+                             + format_bag_info(bag_info(recovery.path)))
     except BagError as error:
         sys.stderr.write(f'irb-bag: {error}\n')
         return 2

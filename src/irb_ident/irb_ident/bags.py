@@ -1,7 +1,7 @@
 """Run bags: rosbag2 directories (metadata.yaml version 9, MCAP storage) written and read without ROS.
 
-No rclpy here: rosbags writes and reads, mcap streams damaged files for recovery. Every failure to read or
-write a bag is a `BagError` with a one-line message.
+No rclpy here: rosbags writes and reads, mcap decodes independently and its record classes parse damaged files
+for recovery. Every failure to read or write a bag is a `BagError` with a one-line message.
 
 Crash safety. rosbags' MCAP writer keeps the open chunk in memory until it exceeds 1 MiB (hard-coded in
 `McapWriter.write`) and writes metadata.yaml and the MCAP summary only at close(). At 1 kHz /joint_states (six
@@ -15,8 +15,20 @@ recorder_node recording sim_node + pd_node in real time at 1 kHz, kill -9 after 
 10 runs: 0.005-0.245 s of /joint_states lost against what another process had received at the kill (0-237
 messages against the recorder's own count); with rosbags' chunking alone (flush_period 10 s), 0.5-1.1 s in
 5 runs, up to 3.0 s. Flushing costs one chunk per period (400 chunks per 100 s; reading them is as fast). The
-file is not fsync'ed: the bound holds for a crashed process, not a crashed operating system. `recover_bag`
-rebuilds a readable bag from the complete chunks (test/test_bags.py checks all this).
+file is not fsync'ed: the bound holds for a crashed process, not a crashed operating system.
+
+Damage. rosbags writes 0 ("not computed") for every chunk CRC; `BagWriter` writes the CRC-32 of each chunk's
+records, so a changed byte in a chunk is detected (rosbags' reader and mcap's check it). `bag_info` checks a
+whole bag: every chunk's CRC, every message decoded with the typestore, the index (what rosbags reads) against
+the data, metadata.yaml against both. `recover_bag` rebuilds a bag from the intact chunks of a crashed or
+damaged file (after a damaged record it searches on for the next chunk whose CRC holds), keeps only messages
+that decode, says what it dropped and why, and reads its output back with mcap + mcap_ros2 before it reports
+success (test/test_bags.py, test/test_faults_bags.py).
+
+Stamps. Streams whose messages begin with a std_msgs/Header (JointState, JointTrajectory) are periodic: a step
+between header stamps longer than GAP_FACTOR (1.5) median steps is a gap (`stamp_gaps`, and `GapTracker` one
+stamp at a time in recorder_node), and a stamp that goes backwards begins a new run (a restarted simulator:
+`stamp_runs`). Repeated stamps (sim_node's lockstep hand-shake re-publishes t = 0) are neither.
 
 Speed. Messages of one shape (same joint names and array lengths, frame id) differ only in the bytes of their
 stamp and float64 values, so batches are packed and unpacked with numpy through a byte template
@@ -27,29 +39,38 @@ messages are read in 0.42-0.51 s (AnyReader's raw messages, 0.2 s of it; with pe
 
 from __future__ import annotations
 
+import logging
 import math
+import mmap
 import shutil
 import struct
 import time
+import zlib
+from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager, suppress
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from functools import lru_cache
+from io import BytesIO
 from pathlib import Path
-from typing import IO, Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import yaml
-from mcap.exceptions import EndOfFile, McapError
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, Message, Schema
+from mcap.stream_reader import CRCValidationError, breakup_chunk
+from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Connection as RosbagsConnection
-from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
+from rosbags.rosbag2 import ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.serde import SerdeError
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, TypesysError, get_typestore
+from zstandard import ZstdError
 
 from irb_model import JOINT_NAMES
 
@@ -65,9 +86,13 @@ BAG_VERSION = 9
 DEFAULT_FLUSH_PERIOD = 0.25  # s of wall time between chunk flushes: the data lost at most by kill -9
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 _NS = 1_000_000_000
-# What rosbags and the YAML parser raise on unreadable input (plus the OS and struct errors of truncated data).
-_READ_ERRORS = (AnyReaderError, ReaderError, SerdeError, yaml.YAMLError, OSError, struct.error, ValueError,
-                KeyError, TypeError, EOFError)
+# What rosbags, mcap and the YAML parser raise on unreadable input (plus the OS, struct and allocation errors of
+# truncated or damaged data; rosbags asserts on some impossible index entries).
+_READ_ERRORS = (AnyReaderError, ReaderError, SerdeError, TypesysError, McapError, yaml.YAMLError, OSError,
+                struct.error, ValueError, KeyError, TypeError, IndexError, EOFError, OverflowError, MemoryError,
+                AssertionError)
+_DECODE_ERRORS = (SerdeError, KeyError, ValueError, IndexError, struct.error)  # deserialize_cdr on bad bytes
+_LOG = logging.getLogger(__name__)  # read_joint_run's warnings (a bag with several runs, gaps)
 
 
 class BagError(Exception):
@@ -111,6 +136,131 @@ def joint_trajectory_cdr(stamp_ns: int, joint_names: Sequence[str], positions: A
         effort=_f64([]), time_from_start=types['builtin_interfaces/msg/Duration'](sec=0, nanosec=0))
     msg = types[TOPICS[REFERENCE]](header=_header(stamp_ns), joint_names=list(joint_names), points=[point])
     return bytes(TYPESTORE.serialize_cdr(msg, TOPICS[REFERENCE]))
+
+
+# -- header stamps: gaps and runs of periodic streams ---------------------------------------------------------
+GAP_FACTOR = 1.5  # a step between header stamps longer than this many median steps is a gap
+MIN_STEPS = 8     # positive steps it takes to know a stream's period (no gap is judged before)
+_STAMP_FORMATS = ('>iI', '<iI')  # by the low bit of the CDR encapsulation's second byte: big, little endian
+
+
+class Gap(NamedTuple):
+    """A gap in a stream's header stamps: the stamps [ns] either side of it and the messages missing in it."""
+
+    start_ns: int
+    end_ns: int
+    missing: int
+
+    @property
+    def duration(self) -> float:
+        """The step across the gap [s]."""
+        return (self.end_ns - self.start_ns) / _NS
+
+
+def is_stamped(msgtype: str) -> bool:
+    """Whether messages of ROS 2 type `msgtype` begin with a std_msgs/Header (JointState, JointTrajectory)."""
+    fields = TYPESTORE.fielddefs[msgtype][1] if msgtype in TYPESTORE.fielddefs else []
+    return bool(fields) and fields[0][0] == 'header' and fields[0][1][1] == 'std_msgs/msg/Header'
+
+
+def header_stamp_ns(data: bytes) -> int:
+    """The header stamp [ns] in the CDR bytes of a stamped message: after the 4-byte encapsulation header,
+    int32 sec and uint32 nanosec. struct.error or IndexError if `data` is too short."""
+    sec, nanosec = struct.unpack_from(_STAMP_FORMATS[data[1] & 1], data, 4)
+    return sec * _NS + nanosec
+
+
+def _median_step(steps: Any) -> float:
+    return float(np.median(steps))
+
+
+def _is_gap(step: Any, median_step: float) -> Any:
+    """The gap rule, for one step [ns] or an array of them."""
+    return step > GAP_FACTOR * median_step
+
+
+def _make_gap(start_ns: int, end_ns: int, median_step: float) -> Gap:
+    """A gap between two stamps: the whole median steps in it, less the one that arrived, are missing."""
+    return Gap(int(start_ns), int(end_ns), max(1, round((end_ns - start_ns) / median_step) - 1))
+
+
+def stamp_gaps(stamps_ns: Any) -> list[Gap]:
+    """The gaps in a periodic stream's header stamps [ns], in order: steps longer than GAP_FACTOR times the
+    median step. Repeated stamps (zero steps) and stamps that go backwards (a new run) are not gaps; with fewer
+    than MIN_STEPS positive steps the period is unknown and nothing is a gap."""
+    stamps = np.asarray(stamps_ns, np.int64)
+    steps = np.diff(stamps)
+    positive = steps[steps > 0]
+    if len(positive) < MIN_STEPS:
+        return []
+    median = _median_step(positive)
+    return [_make_gap(stamps[k], stamps[k + 1], median) for k in np.flatnonzero(_is_gap(steps, median))]
+
+
+def stamp_runs(stamps_ns: Any) -> list[tuple[int, int]]:
+    """Index ranges [start, stop) of the runs in a stream's stamps: a run ends where the stamps go backwards
+    (a restarted publisher; sim_node starts every run at t = 0)."""
+    stamps = np.asarray(stamps_ns, np.int64)
+    bounds = [0, *(np.flatnonzero(np.diff(stamps) < 0) + 1).tolist(), len(stamps)]
+    return list(zip(bounds[:-1], bounds[1:], strict=True)) if len(stamps) else []
+
+
+def _distinct(stamps: np.ndarray) -> np.ndarray:
+    """Mask of the stamps that differ from the one before (drops the lockstep hand-shake's repeats)."""
+    return np.concatenate([[True], np.diff(stamps) != 0]) if len(stamps) else np.zeros(0, bool)
+
+
+class GapTracker:
+    """`stamp_gaps` one stamp at a time, cheap enough for a recorder at 1 kHz (a few operations a stamp).
+
+    The median step is taken from the first MIN_STEPS positive steps (the gaps among them are judged then) and
+    refreshed from every block of `window` positive steps after that. Repeated stamps are ignored; a stamp that
+    goes backwards counts as a restart (a new run), not a gap. For a periodic stream the gaps are those of
+    `stamp_gaps` over the same stamps.
+    """
+
+    def __init__(self, window: int = 256) -> None:
+        self.window = window
+        self.gaps = 0
+        self.missing = 0  # messages missing in all gaps
+        self.largest: Gap | None = None
+        self.restarts = 0
+        self._last: int | None = None
+        self._median = 0.0
+        self._block: list[int] = []
+        self._pending: list[tuple[int, int]] = []  # steps seen before the period is known
+
+    def add(self, stamp_ns: int) -> list[Gap]:
+        """Take the next stamp [ns]; return the gaps it reveals (almost always none)."""
+        last, self._last = self._last, stamp_ns
+        if last is None or stamp_ns == last:
+            return []
+        if stamp_ns < last:
+            self.restarts += 1
+            return []
+        step = stamp_ns - last
+        block = self._block
+        block.append(step)
+        if self._median:
+            if len(block) >= self.window:
+                self._median = _median_step(block)
+                block.clear()
+            return self._count([(last, stamp_ns)]) if _is_gap(step, self._median) else []
+        self._pending.append((last, stamp_ns))
+        if len(block) < MIN_STEPS:
+            return []
+        self._median = _median_step(block)
+        pending, self._pending = self._pending, []
+        return self._count([(a, b) for a, b in pending if _is_gap(b - a, self._median)])
+
+    def _count(self, spans: list[tuple[int, int]]) -> list[Gap]:
+        gaps = [_make_gap(start, end, self._median) for start, end in spans]
+        for gap in gaps:
+            self.gaps += 1
+            self.missing += gap.missing
+            if self.largest is None or gap.duration > self.largest.duration:
+                self.largest = gap
+        return gaps
 
 
 # -- byte templates: batches of one message shape -------------------------------------------------------------
@@ -166,10 +316,14 @@ class _CdrLayout:
         data = rows.tobytes()
         return [data[k * self.size:(k + 1) * self.size] for k in range(n)]
 
+    def matches(self, rows: np.ndarray) -> np.ndarray:
+        """Which rows of CDR bytes (n x size) have this shape: such a message decodes, whatever its values."""
+        return (rows[:, self.fixed_columns] == self.template[self.fixed_columns]).all(axis=1)
+
     def unpack(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """For rows of CDR bytes (n x size): which have this shape, their stamps [ns] and values (n x n_values)."""
         n = len(rows)
-        matches = (rows[:, self.fixed_columns] == self.template[self.fixed_columns]).all(axis=1)
+        matches = self.matches(rows)
         values = np.ascontiguousarray(rows[:, self.value_columns]).view('<f8').reshape(n, self.n_values)
         stamps = np.zeros(n, np.int64)
         if self.stamp_columns is not None:
@@ -203,9 +357,74 @@ def _joint_trajectory_layout(joint_names: tuple[str, ...]) -> _CdrLayout:
                       3 * n, stamped=True)
 
 
-# -- writing ----------------------------------------------------------------------------------------------------
+def _layout_like(msgtype: str, msg: Any) -> _CdrLayout | None:
+    """The byte template of messages shaped like the deserialized `msg`, for the suite's three types (one with
+    another shape, e.g. a frame id or a second trajectory point, just does not match it)."""
+    if msgtype == TOPICS[JOINT_STATES]:
+        sizes = (len(msg.position), len(msg.velocity), len(msg.effort))
+        return _joint_state_layout(tuple(msg.name), sizes, msg.header.frame_id)
+    if msgtype == TOPICS[COMMANDS]:
+        return _float64_array_layout(len(msg.data))
+    if msgtype == TOPICS[REFERENCE]:
+        return _joint_trajectory_layout(tuple(msg.joint_names))
+    return None
+
+
+def _undecodable(datas: Sequence[bytes], msgtype: str) -> list[tuple[int, str]]:
+    """Which of `datas` (CDR bytes of `msgtype`) do not deserialize with the typestore, and why (one line).
+
+    Messages shaped like the first decodable one are checked in bulk against its byte template (all its bytes
+    but the stamp and float64 values); the others are deserialized one by one.
+    """
+    bad: list[tuple[int, str]] = []
+    layout = None
+    for k, data in enumerate(datas):
+        try:
+            layout = _layout_like(msgtype, TYPESTORE.deserialize_cdr(data, msgtype))
+            break
+        except _DECODE_ERRORS as error:
+            bad.append((k, _one_line(error)))
+    rest = np.arange(len(bad) + 1, len(datas))
+    if layout is not None and len(rest):
+        same = rest[np.fromiter((len(datas[k]) for k in rest), np.int64, len(rest)) == layout.size]
+        rows = np.frombuffer(b''.join(datas[k] for k in same), np.uint8).reshape(len(same), layout.size)
+        rest = np.setdiff1d(rest, same[layout.matches(rows)], assume_unique=True)
+    for k in rest.tolist():
+        try:
+            TYPESTORE.deserialize_cdr(datas[k], msgtype)
+        except _DECODE_ERRORS as error:
+            bad.append((k, _one_line(error)))
+    return bad
+
+
+_CHUNK_CRC_OFFSET = 1 + 8 + 3 * 8  # in a chunk record: opcode, length, start/end time, size, then the uint32 CRC
+
+
+def _write_chunk_crcs(storage: Any) -> None:
+    """Make rosbags' McapWriter `storage` fill in each chunk's CRC (it writes 0, "not computed").
+
+    Its close_chunk() writes the chunk record from the chunk's in-memory records and starts a new chunk; the
+    CRC-32 of those records is computed first and written into the record's header afterwards.
+    """
+    close_chunk = storage.close_chunk
+
+    def close_chunk_with_crc() -> None:
+        with storage.chunk.bio.getbuffer() as records:
+            crc = zlib.crc32(records)
+        start = storage.bio.tell()
+        close_chunk()
+        end = storage.bio.tell()
+        storage.bio.seek(start + _CHUNK_CRC_OFFSET)
+        storage.bio.write(struct.pack('<I', crc))
+        storage.bio.seek(end)
+
+    storage.close_chunk = close_chunk_with_crc
+
+
 class BagWriter:
     """A new rosbag2 bag directory (metadata.yaml version 9, one MCAP file); a context manager.
+
+    Every chunk carries the CRC-32 of its records, so readers detect a damaged chunk.
 
     With `flush_period` (s) the open chunk is closed and the file flushed to the OS at least that often while
     messages are written (and whenever `flush()` is called), so kill -9 loses at most that much; None keeps
@@ -242,6 +461,7 @@ class BagWriter:
             writer.abort()
             raise BagError('this rosbags version has no McapWriter.close_chunk: crash-safe flushing needs '
                            'rosbags 0.11 (see constraints.txt)')
+        _write_chunk_crcs(storage)
         storage.bio.flush()  # the MCAP header is on disk from the start
         self._writer = writer
         self._schedule_flush()
@@ -366,6 +586,181 @@ def write_run_bag(path: str | Path, t: Any, q: Any, qd: Any, u: Any,
     return writer.path
 
 
+# -- MCAP records: one pass over a file that may be damaged or cut short -----------------------------------------
+_MAGIC = b'\x89MCAP0\r\n'
+_OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
+_FOOTER_RECORD = 1 + 8 + 20  # opcode, length, summary start, summary offset start, CRC
+_CHUNK_FIXED = 8 + 8 + 8 + 4 + 4 + 8  # a chunk body's fields besides its compression name and records
+_PAST_END = 'a record that runs past the end of the file'
+_COMPRESSIONS = (b'', b'zstd', b'lz4')
+# What parsing damaged bytes with mcap's record classes raises (CRCValidationError is a ValueError).
+_PARSE_ERRORS = (McapError, struct.error, ValueError, EOFError, OverflowError, MemoryError, IndexError, KeyError,
+                 RuntimeError, ZstdError)
+
+
+def _u64(view: Any, offset: int) -> int:
+    return int.from_bytes(view[offset:offset + 8], 'little')
+
+
+class _DamageError(Exception):
+    """A damaged place in an MCAP file; str() says what and where. `lost`: messages per channel id, when known."""
+
+    def __init__(self, reason: str, offset: int | None = None, lost: Counter | None = None) -> None:
+        super().__init__(reason if offset is None else f'{reason} at byte {offset}')
+        self.reason, self.offset, self.lost = reason, offset, lost
+
+
+def _chunk_records(body: bytes) -> tuple[list[Any], bool]:
+    """The records of a chunk record's body, and whether a CRC vouched for them; _DamageError if it is damaged."""
+    stream = ReadDataStream(BytesIO(body))
+    try:
+        chunk = Chunk.read(stream)
+    except _PARSE_ERRORS:
+        raise _DamageError('a chunk with a damaged header') from None
+    if stream.count != len(body) or (not chunk.compression and len(chunk.data) != chunk.uncompressed_size):
+        raise _DamageError('a chunk whose sizes do not add up')
+    try:
+        return breakup_chunk(chunk, validate_crc=True), chunk.uncompressed_crc != 0
+    except CRCValidationError:
+        try:
+            lost = Counter(r.channel_id for r in breakup_chunk(chunk) if isinstance(r, Message))
+        except _PARSE_ERRORS:
+            lost = None
+        raise _DamageError('a chunk that fails its CRC check', lost=lost) from None
+    except _PARSE_ERRORS:
+        raise _DamageError('a chunk with damaged records') from None
+
+
+class _McapScan:
+    """One pass over the records of an MCAP file (`batches()`), damaged or not.
+
+    It yields the messages of every intact chunk in file order, a list a chunk, and collects the schemas and
+    channels, both those inside chunks (covered by the chunk CRC) and those of the summary section. A strict
+    scan raises _DamageError at the first damaged place. A salvaging one notes each in `damage` as (offset,
+    resume offset or None, _DamageError) and searches on for the next chunk header whose sizes add up (or the
+    summary section the footer points at), so a damaged byte costs at most the chunk it is in, and each
+    damaged chunk is reported.
+    """
+
+    def __init__(self, path: Path, salvage: bool) -> None:
+        self.path = path
+        self.salvage = salvage
+        self.size = 0
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.summary_schemas: dict[int, Schema] = {}
+        self.summary_channels: dict[int, Channel] = {}
+        self.damage: list[tuple[int, int | None, _DamageError]] = []
+        self.chunks = 0
+        self.unchecked_chunks = 0  # chunks without a CRC (written by other tools): checked by decoding only
+        self.complete = False  # the file ends with a footer and the closing magic
+
+    def batches(self) -> Iterator[list[Message]]:
+        with self.path.open('rb') as stream:
+            self.size = self.path.stat().st_size
+            if not self.size:
+                self._damaged(None, _DamageError('the file is empty', 0))
+                return
+            with mmap.mmap(stream.fileno(), 0, access=mmap.ACCESS_READ) as view:
+                yield from self._walk(view)
+
+    def topic_of(self, channel_id: int) -> tuple[str, str, str] | None:
+        """(topic, message type, offered QoS YAML) of a channel, from the data section first; None if unknown."""
+        channel = self.channels.get(channel_id) or self.summary_channels.get(channel_id)
+        if channel is None:
+            return None
+        schema = self.schemas.get(channel.schema_id) or self.summary_schemas.get(channel.schema_id)
+        if schema is None:
+            return None
+        return channel.topic, schema.name, channel.metadata.get('offered_qos_profiles', '')
+
+    def check_summary(self) -> None:
+        """_DamageError unless the summary section's schemas and channels are those of the data section."""
+        for table, summary, what in ((self.schemas, self.summary_schemas, 'schema'),
+                                     (self.channels, self.summary_channels, 'channel')):
+            for key, record in summary.items():
+                if table.get(key) != record:
+                    raise _DamageError(f'the summary\'s {what} {key} disagrees with the data section')
+
+    def _walk(self, view: mmap.mmap) -> Iterator[list[Message]]:
+        size = len(view)
+        summary = self._summary_start(view)
+        offset: int | None = 8
+        if view[:8] != _MAGIC:
+            offset = self._damaged(view, _DamageError('no MCAP magic', 0), summary)
+        while offset is not None and offset < size:
+            end = offset + 9 + _u64(view, offset + 1)
+            if end > size:
+                offset = self._damaged(view, _DamageError(_PAST_END, offset), summary)
+                continue
+            opcode, body = view[offset], view[offset + 9:end]
+            try:
+                if opcode == _OP_CHUNK:
+                    records, checked = _chunk_records(body)
+                    self.chunks += 1
+                    self.unchecked_chunks += not checked
+                    for record in records:
+                        if isinstance(record, Schema | Channel):
+                            (self.schemas if isinstance(record, Schema) else self.channels).setdefault(record.id,
+                                                                                                        record)
+                    yield [record for record in records if isinstance(record, Message)]
+                elif opcode == _OP_MESSAGE:
+                    yield [Message.read(ReadDataStream(BytesIO(body)), len(body))]
+                    self.unchecked_chunks += 1
+                elif opcode in (_OP_SCHEMA, _OP_CHANNEL):
+                    record = (Schema if opcode == _OP_SCHEMA else Channel).read(ReadDataStream(BytesIO(body)))
+                    (self.summary_schemas if opcode == _OP_SCHEMA else self.summary_channels)[record.id] = record
+                elif opcode == _OP_FOOTER:
+                    if view[end:] != _MAGIC:
+                        raise _DamageError('a damaged footer')
+                    self.complete = True
+                    return
+            except _DamageError as damage:
+                offset = self._damaged(view, _DamageError(damage.reason, offset, damage.lost), summary)
+                continue
+            except _PARSE_ERRORS:
+                offset = self._damaged(view, _DamageError('a damaged record', offset), summary)
+                continue
+            offset = end
+
+    def _damaged(self, view: mmap.mmap | None, damage: _DamageError, summary: int | None = None) -> int | None:
+        """Raise `damage` (strict), or note it and return where to go on (None: nothing intact follows)."""
+        if not self.salvage:
+            raise damage
+        resume = None if view is None else self._resync(view, (damage.offset or 0) + 1, summary)
+        self.damage.append((damage.offset, resume, damage))
+        return resume
+
+    def _resync(self, view: mmap.mmap, start: int, summary: int | None) -> int | None:
+        """The first offset >= start where a chunk or the summary section begins."""
+        position = start
+        while (position := view.find(b'\x06', position)) >= 0 and (summary is None or position < summary):
+            if self._is_chunk(view, position):
+                return position
+            position += 1
+        return summary if summary is not None and summary >= start else None
+
+    @staticmethod
+    def _is_chunk(view: mmap.mmap, offset: int) -> bool:
+        """Whether a chunk record's header, with sizes that add up, begins at `offset` (its CRC is judged
+        when it is read): the length, compression name and data size fields agree, by chance 1 in 2^64."""
+        length = _u64(view, offset + 1)
+        if length < _CHUNK_FIXED or offset + 9 + length > len(view):
+            return False
+        name_length = int.from_bytes(view[offset + 37:offset + 41], 'little')
+        return (view[offset + 41:offset + 41 + name_length] in _COMPRESSIONS
+                and _CHUNK_FIXED + name_length + _u64(view, offset + 41 + name_length) == length)
+
+    @staticmethod
+    def _summary_start(view: mmap.mmap) -> int | None:
+        """Where the footer says the summary section begins; None without an intact footer or summary."""
+        footer = len(view) - 8 - _FOOTER_RECORD
+        if footer < 8 or view[footer + _FOOTER_RECORD:] != _MAGIC or view[footer] != _OP_FOOTER:
+            return None
+        start = _u64(view, footer + 9)
+        return start if 8 <= start < footer and _u64(view, footer + 1) == 20 else None
+
+
 # -- reading ----------------------------------------------------------------------------------------------------
 def _bag_directory(path: str | Path) -> Path:
     """`path` as a bag directory with metadata.yaml, else BagError saying what is wrong."""
@@ -376,10 +771,20 @@ def _bag_directory(path: str | Path) -> Path:
         raise BagError(f'{directory}: not a directory (a rosbag2 bag is a directory with metadata.yaml)')
     if not (directory / 'metadata.yaml').is_file():
         if any(directory.glob('*.mcap')):
-            raise BagError(f'{directory}: no metadata.yaml, an interrupted recording? '
-                           f'`irb-bag recover {directory}` rebuilds it')
+            raise BagError(f'{directory}: no metadata.yaml, an interrupted recording? {_recover_hint(directory)}')
         raise BagError(f'{directory}: no metadata.yaml, not a rosbag2 bag')
     return directory
+
+
+def _recover_hint(directory: Path) -> str:
+    """What `irb-bag recover` can do for an unreadable bag; it is suggested only when it has intact data to use."""
+    intact = 0
+    for file in sorted(directory.glob('*.mcap')):
+        with suppress(OSError):
+            intact += sum(map(len, _McapScan(file, salvage=True).batches()))
+    if intact:
+        return f'`irb-bag recover {directory}` rebuilds a bag from the {intact} messages of its intact chunks'
+    return 'no intact MCAP chunk is left, so `irb-bag recover` cannot rebuild it'
 
 
 def latest_bag(root: str | Path) -> Path:
@@ -392,15 +797,17 @@ def latest_bag(root: str | Path) -> Path:
     return max(completed, key=lambda meta: (meta.stat().st_mtime_ns, meta.parent.name)).parent
 
 
+def _one_line(error: BaseException) -> str:
+    return ' '.join(str(error).split())[:200] or type(error).__name__
+
+
 @contextmanager
 def _bag_errors(directory: Path) -> Iterator[None]:
-    """Turn what rosbags raises on a damaged bag into a BagError."""
+    """Turn what rosbags raises on a damaged bag into a BagError (with what recover can do about it)."""
     try:
         yield
     except _READ_ERRORS as error:
-        detail = ' '.join(str(error).split()) or type(error).__name__
-        raise BagError(f'{directory}: unreadable bag ({detail}); if it was cut short, '
-                       f'`irb-bag recover {directory}` may rebuild it') from None
+        raise BagError(f'{directory}: unreadable bag ({_one_line(error)}); {_recover_hint(directory)}') from None
 
 
 def read_topic(path: str | Path, topic: str) -> list[bytes]:
@@ -414,10 +821,49 @@ def read_topic(path: str | Path, topic: str) -> list[bytes]:
         return [bytes(raw) for _, _, raw in reader.messages(connections=connections)]
 
 
+@dataclass(frozen=True)
+class RunSpan:
+    """One run of a stamped stream: samples start..stop-1 (counted with repeated stamps dropped, as
+    read_joint_run counts them) and their first and last stamps [s]."""
+
+    start: int
+    stop: int
+    t_start: float
+    t_end: float
+
+    @property
+    def duration(self) -> float:
+        return self.t_end - self.t_start
+
+    def describe(self, index: int) -> str:
+        return (f'run {index}: samples {self.start}-{self.stop - 1}, t {self.t_start:.3f}-{self.t_end:.3f} s '
+                f'({self.duration:.3f} s)')
+
+
+def _run_spans(stamps: np.ndarray) -> list[RunSpan]:
+    """The runs of distinct stamps [ns] (repeats already dropped)."""
+    return [RunSpan(start, stop, stamps[start] / _NS, stamps[stop - 1] / _NS) for start, stop in stamp_runs(stamps)]
+
+
+def _describe_runs(runs: Sequence[RunSpan], most: int = 4) -> str:
+    listed = '; '.join(run.describe(k) for k, run in enumerate(runs[:most]))
+    return listed + (f'; and {len(runs) - most} more' if len(runs) > most else '')
+
+
+def _describe_gaps(gaps: Sequence[Gap]) -> str:
+    largest = max(gaps, key=lambda gap: gap.duration)
+    return (f'{len(gaps)} gap{"s" * (len(gaps) != 1)} in the header stamps, about {sum(g.missing for g in gaps)} '
+            f'messages missing, the largest {largest.duration:.3f} s at t = {largest.start_ns / _NS:.3f} s')
+
+
 @dataclass(frozen=True, eq=False)
 class JointRun:
     """One joint's samples from /joint_states: t [s] (header stamps), q [rad], qd [rad/s], u [N m] (effort,
-    the applied torque), the sampling rate [Hz] estimated from the stamps, and where they came from."""
+    the applied torque), the sampling rate [Hz] estimated from the stamps, and where they came from.
+
+    A bag can hold several runs (the stamps go back, e.g. to 0 when sim_node restarts): `runs` lists them all,
+    `run` is the index of the one read. `gaps` are those in its stamps (lost messages); `warnings` says both
+    in words (read_joint_run also logs them)."""
 
     t: np.ndarray
     q: np.ndarray
@@ -427,6 +873,10 @@ class JointRun:
     joint: str
     source: Path
     repeated_stamps: int = 0  # messages dropped because they repeated the previous stamp (lockstep hand-shake)
+    run: int = 0
+    runs: tuple[RunSpan, ...] = ()
+    gaps: tuple[Gap, ...] = ()
+    warnings: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return len(self.t)
@@ -472,11 +922,12 @@ def _decode_joint(raws: list[bytes], joint: str, source: Path) -> tuple[np.ndarr
     return stamps, values
 
 
-def read_joint_run(path: str | Path, joint: str = 'joint_6') -> JointRun:
+def read_joint_run(path: str | Path, joint: str = 'joint_6', run: int | None = None) -> JointRun:
     """Read `joint`'s samples from a bag's /joint_states.
 
-    A message that repeats the previous stamp (sim_node's lockstep hand-shake re-publishes t = 0) is dropped;
-    stamps that go backwards (two runs in one bag) are an error.
+    A message that repeats the previous stamp (sim_node's lockstep hand-shake re-publishes t = 0) is dropped.
+    Stamps that go backwards begin a new run (sim_node restarted during the recording): `run` = k reads run k
+    (0 the first); None reads the longest (the last of equally long ones) and warns, listing the runs.
     """
     directory = _bag_directory(path)
     raws = read_topic(directory, JOINT_STATES)
@@ -484,39 +935,168 @@ def read_joint_run(path: str | Path, joint: str = 'joint_6') -> JointRun:
         raise BagError(f'{directory}: {len(raws)} messages on {JOINT_STATES}, a run needs at least 2')
     with _bag_errors(directory):
         stamps, values = _decode_joint(raws, joint, directory)
-    keep = np.concatenate([[True], np.diff(stamps) != 0])
+    keep = _distinct(stamps)
     stamps, values = stamps[keep], values[keep]
-    steps = np.diff(stamps)
-    if np.any(steps < 0):
-        k = int(np.flatnonzero(steps < 0)[0]) + 1
-        raise BagError(f'{directory}: {JOINT_STATES} stamps go backwards at sample {k} '
-                       f'({stamps[k - 1] / _NS:.6f} s -> {stamps[k] / _NS:.6f} s); more than one run in the bag?')
+    runs = _run_spans(stamps)
+    warnings = []
+    if run is not None and not 0 <= run < len(runs):
+        raise BagError(f'{directory}: no run {run}: {JOINT_STATES} holds {len(runs)} run(s): {_describe_runs(runs)}')
+    if len(runs) > 1:
+        automatic = run is None
+        if run is None:
+            run = max(range(len(runs)), key=lambda k: (runs[k].stop - runs[k].start, k))
+        warnings.append(f'{directory}: {JOINT_STATES} holds {len(runs)} runs (the stamps go back: a restarted '
+                        f'simulator?): {_describe_runs(runs)}; reading run {run}'
+                        + (', the longest (run=K reads another)' if automatic else ''))
+    chosen = runs[run or 0]
+    stamps, values = stamps[chosen.start:chosen.stop], values[chosen.start:chosen.stop]
     if len(stamps) < 2:
-        raise BagError(f'{directory}: every {JOINT_STATES} message has the same stamp')
+        raise BagError(f'{directory}: run {run or 0} of {JOINT_STATES} has {len(stamps)} distinct stamp(s), a run '
+                       f'needs at least 2' + (f' ({_describe_runs(runs)})' if len(runs) > 1 else ''))
+    gaps = stamp_gaps(stamps)
+    if gaps:
+        warnings.append(f'{directory}: {JOINT_STATES}' + (f' run {run}' if len(runs) > 1 else '')
+                        + f': {_describe_gaps(gaps)}')
+    for warning in warnings:
+        _LOG.warning(warning)
+    steps = np.diff(stamps)
     arrays = [stamps / _NS, *values.T.copy()]
     for array in arrays:
         array.setflags(write=False)
     t, q, qd, u = arrays
-    return JointRun(t, q, qd, u, rate=float(_NS / np.median(steps[steps > 0])), joint=joint, source=directory,
-                    repeated_stamps=int(np.count_nonzero(~keep)))
+    return JointRun(t, q, qd, u, rate=float(_NS / np.median(steps)), joint=joint, source=directory,
+                    repeated_stamps=int(np.count_nonzero(~keep)), run=run or 0, runs=tuple(runs), gaps=tuple(gaps),
+                    warnings=tuple(warnings))
+
+
+@dataclass
+class _TopicTally:
+    """What one reader saw of a topic: its type, messages, an order-free digest of (log time, bytes) to compare
+    readers by, and for a stamped type the header stamps [ns] in file order."""
+
+    msgtype: str
+    count: int = 0
+    digest: int = 0
+    stamps: list[int] | None = None
+
+    def add(self, log_time: int, data: bytes) -> None:
+        self.count += 1
+        self.digest += zlib.crc32(data) + log_time
+
+
+def _by_channel(messages: list[Message]) -> Iterator[tuple[int, list[Message]]]:
+    """A chunk's messages grouped by channel id, each group in file order."""
+    groups: dict[int, list[Message]] = {}
+    for message in messages:
+        groups.setdefault(message.channel_id, []).append(message)
+    return iter(groups.items())
+
+
+def _check_mcap(directory: Path, file: Path, tallies: dict[str, _TopicTally]) -> tuple[_McapScan, list[int]]:
+    """Walk `file` strictly (every chunk's CRC, every message decoded with the typestore) into `tallies`; the scan
+    and the log times [ns] of its messages. BagError naming the first damage."""
+    scan = _McapScan(file, salvage=False)
+    times: list[int] = []
+    try:
+        for channel_id, messages in (group for batch in scan.batches() for group in _by_channel(batch)):
+            described = scan.topic_of(channel_id)
+            if described is None:
+                raise _DamageError(f'a message on channel {channel_id}, which it never defines')
+            topic, msgtype, _ = described
+            tally = tallies.get(topic)
+            if tally is None:
+                if msgtype not in TYPESTORE.types:
+                    raise BagError(f'{directory}: {topic} has type {msgtype}, not a ROS 2 Jazzy type: cannot check it')
+                tally = tallies[topic] = _TopicTally(msgtype, stamps=[] if is_stamped(msgtype) else None)
+            bad = _undecodable([message.data for message in messages], msgtype)
+            if bad:
+                raise _DamageError(f'a {topic} message that does not decode as {msgtype} ({bad[0][1]})')
+            for message in messages:
+                tally.add(message.log_time, message.data)
+                times.append(message.log_time)
+            if tally.stamps is not None:
+                tally.stamps.extend(header_stamp_ns(message.data) for message in messages)
+        if not scan.complete:
+            raise _DamageError('no MCAP summary at the end (cut short?)', scan.size)
+        scan.check_summary()
+    except _DamageError as damage:
+        raise BagError(f'{directory}: corrupt bag: {file.name} has {damage}; {_recover_hint(directory)}') from None
+    for channel_id in scan.channels:
+        described = scan.topic_of(channel_id)
+        if described is not None and described[0] not in tallies and described[1] in TYPESTORE.types:
+            tallies[described[0]] = _TopicTally(described[1], stamps=[] if is_stamped(described[1]) else None)
+    return scan, times
+
+
+def _check_index(directory: Path, tallies: dict[str, _TopicTally]) -> None:
+    """BagError unless what rosbags reads through the MCAP index (and read_joint_run with it) is the data."""
+    indexed: dict[str, _TopicTally] = {}
+    with _bag_errors(directory), AnyReader([directory], default_typestore=TYPESTORE) as reader:
+        for connection in reader.connections:
+            indexed.setdefault(connection.topic, _TopicTally(connection.msgtype))
+        for connection, log_time, raw in reader.messages():
+            indexed[connection.topic].add(log_time, bytes(raw))
+    for topic in sorted(set(indexed) | set(tallies)):
+        index, data = indexed.get(topic), tallies.get(topic)
+        if index is None or data is None or (index.msgtype, index.count, index.digest) != (
+                data.msgtype, data.count, data.digest):
+            seen = [f'{tally.count} {tally.msgtype} messages' if tally else 'no such topic' for tally in (index, data)]
+            raise BagError(f'{directory}: corrupt bag: its MCAP index disagrees with its data ({topic}: the index '
+                           f'gives {seen[0]}, the data holds {seen[1]}); {_recover_hint(directory)}')
+
+
+def _check_metadata(directory: Path, metadata: dict[str, Any], tallies: dict[str, _TopicTally]) -> None:
+    """BagError unless metadata.yaml lists the topics, types and message counts the MCAP data holds."""
+    with _bag_errors(directory):
+        listed = {entry['topic_metadata']['name']: (entry['topic_metadata']['type'], int(entry['message_count']))
+                  for entry in metadata.get('topics_with_message_count') or []}
+    held = {topic: (tally.msgtype, tally.count) for topic, tally in tallies.items()}
+    if listed != held:
+        topic = min(topic for topic in set(listed) | set(held) if listed.get(topic) != held.get(topic))
+        said = [f'{entry[1]} {entry[0]} messages' if entry else 'no such topic'
+                for entry in (listed.get(topic), held.get(topic))]
+        raise BagError(f'{directory}: metadata.yaml disagrees with the MCAP data ({topic}: metadata.yaml lists '
+                       f'{said[0]}, the data holds {said[1]}); {_recover_hint(directory)}')
 
 
 def bag_info(path: str | Path) -> dict[str, Any]:
-    """What is in a bag: path, storage, version, files, size [bytes], message count, start, end [ns since the
-    clock's epoch], duration [s], and per topic its type and count. A bag without messages is a BagError."""
+    """What is in a bag, after checking all of it: path, storage, version, files, size [bytes], chunks (and how
+    many had no CRC to check), message count, start, end [ns, log time], duration [s], and per topic its type and
+    count, and for stamped types the gaps (`Gap`s) and runs (`RunSpan`s) of its header stamps.
+
+    BagError (one line, saying whether `irb-bag recover` can help) for a corrupt bag: a chunk that fails its CRC,
+    a message that does not decode, an index or a metadata.yaml that disagrees with the data; and for a bag
+    without messages."""
     directory = _bag_directory(path)
     with _bag_errors(directory):
         metadata = yaml.safe_load((directory / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-        with Reader(directory) as reader:
-            topics = {name: {'type': info.msgtype, 'count': info.msgcount} for name, info in reader.topics.items()}
-            count, start, end = reader.message_count, reader.start_time, reader.end_time
-    if count == 0:
+        files = [directory / Path(str(name)).name for name in metadata.get('relative_file_paths', [])]
+    if not files or not all(file.is_file() for file in files):
+        raise BagError(f'{directory}: metadata.yaml names {", ".join(f.name for f in files) or "no"} file(s), '
+                       f'not all of them in the directory')
+    tallies: dict[str, _TopicTally] = {}
+    chunks = unchecked = 0
+    times: list[int] = []
+    for file in files:
+        scan, file_times = _check_mcap(directory, file, tallies)
+        chunks, unchecked, times = chunks + scan.chunks, unchecked + scan.unchecked_chunks, times + file_times
+    if not times:
         raise BagError(f'{directory}: the bag holds no messages')
-    files = [str(f) for f in metadata.get('relative_file_paths', [])]
+    _check_index(directory, tallies)
+    _check_metadata(directory, metadata, tallies)
+    topics: dict[str, dict[str, Any]] = {}
+    for topic in sorted(tallies):
+        tally = tallies[topic]
+        topics[topic] = {'type': tally.msgtype, 'count': tally.count}
+        if tally.stamps is not None:
+            stamps = np.array(tally.stamps, np.int64)
+            stamps = stamps[_distinct(stamps)]
+            topics[topic].update(gaps=stamp_gaps(stamps), runs=_run_spans(stamps))
+    start, end = min(times), max(times)
     return {'path': str(directory), 'storage': metadata.get('storage_identifier', ''),
-            'version': metadata.get('version'), 'files': files,
-            'size_bytes': sum((directory / Path(f).name).stat().st_size for f in files),
-            'message_count': count, 'start_ns': start, 'end_ns': end, 'duration': (end - start) / _NS,
+            'version': metadata.get('version'), 'files': [file.name for file in files],
+            'size_bytes': sum(file.stat().st_size for file in files), 'chunks': chunks, 'unchecked_chunks': unchecked,
+            'message_count': len(times), 'start_ns': start, 'end_ns': end, 'duration': (end - start) / _NS,
             'topics': topics}
 
 
@@ -528,74 +1108,182 @@ def _wall_date(stamp_ns: int) -> str:
 
 
 def format_bag_info(info: dict[str, Any]) -> str:
-    """bag_info as readable text: a summary, then one line per topic with its type, count and rate."""
+    """bag_info as readable text: a summary, one line per topic with its type, count and rate, then the gaps and
+    runs of the header stamps of stamped topics."""
     duration = info['duration']
+    unchecked = info['unchecked_chunks']
     lines = [f'bag:       {info["path"]}',
              f'storage:   {info["storage"]} (rosbag2 version {info["version"]}), {len(info["files"])} file(s), '
-             f'{info["size_bytes"] / 1e6:.1f} MB',
+             f'{info["size_bytes"] / 1e6:.1f} MB, {info["chunks"]} chunks'
+             + (f' ({unchecked} without a CRC: checked by decoding only)' if unchecked else ', each CRC-checked'),
              f'duration:  {duration:.3f} s (log time {info["start_ns"] / _NS:.6f} .. {info["end_ns"] / _NS:.6f} s'
              f'{_wall_date(info["start_ns"])})',
-             f'messages:  {info["message_count"]}', 'topics:']
+             f'messages:  {info["message_count"]}, each decoded', 'topics:']
     width = max(len(name) for name in info['topics'])
     type_width = max(len(topic['type']) for topic in info['topics'].values())
     for name, topic in info['topics'].items():
         rate = f'{(topic["count"] - 1) / duration:8.1f} Hz' if duration > 0 and topic['count'] > 1 else ''
         lines.append(f'  {name:<{width}}  {topic["type"]:<{type_width}}  {topic["count"]:>9} msgs  {rate}'.rstrip())
+    stamped = {name: topic for name, topic in info['topics'].items() if topic.get('runs')}
+    if stamped:
+        lines.append(f'header stamps (gap: a step > {GAP_FACTOR:g} x the median step; run: until the stamps go back):')
+    for name, topic in stamped.items():
+        gaps, runs = topic['gaps'], topic['runs']
+        lines.append(f'  {name:<{width}}  ' + (_describe_gaps(gaps) if gaps else 'no gaps')
+                     + (f'; {len(runs)} runs: {_describe_runs(runs)}' if len(runs) > 1 else '; 1 run'))
     return '\n'.join(lines) + '\n'
 
 
 # -- recovery ---------------------------------------------------------------------------------------------------
-class _WholeRecords:
-    """A binary file for mcap's stream reader where a read that the file cannot fill ends the stream.
+@dataclass(frozen=True)
+class Recovery:
+    """What recover_bag did: the bag it wrote, the messages kept and dropped per topic, and each problem in
+    the source as one line (where, what, what was lost). `dropped` counts the messages of damaged chunks that
+    could still be counted (by topic; 'unknown' for a damaged channel id) and those that do not decode;
+    `uncounted` is the number of damaged places (a record cut short, damaged framing) whose messages could
+    not be counted at all."""
 
-    mcap's StreamReader already stops (EndOfFile) at a record cut short by the end of the file, but with
-    record_size_limit=None a damaged length field makes it read(length) first, and a file object allocates
-    that length up front (MemoryError for a garbage 2^45). Here such a read ends the stream instead.
-    """
+    path: Path
+    kept: dict[str, int]
+    dropped: dict[str, int]
+    problems: tuple[str, ...]
+    uncounted: int = 0
 
-    def __init__(self, stream: IO[bytes], size: int) -> None:
-        self._stream = stream
-        self._size = size
+    def summary(self) -> str:
+        """The recovery in words: kept, dropped, one line per problem."""
+        lines = [f'kept {sum(self.kept.values())} messages ('
+                 + ', '.join(f'{topic} {count}' for topic, count in self.kept.items()) + ')']
+        if self.dropped:
+            lines.append(f'dropped {sum(self.dropped.values())} messages that were damaged or undecodable ('
+                         + ', '.join(f'{topic} {count}' for topic, count in self.dropped.items()) + ')'
+                         + (f', and those of {self.uncounted} damaged places that cannot be counted'
+                            if self.uncounted else ''))
+        lines += [f'  {problem}' for problem in self.problems] or ['nothing was damaged: every message was kept']
+        return '\n'.join(lines) + '\n'
 
-    def read(self, length: int = -1) -> bytes:
-        if length is not None and length > self._size - self._stream.tell():
-            raise EndOfFile()
-        return self._stream.read(length)
 
+@dataclass
+class _Salvage:
+    """recover_bag's bookkeeping while it copies what is intact into `writer`."""
 
-def _copy_complete_records(source: Path, writer: BagWriter) -> None:
-    """Copy every topic and every message of `source` (.mcap) that lies in a complete record into `writer`.
+    writer: BagWriter
+    kept: dict[str, _TopicTally] = field(default_factory=dict)
+    dropped: Counter = field(default_factory=Counter)
+    problems: list[str] = field(default_factory=list)
+    undecodable: dict[str, list[Any]] = field(default_factory=dict)  # topic -> [count, first reason]
+    uncounted: int = 0
 
-    This is mcap's NonSeekingReader without its message filter: its StreamReader (record_size_limit=None)
-    streams the records in file order, so the channels come too and a topic without messages is kept.
-    """
-    schemas: dict[int, str] = {}
-    topics: dict[int, str] = {}
-    with source.open('rb') as stream:
-        records = StreamReader(_WholeRecords(stream, source.stat().st_size), record_size_limit=None).records
+    def add_topic(self, topic: str, msgtype: str, qos: str) -> bool:
+        """Declare `topic` in the output once; False if its type is not one the typestore can check."""
+        if topic in self.kept:
+            return True
+        if msgtype not in TYPESTORE.types:
+            return False
         try:
-            for record in records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record.name
-                elif isinstance(record, Channel) and record.id not in topics:
-                    if record.schema_id not in schemas:
-                        raise BagError(f'{source}: topic {record.topic} has no schema (message type)')
-                    topics[record.id] = record.topic
-                    if record.topic not in writer.counts:
-                        qos = record.metadata.get('offered_qos_profiles', '')
-                        writer.add_topic(record.topic, schemas[record.schema_id], parse_qos(qos) if qos else ())
-                elif isinstance(record, Message) and record.channel_id in topics:
-                    writer.write(topics[record.channel_id], record.log_time, record.data)
-        except (EndOfFile, McapError, struct.error, ValueError):
-            pass  # the end of what was written before the crash, or the first damaged record
+            profiles = parse_qos(qos) if qos else ()
+        except (yaml.YAMLError, KeyError, TypeError, ValueError):
+            profiles = ()
+        self.writer.add_topic(topic, msgtype, profiles)
+        self.kept[topic] = _TopicTally(msgtype)
+        return True
+
+    def take(self, topic: str, msgtype: str, qos: str, messages: list[Message]) -> None:
+        """Write the `messages` of `topic` that decode as `msgtype`; count the others as dropped."""
+        if self.add_topic(topic, msgtype, qos):
+            bad = _undecodable([message.data for message in messages], msgtype)
+        else:
+            bad = [(k, f'{msgtype} is not a ROS 2 Jazzy type') for k in range(len(messages))]
+        if bad:
+            self.dropped[topic] += len(bad)
+            self.undecodable.setdefault(topic, [0, bad[0][1]])[0] += len(bad)
+        skip = {k for k, _ in bad}
+        for k, message in enumerate(messages):
+            if k not in skip:
+                self.writer.write(topic, message.log_time, message.data)
+                self.kept[topic].add(message.log_time, message.data)
+
+    def copy(self, file: Path) -> None:
+        """Copy the decodable messages of `file`'s intact chunks, and note its damage."""
+        scan = _McapScan(file, salvage=True)
+        orphans: list[tuple[int, list[Message]]] = []  # channels defined later (in the summary) or nowhere
+        for channel_id, messages in (group for batch in scan.batches() for group in _by_channel(batch)):
+            described = scan.topic_of(channel_id)
+            if described is None:
+                orphans.append((channel_id, messages))
+            else:
+                self.take(*described, messages)
+        unknown: Counter = Counter()
+        for channel_id, messages in orphans:
+            described = scan.topic_of(channel_id)
+            if described is None:
+                unknown[channel_id] += len(messages)
+            else:
+                self.take(*described, messages)
+        for channel_id in scan.channels:  # topics without messages stay in the bag
+            described = scan.topic_of(channel_id)
+            if described is not None:
+                self.add_topic(*described)
+        for channel_id, count in unknown.items():
+            self.dropped[f'channel {channel_id}'] += count
+            self.problems.append(f'{file.name}: {count} messages on channel {channel_id}, whose definition was '
+                                 'in a damaged part of the file')
+        for offset, resume, damage in scan.damage:
+            self.problems.append(f'{file.name}: {self._describe(scan, offset, resume, damage)}')
+
+    def _describe(self, scan: _McapScan, offset: int, resume: int | None, damage: _DamageError) -> str:
+        if damage.reason == _PAST_END:
+            reason = ('the file ends inside a record (cut short by a crash?)' if resume is None else
+                      'a record with a damaged length (it runs past the end of the file)')
+        else:
+            reason = damage.reason
+        where = f'bytes {offset}-{(scan.size if resume is None else resume) - 1}: {reason}'
+        if damage.lost is None:
+            self.uncounted += 1
+            return f'{where}: the messages in it are lost'
+        lost: Counter = Counter()
+        for channel_id, count in damage.lost.items():
+            described = scan.topic_of(channel_id)
+            lost[described[0] if described else 'unknown'] += count
+        self.dropped.update(lost)
+        return f'{where}: lost ' + ', '.join(f'{topic} {count}' for topic, count in sorted(lost.items()))
+
+    def result(self, path: Path) -> Recovery:
+        for topic, (count, problem) in self.undecodable.items():
+            self.problems.append(f'{topic}: {count} messages do not decode (the first: {problem})')
+        return Recovery(path, {topic: tally.count for topic, tally in sorted(self.kept.items())},
+                        dict(sorted(self.dropped.items())), tuple(self.problems), self.uncounted)
 
 
-def recover_bag(path: str | Path, out: str | Path | None = None) -> Path:
+def _verify_recovered(target: Path, kept: dict[str, _TopicTally]) -> None:
+    """BagError unless an independent reader (mcap with CRC checks + mcap_ros2's decoder) reads back exactly the
+    kept messages, every one decoded, and rosbags opens the bag."""
+    found: dict[str, _TopicTally] = {}
+    try:
+        for file in target.glob('*.mcap'):
+            with file.open('rb') as stream:
+                reader = make_reader(stream, validate_crcs=True, decoder_factories=[DecoderFactory()])
+                for _, channel, message, _ in reader.iter_decoded_messages(log_time_order=False):
+                    found.setdefault(channel.topic, _TopicTally(kept[channel.topic].msgtype)).add(
+                        message.log_time, message.data)
+        with AnyReader([target], default_typestore=TYPESTORE):
+            pass
+    except _READ_ERRORS as error:
+        raise BagError(f'{target}: the recovered bag does not read back ({_one_line(error)}), so nothing was '
+                       'recovered') from None
+    expected = {topic: (tally.count, tally.digest) for topic, tally in kept.items() if tally.count}
+    if {topic: (tally.count, tally.digest) for topic, tally in found.items()} != expected:
+        raise BagError(f'{target}: the recovered bag does not hold the messages written to it, so nothing was '
+                       'recovered')
+
+
+def recover_bag(path: str | Path, out: str | Path | None = None) -> Recovery:
     """Rebuild a readable bag (MCAP with summary, metadata.yaml) from the .mcap data in bag directory `path`.
 
-    Every message in a complete MCAP record is kept, including from a file cut short by a crash; the rest
-    (at most the last chunk) is lost. The result goes to `out` (default: DIR-recovered next to DIR); the
-    original is only read.
+    Every message of an intact chunk (its CRC holds; a chunk cut short by a crash or damaged is dropped) that
+    decodes with the typestore is kept; every topic is kept. The result goes to `out` (default: DIR-recovered
+    next to DIR), is read back with an independent reader before this returns, and says what was dropped and
+    why; the original is only read. BagError (and no output) when nothing intact is left or the output does
+    not read back.
     """
     directory = Path(path)
     if not directory.is_dir():
@@ -607,16 +1295,22 @@ def recover_bag(path: str | Path, out: str | Path | None = None) -> Path:
     if target.exists():
         raise BagError(f'{target} exists already; choose another output directory')
     writer = BagWriter(target, flush_period=None).open()
+    salvage = _Salvage(writer)
     try:
         for file in files:
-            _copy_complete_records(file, writer)
-        if not sum(writer.counts.values()):
-            raise BagError(f'{directory}: no complete MCAP chunk on disk, nothing to recover (the recording '
-                           'ended before its first flush, or the data is not MCAP)')
+            try:
+                salvage.copy(file)
+            except OSError as error:
+                raise BagError(f'{file}: cannot read: {error.strerror or error}') from None
+        recovery = salvage.result(target)
+        if not sum(recovery.kept.values()):
+            found = '; '.join(recovery.problems) or 'no MCAP chunk in the file'
+            raise BagError(f'{directory}: nothing intact to recover ({found})')
         writer.close()
+        _verify_recovered(target, salvage.kept)
     except BagError:
         with suppress(BagError):
             writer.close()
         shutil.rmtree(target)  # only what this call created
         raise
-    return target
+    return recovery

@@ -4,12 +4,25 @@ Subscriptions are raw (the CDR bytes as received are written, never re-serialize
 reliable with a deep queue. Runs start and stop with the std_srvs/Trigger services ~/start and ~/stop, or with
 `autostart` and `duration`. The bag is flushed to disk every `flush_period` s, so kill -9 loses at most that
 much (irb_ident.bags); a clean stop or shutdown closes the bag (MCAP summary, metadata.yaml).
+
+Stalls. While the recorder is stopped (SIGSTOP, a VM pause, a swapped-out process) nothing reaches it: a
+reliable keep-last publisher holds its last `depth` messages for it and resends them once the recorder asks
+again (a round trip after it resumes, measured 0-0.2 s), older ones are gone. The suite's publishers keep
+1000 (irb_common.qos.STREAM_QOS: 1.0 s at 1 kHz), so a stall of up to STALL_BOUND (0.8 s) loses nothing and a
+stall of S s loses up to (S + 0.2 s) x 1 kHz - 1000 messages (fewer when Fast DDS's shared-memory transport
+queued some: up to about 500 more). Measured with sim_node at 1 kHz, 2 runs each: 0.3-1.0 s lost 0 (once 4
+at 1.0 s), 1.2 s 119-192, 2.0 s 508-1180, 3.0 s 2018-2022. The subscriptions keep 2000 (`queue_depth`): the
+publishers' 1000 plus 1 s of new messages while the recorder catches up. What is lost cannot be prevented
+here, only reported: the header stamps of stamped topics (JointState, JointTrajectory) are checked message
+by message (irb_ident.bags GapTracker: a step > 1.5 median steps is a gap), and every gap is logged (WARN),
+counted in /diagnostics (WARN) and in the ~/stop reply.
 """
 
 from __future__ import annotations
 
 import functools
 import importlib
+import struct
 import sys
 import time
 from pathlib import Path
@@ -22,9 +35,24 @@ from std_srvs.srv import Trigger
 from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.runner import StoppableNode, run_node
-from irb_ident.bags import DEFAULT_FLUSH_PERIOD, TOPICS, TYPESTORE, BagError, BagWriter
+from irb_ident.bags import (
+    DEFAULT_FLUSH_PERIOD,
+    TOPICS,
+    TYPESTORE,
+    BagError,
+    BagWriter,
+    GapTracker,
+    header_stamp_ns,
+    is_stamped,
+)
 
 HOUSEKEEPING_PERIOD = 0.05  # s of wall time: flushes of a stream that has stopped, the duration check
+PUBLISHER_DEPTH = 1000  # messages the suite's stream publishers keep for a slow reader (irb_common.qos.STREAM_QOS)
+STALL_BOUND = 0.8  # s: a stall of the recorder up to this long at 1 kHz loses nothing (PUBLISHER_DEPTH = 1.0 s,
+#                   less the resend round trip after the stall, measured 0-0.2 s)
+RESEND_DELAY = 0.2  # s: the longest resend round trip measured (what a stall loses beyond PUBLISHER_DEPTH)
+SHM_QUEUE = 512  # messages Fast DDS's shared-memory transport may queue for a stalled reader (its port queue)
+DEFAULT_QUEUE_DEPTH = 2 * PUBLISHER_DEPTH  # the resent backlog plus 1 s of new messages while catching up
 
 _TOPIC_LINES = '\n'.join(f'  {topic} ({msgtype})' for topic, msgtype in TOPICS.items())
 SUMMARY = f"""\
@@ -37,11 +65,18 @@ metadata.yaml written); both answer with the bag path. With autostart a run begi
 duration > 0 every run stops after that long (node clock), and an autostarted timed run ends the node.
 
 Log time of a message = the node clock when it arrived (use_sim_time:=true for simulated time); messages are
-written as the raw CDR bytes received. Subscriptions are reliable, keep last queue_depth, volatile (they match
-the reliable publishers of sim_node and ros2_control). Crash safety: the bag is flushed to disk every
-flush_period s of wall time, so kill -9 loses at most the last flush_period of data (measured: at most
-0.25 s at 1 kHz); `irb-bag recover DIR` rebuilds a readable bag from what is on disk. /diagnostics reports the
-state, the bag path, and per topic the messages recorded and the publishers seen."""
+written as the raw CDR bytes received. Subscriptions are reliable, keep last queue_depth (2000), volatile
+(they match the reliable publishers of sim_node and ros2_control). Crash safety: the bag is flushed to disk
+every flush_period s of wall time, so kill -9 loses at most the last flush_period of data (measured: at most
+0.25 s at 1 kHz); `irb-bag recover DIR` rebuilds a readable bag from what is on disk.
+
+Stalls: a stall of the recorder (SIGSTOP, a VM pause) of up to 0.8 s at 1 kHz loses nothing (the publishers
+keep 1000 messages = 1.0 s, less the resend round trip); a longer one of S s loses up to (S + 0.2 s) x 1 kHz -
+1000 messages. Such losses are reported:
+a step between the header stamps of a stamped topic (JointState, JointTrajectory) longer than 1.5 median
+steps is a gap, logged (WARN), counted in /diagnostics (WARN; gaps, largest gap, missing per topic) and in the
+~/stop reply. /diagnostics also reports the state, the bag path, and per topic the messages recorded and the
+publishers seen."""
 
 
 def parameter_specs() -> list[ParamSpec]:
@@ -54,7 +89,8 @@ def parameter_specs() -> list[ParamSpec]:
         ParamSpec('duration', 0.0, 'stop each run after this long, 0 = until ~/stop or shutdown', 's', 0.0, 1e6),
         ParamSpec('flush_period', DEFAULT_FLUSH_PERIOD, 'flush the bag to disk this often (wall time): the most '
                   'data kill -9 can lose', 's', 0.01, 10.0),
-        ParamSpec('queue_depth', 1000, 'subscription queue per topic (messages)', '', 1, 100000),
+        ParamSpec('queue_depth', DEFAULT_QUEUE_DEPTH, 'subscription queue per topic (messages): at least what the '
+                  'publishers keep (1000) for a stall to lose nothing', '', 1, 100000),
         ParamSpec('diagnostics_period', 1.0, 'period of /diagnostics', 's', 0.05, 60.0),
     ]
 
@@ -110,6 +146,8 @@ class RecorderNode(StoppableNode):
         self.error = ''
         self.received = dict.fromkeys(self.types, 0)  # this run's messages per topic
         self._received_at_last_report = dict(self.received)
+        self.stamped = [topic for topic, msgtype in self.types.items() if is_stamped(msgtype)]
+        self.trackers: dict[str, GapTracker] = {}  # this run's header-stamp gaps per stamped topic
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
         self.diag_pub = diagnostics_publisher(self)
@@ -147,6 +185,7 @@ class RecorderNode(StoppableNode):
         self.last_bag = str(writer.path)
         self.received = dict.fromkeys(self.types, 0)
         self._received_at_last_report = dict(self.received)
+        self.trackers = {topic: GapTracker() for topic in self.stamped}
         self.run_start_ns = self.get_clock().now().nanoseconds
         self.get_logger().info(f'recording {", ".join(self.types)} to {writer.path}')
         return writer.path
@@ -157,9 +196,21 @@ class RecorderNode(StoppableNode):
         assert writer is not None
         writer.close()
         counts = ', '.join(f'{topic} {count}' for topic, count in writer.counts.items())
-        summary = f'{writer.path}: {sum(writer.counts.values())} messages ({counts})'
-        self.get_logger().info(f'stopped recording: {summary}')
+        summary = f'{writer.path}: {sum(writer.counts.values())} messages ({counts}); {self._gap_summary()}'
+        (self.get_logger().warning if self._gaps() else self.get_logger().info)(f'stopped recording: {summary}')
         return summary
+
+    def _gaps(self) -> dict[str, GapTracker]:
+        """This run's stamped topics with gaps."""
+        return {topic: tracker for topic, tracker in self.trackers.items() if tracker.gaps}
+
+    def _gap_summary(self) -> str:
+        gaps = self._gaps()
+        if not gaps:
+            return 'no gaps in the header stamps' if self.trackers else 'no stamped topics'
+        return 'gaps in the header stamps: ' + ', '.join(
+            f'{topic} {t.gaps} (about {t.missing} messages lost, the largest {t.largest.duration:.3f} s)'
+            for topic, t in gaps.items() if t.largest is not None)
 
     def _fail(self, error: BagError) -> None:
         """A bag that cannot be written ends the run (what was flushed stays on disk)."""
@@ -180,6 +231,18 @@ class RecorderNode(StoppableNode):
             self.writer.write(topic, self.get_clock().now().nanoseconds, data)
         except BagError as error:
             self._fail(error)
+            return
+        tracker = self.trackers.get(topic)
+        if tracker is not None:
+            try:
+                gaps = tracker.add(header_stamp_ns(data))
+            except (struct.error, IndexError):  # too short for a header: nothing to judge
+                return
+            for gap in gaps:
+                self.get_logger().warning(
+                    f'{topic}: gap in the header stamps, {gap.start_ns * 1e-9:.3f} -> {gap.end_ns * 1e-9:.3f} s '
+                    f'({gap.duration:.3f} s): about {gap.missing} messages lost (this run: {tracker.gaps} gaps, '
+                    f'{tracker.missing} messages)', throttle_duration_sec=1.0)
 
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self.writer is not None:
@@ -226,11 +289,13 @@ class RecorderNode(StoppableNode):
         recording = self.writer is not None
         silent = [topic for topic, count in self.received.items() if count == self._received_at_last_report[topic]]
         self._received_at_last_report = dict(self.received)
+        gaps = self._gaps()
         if self.error:
             level, message = ERROR, self.error
         elif recording:
-            level = WARN if len(silent) == len(self.received) else OK
+            level = WARN if len(silent) == len(self.received) or gaps else OK
             message = f'recording to {self.writer.path}' + (f'; no messages on {", ".join(silent)}' if silent else '')
+            message += f'; {self._gap_summary()}' if gaps else ''
         else:
             level, message = OK, 'idle'
         counts = self.writer.counts if recording else dict.fromkeys(self.types, 0)
@@ -239,6 +304,11 @@ class RecorderNode(StoppableNode):
                   **{f'messages {topic}': str(count) for topic, count in counts.items()},
                   **{f'publishers {topic}': str(self.count_publishers(topic)) for topic in self.types},
                   'messages total': str(sum(counts.values()))}
+        for topic in self.stamped:  # this run's (the last run's when idle)
+            tracker = self.trackers.get(topic) or GapTracker()
+            values[f'gaps {topic}'] = str(tracker.gaps)
+            values[f'largest gap {topic}'] = f'{tracker.largest.duration:.3f} s' if tracker.largest else '0 s'
+            values[f'missing {topic}'] = str(tracker.missing)
         publish_status(self, self.diag_pub, 'recorder_node: bag recorder', 'recorder', level, message, values)
 
     def close(self) -> None:
