@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 import yaml
+from std_msgs.msg import Float64MultiArray
 
 from irb_common.effort import unsolicited_zero
 from irb_common.observer import Observer
@@ -38,11 +39,21 @@ def test_realtime_rate_names_units_and_time_base(launch, observer) -> None:
     # The /clock subscription may match a little after /joint_states (discovery is per topic): wait for both.
     assert observer.spin_until(lambda: observer.clock_ns, 10.0), sim.output()
     observer.states.clear()
-    window = 5.0
-    observer.spin_for(window)
+    observer.spin_for(5.0)
     states = observer.states
-    rate = len(states) / window
-    assert abs(rate / 1000.0 - 1.0) < 0.05, f'{rate:.1f} messages/s'
+    # The rate from stamps against arrival times, unbiased by pauses: a state stamped s (simulated time) that
+    # arrives at wall time r has r - s = pacing offset + delivery lag, lag >= 0. A pause of either process only
+    # delays arrivals (the catch-up burst arrives late), so the lower envelope of r - s over a 1 s window is the
+    # pacing offset; at a rate f x real time it drifts by (1 - f) per second. Counting messages in a wall-clock
+    # window instead (the old test) counted a catch-up burst into the window (1056 messages/s seen in CI).
+    arrival = np.array([s.received for s in states])
+    stamp = np.array([s.stamp_ns for s in states]) * 1e-9
+    early, late = stamp < stamp[0] + 1.0, stamp > stamp[-1] - 1.0
+    drift = np.min((arrival - stamp)[late]) - np.min((arrival - stamp)[early])
+    span = np.median(stamp[late]) - np.median(stamp[early])
+    assert span > 2.5, 'at least 2.5 s of states between the windows'
+    # 1 % of real time over the span (>= 25 ms) is far above the envelope's jitter (~1 ms: the 1 ms step).
+    assert abs(drift) < 0.01 * span, f'simulated time runs {1 - drift / span:.4f} x real time'
 
     for s in states:
         assert s.name == list(JOINT_NAMES)
@@ -154,7 +165,7 @@ def test_bad_commands_fall_back_and_watchdog_zeroes(launch, observer) -> None:
     sim = launch('sim_node', {'watchdog_timeout': watchdog, 'rate': rate, 'effort_limit': 150.0,
                               'diagnostics_period': 0.2})
     wait_for_states(observer, sim)
-    observer.spin_until(lambda: observer.command_pub.get_subscription_count() > 0, 10.0)
+    observer.command_publisher()
 
     def stream(data: list[float], seconds: float) -> int:
         sent, end = 0, time.monotonic() + seconds
@@ -227,7 +238,7 @@ def test_lockstep_takes_no_unsolicited_command_as_an_answer(launch, observer) ->
         return max(s.stamp_ns for s in observer.states)
 
     def publish_unsolicited() -> None:
-        observer.command_pub.publish(unsolicited_zero())
+        observer.command_publisher().publish(unsolicited_zero())
 
     for _ in range(3):  # in the handshake: not an answer, so the run does not start
         publish_unsolicited()
@@ -271,3 +282,96 @@ def test_bad_parameters_exit_with_a_clear_error(launch, parameters, message) -> 
     assert sim.wait(timeout=30) == 2
     text = sim.output()
     assert message in text and 'Traceback' not in text, text
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize(('parameters', 'extra', 'message'), [
+    ({'efort_limit': 10.0}, (), 'unknown parameter efort_limit (did you mean effort_limit?)'),
+    ({'trajectory_log': '/nonexistent_dir/run.npz'}, (), "directory '/nonexistent_dir' does not exist"),
+    ({'use_sim_time': True}, (), 'use_sim_time cannot be true'),
+    ({}, ('--ros-args', '--params-file', '/nonexistent.yaml'), 'params file /nonexistent.yaml: No such file'),
+    ({}, ('--ros-args', '--params-file', 'MALFORMED'), 'not valid YAML at line 3'),
+    ({}, ('--ros-args', '--params-file', 'TYPO'), 'unknown parameter watchdog_timout (did you mean watchdog_timeout?)'),
+], ids=['typo', 'unwritable-log', 'use-sim-time', 'missing-params-file', 'malformed-yaml', 'typo-in-file'])
+def test_bad_start_up_input_is_one_line_and_exit_2(launch, tmp_path, parameters, extra, message) -> None:
+    """Issue 8 cases 2, 3, 6, 7: refused before the run starts, one line on stderr, exit code 2."""
+    from fault_table import record
+
+    files = {'MALFORMED': 'sim_node:\n  ros__parameters: {rate: [\n',
+             'TYPO': 'sim_node:\n  ros__parameters:\n    watchdog_timout: 0.2\n'}
+    for key, text in files.items():
+        (tmp_path / key).write_text(text)
+    extra = [str(tmp_path / a) if a in files else a for a in extra]
+    if parameters and extra:
+        raise AssertionError('one kind of input per case')
+    sim = launch('sim_node', parameters, extra_args=extra)
+    assert sim.wait(timeout=30) == 2
+    errors = [line for line in sim.output().splitlines() if not line.startswith('[INFO]')]
+    assert errors == [f'sim_node: {errors[0].removeprefix("sim_node: ")}'] and message in errors[0], sim.output()
+    record('parameters', f'sim_node {" ".join(f"{k}:={v}" for k, v in parameters.items()) or " ".join(extra[1:])}'
+           .replace(str(tmp_path) + '/', ''), 1, 'exit 2, one line', '-', 'no run started')
+
+
+def test_integer_literals_are_accepted_for_float_parameters(launch, tmp_path) -> None:
+    log = tmp_path / 'run.npz'
+    sim = launch('sim_node', {'rate': 500, 'duration': 1, 'hold_positions': [0, 0, 0, 0, 1],
+                              'trajectory_log': str(log)})
+    assert sim.wait(timeout=30) == 0, sim.output()
+    with np.load(log) as data:
+        assert float(data['rate']) == 500.0 and len(data['t']) == 501  # 1 s at 500 Hz, plus t = 0
+
+
+@pytest.mark.faults
+def test_use_sim_time_is_refused_at_run_time_and_the_simulation_goes_on(launch, observer) -> None:
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    sim = launch('sim_node', {})
+    wait_for_states(observer, sim)
+    client = observer.node.create_client(SetParameters, '/sim_node/set_parameters')
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(SetParameters.Request(parameters=[Parameter('use_sim_time', value=True)
+                                                                 .to_parameter_msg()]))
+    assert observer.spin_until(future.done, 10.0)
+    result = future.result().results[0]
+    assert not result.successful and 'use_sim_time cannot be true' in result.reason
+    observer.states.clear()
+    observer.spin_for(1.0)
+    assert len(observer.states) > 500, 'states keep coming at about 1 kHz'
+    from fault_table import record
+    record('parameters', 'sim_node use_sim_time:=true at run time', 1, 'refused; states keep coming', '0', '-')
+
+
+@pytest.mark.faults
+def test_two_command_publishers_give_zero_torque_and_an_error(launch, observer) -> None:
+    """Issue 8 case 8: pd_node holding 1 rad plus a second publisher: the simulator refuses both (zero torque,
+    ERROR naming both); with one publisher left its commands apply again."""
+    from fault_table import record
+
+    sim = launch('sim_node', {'diagnostics_period': 0.1})
+    launch('pd_node', {'reference.position': 1.0, 'gravity_compensation': True})
+    wait_for_states(observer, sim, count=100)
+    assert observer.spin_until(lambda: any(s.effort[5] != 0.0 for s in observer.states[-50:]), 20.0)
+
+    def conflict_reports() -> list:
+        return [d for d in observer.diagnostics if d.level == b'\x02' and 'command publishers' in d.message]
+
+    second = observer.command_publisher()
+    deadline = time.monotonic() + 20.0
+    while not conflict_reports() and time.monotonic() < deadline:
+        second.publish(Float64MultiArray(data=[5.0]))
+        observer.spin_for(0.01)
+    assert conflict_reports(), observer.diagnostics[-3:]
+    values = {kv.key: kv.value for kv in conflict_reports()[0].values}
+    assert 'pd_node' in values['command_publishers'] and 'test_observer' in values['command_publishers']
+    reported_at = round(float(values['sim_time']) * 1e9)
+    observer.spin_for(0.5)
+    after = [s.effort[5] for s in observer.states if s.stamp_ns > reported_at]
+    assert len(after) > 200 and all(e == 0.0 for e in after), sorted(set(after))[:5]
+    observer.node.destroy_publisher(second)
+    observer.command_pub = None
+    observer.states.clear()
+    assert observer.spin_until(lambda: any(s.effort[5] != 0.0 for s in observer.states), 20.0), sim.output()
+    assert 'every command is refused' in sim.output() and 'its commands apply' in sim.output()
+    record('nodes', 'two controllers publishing commands to sim_node', 1,
+           'zero torque + ERROR while both; resumes with one', '-', 'effort 0 on every step after detection')

@@ -44,8 +44,7 @@ class Observer:
             m.clock.sec * 1_000_000_000 + m.clock.nanosec), STREAM_QOS)
         self.node.create_subscription(Float64MultiArray, COMMAND_TOPIC,
                                       lambda m: self.commands.append(list(m.data)), CONTROL_QOS)
-        self.command_pub = self.node.create_publisher(Float64MultiArray, COMMAND_TOPIC,
-                                                      CONTROL_QOS)
+        self.command_pub = None  # created by the first publish(): an idle one would count as a second controller
 
     def _on_state(self, msg: JointState) -> None:
         self.states.append(StateSample(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
@@ -70,8 +69,15 @@ class Observer:
             self.executor.spin_once(timeout_sec=0.01)
         return predicate()
 
+    def command_publisher(self, timeout: float = 10.0):
+        """The command publisher, created on first use and matched with a subscriber (within `timeout`)."""
+        if self.command_pub is None:
+            self.command_pub = self.node.create_publisher(Float64MultiArray, COMMAND_TOPIC, CONTROL_QOS)
+            self.spin_until(lambda: self.command_pub.get_subscription_count() > 0, timeout)
+        return self.command_pub
+
     def publish(self, data: list[float]) -> None:
-        self.command_pub.publish(Float64MultiArray(data=data))
+        self.command_publisher().publish(Float64MultiArray(data=data))
 
     def latest_diagnostic_values(self) -> dict[str, str]:
         return {kv.key: kv.value for kv in self.diagnostics[-1].values} if self.diagnostics else {}

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import difflib
 import math
-from collections.abc import Callable, Sequence
+import os
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+import yaml
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -69,6 +73,89 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return descriptor
 
 
+def _float_override(node: Node, spec: ParamSpec) -> None:
+    """Let an integer literal stand for a float parameter (`-p rate:=500` means 500.0), as YAML users expect."""
+    overrides = node._parameter_overrides  # rclpy keeps the -p / --params-file values here until declared
+    override = overrides.get(spec.name)
+    if override is None or isinstance(spec.default, bool):
+        return
+    if isinstance(spec.default, float) and override.type_ == Parameter.Type.INTEGER:
+        overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE, float(override.value))
+    elif (isinstance(spec.default, list | tuple) and spec.default and isinstance(spec.default[0], float)
+          and override.type_ == Parameter.Type.INTEGER_ARRAY):
+        overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in override.value])
+
+
+def unknown_parameters(nodes: Iterable[Node]) -> list[str]:
+    """One line per start-up override that no node declares (a typo would otherwise be ignored silently),
+    with the closest declared name. In a process of several nodes (irb_compose) a name counts as known when any
+    of them declares it: rclpy hands a global `-p name:=value` to every node."""
+    nodes = list(nodes)
+    declared = sorted({name for node in nodes for name in node._parameters})
+    problems = []
+    for node in nodes:
+        for name in node._parameter_overrides:
+            if name in declared:
+                continue
+            close = difflib.get_close_matches(name, declared, n=1, cutoff=0.6)
+            hint = f' (did you mean {close[0]}?)' if close else ' (--help lists the parameters)'
+            problem = f'unknown parameter {name}{hint}'
+            if problem not in problems:
+                problems.append(problem)
+    return problems
+
+
+def check_params_files(args: Sequence[str]) -> None:
+    """ValueError in one line when a --params-file is missing, unreadable or not a YAML mapping (rcl would
+    raise a multi-line RCLError)."""
+    for i, arg in enumerate(args):
+        if arg != '--params-file':
+            continue
+        if i + 1 >= len(args):
+            raise ValueError('--params-file needs a file name')
+        path = Path(args[i + 1])
+        try:
+            data = yaml.safe_load(path.read_text())
+        except OSError as error:
+            raise ValueError(f'params file {path}: {error.strerror}') from None
+        except yaml.YAMLError as error:
+            mark = getattr(error, 'problem_mark', None)
+            where = f' at line {mark.line + 1}' if mark is not None else ''
+            raise ValueError(f'params file {path}: not valid YAML{where} ({getattr(error, "problem", error)})'
+                             ) from None
+        if not isinstance(data, dict) or not all(isinstance(v, dict) and 'ros__parameters' in v
+                                                 for v in data.values()):
+            raise ValueError(f'params file {path}: expected sections `NODE: {{ros__parameters: {{...}}}}`')
+
+
+def check_writable_file(path: str, name: str) -> None:
+    """ValueError in one line unless `path` ('' = off) can be created: its directory exists and is writable."""
+    if not path:
+        return
+    target = Path(path).expanduser()
+    folder = target.parent
+    if target.is_dir():
+        raise ValueError(f'{name} = {path!r} is a directory, not a file')
+    if not folder.is_dir():
+        raise ValueError(f'{name} = {path!r}: directory {str(folder)!r} does not exist')
+    if not os.access(folder, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+        raise ValueError(f'{name} = {path!r} is not writable')
+
+
+def refuse_sim_time(node: Node, reason: str) -> None:
+    """For a node that is itself the clock (it publishes /clock): use_sim_time true would freeze its own timers.
+    Refused at start-up (ValueError) and at run time (the set_parameters answer gives `reason`)."""
+    if node.get_parameter('use_sim_time').value:
+        raise ValueError(f'use_sim_time cannot be true: {reason}')
+
+    def validate(changes: list[Parameter]) -> SetParametersResult:
+        if any(change.name == 'use_sim_time' and change.value for change in changes):
+            return SetParametersResult(successful=False, reason=f'use_sim_time cannot be true: {reason}')
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(validate)  # runs before rclpy's TimeSource callback (added earlier)
+
+
 def declare_parameters(node: Node, specs: Sequence[ParamSpec],
                        on_change: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Declare every spec on `node`, check the start-up values, and return them by name.
@@ -79,6 +166,7 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
     by_name = {spec.name: spec for spec in specs}
     values: dict[str, Any] = {}
     for spec in specs:
+        _float_override(node, spec)
         try:
             value = node.declare_parameter(spec.name, spec.default, _descriptor(spec)).value
         except Exception as error:  # rclpy raises several exception types for an out-of-range override

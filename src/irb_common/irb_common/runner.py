@@ -7,12 +7,13 @@ import sys
 from collections.abc import Callable, Sequence
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from irb_common.parameters import ParamSpec, format_help
+from irb_common.parameters import ParamSpec, check_params_files, format_help, unknown_parameters
 
 
 class StoppableNode(Node):
@@ -48,20 +49,32 @@ def spin_nodes(factories: Sequence[Callable[[], StoppableNode]], executable: str
 
     The EventsExecutor is driven by spin_once: its spin() does not return on shutdown in this rclpy, and
     spin_until_future_complete leaks (shared notes). SIGINT/SIGTERM only set a flag, so `close()` still runs
-    with a valid context (a controller's final zero command must reach the wire). Start-up errors (bad
-    parameters) print one line and return 2.
+    with a valid context (a controller's final zero command must reach the wire). Start-up errors (a missing
+    or malformed params file, unknown or out-of-range parameters) print one line and return 2.
     """
     stop_requested: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: stop_requested.append(signum))
-    rclpy.init(args=list(args), signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        check_params_files(args)
+        rclpy.init(args=list(args), signal_handler_options=SignalHandlerOptions.NO)
+    except (ValueError, RCLError) as error:
+        message = str(error).split(', at /')[0]  # rcl appends source locations
+        sys.stderr.write(f'{executable}: {message}\n')
+        return 2
     nodes: list[StoppableNode] = []
     try:
         try:
             for factory in factories:
                 nodes.append(factory())
-        except ValueError as error:  # bad parameters: one line, exit code 2
+            unknown = unknown_parameters(nodes)
+            if unknown:
+                raise ValueError('; '.join(unknown))
+        except ValueError as error:  # bad parameters: one line, exit code 2; the nodes never ran: no close()
             sys.stderr.write(f'{executable}: {error}\n')
+            for node in nodes:
+                node.destroy_node()
+            nodes.clear()
             return 2
         executor = EventsExecutor()
         for node in nodes:

@@ -70,7 +70,8 @@ class ExcitationNode(StoppableNode):
         self.start_requested = p['autostart']
         self.start_stamp: int | None = None  # ns of the state at which the excitation began
         self.reference_pub = self.create_publisher(JointTrajectory, '/excitation/reference', REFERENCE_QOS)
-        self.command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STREAM_QOS)
+        # A command publisher only when this node is the controller: the simulator refuses two (issue 8 case 8).
+        self.command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STREAM_QOS) if self.law else None
         self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
@@ -120,7 +121,7 @@ class ExcitationNode(StoppableNode):
             self.trajectory.header.stamp = msg.header.stamp
             self.trajectory.points = [self.point]
             self.reference_pub.publish(self.trajectory)
-        if self.law is not None:
+        if self.command_pub is not None:
             self.command.data = [self.law.torque(q, qd, reference[0], reference[1])]
             self.command_pub.publish(self.command)
 
@@ -132,7 +133,7 @@ class ExcitationNode(StoppableNode):
         self.get_logger().info(f'published the whole reference: {len(times)} points over {self.duration:g} s')
 
     def close(self) -> None:
-        if self.law is not None:
+        if self.command_pub is not None:
             send_final_zero(self.command_pub)
 
 

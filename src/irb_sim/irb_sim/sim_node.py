@@ -20,7 +20,7 @@ from std_msgs.msg import Float64MultiArray
 
 from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
 from irb_common.effort import COMMAND_TOPIC, is_unsolicited
-from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.parameters import ParamSpec, check_writable_file, declare_parameters, refuse_sim_time
 from irb_common.qos import STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_model import (
@@ -41,6 +41,7 @@ from irb_sim.commands import CommandRejectedError, parse_effort_command
 
 STATE_TOPIC = '/joint_states'
 SIMULATED_JOINTS = ('joint_6',)
+COMMAND_PUBLISHERS_PERIOD = 0.05  # s of wall time between checks of who publishes commands
 MAX_CATCHUP_TIME = 0.5  # s: pauses up to this long are caught up (a burst of steps); longer ones skip ahead (overrun)
 
 SUMMARY = """\
@@ -61,7 +62,10 @@ Timing (parameter mode):
 
 Commands: a command with the wrong number of elements or a NaN/inf element is rejected (throttled warning,
 counted in diagnostics) and the previous valid command stays in force; the watchdog applies zero torque once
-the last valid command is older than watchdog_timeout s of simulated time. Efforts saturate at +-effort_limit."""
+the last valid command is older than watchdog_timeout s of simulated time. Efforts saturate at +-effort_limit.
+Two controllers: while more than one node publishes on the command topic (checked every 0.05 s in the ROS
+graph), every command is refused and the torque is zero (ERROR diagnostic naming the publishers); when one
+publisher is left, its commands apply again."""
 
 
 def parameter_specs(theta: Joint6Params) -> list[ParamSpec]:
@@ -134,6 +138,7 @@ class SimNode(StoppableNode):
 
     def __init__(self) -> None:
         super().__init__('sim_node')
+        refuse_sim_time(self, 'sim_node is the clock (it publishes /clock every step) and cannot wait for it')
         model_spec = next(s for s in _help_specs() if s.name == 'model_file')
         model_file = declare_parameters(self, [model_spec])['model_file']
         theta = load_joint6_params(model_file or None)
@@ -150,6 +155,7 @@ class SimNode(StoppableNode):
         self.handshake_period: float = p['handshake_period']
         self.handshake_settle: float = p['handshake_settle']
         self.stall_timeout: float = p['lockstep_stall_timeout']
+        check_writable_file(p['trajectory_log'], 'trajectory_log')  # checked now, not after the whole run
         self.log_path = Path(p['trajectory_log']) if p['trajectory_log'] else None
         stribeck = p['stribeck.static_level']
         config = Joint6SimConfig(
@@ -193,6 +199,8 @@ class SimNode(StoppableNode):
         self.overruns = 0
         self.stalls = 0
         self.error = ''
+        self.command_publishers: list[str] = []
+        self.conflict_steps = 0
         self.log: list[tuple[float, ...]] = []
         self.wall_start = time.monotonic()
         self._diag_window = (0, 0, 0, 0)  # steps, rejects, watchdog steps, saturated steps at the last report
@@ -208,6 +216,7 @@ class SimNode(StoppableNode):
             self.next_hello = 0.0
             self.create_timer(min(0.02, self.handshake_period), self._on_lockstep_tick)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
+        self.create_timer(COMMAND_PUBLISHERS_PERIOD, self._check_command_publishers)
         self.last_measurement = self.sim.measure()
         self._publish_state()
         self._log_step()
@@ -253,8 +262,24 @@ class SimNode(StoppableNode):
         else:  # running: any command answers the last published state
             self._step_and_publish()
 
+    def _check_command_publishers(self) -> None:
+        """Two controllers on one joint fight each other: refuse all commands while more than one publishes."""
+        names = sorted(f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+                       for info in self.get_publishers_info_by_topic(COMMAND_TOPIC))
+        if (len(names) > 1) != (len(self.command_publishers) > 1):
+            if len(names) > 1:
+                self.get_logger().error(f'{len(names)} publishers on {COMMAND_TOPIC} ({", ".join(names)}): every '
+                                        'command is refused and the torque is zero until one is left')
+            else:
+                self.get_logger().warn(f'one publisher on {COMMAND_TOPIC} again ({", ".join(names) or "none"}): '
+                                       'its commands apply')
+        self.command_publishers = names
+
     def _torque(self) -> float:
-        """The last valid command while it is fresh, else zero (the watchdog)."""
+        """The last valid command while it is fresh, else zero (the watchdog, or two controllers at once)."""
+        if len(self.command_publishers) > 1:
+            self.conflict_steps += 1
+            return 0.0
         if self.command is not None and self.sim.time - self.command_time <= self.watchdog_timeout:
             return self.command
         self.watchdog_steps += 1
@@ -372,13 +397,18 @@ class SimNode(StoppableNode):
             problems.append(f'payload {grasp.phase}' + (f' at t = {grasp.lost_after_steps * self.sim.dt:.3f} s'
                                                         if grasp.phase == LOST else ''))
         lost = grasp is not None and grasp.phase == LOST
-        level = ERROR if self.error or lost else (WARN if problems else OK)
+        conflict = len(self.command_publishers) > 1
+        if conflict:
+            problems.append(f'{len(self.command_publishers)} command publishers '
+                            f'({", ".join(self.command_publishers)}): all refused, zero torque')
+        level = ERROR if self.error or lost or conflict else (WARN if problems else OK)
         values = {
             'mode': self.mode, 'phase': self.phase, 'payload': self.payload, 'sim_time': f'{self.sim.time:.6f}',
             'steps': str(steps), 'real_time_factor': f'{self.sim.time / wall:.3f}' if wall > 0 else '0',
             'commands_received': str(self.commands_received), 'commands_rejected': str(rejects),
             'watchdog_steps': str(watchdog), 'saturated_steps': str(saturated), 'overruns': str(self.overruns),
-            'lockstep_stalls': str(self.stalls), 'position': f'{self.sim.position:.6f}',
+            'lockstep_stalls': str(self.stalls), 'command_publishers': ', '.join(self.command_publishers),
+            'conflict_steps': str(self.conflict_steps), 'position': f'{self.sim.position:.6f}',
             'velocity': f'{self.sim.velocity:.6f}', 'effort': f'{self.sim.applied_effort:.6f}',
             'grasp': grasp.phase if grasp is not None else 'rigid',
             'grasp_slip': f'{grasp.slip:.6f}' if grasp is not None else '0',
@@ -390,9 +420,12 @@ class SimNode(StoppableNode):
         """Write the trajectory log; report the run."""
         if self.log_path is not None:
             data = np.array(self.log, dtype=float).reshape(-1, 8)
-            np.savez(self.log_path, t=data[:, 0], q=data[:, 1], qd=data[:, 2], q_measured=data[:, 3],
-                     qd_measured=data[:, 4], effort=data[:, 5], slip=data[:, 6], payload_lost=data[:, 7] > 0.5,
-                     rate=self.rate, mode=self.mode, payload=self.payload)
+            try:
+                np.savez(self.log_path, t=data[:, 0], q=data[:, 1], qd=data[:, 2], q_measured=data[:, 3],
+                         qd_measured=data[:, 4], effort=data[:, 5], slip=data[:, 6], payload_lost=data[:, 7] > 0.5,
+                         rate=self.rate, mode=self.mode, payload=self.payload)
+            except OSError as error:  # e.g. the disk filled up during the run: say so, never a traceback
+                self.get_logger().error(f'trajectory_log {self.log_path} not written: {error.strerror or error}')
         now = time.monotonic()
         started, first_step = self.run_start or (now, self.sim.steps)
         run_wall = now - started
