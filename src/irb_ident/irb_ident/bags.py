@@ -68,6 +68,7 @@ from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import Connection as RosbagsConnection
 from rosbags.rosbag2 import ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.rosbag2.metadata import parse_qos
+from rosbags.rosbag2.storage_mcap import write_channel, write_schema
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, TypesysError, get_typestore
 from zstandard import ZstdError
@@ -400,15 +401,21 @@ def _undecodable(datas: Sequence[bytes], msgtype: str) -> list[tuple[int, str]]:
 _CHUNK_CRC_OFFSET = 1 + 8 + 3 * 8  # in a chunk record: opcode, length, start/end time, size, then the uint32 CRC
 
 
-def _write_chunk_crcs(storage: Any) -> None:
-    """Make rosbags' McapWriter `storage` fill in each chunk's CRC (it writes 0, "not computed").
+def _harden_chunks(storage: Any) -> Callable[[], bool]:
+    """Make rosbags' McapWriter `storage` write chunks that can be read on their own.
 
-    Its close_chunk() writes the chunk record from the chunk's in-memory records and starts a new chunk; the
-    CRC-32 of those records is computed first and written into the record's header afterwards.
+    Its close_chunk() writes the chunk record from the chunk's in-memory records and starts a new chunk. Here
+    the CRC-32 of those records is computed first and written into the record's header afterwards (rosbags
+    writes 0, "not computed"), and the new chunk begins with every schema and channel so far (rosbags writes
+    them once, into the chunk open when a topic is added: a damaged first chunk, in a file without its
+    summary, would leave every later message without its topic and type; they cost ~2 kB a chunk). Returns a
+    test for "the open chunk holds only those repeats" (close() then drops it instead of writing it).
     """
     close_chunk = storage.close_chunk
+    repeats_end = -1
 
-    def close_chunk_with_crc() -> None:
+    def close_chunk_hardened() -> None:
+        nonlocal repeats_end
         with storage.chunk.bio.getbuffer() as records:
             crc = zlib.crc32(records)
         start = storage.bio.tell()
@@ -417,14 +424,21 @@ def _write_chunk_crcs(storage: Any) -> None:
         storage.bio.seek(start + _CHUNK_CRC_OFFSET)
         storage.bio.write(struct.pack('<I', crc))
         storage.bio.seek(end)
+        for schema in storage.schemas:
+            write_schema(storage.chunk.bio, schema)
+        for channel in storage.channels:
+            write_channel(storage.chunk.bio, channel, storage.schemas)
+        repeats_end = storage.chunk.bio.tell()
 
-    storage.close_chunk = close_chunk_with_crc
+    storage.close_chunk = close_chunk_hardened
+    return lambda: not storage.chunk.msgs and storage.chunk.bio.tell() == repeats_end
 
 
 class BagWriter:
     """A new rosbag2 bag directory (metadata.yaml version 9, one MCAP file); a context manager.
 
-    Every chunk carries the CRC-32 of its records, so readers detect a damaged chunk.
+    Every chunk carries the CRC-32 of its records, so readers detect a damaged chunk, and the schemas and
+    channels, so each intact chunk can be recovered on its own.
 
     With `flush_period` (s) the open chunk is closed and the file flushed to the OS at least that often while
     messages are written (and whenever `flush()` is called), so kill -9 loses at most that much; None keeps
@@ -439,6 +453,7 @@ class BagWriter:
         self._connections: dict[str, RosbagsConnection] = {}
         self._writer: Writer | None = None
         self._next_flush = math.inf
+        self._only_repeats: Callable[[], bool] = lambda: False
 
     @property
     def is_open(self) -> bool:
@@ -457,11 +472,11 @@ class BagWriter:
         except (WriterError, OSError) as error:
             raise BagError(f'{self.path}: cannot create the bag: {error}') from None
         storage = writer.storage
-        if not all(hasattr(storage, name) for name in ('chunk', 'close_chunk', 'bio')):
+        if not all(hasattr(storage, name) for name in ('chunk', 'close_chunk', 'bio', 'schemas', 'channels')):
             writer.abort()
-            raise BagError('this rosbags version has no McapWriter.close_chunk: crash-safe flushing needs '
-                           'rosbags 0.11 (see constraints.txt)')
-        _write_chunk_crcs(storage)
+            raise BagError('this rosbags version has no McapWriter.close_chunk: crash-safe flushing and chunk '
+                           'CRCs need rosbags 0.11 (see constraints.txt)')
+        self._only_repeats = _harden_chunks(storage)
         storage.bio.flush()  # the MCAP header is on disk from the start
         self._writer = writer
         self._schedule_flush()
@@ -511,6 +526,8 @@ class BagWriter:
         writer, self._writer = self._writer, None
         if writer is None:
             return
+        if self._only_repeats():  # no message since the last chunk: no chunk of repeated definitions alone
+            writer.storage.chunk.bio = BytesIO()
         try:
             writer.close()
         except (WriterError, OSError) as error:
