@@ -571,8 +571,9 @@ def test_overwritten_bytes_are_detected_and_recover_keeps_only_intact_messages(t
     assert 0 < len(hit) < len(chunks)
     assert len(recovered) >= len(original) - per_chunk * len(hit), 'at most the damaged chunks are lost'
     dropped = next(line for line in out.splitlines() if line.startswith('dropped'))
-    counted = int(dropped.split()[1])
+    counted = int(dropped.split()[2])  # 'dropped about N messages'
     assert 0 < counted <= len(original) - len(recovered) and JOINT_STATES in dropped, dropped
+    assert f'kept {len(recovered)} of the {len(original)} messages metadata.yaml lists' in out, out
     assert out.count('a chunk that fails its CRC check') >= 1, out
 
 

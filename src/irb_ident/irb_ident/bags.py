@@ -1131,7 +1131,7 @@ def format_bag_info(info: dict[str, Any]) -> str:
     unchecked = info['unchecked_chunks']
     lines = [f'bag:       {info["path"]}',
              f'storage:   {info["storage"]} (rosbag2 version {info["version"]}), {len(info["files"])} file(s), '
-             f'{info["size_bytes"] / 1e6:.1f} MB, {info["chunks"]} chunks'
+             f'{info["size_bytes"] / 1e6:.1f} MB, {info["chunks"]} chunk{"s" * (info["chunks"] != 1)}'
              + (f' ({unchecked} without a CRC: checked by decoding only)' if unchecked else ', each CRC-checked'),
              f'duration:  {duration:.3f} s (log time {info["start_ns"] / _NS:.6f} .. {info["end_ns"] / _NS:.6f} s'
              f'{_wall_date(info["start_ns"])})',
@@ -1155,23 +1155,30 @@ def format_bag_info(info: dict[str, Any]) -> str:
 @dataclass(frozen=True)
 class Recovery:
     """What recover_bag did: the bag it wrote, the messages kept and dropped per topic, and each problem in
-    the source as one line (where, what, what was lost). `dropped` counts the messages of damaged chunks that
-    could still be counted (by topic; 'unknown' for a damaged channel id) and those that do not decode;
-    `uncounted` is the number of damaged places (a record cut short, damaged framing) whose messages could
-    not be counted at all."""
+    the source as one line (where, what, what was lost). `dropped` counts what could be counted in the damaged
+    data (messages of a chunk that fails its CRC, by topic, 'unknown' for a damaged channel id; an estimate,
+    as the damage can hide records) and the messages that do not decode; `uncounted` is the number of damaged
+    places (a record cut short, damaged framing) whose messages could not be counted at all. `listed` is what
+    the source's metadata.yaml says it held, when it has one: then the loss is exact."""
 
     path: Path
     kept: dict[str, int]
     dropped: dict[str, int]
     problems: tuple[str, ...]
     uncounted: int = 0
+    listed: dict[str, int] | None = None
 
     def summary(self) -> str:
         """The recovery in words: kept, dropped, one line per problem."""
-        lines = [f'kept {sum(self.kept.values())} messages ('
-                 + ', '.join(f'{topic} {count}' for topic, count in self.kept.items()) + ')']
+        if self.listed is None:
+            lines = [f'kept {sum(self.kept.values())} messages ('
+                     + ', '.join(f'{topic} {count}' for topic, count in self.kept.items()) + ')']
+        else:
+            lines = [f'kept {sum(self.kept.values())} of the {sum(self.listed.values())} messages metadata.yaml '
+                     'lists (' + ', '.join(f'{topic} {self.kept.get(topic, 0)} of {count}'
+                                           for topic, count in self.listed.items()) + ')']
         if self.dropped:
-            lines.append(f'dropped {sum(self.dropped.values())} messages that were damaged or undecodable ('
+            lines.append(f'dropped about {sum(self.dropped.values())} messages that were damaged or undecodable ('
                          + ', '.join(f'{topic} {count}' for topic, count in self.dropped.items()) + ')'
                          + (f', and those of {self.uncounted} damaged places that cannot be counted'
                             if self.uncounted else ''))
@@ -1262,13 +1269,23 @@ class _Salvage:
             described = scan.topic_of(channel_id)
             lost[described[0] if described else 'unknown'] += count
         self.dropped.update(lost)
-        return f'{where}: lost ' + ', '.join(f'{topic} {count}' for topic, count in sorted(lost.items()))
+        return f'{where}: lost about ' + ', '.join(f'{topic} {count}' for topic, count in sorted(lost.items()))
 
-    def result(self, path: Path) -> Recovery:
+    def result(self, path: Path, listed: dict[str, int] | None) -> Recovery:
         for topic, (count, problem) in self.undecodable.items():
             self.problems.append(f'{topic}: {count} messages do not decode (the first: {problem})')
         return Recovery(path, {topic: tally.count for topic, tally in sorted(self.kept.items())},
-                        dict(sorted(self.dropped.items())), tuple(self.problems), self.uncounted)
+                        dict(sorted(self.dropped.items())), tuple(self.problems), self.uncounted, listed)
+
+
+def _listed_counts(directory: Path) -> dict[str, int] | None:
+    """The message count per topic that a bag's metadata.yaml lists; None without a readable one."""
+    try:
+        metadata = yaml.safe_load((directory / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        return {str(entry['topic_metadata']['name']): int(entry['message_count'])
+                for entry in sorted(metadata['topics_with_message_count'], key=lambda e: e['topic_metadata']['name'])}
+    except (*_READ_ERRORS, AttributeError):
+        return None
 
 
 def _verify_recovered(target: Path, kept: dict[str, _TopicTally]) -> None:
@@ -1319,7 +1336,7 @@ def recover_bag(path: str | Path, out: str | Path | None = None) -> Recovery:
                 salvage.copy(file)
             except OSError as error:
                 raise BagError(f'{file}: cannot read: {error.strerror or error}') from None
-        recovery = salvage.result(target)
+        recovery = salvage.result(target, _listed_counts(directory))
         if not sum(recovery.kept.values()):
             found = '; '.join(recovery.problems) or 'no MCAP chunk in the file'
             raise BagError(f'{directory}: nothing intact to recover ({found})')
