@@ -19,9 +19,14 @@ TEST_DOMAIN_IDS = range(1, 90)
 _LOCK_DIR = Path(os.environ.get('TMPDIR', '/tmp'))
 
 
+_DOMAINS_TAKEN = [0]  # how many ids this pytest process has taken: consecutive tests never share one, so a
+# participant a failed test left behind (e.g. with transient-local samples) cannot reach the next test
+
+
 @pytest.fixture
 def domain_id() -> Iterator[int]:
-    start = os.getpid() % len(TEST_DOMAIN_IDS)
+    _DOMAINS_TAKEN[0] += 1
+    start = (os.getpid() + 7 * _DOMAINS_TAKEN[0]) % len(TEST_DOMAIN_IDS)
     for offset in range(len(TEST_DOMAIN_IDS)):
         candidate = TEST_DOMAIN_IDS[(start + offset) % len(TEST_DOMAIN_IDS)]
         handle = open(_LOCK_DIR / f'irb-ros-domain-{candidate}.lock', 'w')  # noqa: SIM115 - held for the test

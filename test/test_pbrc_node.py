@@ -100,7 +100,7 @@ def test_safety_rejections_stale_inputs_ranges_and_shutdown(launch, ros_context)
         count = len(observer.commands)
         observer.spin_for(0.6)  # no states: after state_timeout = 0.2 s the watchdog sends zero
         assert len(observer.commands) > count and observer.commands[-1] == [0.0]
-        send_state(0.1, 7.0, 43)  # above velocity_limit (6 rad/s)
+        send_state(0.1, 1e300, 43)  # above velocity_limit (6 rad/s), and absurd: the message stays short
         assert observer.spin_until(lambda: observer.commands[-1] == [0.0], 2.0)
 
         client = node.create_client(SetParameters, '/pbrc_node/set_parameters')
@@ -117,7 +117,38 @@ def test_safety_rejections_stale_inputs_ranges_and_shutdown(launch, ros_context)
         assert observer.commands[-1] == [0.0], 'explicit zero command at shutdown'
         text = controller.output()
         assert 'rejected reference point with wrong sizes' in text  # (the NaN one falls in the 1 s log throttle)
+        assert '|q dot| = 1e+300 rad/s above velocity_limit 6' in text, text
         assert 'Traceback' not in text
     finally:
         observer.close()
     time.sleep(0.1)
+
+
+def test_a_long_reference_goes_out_in_windows_on_one_time_grid(launch, ros_context) -> None:
+    """duration 3600 s: no 360k-point message (3.6 s of blocking); windows of `horizon` s whose points keep
+    the grid times j point_period, so sampling equals that of one message."""
+    horizon, period, omega = 2.0, 0.01, 0.5
+    reference = launch('reference_node', {'duration': 3600.0, 'horizon': horizon, 'point_period': period,
+                                          'omega': omega, 'limits.enabled': False})
+    observer = Observer(ros_context)
+    windows: list[JointTrajectory] = []
+    observer.node.create_subscription(JointTrajectory, REFERENCE_TOPIC, windows.append, REFERENCE_QOS)
+    states = observer.node.create_publisher(JointState, '/joint_states', STREAM_QOS)
+    try:
+        # > 1: the observer's own /joint_states subscription counts too
+        assert observer.spin_until(lambda: states.get_subscription_count() > 1, 20.0), reference.output()
+        for k, stamp in enumerate((0.0, 0.5, 1.0, 1.999, 2.0)):  # windows are due at 0, 1.0, 2.0 s
+            states.publish(_state(0.0, 0.0, 7_000_000_000 + round(stamp * 1e9)))
+            assert observer.spin_until(lambda k=k: len(windows) >= {0: 1, 1: 1, 2: 2, 3: 2, 4: 3}[k], 5.0)
+        observer.spin_for(0.3)
+        assert len(windows) == 3, 'one window per horizon/2, none early'
+        for k, window in enumerate(windows):
+            assert (window.header.stamp.sec, window.header.stamp.nanosec) == (7, 0)
+            times = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in window.points])
+            first, last = max(0.0, k * horizon / 2 - horizon / 4), k * horizon / 2 + horizon
+            assert times[0] == pytest.approx(first, abs=1e-9) and times[-1] == pytest.approx(last, abs=1e-9)
+            assert np.allclose(np.diff(times), period, atol=1e-9)
+            positions = np.array([p.positions[0] for p in window.points])
+            assert np.allclose(positions, (math.pi / 2) * np.sin(omega * times), atol=1e-12)
+    finally:
+        observer.close()

@@ -170,7 +170,7 @@ class PbrcNode(StoppableNode):
         self.last_state_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         p = self.p
         if abs(qd) > p['velocity_limit']:
-            return self._fail(f'|q dot| = {abs(qd):.3f} rad/s above velocity_limit {p["velocity_limit"]:g}')
+            return self._fail(f'|q dot| = {abs(qd):.4g} rad/s above velocity_limit {p["velocity_limit"]:g}')
         reference = self.reference
         if reference is None:
             return self._fail('no reference yet')

@@ -28,6 +28,12 @@ accelerations of `joint`, a point every point_period s over `duration` s) on
 /joint_states message after start-up or ~/start (std_srvs/Trigger). pbrc_node follows it (its default
 reference_topic).
 
+Long references go out in windows of at most `horizon` s (so a 1 h reference never blocks this node or
+pbrc_node for seconds): window k holds the grid points from k horizon/2 - horizon/4 to k horizon/2 + horizon
+(relative to the start; header.stamp is the start for every window, so the points keep their times) and is
+published when a state reaches k horizon/2. A new trajectory replaces the old one in pbrc_node, whose sampling
+is then identical to that of one long message.
+
 Trajectories: 'sine' offset + amplitude sin(omega t) (thesis eq. 4.1, Table 4.2: amplitude pi/2, omega 0.1, 0.5,
 1.5, 2.3 rad/s); 'point_to_point' minimum-jerk moves through `waypoints` (move_time s each, dwell s at each
 waypoint, cyclic); 'hold' stays at offset.
@@ -51,6 +57,8 @@ SPECS = [
     ParamSpec('dwell', 0.5, "rest at each waypoint of 'point_to_point'", 's', 0.0, 1e4),
     ParamSpec('duration', 60.0, 'length of the published trajectory', 's', 1e-2, 1e5),
     ParamSpec('point_period', 0.01, 'spacing of the trajectory points', 's', 1e-4, 1.0),
+    ParamSpec('horizon', 60.0, 'longest stretch one message covers; longer references go out in windows', 's',
+              1.0, 1e5),
     ParamSpec('autostart', True, 'start at the first state; false = wait for ~/start'),
     ParamSpec('limits.enabled', True, 'slow the trajectory down to the limits below'),
     ParamSpec('limits.velocity', 5.0, 'joint speed limit', 'rad/s', 1e-3, 100.0),
@@ -91,6 +99,9 @@ class ReferenceNode(StoppableNode):
         super().__init__('reference_node')
         p = declare_parameters(self, SPECS)
         self.joint, self.duration, self.point_period = p['joint'], p['duration'], p['point_period']
+        self.horizon = p['horizon']
+        self.start_stamp = None  # header stamp (builtin_interfaces/Time) of the first state, when started
+        self.next_window = 0  # index k of the window published next
         self.reference, self.scaling = limit_reference(make_reference(p), p)
         self.describe = p['trajectory'] + (f' a={p["amplitude"]:g} rad omega={p["omega"]:g} rad/s'
                                            if p['trajectory'] == 'sine' else '')
@@ -113,14 +124,27 @@ class ReferenceNode(StoppableNode):
         return response
 
     def _on_state(self, msg: JointState) -> None:
-        if not self.start_requested or self.started:
+        if self.start_requested and not self.started:
+            self.started, self.start_stamp, self.next_window = True, msg.header.stamp, 0
+        if not self.started or self.next_window < 0:
             return
-        self.started = True
-        times = np.arange(0.0, self.duration + 0.5 * self.point_period, self.point_period)
-        self.publisher.publish(trajectory_message(self.joint, msg.header.stamp, times,
+        elapsed = (msg.header.stamp.sec - self.start_stamp.sec) + 1e-9 * (msg.header.stamp.nanosec
+                                                                          - self.start_stamp.nanosec)
+        if elapsed + 1e-9 >= self.next_window * self.horizon / 2:
+            self._publish_window(self.next_window)
+
+    def _publish_window(self, k: int) -> None:
+        """Window k of the reference (all of it when duration <= horizon), on the grid j point_period."""
+        steps = round(self.duration / self.point_period)
+        first = max(0, math.floor((k * self.horizon / 2 - self.horizon / 4) / self.point_period))
+        last = min(steps, math.ceil((k * self.horizon / 2 + self.horizon) / self.point_period))
+        times = np.arange(first, last + 1) * self.point_period
+        self.publisher.publish(trajectory_message(self.joint, self.start_stamp, times,
                                                   *self.reference.sample(times)))
-        start = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-        self.get_logger().info(f'published {len(times)} points over {self.duration:g} s from t = {start:.3f} s')
+        self.next_window = -1 if last >= steps else k + 1
+        start = self.start_stamp.sec + 1e-9 * self.start_stamp.nanosec
+        self.get_logger().info(f'published {len(times)} points over {times[0]:g}..{times[-1]:g} s of '
+                               f'{self.duration:g} s from t = {start:.3f} s')
 
     def _publish_diagnostics(self) -> None:
         values = {'trajectory': self.describe, 'time_scale': f'{self.scaling.factor:.6f}',

@@ -265,6 +265,7 @@ class SimNode(StoppableNode):
     def _check_command_publishers(self) -> None:
         """Two controllers on one joint fight each other: refuse all commands while more than one publishes."""
         names = sorted(f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+                       if not info.node_name.startswith('_NODE_NAME_UNKNOWN') else 'a node not discovered yet'
                        for info in self.get_publishers_info_by_topic(COMMAND_TOPIC))
         if (len(names) > 1) != (len(self.command_publishers) > 1):
             if len(names) > 1:
@@ -408,8 +409,8 @@ class SimNode(StoppableNode):
             'commands_received': str(self.commands_received), 'commands_rejected': str(rejects),
             'watchdog_steps': str(watchdog), 'saturated_steps': str(saturated), 'overruns': str(self.overruns),
             'lockstep_stalls': str(self.stalls), 'command_publishers': ', '.join(self.command_publishers),
-            'conflict_steps': str(self.conflict_steps), 'position': f'{self.sim.position:.6f}',
-            'velocity': f'{self.sim.velocity:.6f}', 'effort': f'{self.sim.applied_effort:.6f}',
+            'conflict_steps': str(self.conflict_steps), 'position': f'{self.sim.position:.9g}',
+            'velocity': f'{self.sim.velocity:.9g}', 'effort': f'{self.sim.applied_effort:.9g}',
             'grasp': grasp.phase if grasp is not None else 'rigid',
             'grasp_slip': f'{grasp.slip:.6f}' if grasp is not None else '0',
             'grasp_load': f'{grasp.load:.3f}' if grasp is not None else '0'}
