@@ -1260,6 +1260,8 @@ class _Salvage:
                       'a record with a damaged length (it runs past the end of the file)')
         else:
             reason = damage.reason
+        if not scan.size:
+            return reason
         where = f'bytes {offset}-{(scan.size if resume is None else resume) - 1}: {reason}'
         if damage.lost is None:
             self.uncounted += 1
