@@ -215,3 +215,29 @@ def test_a_command_flood_does_not_stop_the_simulator(launch, observer) -> None:
     assert np.all(np.diff(stamps) == 1_000_000), 'no state lost during the flood'
     record('nodes', f'command flood: 20000 commands in {flood:.2f} s', 20_000,
            f'simulated {simulated:.2f} s in {wall:.2f} s wall; no state lost', '0 states', '>= wall - 0.6 s')
+
+
+NODES = ('sim_node', 'pd_node', 'pbrc_node', 'reference_node', 'excitation_node', 'recorder_node', 'ident_node')
+
+
+def test_every_node_refuses_unknown_parameters_and_bad_params_files(launch, tmp_path) -> None:
+    """Issue 8 cases 6 and 7 on every node: a typo from -p or from the node's params-file section, a missing
+    and a malformed params file: one line on stderr, exit code 2, nothing started."""
+    malformed = tmp_path / 'malformed.yaml'
+    malformed.write_text('node: {ros__parameters: [\n')
+    cases = []
+    for name in NODES:
+        typo = tmp_path / f'{name}.yaml'
+        typo.write_text(f'{name}:\n  ros__parameters:\n    no_such_parameter: 1\n')
+        cases += [(name, {'diagnostics_perod': 1.0}, (), 'unknown parameter diagnostics_perod'),
+                  (name, None, ('--ros-args', '--params-file', str(typo)), 'unknown parameter no_such_parameter'),
+                  (name, None, ('--ros-args', '--params-file', str(tmp_path / 'missing.yaml')), 'No such file'),
+                  (name, None, ('--ros-args', '--params-file', str(malformed)), 'not valid YAML')]
+    processes = [(launch(name, parameters, extra_args=extra, name=f'{name}-{k}'), name, message)
+                 for k, (name, parameters, extra, message) in enumerate(cases)]
+    for process, name, message in processes:
+        assert process.wait(timeout=60) == 2, process.output()
+        lines = [line for line in process.output().splitlines() if not line.startswith('[INFO]')]
+        assert len(lines) == 1 and lines[0].startswith(f'{name}: ') and message in lines[0], process.output()
+    record('parameters', 'every node: unknown name (-p, params file), missing / malformed params file',
+           len(cases), 'exit 2, one line each', '-', 'no node ran')

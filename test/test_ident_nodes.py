@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
+from fault_table import record
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from std_msgs.msg import Float64MultiArray
@@ -112,6 +113,8 @@ def test_estimate_service_refuses_an_implausible_estimate_then_applies_it_when_f
         assert ident.wait_for_output('applied the estimate to pd_node', timeout=10), ident.output()
         values = _get_parameters(node, executor, 'pd_node', list(PARAMETER_NAMES))
         assert values == pytest.approx([cli['theta2'][n] for n in PARAMETER_NAMES], rel=1e-12)
+        record('estimates', 'cable-biased estimate (k1 5x) -> ident_node, apply_to pd_node', 2,
+               'refused (implausible), not published; applied only with force_apply', '-', 'pd_node unchanged')
     finally:
         executor.remove_node(node)
         node.destroy_node()
@@ -120,7 +123,6 @@ def test_estimate_service_refuses_an_implausible_estimate_then_applies_it_when_f
 
 def test_a_resting_record_never_reaches_a_running_controller(launch, ros_context: Context, tmp_path) -> None:
     """Issue 8 case 1: a recording of a resting joint (cond = inf) must not change pbrc_node's parameters."""
-    from fault_table import record
 
     from irb_ident.bags import write_run_bag
 
@@ -231,6 +233,8 @@ def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path) -> N
     assert 'not written' in refused.stderr and 'not persistently exciting' in refused.stderr
     forced = run_cli('irb-identify', str(resting), '--out', str(out), '--force')
     assert forced.returncode == 0 and out.exists() and 'FORCED' in out.read_text()
+    record('estimates', 'irb-identify --out on a resting-joint bag', 2, 'exit 3, nothing written; --force writes',
+           '-', 'no file without --force')
     with BagWriter(tmp_path / 'commands-only') as writer:
         writer.add_topic(COMMANDS, TOPICS[COMMANDS])
         for k in range(100):
