@@ -242,3 +242,33 @@ def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path) -> N
     result = run_cli('irb-identify', str(tmp_path / 'commands-only'))
     errors = [line for line in result.stderr.splitlines() if not line.startswith('  ')]
     assert result.returncode == 2 and len(errors) == 1 and '/joint_states' in errors[0], result.stderr
+
+
+def test_cli_on_a_bag_holding_two_runs(tmp_path, fourier_bag) -> None:
+    """Issue 8 case 9: sim_node restarted during a recording (stamps go back to 0). irb-identify reads the longest
+    run and says so; --run picks one, --segment counts within it."""
+    from irb_ident.bags import JOINT_STATES, TOPICS, BagWriter, joint_state_cdr, read_joint_run
+    from irb_model import JOINT_NAMES
+
+    excitation = read_joint_run(fourier_bag)
+    stamps = [np.arange(3000) * 1_000_000, np.round(excitation.t * 1e9).astype(np.int64)]
+    stamps[1] -= stamps[1][0]
+    runs = [(np.full(3000, 0.2), np.zeros(3000), np.full(3000, 5.0)), (excitation.q, excitation.qd, excitation.u)]
+    bag = tmp_path / 'two-runs'
+    with BagWriter(bag) as writer:
+        writer.add_topic(JOINT_STATES, TOPICS[JOINT_STATES])
+        log_ns = 0
+        for stamp, (q, qd, u) in zip(stamps, runs, strict=True):
+            for k, (s, a, b, c) in enumerate(zip(stamp.tolist(), q.tolist(), qd.tolist(), u.tolist(), strict=True)):
+                writer.write(JOINT_STATES, log_ns + k, joint_state_cdr(s, JOINT_NAMES, [0.0] * 5 + [a],
+                                                                       [0.0] * 5 + [b], [0.0] * 5 + [c]))
+            log_ns += 10**10
+    out = tmp_path / 'p.yaml'
+    longest = run_cli('irb-identify', str(bag), '--json', '--out', str(out))
+    assert longest.returncode == 0 and 'holds 2 runs' in longest.stderr, longest.stderr
+    reference = json.loads(run_cli('irb-identify', str(fourier_bag), '--json').stdout)
+    assert json.loads(longest.stdout)['theta2'] == pytest.approx(reference['theta2'], rel=1e-12)
+    resting = run_cli('irb-identify', str(bag), '--run', '0', '--segment', '100:2900', '--out', str(out))
+    assert resting.returncode == 3 and 'not persistently exciting' in resting.stderr, resting.stderr
+    record('bags', 'irb-identify on a bag holding two runs (--run, --segment within it)', 2,
+           'longest run read with a warning; run 0 selectable', '0', '-')

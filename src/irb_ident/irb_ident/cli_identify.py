@@ -49,6 +49,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('bag', type=Path, help='bag directory')
     p.add_argument('--model', choices=('joint6',), default='joint6', help='model structure (eq. 3.11)')
     p.add_argument('--joint', choices=JOINT_NAMES, default='joint_6', help='joint to read (default joint_6)')
+    p.add_argument('--run', type=int, default=None, metavar='K',
+                   help='run K of a bag holding several (a simulator restarted during the recording; 0 = the '
+                        'first; default the longest); --segment counts within it')
     p.add_argument('--segment', type=_segment, default=(None, None), metavar='A:B',
                    help='use samples A..B-1 only (thesis §3.3.2 N_start:N_stop)')
     p.add_argument('--lambda', dest='lam', type=float, default=DEFAULT_LAMBDA,
@@ -99,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         if not (math.isfinite(args.lam) and args.lam > 0):
             raise ValueError(f'--lambda must be > 0, got {args.lam}')
         say(f'reading {args.bag}')
-        run = read_joint_run(args.bag, args.joint)
+        run = read_joint_run(args.bag, args.joint, run=args.run)
         signals = JointSignals.from_record(run.t, run.q, run.qd, run.u, args.segment)
         result = identify(signals, lam=args.lam, lowpass_hz=args.lowpass, with_theta2=not args.no_theta2,
                           progress=say)

@@ -138,7 +138,7 @@ class IdentNode(StoppableNode):
         lines = [f'{bag}: {result.n_samples} samples, cond {result.condition:.3g} ({exciting}), '
                  f'sigma^2 {result.sigma2:.3g}, fit {result.fit_percent:.1f} %', f'{label}: {values}',
                  f'acceptance (previous model: {source}): {verdict.summary()}']
-        lines += [f'warning: {w}' for w in result.warnings]
+        lines += [f'warning: {w}' for w in [*run.warnings, *result.warnings]]
         usable = verdict.accepted or self.p['force_apply']
         if usable:
             self.estimate_pub.publish(labelled(list(estimate.as_tuple()), list(PARAMETER_NAMES)))
