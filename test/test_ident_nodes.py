@@ -82,6 +82,7 @@ def _call(node, executor, service: str, timeout: float = 60.0, detail=lambda: ''
     return future.result()
 
 
+@pytest.mark.faults
 def test_estimate_service_refuses_an_implausible_estimate_then_applies_it_when_forced(
         launch, ros_context: Context, fourier_bag) -> None:
     """The cable tube biases k1 about 5x (see test_identify): against pd_node's Table 3.2 that is a change far
@@ -121,6 +122,7 @@ def test_estimate_service_refuses_an_implausible_estimate_then_applies_it_when_f
     controller.stop()
 
 
+@pytest.mark.faults
 def test_a_resting_record_never_reaches_a_running_controller(launch, ros_context: Context, tmp_path) -> None:
     """Issue 8 case 1: a recording of a resting joint (cond = inf) must not change pbrc_node's parameters."""
 
@@ -220,6 +222,7 @@ def test_online_rls_over_dds_converges_to_the_offline_estimate(launch, ros_conte
     assert 'gap' not in ident.output()
 
 
+@pytest.mark.faults
 def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path) -> None:
     from irb_ident.bags import COMMANDS, TOPICS, BagWriter, float64_array_cdr, write_run_bag
 
@@ -244,6 +247,7 @@ def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path) -> N
     assert result.returncode == 2 and len(errors) == 1 and '/joint_states' in errors[0], result.stderr
 
 
+@pytest.mark.faults
 def test_cli_on_a_bag_holding_two_runs(tmp_path, fourier_bag) -> None:
     """Issue 8 case 9: sim_node restarted during a recording (stamps go back to 0). irb-identify reads the longest
     run and says so; --run picks one, --segment counts within it."""
