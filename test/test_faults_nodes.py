@@ -189,7 +189,7 @@ def test_malformed_messages_of_every_subscribed_type(launch, observer) -> None:
            '1e300, 10k elements, undecodable CDR)', 4 * len(_bad_commands()) + 3 * (len(_bad_states())
                                                          + len(_bad_references())) + 3 * len(GARBAGE),
            f'all nodes up; {sims[-1]["commands_rejected"]} commands rejected; every torque finite, <= limit',
-           '-', '|u| <= effort_limit')
+           '-', 'abs(u) <= effort_limit')
 
 
 def test_a_command_flood_does_not_stop_the_simulator(launch, observer) -> None:
