@@ -1,4 +1,5 @@
 """ament_python packaging for irb_model (built by colcon or pip)."""
+import glob
 import os
 
 from setuptools import find_packages, setup
@@ -17,6 +18,9 @@ setup(
         (os.path.join('share', PACKAGE, 'config'), [
             os.path.join(CONFIG_DIR, 'irb140_joint6_table3_2.yaml'),
         ]),
+        # The robot descriptions (irb_model.robots): one YAML per robot.
+        (os.path.join('share', PACKAGE, 'config', 'robots'),
+         sorted(glob.glob(os.path.join(CONFIG_DIR, 'robots', '*.yaml')))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -27,6 +31,7 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
+            'irb-robot = irb_model.cli_robot:main',
         ],
     },
 )

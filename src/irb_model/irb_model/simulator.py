@@ -62,29 +62,37 @@ def _quantize(value: float, resolution: float) -> float:
 
 
 class PlantSimulator:
-    """Steps a one-joint `Plant` at a fixed dt; the torque is saturated to +-effort_limit and held over the step."""
+    """Steps a `Plant` of n joints at a fixed dt; the torque is saturated to +-effort_limit (a number, or one per
+    joint) and held over the step. One joint keeps floats (the fast scalar path of the joint-6 model); n joints
+    use numpy arrays for q, q', the torque and the measurements, with the same noise model per joint."""
 
-    def __init__(self, plant: Plant, dt: float, effort_limit: float = math.inf,
+    def __init__(self, plant: Plant, dt: float, effort_limit: float | np.ndarray = math.inf,
                  measurement: MeasurementOptions | None = None, seed: int | None = None,
-                 initial_position: float = 0.0, initial_velocity: float = 0.0) -> None:
+                 initial_position: float | np.ndarray = 0.0, initial_velocity: float | np.ndarray = 0.0) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f'step dt must be finite and > 0 s, got {dt!r}')
-        if not effort_limit > 0.0:
+        self.n = len(plant.joint_names)
+        self.scalar = self.n == 1
+        limit = np.broadcast_to(np.asarray(effort_limit, dtype=float), (self.n,))
+        if not np.all(limit > 0.0):
             raise ValueError(f'effort_limit must be > 0 N m, got {effort_limit!r}')
-        if not (math.isfinite(initial_position) and math.isfinite(initial_velocity)):
+        start = [np.broadcast_to(np.asarray(x, dtype=float), (self.n,)).copy()
+                 for x in (initial_position, initial_velocity)]
+        if not all(np.all(np.isfinite(x)) for x in start):
             raise ValueError('initial position and velocity must be finite')
-        if len(plant.joint_names) != 1:
-            raise ValueError('PlantSimulator steps one-joint plants; the six-joint simulator is a later issue')
         self.plant = plant
         self.dt = dt
-        self.effort_limit = effort_limit
+        self.effort_limit = float(limit[0]) if self.scalar else limit.copy()
         self.measurement = measurement or MeasurementOptions()
         streams = np.random.SeedSequence(seed).spawn(2)
         self._sensor_noise = _GaussianStream(np.random.default_rng(streams[0]))
         self._torque_noise = _GaussianStream(np.random.default_rng(streams[1]))
-        self.position = float(initial_position)
-        self.velocity = float(initial_velocity)
-        self.applied_effort = 0.0
+        if self.scalar:
+            self.position, self.velocity = float(start[0][0]), float(start[1][0])
+            self.applied_effort = 0.0
+        else:
+            self.position, self.velocity = start
+            self.applied_effort = np.zeros(self.n)
         self.steps = 0
         self.saturated_steps = 0
 
@@ -93,36 +101,51 @@ class PlantSimulator:
         """Simulated time [s]; steps * dt, so it does not drift."""
         return self.steps * self.dt
 
-    def saturate(self, torque: float) -> float:
-        return clamp(torque, self.effort_limit)
+    def saturate(self, torque: float | np.ndarray) -> float | np.ndarray:
+        if self.scalar:
+            return clamp(torque, self.effort_limit)
+        return np.clip(np.asarray(torque, dtype=float), -self.effort_limit, self.effort_limit)
 
-    def step(self, torque: float) -> None:
-        """Advance one dt with `torque` [N m] (finite) held constant (zero-order hold)."""
+    def _noise(self, stream: _GaussianStream, std: float) -> float | np.ndarray:
+        if self.scalar:
+            return std * stream.next()
+        return std * np.array([stream.next() for _ in range(self.n)])
+
+    def step(self, torque: float | np.ndarray) -> None:
+        """Advance one dt with `torque` [N m] (finite; one per joint) held constant (zero-order hold)."""
         applied = self.saturate(torque)
-        if applied != torque:
+        if (applied != torque) if self.scalar else np.any(applied != torque):
             self.saturated_steps += 1
         self.applied_effort = applied
         if self.measurement.torque_noise_std > 0.0:
-            applied += self.measurement.torque_noise_std * self._torque_noise.next()
+            applied = applied + self._noise(self._torque_noise, self.measurement.torque_noise_std)
         self.plant.advance(self.dt, self.position, self.velocity, applied)
         try:
             q, qd = rk4_step(self.plant.acceleration, self.position, self.velocity, applied, self.dt)
-        except (ValueError, OverflowError):  # math.sin(inf) in a stage of a diverging step
+        except (ValueError, OverflowError, np.linalg.LinAlgError):  # math.sin(inf) in a stage of a diverging step
             q = qd = math.nan
-        if not (math.isfinite(q) and math.isfinite(qd)):
+        finite = (math.isfinite(q) and math.isfinite(qd)) if self.scalar else (
+            bool(np.all(np.isfinite(q))) and bool(np.all(np.isfinite(qd))))
+        if not finite:
             raise PlantDivergedError(f'plant state became non-finite at t = {self.time + self.dt:.6f} s')
         self.position, self.velocity = q, qd
         self.steps += 1
 
-    def measure(self) -> tuple[float, float]:
-        """Measured (q [rad], q' [rad/s]): true state + white noise, then quantized."""
+    def measure(self) -> tuple[float, float] | tuple[np.ndarray, np.ndarray]:
+        """Measured (q [rad], q' [rad/s]): true state + white noise, then quantized (per joint)."""
         m = self.measurement
         q, qd = self.position, self.velocity
         if m.position_noise_std > 0.0:
-            q += m.position_noise_std * self._sensor_noise.next()
+            q = q + self._noise(self._sensor_noise, m.position_noise_std)
         if m.velocity_noise_std > 0.0:
-            qd += m.velocity_noise_std * self._sensor_noise.next()
-        return _quantize(q, m.position_resolution), _quantize(qd, m.velocity_resolution)
+            qd = qd + self._noise(self._sensor_noise, m.velocity_noise_std)
+        if self.scalar:
+            return _quantize(q, m.position_resolution), _quantize(qd, m.velocity_resolution)
+        return _quantize_array(q, m.position_resolution), _quantize_array(qd, m.velocity_resolution)
+
+
+def _quantize_array(values: np.ndarray, resolution: float) -> np.ndarray:
+    return np.round(values / resolution) * resolution if resolution > 0.0 else np.array(values, dtype=float)
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,7 @@ from irb_model import (
 )
 from irb_model.grasp import HELD, LOST
 from irb_sim.commands import CommandRejectedError, parse_effort_command
+from irb_sim.robots import ArmRobot, Joint6Robot, SimulatedRobot
 
 STATE_TOPIC = '/joint_states'
 SIMULATED_JOINTS = ('joint_6',)
@@ -68,14 +69,21 @@ graph), every command is refused and the torque is zero (ERROR diagnostic naming
 publisher is left, its commands apply again."""
 
 
-def parameter_specs(theta: Joint6Params) -> list[ParamSpec]:
-    """The node's parameters; model defaults come from the parameter file (thesis Table 3.2 unless changed)."""
+ROBOT_SPEC = ParamSpec('robot', '', "what to simulate: '' = joint 6 of the IRB 140 as thesis eq. 3.11 (the "
+                       'thesis pipeline); a robot name (irb-robot list: irb140, irb1600_6_12, ...) or a .urdf path '
+                       '= the whole arm')
+
+
+def parameter_specs(theta: Joint6Params, arm: bool = False) -> list[ParamSpec]:
+    """The node's parameters; model defaults come from the parameter file (thesis Table 3.2 unless changed).
+    With `arm` (a robot is simulated) `joints` defaults to all six."""
     two_pi = 2.0 * math.pi
-    return [
+    return [ROBOT_SPEC,
         ParamSpec('mode', 'realtime', 'timing mode', choices=('realtime', 'lockstep')),
         ParamSpec('rate', 1000.0, 'simulation and publishing rate (step = 1/rate)', 'Hz', 1.0, 10000.0),
-        ParamSpec('joints', ['joint_6'], 'order of the elements of a command (ros2_control `joints`)',
-                  choices=SIMULATED_JOINTS),
+        ParamSpec('joints', list(JOINT_NAMES) if arm else ['joint_6'], 'order of the elements of a command '
+                  '(ros2_control `joints`); with a robot, joints not listed are held (holding controller)',
+                  choices=JOINT_NAMES if arm else SIMULATED_JOINTS),
         ParamSpec('duration', 0.0, 'stop after this much simulated time, 0 = run until stopped', 's', 0.0, 1e6),
         ParamSpec('effort_limit', 150.0, 'applied torque saturates at +-effort_limit', 'N m', 1e-3, 1e4,
                   read_only=False),
@@ -85,6 +93,8 @@ def parameter_specs(theta: Joint6Params) -> list[ParamSpec]:
                   -two_pi, two_pi, length=5),
         ParamSpec('initial_position', 0.0, 'joint_6 position at t = 0', 'rad', -two_pi, two_pi),
         ParamSpec('initial_velocity', 0.0, 'joint_6 velocity at t = 0', 'rad/s', -10.0, 10.0),
+        ParamSpec('initial_positions', [0.0] * 6, 'robot: joint_1..joint_6 at t = 0 (held joints stay there)', 'rad',
+                  -4 * math.pi, 4 * math.pi, length=6),
         ParamSpec('model_file', '', 'YAML with k1..ku (flat, or as irb-identify --out writes); '
                   "'' = thesis Table 3.2; sets the defaults of k1..ku"),
         ParamSpec('k1', theta.k1, 'Coulomb friction, eq. 3.11', 'rad/s^2', 0.0, 1e3),
@@ -93,7 +103,9 @@ def parameter_specs(theta: Joint6Params) -> list[ParamSpec]:
         ParamSpec('k4', theta.k4, 'gravity, cos term, eq. 3.11', '1/m', -1e3, 1e3),
         ParamSpec('ku', theta.ku, 'input gain 1/J, eq. 3.11', 'rad/(N m s^2)', 1e-6, 1e3),
         ParamSpec('g', theta.g, 'gravitational acceleration', 'm/s^2', 0.0, 100.0),
-        ParamSpec('payload', 'empty', 'payload scenario of thesis Table 4.1 (see README)', choices=tuple(PAYLOADS)),
+        ParamSpec('payload', 'empty', 'payload: thesis Table 4.1 for joint 6 (docs/model.md), or one of the '
+                  "robot description's payloads (irb-robot show NAME); 'empty' = none",
+                  choices=() if arm else tuple(PAYLOADS)),
         ParamSpec('grasp.enabled', True, 'the payload is held by friction and can slip and be lost (irb_model.grasp); '
                   'false = rigidly attached'),
         ParamSpec('grasp.static_force', 10.6, 'axial force the grasp holds without slipping', 'N', 0.0, 1e4),
@@ -140,14 +152,15 @@ class SimNode(StoppableNode):
         super().__init__('sim_node')
         refuse_sim_time(self, 'sim_node is the clock (it publishes /clock every step) and cannot wait for it')
         model_spec = next(s for s in _help_specs() if s.name == 'model_file')
-        model_file = declare_parameters(self, [model_spec])['model_file']
-        theta = load_joint6_params(model_file or None)
-        specs = [s for s in parameter_specs(theta) if s.name != 'model_file']
+        first = declare_parameters(self, [ROBOT_SPEC, model_spec])
+        theta = load_joint6_params(first['model_file'] or None)
+        self.arm_mode = bool(first['robot'])
+        specs = [s for s in parameter_specs(theta, self.arm_mode) if s.name not in ('model_file', 'robot')]
         p = declare_parameters(self, specs, on_change=self._on_parameter_change)
         self.mode: str = p['mode']
         self.rate: float = p['rate']
         self.joints: list[str] = p['joints']
-        if sorted(self.joints) != sorted(SIMULATED_JOINTS):
+        if not self.arm_mode and sorted(self.joints) != sorted(SIMULATED_JOINTS):
             raise ValueError(f'joints must list the simulated joints {list(SIMULATED_JOINTS)} once each, '
                              f'got {self.joints}')
         self.duration: float = p['duration']
@@ -172,17 +185,28 @@ class SimNode(StoppableNode):
                                            p['noise.torque_std']),
             seed=None if p['seed'] < 0 else p['seed'],
             initial_position=p['initial_position'], initial_velocity=p['initial_velocity'])
-        self.sim = build_joint6_simulator(config)
+        measurement = config.measurement
+        self.robot: SimulatedRobot
+        if self.arm_mode:
+            try:
+                self.robot = ArmRobot(first['robot'], self.joints, 1.0 / self.rate,
+                                      '' if p['payload'] == 'empty' else p['payload'], p['initial_positions'],
+                                      measurement, config.seed)
+            except (ValueError, OSError) as error:
+                raise ValueError(f'robot {first["robot"]}: {error}') from None
+        else:
+            self.robot = Joint6Robot(build_joint6_simulator(config), p['hold_positions'])
+        self.sim = self.robot.sim
         self.grasp = self.sim.plant if isinstance(self.sim.plant, GraspedPayloadPlant) else None
         self.grasp_reported = HELD
         self.payload = p['payload']
+        self.robot_name = first['robot'] or 'irb140 joint 6 (eq. 3.11)'
+        self.reported_problems: list[str] = []
         self.dt_ns = 1e9 / self.rate
 
         # The published message is built once; each step only fills in numbers.
         self.state_msg = JointState()
         self.state_msg.name = list(JOINT_NAMES)
-        self.hold_positions = [float(x) for x in p['hold_positions']]
-        self.held_zeros = [0.0] * len(self.hold_positions)
         self.clock_msg = Clock(clock=self.state_msg.header.stamp)
         self.state_pub = self.create_publisher(JointState, STATE_TOPIC, STREAM_QOS)
         self.clock_pub = self.create_publisher(Clock, '/clock', STREAM_QOS) if p['publish_clock'] else None
@@ -190,7 +214,7 @@ class SimNode(StoppableNode):
         # A deep queue: every command is seen (and counted when rejected) even after the process pauses.
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, STREAM_QOS)
 
-        self.command: float | None = None  # last valid command [N m]
+        self.command: list[float] | None = None  # last valid command [N m], in `joints` order
         self.command_time = -math.inf  # simulated time it arrived [s]
         self.commands_received = 0
         self.commands_rejected = 0
@@ -217,16 +241,17 @@ class SimNode(StoppableNode):
             self.create_timer(min(0.02, self.handshake_period), self._on_lockstep_tick)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
         self.create_timer(COMMAND_PUBLISHERS_PERIOD, self._check_command_publishers)
-        self.last_measurement = self.sim.measure()
         self._publish_state()
         self._log_step()
         self.get_logger().info(
-            f'simulating joint_6 ({self.payload} payload) at {self.rate:g} Hz in {self.mode} mode; '
+            f'simulating {self.robot_name} ({self.payload} payload) at {self.rate:g} Hz in {self.mode} mode; '
             f'commands on {COMMAND_TOPIC} for {self.joints}')
 
     # -- parameters ---------------------------------------------------------------------------------------------
     def _on_parameter_change(self, changes: dict[str, Any]) -> None:
         if 'effort_limit' in changes:
+            if self.arm_mode:
+                raise ValueError("effort_limit applies to the joint-6 model; a robot's limits are its description's")
             self.sim.effort_limit = float(changes['effort_limit'])
         if 'watchdog_timeout' in changes:
             self.watchdog_timeout = float(changes['watchdog_timeout'])
@@ -242,7 +267,7 @@ class SimNode(StoppableNode):
                                    throttle_duration_sec=1.0)
             valid = False
         else:
-            self.command = efforts[self.joints.index('joint_6')]
+            self.command = efforts
             self.command_time = self.sim.time
             self.commands_received += 1
             valid = True
@@ -276,27 +301,31 @@ class SimNode(StoppableNode):
                                        'its commands apply')
         self.command_publishers = names
 
-    def _torque(self) -> float:
-        """The last valid command while it is fresh, else zero (the watchdog, or two controllers at once)."""
+    def _torque(self) -> list[float] | None:
+        """The last valid command while it is fresh, else None = zero torque (the watchdog, or two controllers)."""
         if len(self.command_publishers) > 1:
             self.conflict_steps += 1
-            return 0.0
+            return None
         if self.command is not None and self.sim.time - self.command_time <= self.watchdog_timeout:
             return self.command
         self.watchdog_steps += 1
-        return 0.0
+        return None
 
     # -- stepping -----------------------------------------------------------------------------------------------
     def _step_and_publish(self) -> None:
         if self.finished or self.error:
             return
         try:
-            self.sim.step(self._torque())
+            self.robot.step(self._torque())
         except PlantDivergedError as error:
             self.error = str(error)
             self.get_logger().error(f'{error}; the simulation stops (safe state), diagnostics report ERROR')
             return
-        self.last_measurement = self.sim.measure()
+        problems = self.robot.problems()
+        if problems != self.reported_problems:
+            for problem in problems:
+                self.get_logger().error(f'{problem} at t = {self.sim.time:.3f} s')
+            self.reported_problems = problems
         if self.grasp is not None and self.grasp.phase != self.grasp_reported:
             self._report_grasp()
         self._publish_state()
@@ -315,15 +344,11 @@ class SimNode(StoppableNode):
 
     def _publish_state(self) -> None:
         """Publish the current step's measurement (re-publishing a step repeats the same noisy sample)."""
-        q, qd = self.last_measurement
         stamp_ns = round(self.sim.steps * self.dt_ns)
         msg = self.state_msg
         stamp = msg.header.stamp  # one Time object, shared with the Clock message
         stamp.sec, stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
-        # joint_6 is the last of JOINT_NAMES; joints 1-5 are held.
-        msg.position = self.hold_positions + [q]
-        msg.velocity = self.held_zeros + [qd]
-        msg.effort = self.held_zeros + [self.sim.applied_effort]
+        msg.position, msg.velocity, msg.effort = self.robot.published()
         self.state_pub.publish(msg)
         if self.clock_pub is not None:
             self.clock_pub.publish(self.clock_msg)
@@ -331,10 +356,12 @@ class SimNode(StoppableNode):
 
     def _log_step(self) -> None:
         if self.log_path is not None:
+            if self.arm_mode:
+                self.log.append(self.robot.log_row())
+                return
             slip = self.grasp.slip if self.grasp is not None else 0.0
             lost = 1.0 if self.grasp is not None and self.grasp.phase == LOST else 0.0
-            self.log.append((self.sim.time, self.sim.position, self.sim.velocity, *self.last_measurement,
-                             self.sim.applied_effort, slip, lost))
+            self.log.append((*self.robot.log_row(), slip, lost))
 
     def _step_due(self, now: float) -> None:
         """Real-time pacing: take every step that wall time says is due since the pacing origin."""
@@ -398,33 +425,45 @@ class SimNode(StoppableNode):
             problems.append(f'payload {grasp.phase}' + (f' at t = {grasp.lost_after_steps * self.sim.dt:.3f} s'
                                                         if grasp.phase == LOST else ''))
         lost = grasp is not None and grasp.phase == LOST
+        problems += self.robot.problems()
         conflict = len(self.command_publishers) > 1
         if conflict:
             problems.append(f'{len(self.command_publishers)} command publishers '
                             f'({", ".join(self.command_publishers)}): all refused, zero torque')
-        level = ERROR if self.error or lost or conflict else (WARN if problems else OK)
+        level = ERROR if self.error or lost or conflict or self.robot.problems() else (WARN if problems else OK)
         values = {
             'mode': self.mode, 'phase': self.phase, 'payload': self.payload, 'sim_time': f'{self.sim.time:.6f}',
             'steps': str(steps), 'real_time_factor': f'{self.sim.time / wall:.3f}' if wall > 0 else '0',
             'commands_received': str(self.commands_received), 'commands_rejected': str(rejects),
             'watchdog_steps': str(watchdog), 'saturated_steps': str(saturated), 'overruns': str(self.overruns),
             'lockstep_stalls': str(self.stalls), 'command_publishers': ', '.join(self.command_publishers),
-            'conflict_steps': str(self.conflict_steps), 'position': f'{self.sim.position:.9g}',
-            'velocity': f'{self.sim.velocity:.9g}', 'effort': f'{self.sim.applied_effort:.9g}',
+            'conflict_steps': str(self.conflict_steps), 'robot': self.robot_name,
+            **{key: ', '.join(f'{v:.9g}' for v in np.atleast_1d(value)) for key, value in (
+                ('position', self.sim.position), ('velocity', self.sim.velocity),
+                ('effort', self.sim.applied_effort))},
             'grasp': grasp.phase if grasp is not None else 'rigid',
             'grasp_slip': f'{grasp.slip:.6f}' if grasp is not None else '0',
             'grasp_load': f'{grasp.load:.3f}' if grasp is not None else '0'}
-        publish_status(self, self.diag_pub, 'sim_node: IRB 140 joint 6', 'irb140_joint6_sim', level,
+        hardware = self.robot_name if self.arm_mode else 'irb140_joint6_sim'
+        publish_status(self, self.diag_pub, f'sim_node: {self.robot_name if self.arm_mode else "IRB 140 joint 6"}',
+                       hardware, level,
                        '; '.join(problems) if problems else 'running', values)
 
     def close(self) -> None:
         """Write the trajectory log; report the run."""
         if self.log_path is not None:
-            data = np.array(self.log, dtype=float).reshape(-1, 8)
             try:
-                np.savez(self.log_path, t=data[:, 0], q=data[:, 1], qd=data[:, 2], q_measured=data[:, 3],
-                         qd_measured=data[:, 4], effort=data[:, 5], slip=data[:, 6], payload_lost=data[:, 7] > 0.5,
-                         rate=self.rate, mode=self.mode, payload=self.payload)
+                if self.arm_mode:  # t, then (N x 6) q, q dot, measured q, measured q dot, applied effort
+                    data = np.array(self.log, dtype=float).reshape(-1, 31)
+                    columns = {key: data[:, 1 + 6 * k:7 + 6 * k] for k, key in enumerate(
+                        ('q', 'qd', 'q_measured', 'qd_measured', 'effort'))}
+                    np.savez(self.log_path, t=data[:, 0], **columns, joint_names=np.array(JOINT_NAMES),
+                             rate=self.rate, mode=self.mode, payload=self.payload, robot=self.robot_name)
+                else:
+                    data = np.array(self.log, dtype=float).reshape(-1, 8)
+                    np.savez(self.log_path, t=data[:, 0], q=data[:, 1], qd=data[:, 2], q_measured=data[:, 3],
+                             qd_measured=data[:, 4], effort=data[:, 5], slip=data[:, 6],
+                             payload_lost=data[:, 7] > 0.5, rate=self.rate, mode=self.mode, payload=self.payload)
             except OSError as error:  # e.g. the disk filled up during the run: say so, never a traceback
                 self.get_logger().error(f'trajectory_log {self.log_path} not written: {error.strerror or error}')
         now = time.monotonic()

@@ -1,0 +1,74 @@
+"""The whole arm as a `Plant` (irb_model.integrator): forward dynamics plus stiff, damped end stops, and the
+reduction of the arm to the thesis's one-joint model (eq. 3.11).
+
+End stops: beyond a working-range limit, joint i gets tau_stop = -k_i (q_i - limit_i) - c_i qd_i with
+k_i = (2 pi f_s)^2 M_ii(0) and c_i = 2 (2 pi f_s) M_ii(0), a critically damped stop at f_s = 50 Hz (so RK4
+at 1 kHz stays stable: omega dt = 0.31). A joint never passes its stop by more than its kinetic energy allows.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from irb_model.arm import ArmModel
+from irb_model.params import STANDARD_GRAVITY, Joint6Params
+
+END_STOP_FREQUENCY = 50.0  # Hz
+
+
+class ArmPlant:
+    """q'' = forward_dynamics(q, q', tau + tau_stop(q, q')) for every joint of `arm`."""
+
+    def __init__(self, arm: ArmModel, end_stops: bool = True) -> None:
+        self.arm = arm
+        self.joint_names = arm.joint_names
+        omega = 2.0 * math.pi * END_STOP_FREQUENCY
+        inertia = np.diag(arm.mass_matrix(np.zeros(arm.n)))
+        self.stiffness = omega**2 * inertia
+        self.damping = 2.0 * omega * inertia
+        self.lower, self.upper = arm.limits['lower'], arm.limits['upper']
+        self.end_stops = end_stops
+
+    def stop_torque(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """tau_stop [N m] (zero inside the working range)."""
+        beyond = np.minimum(q - self.lower, 0.0) + np.maximum(q - self.upper, 0.0)
+        return np.where(beyond != 0.0, -self.stiffness * beyond - self.damping * qd, 0.0)
+
+    def at_stops(self, q: np.ndarray) -> list[str]:
+        """The joints beyond a working-range limit."""
+        return [name for name, a, low, high in zip(self.joint_names, q, self.lower, self.upper, strict=True)
+                if not low <= a <= high]
+
+    def acceleration(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        if self.end_stops:
+            tau = tau + self.stop_torque(q, qd)
+        return self.arm.forward_dynamics(q, qd, tau)
+
+    def advance(self, dt: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> None:
+        """No internal processes."""
+
+
+def joint6_parameters(arm: ArmModel, g: float = STANDARD_GRAVITY) -> Joint6Params:
+    """(k1, k2, k3, k4, ku) of eq. 3.11 for the last joint of a six-axis ABB arm with q1..q5 = 0.
+
+    At q1..q5 = 0 joint 6 turns about link_6's x axis, which is horizontal. With J the inertia about that axis
+    (link_6 and what it carries, plus the armature), m and (c_y, c_z) the mass and centre of mass of that body
+    in link_6's frame and Fc, Fv its friction, the arm's equation for joint 6 is
+        J q'' = u - Fc sign(q') - Fv q' - m g (c_y cos q - c_z sin q),
+    which is eq. 3.11 with k1 = Fc/J, k2 = Fv/J, k3 = -m c_z/J (the thesis's l_mx = -c_z: its x points down at
+    q6 = 0), k4 = m c_y/J and ku = 1/J (eq. 3.6-3.10). Stribeck friction is not in eq. 3.11 (set it to zero).
+    """
+    model = arm.model
+    joint = model.getJointId(arm.joint_names[-1])
+    inertia = model.inertias[joint]
+    mass, com = inertia.mass, inertia.lever
+    axis_inertia = float(arm.mass_matrix(np.zeros(arm.n))[-1, -1])  # I_xx about the axis + armature
+    gravity = -float(model.gravity.linear[2])
+    if not math.isclose(gravity, g, rel_tol=1e-12) or np.any(model.gravity.linear[:2] != 0.0):
+        raise ValueError(f'eq. 3.11 assumes gravity (0, 0, -{g}); the model has {model.gravity.linear.tolist()}')
+    drives = arm.drives
+    return Joint6Params(float(drives.coulomb[-1]) / axis_inertia, float(drives.viscous[-1]) / axis_inertia,
+                        -mass * float(com[2]) / axis_inertia, mass * float(com[1]) / axis_inertia,
+                        1.0 / axis_inertia, g)

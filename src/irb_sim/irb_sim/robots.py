@@ -1,0 +1,119 @@
+"""What sim_node simulates, behind one small interface: the joint-6 thesis plant, or a whole arm.
+
+`SimulatedRobot` is the driver-side view the node needs (ROS-free): take the commanded efforts of the `joints`
+(None when the watchdog says the controller is gone), step, and report the six joints of /joint_states. The
+joint-6 case wraps today's PlantSimulator of eq. 3.11 unchanged (joints 1-5 published at their hold positions);
+the arm case wraps PlantSimulator over irb_model.arm_plant.ArmPlant.
+
+Holding controller of the arm (joints not in `joints`): tau = g(q) + M_ii(0) (w^2 (q_hold - q) - 2 w qd) per
+held joint, w = 2 pi 5 Hz: a critically damped 5 Hz servo with gravity compensation, holding the joint at its
+initial position as the robot's own drive would.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+
+from irb_model import JOINT_NAMES
+from irb_model.arm_plant import ArmPlant
+from irb_model.robots import load_robot
+from irb_model.simulator import MeasurementOptions, PlantSimulator
+
+HOLD_FREQUENCY = 5.0  # Hz, the holding controller of joints that take no command
+
+
+class SimulatedRobot(Protocol):
+    sim: PlantSimulator
+    joints: tuple[str, ...]          # the commanded joints, in command order
+
+    def step(self, efforts: Sequence[float] | None) -> None: ...
+    def published(self) -> tuple[list[float], list[float], list[float]]: ...
+    def log_row(self) -> tuple[float, ...]: ...
+    def problems(self) -> list[str]: ...
+
+
+class Joint6Robot:
+    """Joint 6 of thesis eq. 3.11 (the PlantSimulator of irb_model.build_joint6_simulator), joints 1-5 held."""
+
+    def __init__(self, sim: PlantSimulator, hold_positions: Sequence[float]) -> None:
+        self.sim = sim
+        self.joints = ('joint_6',)
+        self.hold_positions = [float(x) for x in hold_positions]
+        self.zeros = [0.0] * len(self.hold_positions)
+        self.measured = sim.measure()
+
+    def step(self, efforts: Sequence[float] | None) -> None:
+        self.sim.step(0.0 if efforts is None else efforts[0])
+        self.measured = self.sim.measure()
+
+    def published(self) -> tuple[list[float], list[float], list[float]]:
+        q, qd = self.measured
+        return self.hold_positions + [q], self.zeros + [qd], self.zeros + [self.sim.applied_effort]
+
+    def log_row(self) -> tuple[float, ...]:
+        return (self.sim.time, self.sim.position, self.sim.velocity, *self.measured, self.sim.applied_effort)
+
+    def problems(self) -> list[str]:
+        return []
+
+
+class ArmRobot:
+    """A whole arm (irb_model.robots.load_robot) with end stops; `joints` commanded, the others held."""
+
+    def __init__(self, robot: str, joints: Sequence[str], dt: float, payload: str = '',
+                 initial_positions: Sequence[float] = (0.0,) * 6, measurement: MeasurementOptions | None = None,
+                 seed: int | None = None) -> None:
+        arm = load_robot(robot, payload=payload or None)
+        if arm.joint_names != JOINT_NAMES:
+            raise ValueError(f'{robot}: sim_node needs the joints {", ".join(JOINT_NAMES)}, got {arm.joint_names}')
+        unknown = [j for j in joints if j not in JOINT_NAMES]
+        if unknown or len(set(joints)) != len(joints) or not joints:
+            raise ValueError(f'joints must list distinct joints of {", ".join(JOINT_NAMES)}, got {list(joints)}')
+        initial = np.asarray(initial_positions, dtype=float)
+        outside = [name for name, a, low, high in zip(JOINT_NAMES, initial, arm.limits['lower'],
+                                                      arm.limits['upper'], strict=True) if not low <= a <= high]
+        if outside:
+            raise ValueError(f'initial_positions outside the working range of {", ".join(outside)}')
+        self.arm = arm
+        self.plant = ArmPlant(arm)
+        self.sim = PlantSimulator(self.plant, dt, arm.limits['effort'], measurement, seed, initial, 0.0)
+        self.joints = tuple(joints)
+        self.commanded = np.array([JOINT_NAMES.index(j) for j in joints])
+        self.held = np.array([i for i in range(6) if JOINT_NAMES[i] not in joints], dtype=int)
+        self.hold_target = initial.copy()
+        omega = 2.0 * math.pi * HOLD_FREQUENCY
+        inertia = np.diag(arm.mass_matrix(np.zeros(6)))
+        self.hold_kp, self.hold_kd = omega**2 * inertia, 2.0 * omega * inertia
+        self.measured = self.sim.measure()
+
+    def torque(self, efforts: Sequence[float] | None) -> np.ndarray:
+        """The six joint torques: the commands (zero when None) and the holding controller's."""
+        tau = np.zeros(6)
+        if efforts is not None:
+            tau[self.commanded] = efforts
+        if self.held.size:
+            q, qd = self.sim.position, self.sim.velocity
+            h = self.held
+            tau[h] = (self.arm.gravity(q)[h] + self.hold_kp[h] * (self.hold_target[h] - q[h])
+                      - self.hold_kd[h] * qd[h])
+        return tau
+
+    def step(self, efforts: Sequence[float] | None) -> None:
+        self.sim.step(self.torque(efforts))
+        self.measured = self.sim.measure()
+
+    def published(self) -> tuple[list[float], list[float], list[float]]:
+        q, qd = self.measured
+        return q.tolist(), qd.tolist(), np.asarray(self.sim.applied_effort).tolist()
+
+    def log_row(self) -> tuple[float, ...]:
+        return (self.sim.time, *self.sim.position, *self.sim.velocity, *self.measured[0], *self.measured[1],
+                *np.asarray(self.sim.applied_effort))
+
+    def problems(self) -> list[str]:
+        stops = self.plant.at_stops(self.sim.position)
+        return [f'end stop: {", ".join(stops)} beyond the working range'] if stops else []
