@@ -6,8 +6,10 @@ joint-6 case wraps today's PlantSimulator of eq. 3.11 unchanged (joints 1-5 publ
 the arm case wraps PlantSimulator over irb_model.arm_plant.ArmPlant.
 
 Holding controller of the arm (joints not in `joints`): tau = g(q) + M_ii(0) (w^2 (q_hold - q) - 2 w qd) per
-held joint, w = 2 pi 5 Hz: a critically damped 5 Hz servo with gravity compensation, holding the joint at its
-initial position as the robot's own drive would.
+held joint, w = 2 pi 50 Hz: a critically damped 50 Hz position servo with gravity compensation (stiff, as a
+robot's own drives hold an axis; stable with RK4 at 1 kHz, w dt = 0.31), holding the joint at its initial
+position. Softer holds let the held axes give way: joint 4 is coaxial with joint 6 at q5 = 0 and feels its
+reaction (at 5 Hz, 8 mrad with the broom; the eq. 3.11 identification of joint 6 is then off by percent).
 """
 
 from __future__ import annotations
@@ -19,11 +21,12 @@ from typing import Protocol
 import numpy as np
 
 from irb_model import JOINT_NAMES
+from irb_model.arm import ArmModel
 from irb_model.arm_plant import ArmPlant
 from irb_model.robots import load_robot
 from irb_model.simulator import MeasurementOptions, PlantSimulator
 
-HOLD_FREQUENCY = 5.0  # Hz, the holding controller of joints that take no command
+HOLD_FREQUENCY = 50.0  # Hz, the holding controller of joints that take no command
 
 
 class SimulatedRobot(Protocol):
@@ -64,10 +67,10 @@ class Joint6Robot:
 class ArmRobot:
     """A whole arm (irb_model.robots.load_robot) with end stops; `joints` commanded, the others held."""
 
-    def __init__(self, robot: str, joints: Sequence[str], dt: float, payload: str = '',
+    def __init__(self, robot: str | ArmModel, joints: Sequence[str], dt: float, payload: str = '',
                  initial_positions: Sequence[float] = (0.0,) * 6, measurement: MeasurementOptions | None = None,
                  seed: int | None = None) -> None:
-        arm = load_robot(robot, payload=payload or None)
+        arm = robot if isinstance(robot, ArmModel) else load_robot(robot, payload=payload or None)
         if arm.joint_names != JOINT_NAMES:
             raise ValueError(f'{robot}: sim_node needs the joints {", ".join(JOINT_NAMES)}, got {arm.joint_names}')
         unknown = [j for j in joints if j not in JOINT_NAMES]
