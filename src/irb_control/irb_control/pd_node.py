@@ -10,6 +10,7 @@ import math
 import sys
 from typing import Any
 
+import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -18,7 +19,8 @@ from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_model import JOINT_NAMES, PARAMETER_NAMES, Joint6Params, Joint6Plant, load_joint6_params
-from irb_model.control import PdController
+from irb_model.control import ArmPdController, PdController
+from irb_model.robots import load_robot
 from irb_model.trajectories import HoldReference, SineReference
 
 SUMMARY = """\
@@ -27,7 +29,12 @@ model (thesis eq. 3.11). The reference is built in: 'hold' keeps reference.posit
 reference.offset + reference.amplitude sin(reference.omega t) (thesis eq. 3.20), t being the stamp of the
 JointState it answers (simulated time with sim_node). A command is computed on every JointState message, so the
 node works in the simulator's lockstep mode. States with a NaN/inf or without the joint are skipped (throttled
-warning); the output is clamped to +-effort_limit; a zero command is sent at shutdown."""
+warning); the output is clamped to +-effort_limit; a zero command is sent at shutdown.
+
+With `robot` (a robot name or URDF, as sim_node's), it controls all six joints of that arm instead: per joint
+u = kp_i (arm.positions_i - q_i) - kd_i q'_i + g_i(q), kp_i = M_ii(0) w^2, kd_i = 2 arm.damping w M_ii(0),
+w = 2 pi arm.bandwidth (each joint a second-order loop of that bandwidth at the zero pose), gravity g(q) of the
+arm's model, clamped to the description's effort limits; commands in joint_1..joint_6 order."""
 
 def parameter_specs(theta: Joint6Params) -> list[ParamSpec]:
     """The node's parameters; k1..ku default to model_file (thesis Table 3.2 unless given)."""
@@ -38,6 +45,11 @@ def parameter_specs(theta: Joint6Params) -> list[ParamSpec]:
 
 
 SPECS = [
+    ParamSpec('robot', '', "'' = joint 6 with the eq. 3.11 model; a robot name or .urdf path = the whole arm"),
+    ParamSpec('arm.bandwidth', 5.0, 'robot: closed-loop bandwidth of each joint', 'Hz', 0.01, 100.0),
+    ParamSpec('arm.damping', 1.0, 'robot: damping ratio of each joint loop', '', 0.01, 10.0),
+    ParamSpec('arm.positions', [0.0] * 6, 'robot: set-points of joint_1..joint_6', 'rad', -4 * math.pi, 4 * math.pi,
+              length=6),
     ParamSpec('joint', 'joint_6', 'joint to control', choices=JOINT_NAMES),
     ParamSpec('kp', 100.0, 'proportional gain', 'N m/rad', 0.0, 1e5, read_only=False),
     ParamSpec('kd', 20.0, 'derivative gain', 'N m s/rad', 0.0, 1e4, read_only=False),
@@ -59,6 +71,16 @@ class PdNode(StoppableNode):
         p = declare_parameters(self, [s for s in parameter_specs(load_joint6_params(model_file or None))
                                       if s.name != 'model_file'], on_change=self._on_parameter_change)
         self.joint: str = p['joint']
+        self.arm_law: ArmPdController | None = None
+        if p['robot']:
+            try:
+                arm = load_robot(p['robot'])
+            except (ValueError, OSError) as error:
+                raise ValueError(f'robot {p["robot"]}: {error}') from None
+            self.arm_law = ArmPdController.from_bandwidth(arm, p['arm.bandwidth'], p['arm.damping'],
+                                                          p['gravity_compensation'])
+            self.arm_target = np.asarray(p['arm.positions'], dtype=float)
+            self.arm_joints = arm.joint_names
         self.theta = Joint6Params(p['k1'], p['k2'], p['k3'], p['k4'], p['ku'])
         gravity = Joint6Plant(self.theta) if p['gravity_compensation'] else None
         self.law = PdController(p['kp'], p['kd'], p['effort_limit'], gravity)
@@ -68,11 +90,17 @@ class PdNode(StoppableNode):
             self.reference = HoldReference(p['reference.position'])
         self.index: int | None = None
         self.command = Float64MultiArray()
-        self.command.layout.dim = [MultiArrayDimension(label=self.joint, size=1, stride=1)]
+        labels = ','.join(self.arm_joints) if self.arm_law else self.joint
+        size = len(self.arm_joints) if self.arm_law else 1
+        self.command.layout.dim = [MultiArrayDimension(label=labels, size=size, stride=size)]
         self.publisher = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STREAM_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
-        self.get_logger().info(f'PD on {self.joint}: kp={self.law.kp:g} kd={self.law.kd:g} '
-                               f'gravity={"on" if gravity else "off"} reference={p["reference.type"]}')
+        if self.arm_law is not None:
+            self.get_logger().info(f'PD on {p["robot"]} joints {", ".join(self.arm_joints)}: bandwidth '
+                                   f'{p["arm.bandwidth"]:g} Hz, gravity={"on" if p["gravity_compensation"] else "off"}')
+        else:
+            self.get_logger().info(f'PD on {self.joint}: kp={self.law.kp:g} kd={self.law.kd:g} '
+                                   f'gravity={"on" if gravity else "off"} reference={p["reference.type"]}')
 
     def _on_parameter_change(self, changes: dict[str, Any]) -> None:
         law = self.law
@@ -81,7 +109,33 @@ class PdNode(StoppableNode):
         self.law = PdController(changes.get('kp', law.kp), changes.get('kd', law.kd),
                                 changes.get('effort_limit', law.effort_limit), gravity)
 
+    def _on_arm_state(self, msg: JointState) -> None:
+        """All joints of the arm, matched by name (sim_node publishes them in joint_1..joint_6 order)."""
+        names = list(msg.name)
+        if names[:len(self.arm_joints)] != list(self.arm_joints):
+            try:
+                order = [names.index(j) for j in self.arm_joints]
+            except ValueError:
+                self.get_logger().warn(f'JointState without {", ".join(self.arm_joints)}; no command',
+                                       throttle_duration_sec=1.0)
+                return
+        else:
+            order = list(range(len(self.arm_joints)))
+        try:
+            q = np.array([msg.position[i] for i in order])
+            qd = np.array([msg.velocity[i] for i in order])
+        except IndexError:
+            self.get_logger().warn('JointState without position/velocity; no command', throttle_duration_sec=1.0)
+            return
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            self.get_logger().warn('non-finite state; no command', throttle_duration_sec=1.0)
+            return
+        self.command.data = self.arm_law.torque(q, qd, self.arm_target, np.zeros(len(q))).tolist()
+        self.publisher.publish(self.command)
+
     def _on_state(self, msg: JointState) -> None:
+        if self.arm_law is not None:
+            return self._on_arm_state(msg)
         if self.index is None or self.index >= len(msg.name) or msg.name[self.index] != self.joint:
             self.index = msg.name.index(self.joint) if self.joint in msg.name else None
             if self.index is None:
@@ -102,7 +156,7 @@ class PdNode(StoppableNode):
 
     def close(self) -> None:
         """The effort forward controller holds the last command forever: leave it at zero."""
-        send_final_zero(self.publisher)
+        send_final_zero(self.publisher, len(self.arm_joints) if self.arm_law else 1)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,125 @@
+# ABB IRB 4600-40/2.55 (40 kg / 2.55 m): robot description (issue 9), written by tools/nominal_robots.py; do not edit by
+# hand: change the script and rerun it. Where every number comes from: docs/robots.md.
+# Kinematics, working ranges, maximum speeds, rated payload (and the catalogue mass, see its comment):
+# ABB, as quoted in notes: irb-robots.md.
+# Everything else is NOMINAL (assumptions A1-A10 of the script's docstring), not ABB's: no inertial,
+# friction or drive data of these robots is public; identification exists to find the real values.
+name: irb4600_40_255
+title: ABB IRB 4600-40/2.55 (40 kg / 2.55 m)
+nominal_dynamics: true  # no inertial data is public; the dynamics below are nominal, not ABB's
+catalogue_mass: 435.0  # kg, robot without controller: the notes found no authoritative figure (412-435 kg by variant); 435 kg chosen (notes: irb-robots.md)
+rated_payload: 40.0  # kg, ABB (notes: irb-robots.md)
+dh:  # m, standard DH, q_DH = q_ABB = ROS-I joint values (notes: irb-robots.md, checked against the ROS-I URDFs)
+  d1: 0.495
+  a1: 0.175
+  a2: 1.095
+  a3: 0.175
+  d4: 1.27
+  d6: 0.135
+joints:  # joint_1 .. joint_6; working ranges and max speeds: ABB product specification (notes: irb-robots.md)
+  - name: joint_1
+    lower_deg: -180.0  # ABB working range
+    upper_deg: 180.0
+    velocity_deg: 175.0  # deg/s, ABB
+    effort: 6000.0  # N m, nominal A5 (2 x worst static torque, or full speed in 0.4 s; rated load)
+    gear_ratio: 137.0  # nominal A6 (motor at 4000 rpm at max joint speed)
+    rotor_inertia: 0.0021  # kg m^2 at the motor shaft, nominal A7 (servo-motor size rule)
+    coulomb: 180.0  # N m, joint side, nominal A8 (3 % of effort)
+    viscous: 39.3  # N m s/rad, joint side, nominal A8 (2 % of effort at max speed)
+    stribeck_static: 234.0  # N m, nominal A8 (1.3 x Coulomb)
+    stribeck_velocity: 0.02  # rad/s, nominal A8
+  - name: joint_2
+    lower_deg: -90.0  # ABB working range
+    upper_deg: 150.0
+    velocity_deg: 175.0  # deg/s, ABB
+    effort: 6500.0  # N m, nominal A5 (2 x worst static torque, or full speed in 0.4 s; rated load)
+    gear_ratio: 137.0  # nominal A6 (motor at 4000 rpm at max joint speed)
+    rotor_inertia: 0.0022  # kg m^2 at the motor shaft, nominal A7 (servo-motor size rule)
+    coulomb: 195.0  # N m, joint side, nominal A8 (3 % of effort)
+    viscous: 42.6  # N m s/rad, joint side, nominal A8 (2 % of effort at max speed)
+    stribeck_static: 254.0  # N m, nominal A8 (1.3 x Coulomb)
+    stribeck_velocity: 0.02  # rad/s, nominal A8
+  - name: joint_3
+    lower_deg: -180.0  # ABB working range
+    upper_deg: 75.0
+    velocity_deg: 175.0  # deg/s, ABB
+    effort: 2200.0  # N m, nominal A5 (2 x worst static torque, or full speed in 0.4 s; rated load)
+    gear_ratio: 137.0  # nominal A6 (motor at 4000 rpm at max joint speed)
+    rotor_inertia: 0.00092  # kg m^2 at the motor shaft, nominal A7 (servo-motor size rule)
+    coulomb: 66.0  # N m, joint side, nominal A8 (3 % of effort)
+    viscous: 14.4  # N m s/rad, joint side, nominal A8 (2 % of effort at max speed)
+    stribeck_static: 85.8  # N m, nominal A8 (1.3 x Coulomb)
+    stribeck_velocity: 0.02  # rad/s, nominal A8
+  - name: joint_4
+    lower_deg: -400.0  # ABB working range
+    upper_deg: 400.0
+    velocity_deg: 250.0  # deg/s, ABB
+    effort: 280.0  # N m, nominal A5 (2 x worst static torque, or full speed in 0.4 s; rated load)
+    gear_ratio: 96.0  # nominal A6 (motor at 4000 rpm at max joint speed)
+    rotor_inertia: 0.00024  # kg m^2 at the motor shaft, nominal A7 (servo-motor size rule)
+    coulomb: 8.4  # N m, joint side, nominal A8 (3 % of effort)
+    viscous: 1.28  # N m s/rad, joint side, nominal A8 (2 % of effort at max speed)
+    stribeck_static: 10.9  # N m, nominal A8 (1.3 x Coulomb)
+    stribeck_velocity: 0.02  # rad/s, nominal A8
+  - name: joint_5
+    lower_deg: -125.0  # ABB working range
+    upper_deg: 120.0
+    velocity_deg: 250.0  # deg/s, ABB
+    effort: 280.0  # N m, nominal A5 (2 x worst static torque, or full speed in 0.4 s; rated load)
+    gear_ratio: 96.0  # nominal A6 (motor at 4000 rpm at max joint speed)
+    rotor_inertia: 0.00024  # kg m^2 at the motor shaft, nominal A7 (servo-motor size rule)
+    coulomb: 8.4  # N m, joint side, nominal A8 (3 % of effort)
+    viscous: 1.28  # N m s/rad, joint side, nominal A8 (2 % of effort at max speed)
+    stribeck_static: 10.9  # N m, nominal A8 (1.3 x Coulomb)
+    stribeck_velocity: 0.02  # rad/s, nominal A8
+  - name: joint_6
+    lower_deg: -400.0  # ABB working range
+    upper_deg: 400.0
+    velocity_deg: 360.0  # deg/s, ABB
+    effort: 79.0  # N m, nominal A5 (2 x worst static torque, or full speed in 0.4 s; rated load)
+    gear_ratio: 67.0  # nominal A6 (motor at 4000 rpm at max joint speed)
+    rotor_inertia: 0.00011  # kg m^2 at the motor shaft, nominal A7 (servo-motor size rule)
+    coulomb: 2.37  # N m, joint side, nominal A8 (3 % of effort)
+    viscous: 0.251  # N m s/rad, joint side, nominal A8 (2 % of effort at max speed)
+    stribeck_static: 3.08  # N m, nominal A8 (1.3 x Coulomb)
+    stribeck_velocity: 0.02  # rad/s, nominal A8
+links:  # nominal A1-A3 (solids: docs/robots.md; shared density 1956 kg/m^3); com in the link frame, inertia [ixx, iyy, izz, ixy, ixz, iyz] about the com, link-frame axes
+  - name: link_1
+    mass: 126.552  # kg
+    com: [0.0679066, 0.0, -0.0963841]  # m
+    inertia: [3.00934, 3.59687, 3.31828, 0.0, -0.828299, 0.0]  # kg m^2
+  - name: link_2
+    mass: 70.353  # kg
+    com: [0.0, 0.0, 0.5475]  # m
+    inertia: [10.0673, 10.1243, 0.303472, 0.0, 0.0, 0.0]  # kg m^2
+  - name: link_3
+    mass: 72.004  # kg
+    com: [-0.0382355, 0.0, 0.121658]  # m
+    inertia: [1.37697, 1.65175, 0.92708, 0.0, 0.146855, 0.0]  # kg m^2
+  - name: link_4
+    mass: 45.435  # kg
+    com: [0.6925, 0.0, 0.0]  # m
+    inertia: [0.145391, 5.1236, 5.1236, 0.0, 0.0, 0.0]  # kg m^2
+  - name: link_5
+    mass: 8.927  # kg
+    com: [0.0265085, 0.0, 0.0]  # m
+    inertia: [0.028684, 0.0320095, 0.0400057, 0.0, 0.0, 0.0]  # kg m^2
+  - name: link_6
+    mass: 0.48  # kg
+    com: [-0.01, 0.0, 0.0]  # m
+    inertia: [0.000937874, 0.000484943, 0.000484943, 0.0, 0.0, 0.0]  # kg m^2
+base_mass: 111.249  # kg, nominal A2: catalogue_mass minus the links' masses
+# motor angle = diag(gear_ratio) @ C @ q. ABB wrists do couple axes 4-6 in the drive train, but no
+# public values exist, so identity is the nominal choice (docs/robots.md shows a coupled C).
+transmission: identity
+payloads:  # nominal A4, A10: rigid bodies at the flange, com and inertia in the link_6 frame
+  - name: rated
+    description: 'rated 40 kg, steel cube of side 0.172 m centred at x6 = 0.2, z6 = -0.1 m (A4: the effort limits)'
+    mass: 40.0  # kg
+    com: [0.2, 0.0, -0.1]  # m
+    inertia: [0.19741, 0.19741, 0.19741, 0.0, 0.0, 0.0]  # kg m^2
+  - name: cast_part
+    description: '35 kg cast-iron part: solid box 0.25 (along x6) x 0.32 x 0.0608 m at 7200 kg/m^3, its face 0.05 m from the flange (the gripper not included)'
+    mass: 35.0  # kg
+    com: [0.175, 0.0, 0.0]  # m
+    inertia: [0.309436, 0.193061, 0.480958, 0.0, 0.0, 0.0]  # kg m^2

@@ -1,0 +1,104 @@
+"""sim_node simulating the whole arm (robot:=irb140) over DDS: real-time rate, six joints, end stops, lockstep
+determinism with pd_node's six-joint PD + gravity, command checks, a commanded subset with the rest held."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from irb_common.observer import Observer
+from irb_model import JOINT_NAMES
+from irb_model.arm_plant import END_STOP_FREQUENCY
+from irb_model.robots import load_robot
+
+IRB140 = load_robot('irb140')
+
+
+@pytest.fixture
+def observer(ros_context):
+    obs = Observer(ros_context)
+    yield obs
+    obs.close()
+
+
+def test_real_time_arm_without_commands_falls_onto_its_end_stops(launch, observer) -> None:
+    sim = launch('sim_node', {'robot': 'irb140', 'diagnostics_period': 0.2, 'initial_positions': [0.0] * 6})
+    assert observer.spin_until(lambda: len(observer.states) > 10, 30.0), sim.output()
+    observer.states.clear()
+    observer.spin_for(4.0)
+    states = observer.states
+    assert all(s.name == list(JOINT_NAMES) and len(s.position) == len(s.effort) == 6 for s in states)
+    arrival = np.array([s.received for s in states])
+    stamp = np.array([s.stamp_ns for s in states]) * 1e-9
+    early, late = stamp < stamp[0] + 1.0, stamp > stamp[-1] - 1.0
+    drift = np.min((arrival - stamp)[late]) - np.min((arrival - stamp)[early])
+    span = np.median(stamp[late]) - np.median(stamp[early])
+    assert abs(drift) < 0.05 * span, f'{1 - drift / span:.3f} x real time'  # the issue's 5 %
+    assert np.mean(np.diff(np.array([s.stamp_ns for s in states])) == 1_000_000) > 0.99
+    # Unpowered (the watchdog's zero torque) the arm falls: joint 3 swings onto its +50 deg stop. A critically
+    # damped stop at f_s gives way by at most v/w_s (impact at speed v) + tau_gravity/k (the static load).
+    q = np.array([s.position for s in states])
+    velocity = np.max(np.abs(np.array([s.velocity for s in states])), axis=0)
+    omega = 2 * math.pi * END_STOP_FREQUENCY
+    stiffness = omega**2 * np.diag(IRB140.mass_matrix(np.zeros(6)))
+    gravity = np.max(np.abs([IRB140.gravity(x) for x in q[::100]]), axis=0)
+    bound = velocity / omega + gravity / stiffness
+    upper, lower = IRB140.limits['upper'], IRB140.limits['lower']
+    assert np.all(q.max(axis=0) <= upper + bound + 1e-9) and np.all(q.min(axis=0) >= lower - bound - 1e-9)
+    assert q[:, 2].max() == pytest.approx(upper[2], abs=bound[2] + 1e-9), 'joint 3 reaches its stop'
+    reports = [d for d in observer.diagnostics if d.name.startswith('sim_node')]
+    assert any(d.level == b'\x02' and 'end stop: joint_3' in d.message for d in reports), reports[-1]
+    assert 'end stop: joint_3 beyond the working range' in sim.output()
+
+
+def _lockstep_run(launch, tmp_path, name: str) -> dict[str, np.ndarray]:
+    log = tmp_path / f'{name}.npz'
+    params = tmp_path / f'{name}.yaml'
+    params.write_text(yaml.safe_dump({
+        'sim_node': {'ros__parameters': {'robot': 'irb140', 'mode': 'lockstep', 'duration': 2.0, 'seed': 11,
+                                         'trajectory_log': str(log), 'noise.position_std': 1e-5,
+                                         'noise.velocity_std': 1e-4, 'noise.torque_std': 0.05}},
+        'pd_node': {'ros__parameters': {'robot': 'irb140', 'gravity_compensation': True,
+                                        'arm.positions': [0.3, 0.2, -0.2, 0.5, 0.4, 1.0]}}}))
+    run = launch('irb_compose', None, name=name, extra_args=['sim_node', 'pd_node', '--ros-args', '--params-file',
+                                                            str(params)])
+    assert run.wait(timeout=120) == 0, run.output()
+    assert 'lockstep stalls 0' in run.output()
+    with np.load(log) as data:
+        return {key: data[key] for key in ('t', 'q', 'qd', 'q_measured', 'effort')}
+
+
+def test_lockstep_arm_runs_are_bit_identical_and_the_pd_reaches_its_set_points(launch, tmp_path) -> None:
+    first, second = (_lockstep_run(launch, tmp_path, name) for name in ('a', 'b'))
+    for key in first:
+        assert np.array_equal(first[key], second[key]), key
+    assert first['q'].shape == (2001, 6)
+    target = np.array([0.3, 0.2, -0.2, 0.5, 0.4, 1.0])
+    # A 5 Hz loop settles in about 4 / (2 pi 5) s; what is left is friction against the PD's stiffness:
+    # |e_i| <= Fs_i / kp_i (the breakaway friction it must overcome), plus the torque noise's share.
+    arm = IRB140
+    kp = (2 * math.pi * 5.0) ** 2 * np.diag(arm.mass_matrix(np.zeros(6)))
+    breakaway = np.maximum(arm.drives.stribeck_static, arm.drives.coulomb)
+    assert np.all(np.abs(first['q'][-1] - target) <= breakaway / kp + 3 * 0.05 / kp + 1e-4)
+
+
+def test_arm_commands_are_checked_and_a_subset_is_commanded_with_the_rest_held(launch, observer) -> None:
+    hold = [0.2, 0.1, -0.3, 0.4, 0.5, 0.0]
+    sim = launch('sim_node', {'robot': 'irb140', 'joints': ['joint_6'], 'initial_positions': hold,
+                              'diagnostics_period': 0.2})
+    assert observer.spin_until(lambda: len(observer.states) > 10, 30.0), sim.output()
+    for _ in range(20):
+        observer.publish([0.5, 0.5])  # two values for one commanded joint: rejected
+        observer.spin_for(0.01)
+    for _ in range(100):
+        observer.publish([0.2])
+        observer.spin_for(0.01)
+    reports = [{kv.key: kv.value for kv in d.values} for d in observer.diagnostics if d.name.startswith('sim_node')]
+    assert int(reports[-1]['commands_rejected']) >= 20 and int(reports[-1]['commands_received']) > 50
+    last = observer.states[-1]
+    # Joints 1-5 stay at their hold positions (a 50 Hz holding servo with gravity compensation); joint 6 turns.
+    assert np.allclose(last.position[:5], hold[:5], atol=2e-3), last.position
+    assert last.velocity[5] > 0.0 and last.effort[5] == pytest.approx(0.2, abs=1e-12)
