@@ -1,4 +1,5 @@
 """ament_python packaging for irb_sim (built by colcon or pip)."""
+import glob
 import os
 
 from setuptools import find_packages, setup
@@ -16,13 +17,14 @@ setup(
         (os.path.join('share', PACKAGE), ['package.xml']),
         (os.path.join('share', PACKAGE, 'config'), [
             os.path.join(CONFIG_DIR, 'sim_node.yaml'),
+            *sorted(glob.glob(os.path.join(CONFIG_DIR, 'sim_node_*.yaml'))),  # one per robot
         ]),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='IRB dynamics maintainers',
     maintainer_email='maintainers@irb-dynamics.example.com',
-    description='Simulated ABB IRB 140',
+    description='Simulated ABB IRB robots (joint 6 of the IRB 140, or the whole arm)',
     license='Apache-2.0',
     extras_require={'test': ['pytest']},
     entry_points={
