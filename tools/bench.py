@@ -6,6 +6,9 @@
 3. Identification of a 100 s, 1 kHz bag end to end (read, regression, theta1, theta2, bounded LS,
    verification) against the floor of reading that bag plus one numpy least-squares solve on its regressor.
 4. Closed-loop latency of pbrc_node at 1 kHz in real time over DDS (tools/latency.py plays the robot).
+5. The whole arm (issue 9): the IRB 140 plant alone (RK4, every effect on), lockstep sim_node + pd_node's
+   six-joint PD + gravity composed in one process, and microseconds per call of the model's inverse dynamics
+   and regressor beside bare Pinocchio calls on the same model.
 """
 
 from __future__ import annotations
@@ -24,9 +27,18 @@ import numpy as np
 import yaml
 
 from irb_common.processes import NodeProcess
-from irb_model import CableTubeOptions, Joint6SimConfig, MeasurementOptions, build_joint6_simulator, load_joint6_params
+from irb_model import (
+    JOINT_NAMES,
+    CableTubeOptions,
+    Joint6SimConfig,
+    MeasurementOptions,
+    build_joint6_simulator,
+    load_joint6_params,
+)
 
 PLANT_TARGET = 200.0
+ARM_PLANT_TARGET = 50.0
+ARM_LOCKSTEP_TARGET = 10.0
 LOCKSTEP_TARGET = 10.0
 IDENTIFICATION_TARGET = 3.0
 
@@ -52,19 +64,69 @@ def bench_plant(steps: int) -> list[tuple[str, float]]:
     return results
 
 
-def bench_lockstep(duration: float, domain_id: int, publish_clock: bool, composed: bool) -> float:
-    """sim_node (lockstep) + pd_node, as two processes or composed in one (irb_compose); x real time."""
+def bench_arm_plant(steps: int) -> float:
+    """The IRB 140 arm plant alone (Stribeck friction, end stops, sensor and torque noise), x real time."""
+    from irb_sim.robots import ArmRobot
+
+    robot = ArmRobot('irb140', JOINT_NAMES, 1e-3, payload='rated',
+                     measurement=MeasurementOptions(1e-5, 1e-3, 1e-6, 1e-4, 0.1), seed=1)
+    arm = robot.arm
+    start = time.perf_counter()
+    for k in range(steps):
+        q = robot.sim.position
+        robot.step(arm.gravity(q) + 2.0 * math.sin(2 * math.pi * 0.5 * k * 1e-3) - 5.0 * robot.sim.velocity)
+    return steps * 1e-3 / (time.perf_counter() - start)
+
+
+def bench_arm_calls(calls: int) -> list[tuple[str, float]]:
+    """Microseconds per call: the model's inverse dynamics and regressor, and bare Pinocchio on its model."""
+    import pinocchio as pin
+
+    from irb_model.robots import load_robot
+
+    arm = load_robot('irb140')
+    rng = np.random.default_rng(1)
+    states = [rng.uniform(-1, 1, (3, 6)) for _ in range(100)]
+    data = arm.model.createData()
+    cases = {
+        'ArmModel.inverse_dynamics (rnea + friction)': lambda q, v, a: arm.inverse_dynamics(q, v, a),
+        'bare pin.rnea': lambda q, v, a: pin.rnea(arm.model, data, q, v, a),
+        'ArmModel.regressor': lambda q, v, a: arm.regressor(q, v, a),
+        'bare pin.computeJointTorqueRegressor': lambda q, v, a: pin.computeJointTorqueRegressor(
+            arm.model, data, q, v, a),
+        'ArmModel.forward_dynamics (aba - friction)': lambda q, v, a: arm.forward_dynamics(q, v, a),
+        'bare pin.aba': lambda q, v, a: pin.aba(arm.model, data, q, v, a),
+    }
+    results = []
+    for label, call in cases.items():
+        start = time.perf_counter()
+        for k in range(calls):
+            call(*states[k % 100])
+        results.append((label, (time.perf_counter() - start) / calls * 1e6))
+    return results
+
+
+def bench_lockstep(duration: float, domain_id: int, publish_clock: bool, composed: bool,
+                   robot: str = '') -> float:
+    """sim_node (lockstep) + pd_node, as two processes or composed in one (irb_compose); x real time. With
+    `robot`, both run the whole arm (pd_node's six-joint PD + gravity)."""
     log = Path(tempfile.mkdtemp(prefix='irb-bench-'))
     sim_parameters = {'mode': 'lockstep', 'duration': duration, 'publish_clock': publish_clock}
+    controller_parameters: dict = {}
+    if robot:
+        sim_parameters['robot'] = robot
+        controller_parameters = {'robot': robot, 'gravity_compensation': True,
+                                 'arm.positions': [0.3, 0.2, -0.2, 0.5, 0.4, 1.0]}
     if composed:
         params_file = log / 'params.yaml'
-        params_file.write_text(yaml.safe_dump({'sim_node': {'ros__parameters': sim_parameters}}))
+        params_file.write_text(yaml.safe_dump({'sim_node': {'ros__parameters': sim_parameters},
+                                               'pd_node': {'ros__parameters': controller_parameters}}))
         sim = NodeProcess('irb_compose', None, domain_id=domain_id, log_path=log / 'compose.log',
                           extra_args=['sim_node', 'pd_node', '--ros-args', '--params-file', str(params_file)])
         controller = None
     else:
         sim = NodeProcess('sim_node', sim_parameters, domain_id=domain_id, log_path=log / 'sim.log')
-        controller = NodeProcess('pd_node', {}, domain_id=domain_id, log_path=log / 'pd.log')
+        controller = NodeProcess('pd_node', controller_parameters, domain_id=domain_id, log_path=log / 'pd.log')
     try:
         if sim.wait(timeout=duration * 5 + 60) != 0:
             raise RuntimeError(f'sim_node failed:\n{sim.output()}')
@@ -163,9 +225,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--latency-duration', type=float, default=60.0, help='latency run [s] (default 60)')
     parser.add_argument('--identification-duration', type=float, default=100.0,
                         help='length of the identified bag [s] (default 100)')
+    parser.add_argument('--arm-only', action='store_true', help='only the whole-arm benchmarks (5.)')
     args = parser.parse_args(argv)
 
     print('Benchmark (2-core machine; ratios measured side by side in this run)\n')
+    print(f'{"whole arm (IRB 140)":<52}{"x real time @1 kHz":>20}{"target":>10}')
+    factor = bench_arm_plant(min(args.plant_steps, 20_000))
+    ok = 'ok' if factor >= ARM_PLANT_TARGET else 'MISSED'
+    print(f'{"arm plant alone, RK4, every effect on":<52}{factor:>20.1f}{ARM_PLANT_TARGET:>9.0f}x  {ok}')
+    print('  running lockstep sim_node + pd_node (arm), composed ...', file=sys.stderr, flush=True)
+    factor = bench_lockstep(args.lockstep_duration, args.domain_id, True, True, robot='irb140')
+    ok = 'ok' if factor >= ARM_LOCKSTEP_TARGET else 'MISSED'
+    print(f'{"lockstep sim_node + six-joint PD + g, 1 process":<52}{factor:>20.2f}{ARM_LOCKSTEP_TARGET:>9.0f}x  {ok}')
+    print(f'\n{"model calls (IRB 140, random states)":<52}{"us per call":>20}')
+    for label, micros in bench_arm_calls(20_000):
+        print(f'{label:<52}{micros:>20.2f}')
+    if args.arm_only:
+        return 0
+    print()
     print(f'{"case":<52}{"x real time @1 kHz":>20}{"target":>10}')
     for label, factor in bench_plant(args.plant_steps):
         print(f'{label:<52}{factor:>20.1f}{PLANT_TARGET:>9.0f}x  {"ok" if factor >= PLANT_TARGET else "MISSED"}')
