@@ -7,6 +7,9 @@ PYTHON_CANDIDATES := python3.12 python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.setup-done
+# Message packages not on PyPI (tf2_msgs), generated into .venv by tools/build_msgs.sh after the pip installs.
+MSGS_STAMP := $(VENV)/.msgs-done
+MSGS_SOURCES := tools/build_msgs.sh $(wildcard tools/msgs/tf2_msgs/*.* tools/msgs/tf2_msgs/msg/*.msg)
 PACKAGES := irb_model irb_common irb_sim irb_ident irb_control
 
 .PHONY: setup demo test faults bench lint clean
@@ -20,7 +23,7 @@ CHECK_VENV_PYTHON := if [ -n "$(PYTHON)" ] && [ -x $(BIN)/python ] && have=$$(ve
 		$$(v=$$(version '$(PYTHON)') && echo "Python $$v" || echo 'not a runnable Python'); \
 		make clean first to switch"; exit 1; fi
 
-setup: $(STAMP)
+setup: $(STAMP) $(MSGS_STAMP)
 	@$(VERSION_FN); $(CHECK_VENV_PYTHON)
 
 $(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),src/$(p)/setup.py src/$(p)/setup.cfg src/$(p)/package.xml)
@@ -49,6 +52,11 @@ $(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),src/$(p)/setu
 	@# setup.cfg puts node executables in lib/PKG/ (the `ros2 run` layout); link them onto the venv's PATH too.
 	for exe in $(VENV)/lib/irb_*/*; do [ -f "$$exe" ] && ln -sf "$$(realpath $$exe)" $(BIN)/; done; true
 	touch $@
+
+# Without cmake, a C++ compiler or make this prints one line saying what to install and leaves no stamp (the rest of
+# the suite works without tf2_msgs; the next make setup tries again).
+$(MSGS_STAMP): $(STAMP) $(MSGS_SOURCES)
+	@bash tools/build_msgs.sh $(VENV) $@
 
 demo: setup
 	$(BIN)/python tools/demo.py

@@ -79,7 +79,10 @@ def test_every_executable_resolves_like_ros2_run_and_answers_help(install: Path)
                      'irb_compose': 'irb_common',
                      'irb_trigger': 'irb_common', 'irb-bag': 'irb_ident', 'recorder_node': 'irb_ident',
                      'ident_node': 'irb_ident', 'excitation_node': 'irb_ident', 'irb-excite': 'irb_ident',
-                     'irb-identify': 'irb_ident'}
+                     'irb-identify': 'irb_ident', 'irb-robot': 'irb_model'}
     # Parameter files travel with the packages.
     assert (install / 'irb_model' / 'share' / 'irb_model' / 'config' / 'irb140_joint6_table3_2.yaml').is_file()
+    robots = install / 'irb_model' / 'share' / 'irb_model' / 'config' / 'robots'
+    assert {p.stem for p in robots.glob('*.yaml')} >= {'irb140', 'irb1600_6_12', 'irb1600_10_145', 'irb4600_60_205',
+                                                      'irb4600_40_255'}
     assert (install / 'irb_sim' / 'share' / 'irb_sim' / 'config' / 'sim_node.yaml').is_file()

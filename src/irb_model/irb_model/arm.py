@@ -90,6 +90,11 @@ class ArmModel:
         if self._diagonal_armature:
             self.model.armature = np.diag(self._armature).copy()
 
+    @property
+    def has_diagonal_armature(self) -> bool:
+        """True when the transmission couples no joints: the armature then lives in model.armature (aba, crba)."""
+        return self._diagonal_armature
+
     # -- variants (a model is constant: these return new ones) ---------------------------------------------------
     def with_gravity(self, gravity: Sequence[float]) -> ArmModel:
         """The same arm under another gravity vector [m/s^2] in base_link (wall or ceiling mounting)."""

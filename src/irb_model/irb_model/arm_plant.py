@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 
 from irb_model.arm import ArmModel
 from irb_model.params import STANDARD_GRAVITY, Joint6Params
@@ -30,6 +31,14 @@ class ArmPlant:
         self.damping = 2.0 * omega * inertia
         self.lower, self.upper = arm.limits['lower'], arm.limits['upper']
         self.end_stops = end_stops
+        # The per-step path below calls Pinocchio's aba directly when the armature is diagonal (it is then in the
+        # model): every numpy call costs about a microsecond, as much as aba itself.
+        drives = arm.drives
+        self._fast = arm.has_diagonal_armature
+        self._coulomb, self._viscous = drives.coulomb, drives.viscous
+        self._stribeck = np.maximum(drives.stribeck_static, drives.coulomb) - drives.coulomb
+        self._inverse_vs = 1.0 / drives.stribeck_velocity
+        self._middle, self._half_range = (self.upper + self.lower) / 2, (self.upper - self.lower) / 2
 
     def stop_torque(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """tau_stop [N m] (zero inside the working range)."""
@@ -42,9 +51,13 @@ class ArmPlant:
                 if not low <= a <= high]
 
     def acceleration(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        if self.end_stops:
+        if self.end_stops and (np.abs(q - self._middle) > self._half_range).any():
             tau = tau + self.stop_torque(q, qd)
-        return self.arm.forward_dynamics(q, qd, tau)
+        if not self._fast:
+            return self.arm.forward_dynamics(q, qd, tau)
+        scaled = qd * self._inverse_vs
+        friction = np.sign(qd) * (self._coulomb + self._stribeck * np.exp(-scaled * scaled)) + self._viscous * qd
+        return pin.aba(self.arm.model, self.arm.data, q, qd, tau - friction)
 
     def advance(self, dt: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> None:
         """No internal processes."""

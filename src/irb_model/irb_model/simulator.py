@@ -50,11 +50,20 @@ class _GaussianStream:
     def __init__(self, rng: np.random.Generator) -> None:
         self._rng = rng
         self._buffer: list[float] = []
+        self._block = np.empty(0)
+        self._used = 0
 
     def next(self) -> float:
         if not self._buffer:
             self._buffer = self._rng.standard_normal(4096).tolist()
         return self._buffer.pop()
+
+    def next_array(self, n: int) -> np.ndarray:
+        """n draws at once (the n-joint path; its own block, so the one-joint sequence is unchanged)."""
+        if self._used + n > len(self._block):
+            self._block, self._used = self._rng.standard_normal(4096 * n), 0
+        self._used += n
+        return self._block[self._used - n:self._used]
 
 
 def _quantize(value: float, resolution: float) -> float:
@@ -109,7 +118,7 @@ class PlantSimulator:
     def _noise(self, stream: _GaussianStream, std: float) -> float | np.ndarray:
         if self.scalar:
             return std * stream.next()
-        return std * np.array([stream.next() for _ in range(self.n)])
+        return std * stream.next_array(self.n)
 
     def step(self, torque: float | np.ndarray) -> None:
         """Advance one dt with `torque` [N m] (finite; one per joint) held constant (zero-order hold)."""
