@@ -141,6 +141,37 @@ class ArmModel:
         return pin.computeFrameJacobian(self.model, self.data, self._q(q), frame_id,
                                         pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).copy()
 
+    def link_transforms(self, q: Sequence[float]) -> list[tuple[str, str, np.ndarray]]:
+        """(parent link, child link, 4x4 pose of the child in the parent) for every moving joint at q: what
+        robot_state_publisher puts on /tf."""
+        pin.forwardKinematics(self.model, self.data, self._q(q))
+        return [(parent, child, self.data.liMi[joint].homogeneous.copy())
+                for joint, (parent, child) in enumerate(self._joint_links, start=1)]
+
+    def fixed_transforms(self) -> list[tuple[str, str, np.ndarray]]:
+        """(parent link, child link, 4x4) of the fixed joints (flange, tool0): what goes on /tf_static."""
+        frames, found = self.model.frames, []
+        for frame in frames:
+            if frame.type != pin.FrameType.BODY or frame.parentFrame >= len(frames):
+                continue
+            joint_frame = frames[frame.parentFrame]
+            if joint_frame.type != pin.FrameType.FIXED_JOINT:
+                continue
+            parent = frames[joint_frame.parentFrame]
+            if parent.name == 'universe':  # Pinocchio's root, not a link
+                continue
+            found.append((parent.name, frame.name, (parent.placement.inverse() * frame.placement).homogeneous))
+        return found
+
+    @property
+    def _joint_links(self) -> list[tuple[str, str]]:
+        """(parent link, child link) of each joint, from the URDF's body frames."""
+        bodies = {}
+        for frame in self.model.frames:
+            if frame.type == pin.FrameType.BODY and frame.parentJoint not in bodies:
+                bodies[frame.parentJoint] = frame.name
+        return [(bodies[self.model.parents[j]], bodies[j]) for j in range(1, self.model.njoints)]
+
     # -- dynamics ------------------------------------------------------------------------------------------------
     def inverse_dynamics(self, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float],
                          rigid_body_only: bool = False) -> np.ndarray:
