@@ -96,7 +96,6 @@ def test_estimate_service_refuses_an_implausible_estimate_then_applies_it_when_f
     published: list[list[float]] = []
     node.create_subscription(Float64MultiArray, '/ident_node/estimate', lambda m: published.append(list(m.data)), 10)
     try:
-        assert ident.wait_for_output('/pd_node holds k1..ku', timeout=20), ident.output()
         refused = _call(node, executor, '/ident_node/estimate', detail=ident.output)
         assert not refused.success and 'implausible against the previous model: k1 0.088 ->' in refused.message
         assert 'not published, not applied' in refused.message
@@ -139,7 +138,6 @@ def test_a_resting_record_never_reaches_a_running_controller(launch, ros_context
     executor = EventsExecutor(context=ros_context)
     executor.add_node(node)
     try:
-        assert ident.wait_for_output('/pbrc_node holds k1..ku', timeout=20), ident.output()
         before = _get_parameters(node, executor, 'pbrc_node', list(PARAMETER_NAMES))
         response = _call(node, executor, '/ident_node/estimate', detail=ident.output)
         assert not response.success and 'not persistently exciting: regressor condition' in response.message

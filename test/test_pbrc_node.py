@@ -143,12 +143,38 @@ def test_a_long_reference_goes_out_in_windows_on_one_time_grid(launch, ros_conte
         observer.spin_for(0.3)
         assert len(windows) == 3, 'one window per horizon/2, none early'
         for k, window in enumerate(windows):
-            assert (window.header.stamp.sec, window.header.stamp.nanosec) == (7, 0)
-            times = np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in window.points])
             first, last = max(0.0, k * horizon / 2 - horizon / 4), k * horizon / 2 + horizon
+            # Stamped at its first point (a zero stamp would mean "now" to pbrc_node), times relative to it.
+            stamp = window.header.stamp.sec + 1e-9 * window.header.stamp.nanosec
+            assert stamp == pytest.approx(7.0 + first, abs=1e-9) and stamp > 0
+            times = stamp - 7.0 + np.array([p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec
+                                            for p in window.points])
             assert times[0] == pytest.approx(first, abs=1e-9) and times[-1] == pytest.approx(last, abs=1e-9)
             assert np.allclose(np.diff(times), period, atol=1e-9)
             positions = np.array([p.positions[0] for p in window.points])
             assert np.allclose(positions, (math.pi / 2) * np.sin(omega * times), atol=1e-12)
     finally:
         observer.close()
+
+
+def _windowed_run(launch, tmp_path, horizon: float) -> np.ndarray:
+    log = tmp_path / f'h{horizon:g}.npz'
+    params = tmp_path / f'h{horizon:g}.yaml'
+    params.write_text(yaml.safe_dump({
+        'sim_node': {'ros__parameters': {'mode': 'lockstep', 'duration': 6.0, 'trajectory_log': str(log)}},
+        'reference_node': {'ros__parameters': {'omega': 0.5, 'duration': 7.0, 'horizon': horizon}},
+        'pbrc_node': {'ros__parameters': {}}}))
+    run = launch('irb_compose', None, name=f'h{horizon:g}', extra_args=[
+        'sim_node', 'reference_node', 'pbrc_node', '--ros-args', '--params-file', str(params)])
+    assert run.wait(timeout=120) == 0, run.output()
+    assert 'lockstep stalls 0' in run.output()
+    with np.load(log) as data:
+        return data['q']
+
+
+def test_a_windowed_reference_drives_the_loop_exactly_as_one_message(launch, tmp_path) -> None:
+    """Closed loop over DDS: a 7 s reference in 2 s windows (4 messages, switching at 1, 2, 3 ... s) gives the
+    bit-identical trajectory of the same reference in one message."""
+    one, windows = _windowed_run(launch, tmp_path, 60.0), _windowed_run(launch, tmp_path, 2.0)
+    assert np.array_equal(one, windows)
+    assert np.max(np.abs(one - (math.pi / 2) * np.sin(0.5 * np.arange(len(one)) * 1e-3))[3000:]) < 1e-2

@@ -6,6 +6,7 @@ import math
 import sys
 
 import numpy as np
+from builtin_interfaces.msg import Time as TimeMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -30,9 +31,9 @@ reference_topic).
 
 Long references go out in windows of at most `horizon` s (so a 1 h reference never blocks this node or
 pbrc_node for seconds): window k holds the grid points from k horizon/2 - horizon/4 to k horizon/2 + horizon
-(relative to the start; header.stamp is the start for every window, so the points keep their times) and is
-published when a state reaches k horizon/2. A new trajectory replaces the old one in pbrc_node, whose sampling
-is then identical to that of one long message.
+(relative to the start; each window is stamped at its first point, the points' times relative to it, so they
+stay on the grid start + j point_period) and is published when a state reaches k horizon/2. A new trajectory
+replaces the old one in pbrc_node, whose sampling is then identical to that of one long message.
 
 Trajectories: 'sine' offset + amplitude sin(omega t) (thesis eq. 4.1, Table 4.2: amplitude pi/2, omega 0.1, 0.5,
 1.5, 2.3 rad/s); 'point_to_point' minimum-jerk moves through `waypoints` (move_time s each, dwell s at each
@@ -139,8 +140,14 @@ class ReferenceNode(StoppableNode):
         first = max(0, math.floor((k * self.horizon / 2 - self.horizon / 4) / self.point_period))
         last = min(steps, math.ceil((k * self.horizon / 2 + self.horizon) / self.point_period))
         times = np.arange(first, last + 1) * self.point_period
-        self.publisher.publish(trajectory_message(self.joint, self.start_stamp, times,
-                                                  *self.reference.sample(times)))
+        # Stamped at its first point (stamp 0 means "now" to pbrc_node), times relative to it: the absolute
+        # point times stay on the grid start + j point_period.
+        offset_ns = round(first * self.point_period * 1e9)
+        start_ns = self.start_stamp.sec * 1_000_000_000 + self.start_stamp.nanosec + offset_ns
+        stamp = TimeMsg(sec=start_ns // 1_000_000_000, nanosec=start_ns % 1_000_000_000) if offset_ns else (
+            self.start_stamp)
+        self.publisher.publish(trajectory_message(self.joint, stamp, (np.arange(first, last + 1) - first)
+                                                  * self.point_period, *self.reference.sample(times)))
         self.next_window = -1 if last >= steps else k + 1
         start = self.start_stamp.sec + 1e-9 * self.start_stamp.nanosec
         self.get_logger().info(f'published {len(times)} points over {times[0]:g}..{times[-1]:g} s of '

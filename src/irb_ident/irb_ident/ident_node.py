@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
@@ -17,6 +17,7 @@ from std_srvs.srv import Trigger
 from irb_common.diagnostics import OK, WARN, diagnostics_publisher, publish_status
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import STREAM_QOS
+from irb_common.remote_parameters import RemoteParameters
 from irb_common.runner import StoppableNode, run_node
 from irb_ident.acceptance import AcceptancePolicy
 from irb_ident.bags import latest_bag, read_joint_run
@@ -37,9 +38,9 @@ Every ~/estimate is judged by the acceptance policy (irb_ident.acceptance): pers
 condition <= acceptance.max_condition), physical signs (k1 >= 0, k2 >= 0, ku > 0), split-half agreement
 (acceptance.max_split_half) and plausibility against the model it would replace (acceptance.max_change): the
 parameters `previous_model` holds, else the k1..ku that `apply_to` holds now (read through its get_parameters
-service). A refused estimate is neither published nor applied, and ~/estimate answers success=false with the
-reasons, unless `force_apply`. When `apply_to` names a node, each accepted estimate is pushed to its
-parameters k1..ku through /<apply_to>/set_parameters."""
+service when ~/estimate is called; it waits up to 5 s for the answer). A refused estimate is neither published
+nor applied, and ~/estimate answers success=false with the reasons, unless `force_apply`. When `apply_to` names
+a node, each accepted estimate is pushed to its parameters k1..ku through /<apply_to>/set_parameters."""
 
 SPECS = [
     ParamSpec('bag_path', '', "bag directory for ~/estimate; '' = newest bag under bags_root", read_only=False),
@@ -63,7 +64,7 @@ SPECS = [
     ParamSpec('acceptance.max_change', AcceptancePolicy().max_change, 'largest accepted prediction change '
               'against the previous model, share of ||y||', '', 1e-6, 10.0, read_only=False),
 ]
-PREVIOUS_REFRESH_PERIOD = 1.0  # s: how often the parameters apply_to holds are read back
+TARGET_TIMEOUT = 5.0  # s: how long ~/estimate waits for apply_to's get_parameters (discovery can take seconds)
 
 
 def labelled(values: list[float], labels: list[str]) -> Float64MultiArray:
@@ -90,10 +91,7 @@ class IdentNode(StoppableNode):
         self.previous: tuple[int, float, float] | None = None  # (stamp ns, q, q') awaiting its torque
         self.dropped = 0
         self.last_offline = ''
-        self.target_model: tuple[str, Joint6Params] | None = None  # (node, the k1..ku it held when last read)
-        self.target_request: Any = None
-        self.create_timer(PREVIOUS_REFRESH_PERIOD, self._read_target_model)
-        self._read_target_model()
+        self.remote = RemoteParameters('ident_node_parameter_reader', self.context)
         self.get_logger().info('ready: ~/estimate (offline), ~/start ~/stop ~/reset (online RLS)')
 
     def p_update(self, changes: dict[str, Any]) -> None:
@@ -116,10 +114,16 @@ class IdentNode(StoppableNode):
         target = self.p['apply_to'].strip('/')
         if not target:
             return None, 'none (apply_to and previous_model are empty)'
-        if self.target_model is None or self.target_model[0] != target:
-            raise ValueError(f'the parameters /{target} holds are not known yet (its get_parameters service has '
-                             'not answered), so the estimate cannot be checked against them')
-        return self.target_model[1], f'/{target} now'
+        values = self.remote.read(target, list(PARAMETER_NAMES), TARGET_TIMEOUT)
+        if values is None:
+            raise ValueError(f'/{target}/get_parameters did not answer within {TARGET_TIMEOUT:g} s, so the estimate '
+                             'cannot be checked against the parameters it holds')
+        try:
+            model = Joint6Params(*(v.double_value for v in values))
+        except (TypeError, ValueError):
+            raise ValueError(f'/{target} does not hold the parameters k1..ku') from None
+        self.get_logger().info(f'/{target} holds k1..ku = {", ".join(f"{v:.6g}" for v in model.as_tuple())}')
+        return model, f'/{target} now'
 
     def _on_estimate(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         started = time.monotonic()
@@ -154,32 +158,6 @@ class IdentNode(StoppableNode):
             self.get_logger().error(summary)
         return response
 
-    def _read_target_model(self) -> None:
-        """Read k1..ku back from `apply_to` (asynchronously): the previous model of the plausibility check."""
-        target = self.p['apply_to'].strip('/')
-        if not target or self.p['previous_model'] or self.target_request is not None:
-            return
-        client = self.create_client(GetParameters, f'/{target}/get_parameters')
-        if not client.service_is_ready():
-            self.destroy_client(client)
-            return
-
-        def done(future) -> None:
-            self.target_request = None
-            self.destroy_client(client)
-            values = future.result().values if future.result() else []
-            try:
-                model = Joint6Params(*(v.double_value for v in values))
-            except (TypeError, ValueError):  # not a joint-6 controller (wrong count or types)
-                self.get_logger().warn(f'/{target} does not hold the parameters k1..ku', throttle_duration_sec=10.0)
-                return
-            if self.target_model is None or self.target_model[1] != model:
-                self.get_logger().info(f'/{target} holds k1..ku = {", ".join(f"{v:.6g}" for v in model.as_tuple())}')
-            self.target_model = (target, model)
-
-        self.target_request = client.call_async(GetParameters.Request(names=list(PARAMETER_NAMES)))
-        self.target_request.add_done_callback(done)
-
     def _apply(self, estimate: Joint6Params) -> str:
         """Push k1..ku to `apply_to` through its set_parameters service (asynchronously)."""
         target = self.p['apply_to'].strip('/')
@@ -199,7 +177,6 @@ class IdentNode(StoppableNode):
             if refused:
                 self.get_logger().error(f'{target} refused the estimate: {"; ".join(refused)}')
             else:
-                self.target_model = (target, estimate)
                 self.get_logger().info(f'applied the estimate to {target}')
             self.destroy_client(client)
 
@@ -270,6 +247,7 @@ class IdentNode(StoppableNode):
 
     def close(self) -> None:
         self._publish_online()
+        self.remote.close()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,60 @@
+"""Reading another node's parameters from inside a callback: a client node spun by a thread of its own.
+
+A service callback on the node's executor cannot wait for a reply that the same executor must deliver (and this
+rclpy's EventsExecutor takes no coroutine callbacks), so the get_parameters client lives on a small node with
+its own executor in a daemon thread; `read` blocks the caller at most `timeout` seconds.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import rclpy
+from rcl_interfaces.msg import ParameterValue
+from rcl_interfaces.srv import GetParameters
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+
+
+class RemoteParameters:
+    """get_parameters of other nodes, callable from any callback or thread."""
+
+    def __init__(self, name: str, context: Context | None = None) -> None:
+        self._context = context or rclpy.get_default_context()
+        self._node = rclpy.create_node(name, context=self._context, start_parameter_services=False)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        self._clients: dict[str, object] = {}
+        self._lock = threading.Lock()
+        self._running = True
+        self._thread = threading.Thread(target=self._spin, name=f'{name}-spin', daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while self._running and self._context.ok():
+            try:
+                self._executor.spin_once(timeout_sec=0.05)
+            except Exception:  # noqa: BLE001 - shutdown races end the thread, never the process
+                return
+
+    def read(self, target: str, names: list[str], timeout: float = 5.0) -> list[ParameterValue] | None:
+        """The values of `names` on node `target` (e.g. 'pbrc_node'), or None when it does not answer in time."""
+        with self._lock:
+            client = self._clients.get(target)
+            if client is None:
+                client = self._clients[target] = self._node.create_client(GetParameters,
+                                                                          f'/{target}/get_parameters')
+        if not client.wait_for_service(timeout_sec=timeout):
+            return None
+        done = threading.Event()
+        future = client.call_async(GetParameters.Request(names=list(names)))
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(timeout) or future.result() is None:
+            return None
+        return list(future.result().values)
+
+    def close(self) -> None:
+        self._running = False
+        self._thread.join(timeout=1.0)
+        self._executor.remove_node(self._node)
+        self._node.destroy_node()
