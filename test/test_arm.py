@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,7 +13,7 @@ from irb_model.arm_plant import ArmPlant, joint6_parameters
 from irb_model.description import DescriptionError, parse_description
 from irb_model.integrator import rk4_step
 from irb_model.robots import list_robots, load_robot, robot_description
-from irb_model.urdf import joint_origins
+from irb_model.urdf import description_urdf, joint_origins
 
 ROBOTS = ('irb140', 'irb1600_6_12', 'irb1600_10_145', 'irb4600_60_205', 'irb4600_40_255')
 RNG = np.random.default_rng(20261215)
@@ -181,3 +182,60 @@ def test_descriptions_refuse_unrealisable_links() -> None:
     data['links'][2]['inertia'] = [1.0, 1.0, 3.0, 0, 0, 0]  # izz > ixx + iyy: no such body
     with pytest.raises(DescriptionError, match=r'links\[2\]: not physically realisable: .*triangle'):
         parse_description(data, 'bad.yaml')
+
+
+def test_jacobian_is_the_derivative_of_forward_kinematics() -> None:
+    arm = load_robot('irb140')
+    h = 1e-6
+    for q, qd, _ in random_states(arm, 5):
+        jacobian = arm.jacobian(q, 'tool0')
+        ahead, behind = arm.forward_kinematics(q + h * qd), arm.forward_kinematics(q - h * qd)
+        linear = (ahead[:3, 3] - behind[:3, 3]) / (2 * h)
+        spin = (ahead[:3, :3] - behind[:3, :3]) / (2 * h) @ arm.forward_kinematics(q)[:3, :3].T  # [w]x
+        angular = np.array([spin[2, 1], spin[0, 2], spin[1, 0]])
+        assert np.allclose(jacobian @ qd, np.concatenate([linear, angular]), atol=1e-7)
+
+
+def test_a_coupled_wrist_transmission_reflects_the_rotors_through_it() -> None:
+    """motor angle = diag(n) C q: the rotors add A = (diag(n) C)^T diag(J_m) (diag(n) C) to M, a full block for a
+    coupled wrist; forward dynamics still inverts inverse dynamics, and the URDF carries the coupling."""
+    description = robot_description('irb140')
+    coupling = np.eye(6)
+    coupling[4, 3] = coupling[5, 3] = coupling[5, 4] = 1.0 / 50.0  # axes 5 and 6 turn when 4 (and 5) turn
+    coupled = load_urdf(description_urdf(dataclasses.replace(description, transmission=coupling)), 'coupled')
+    plain = load_robot('irb140')
+    gear = np.array([j.gear_ratio for j in description.joints])
+    rotor = np.array([j.rotor_inertia for j in description.joints])
+    transmission = gear[:, None] * coupling
+    armature = transmission.T @ np.diag(rotor) @ transmission
+    assert not coupled.has_diagonal_armature and armature[3, 5] != 0.0
+    for q, qd, qdd in random_states(coupled, 5):
+        assert np.allclose(coupled.mass_matrix(q), plain.mass_matrix(q, rigid_body_only=True) + armature,
+                           rtol=0, atol=1e-12)
+        tau = coupled.inverse_dynamics(q, qd, qdd)
+        assert np.allclose(coupled.forward_dynamics(q, qd, tau), qdd, rtol=0, atol=1e-9)
+    again = load_urdf(coupled.urdf(), 'again')
+    assert np.array_equal(again.drives.coupling, coupling)
+
+
+def test_irb_robot_command(tmp_path) -> None:
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    exe = str(Path(sys.executable).parent / 'irb-robot')
+
+    def run(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([exe, *args], capture_output=True, text=True, timeout=60)
+
+    assert run('list').stdout.split() == sorted(ROBOTS)
+    shown = run('show', 'irb140')
+    assert shown.returncode == 0 and 'NOMINAL' in shown.stdout and 'joint 6 with q1..q5 = 0' in shown.stdout
+    out = tmp_path / 'irb4600.urdf'
+    assert run('urdf', 'irb4600_60_205', '--out', str(out)).returncode == 0
+    again, reference = load_robot(str(out)), load_robot('irb4600_60_205')
+    q = np.array([0.1, -0.2, 0.3, -0.4, 0.5, -0.6])
+    assert np.array_equal(again.inverse_dynamics(q, q, q), reference.inverse_dynamics(q, q, q))
+    missing = run('show', 'irb9999')
+    assert missing.returncode == 2 and missing.stderr.startswith('irb-robot: unknown robot') and (
+        len(missing.stderr.splitlines()) == 1)

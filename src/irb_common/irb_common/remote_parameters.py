@@ -20,14 +20,19 @@ class RemoteParameters:
     """get_parameters of other nodes, callable from any callback or thread."""
 
     def __init__(self, name: str, context: Context | None = None) -> None:
+        self._name = name
         self._context = context or rclpy.get_default_context()
-        self._node = rclpy.create_node(name, context=self._context, start_parameter_services=False)
-        self._executor = SingleThreadedExecutor(context=self._context)
-        self._executor.add_node(self._node)
         self._clients: dict[str, object] = {}
         self._lock = threading.Lock()
+        self._running = False
+        self._node = None  # created by the first read: a node that never reads starts no thread
+
+    def _start(self) -> None:
+        self._node = rclpy.create_node(self._name, context=self._context, start_parameter_services=False)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
         self._running = True
-        self._thread = threading.Thread(target=self._spin, name=f'{name}-spin', daemon=True)
+        self._thread = threading.Thread(target=self._spin, name=f'{self._name}-spin', daemon=True)
         self._thread.start()
 
     def _spin(self) -> None:
@@ -40,6 +45,8 @@ class RemoteParameters:
     def read(self, target: str, names: list[str], timeout: float = 5.0) -> list[ParameterValue] | None:
         """The values of `names` on node `target` (e.g. 'pbrc_node'), or None when it does not answer in time."""
         with self._lock:
+            if self._node is None:
+                self._start()
             client = self._clients.get(target)
             if client is None:
                 client = self._clients[target] = self._node.create_client(GetParameters,
@@ -54,7 +61,10 @@ class RemoteParameters:
         return list(future.result().values)
 
     def close(self) -> None:
+        if self._node is None:
+            return
         self._running = False
         self._thread.join(timeout=1.0)
         self._executor.remove_node(self._node)
         self._node.destroy_node()
+        self._node = None
