@@ -56,7 +56,7 @@ from irb_ident.bags import (
     stamp_runs,
     write_run_bag,
 )
-from irb_ident.recorder_node import DEFAULT_QUEUE_DEPTH, PUBLISHER_DEPTH, RESEND_DELAY, SHM_QUEUE, STALL_BOUND
+from irb_ident.recorder_node import DEFAULT_QUEUE_DEPTH, PUBLISHER_DEPTH, RESEND_DELAY, STALL_BOUND
 from irb_model import JOINT_NAMES
 
 RATE = 1000.0
@@ -800,8 +800,11 @@ def test_a_stall_within_the_bound_loses_nothing(launch, observer, tmp_path) -> N
 
 @pytest.mark.faults
 def test_a_longer_stall_is_reported_as_a_gap_of_the_right_size(launch, observer, tmp_path, capsys) -> None:
-    # Issue 8, case 4: a 2 s SIGSTOP lost about 1 s of states without a word.
-    stopped, bag, stalled, status, recorder = stalled_recording(launch, observer, tmp_path, 2.0)
+    # Issue 8, case 4: a 2 s SIGSTOP lost about 1 s of states without a word. How much a stall loses depends on
+    # what the middleware buffers for the stopped reader besides the publisher's PUBLISHER_DEPTH (Fast DDS's
+    # shared-memory segment held a whole 2 s stall once in CI), so the stall is 5 s: 5000 states against at
+    # most a few thousand buffered, certainly a loss, and every lost state must be reported.
+    stopped, bag, stalled, status, recorder = stalled_recording(launch, observer, tmp_path, 5.0)
     run = read_joint_run(bag)
     steps = np.diff(np.round(run.t * RATE).astype(int))
     lost = int(np.sum(steps - 1))  # the states missing from the bag
@@ -810,10 +813,9 @@ def test_a_longer_stall_is_reported_as_a_gap_of_the_right_size(launch, observer,
     assert [gap.missing for gap in run.gaps] == (steps[steps > 1] - 1).tolist() and 1 <= len(run.gaps) <= 2
     # Of the stall x RATE states published meanwhile, the publisher kept the last PUBLISHER_DEPTH for the
     # recorder, until it asks again a resend round trip after SIGCONT; Fast DDS's shared-memory transport may
-    # have queued up to SHM_QUEUE more (5 % for the simulator's own timing).
+    # have queued more.
     high = (stalled + RESEND_DELAY) * RATE - PUBLISHER_DEPTH
-    low = 0.95 * stalled * RATE - PUBLISHER_DEPTH - SHM_QUEUE
-    assert low <= lost <= high, (stalled, lost, low, high)
+    assert 1 <= lost <= high, (stalled, lost, high)
     assert (f'gaps in the header stamps: {JOINT_STATES} {len(run.gaps)} (about {lost} messages lost, the largest '
             f'{largest.duration:.3f} s)') in stopped.message, stopped.message
     values = {kv.key: kv.value for kv in status.values}
@@ -826,4 +828,4 @@ def test_a_longer_stall_is_reported_as_a_gap_of_the_right_size(launch, observer,
     assert code == 0 and f'in the header stamps, about {lost} messages missing' in out, err
     record('bags', f'SIGSTOP recorder_node {stalled:.2f} s at 1 kHz (issue 8 case 4)', 1,
            'gaps reported in log, diagnostics WARN, ~/stop, irb-bag info', f'{lost} messages, all reported',
-           f'{low:.0f}..{high:.0f}')
+           f'1..{high:.0f}, every one reported')

@@ -51,7 +51,6 @@ PUBLISHER_DEPTH = 1000  # messages the suite's stream publishers keep for a slow
 STALL_BOUND = 0.8  # s: a stall of the recorder up to this long at 1 kHz loses nothing (PUBLISHER_DEPTH = 1.0 s,
 #                   less the resend round trip after the stall, measured 0-0.2 s)
 RESEND_DELAY = 0.2  # s: the longest resend round trip measured (what a stall loses beyond PUBLISHER_DEPTH)
-SHM_QUEUE = 512  # messages Fast DDS's shared-memory transport may queue for a stalled reader (its port queue)
 DEFAULT_QUEUE_DEPTH = 2 * PUBLISHER_DEPTH  # the resent backlog plus 1 s of new messages while catching up
 
 _TOPIC_LINES = '\n'.join(f'  {topic} ({msgtype})' for topic, msgtype in TOPICS.items())
