@@ -160,6 +160,15 @@ def _transform(parent: str, child: str, pose: np.ndarray, stamp: Any) -> Transfo
     return message
 
 
+ROBOT_HELP = """\
+The defaults and ranges above are those of the joint-6 thesis model. With `robot` (the whole arm): `joints`
+defaults to all six and takes any of joint_1..joint_6 (the others are held by a 50 Hz holding servo at
+`initial_positions`), `payload` is one of the description's payloads (irb-robot show NAME), effort limits and
+working ranges (end stops) come from the description, and `effort_limit`, `hold_positions`, `initial_position`,
+`initial_velocity`, `model_file`, k1..ku, `g`, `grasp.*`, `stribeck.*` and `cable.*` do not apply. See
+docs/arm.md."""
+
+
 def _help_specs() -> list[ParamSpec]:
     try:
         return parameter_specs(load_joint6_params())
@@ -528,7 +537,7 @@ class SimNode(StoppableNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(SimNode, 'irb_sim', 'sim_node', SUMMARY, _help_specs(), argv)
+    return run_node(SimNode, 'irb_sim', 'sim_node', SUMMARY, _help_specs(), argv, extra_help=ROBOT_HELP)
 
 
 if __name__ == '__main__':
