@@ -239,3 +239,19 @@ def test_irb_robot_command(tmp_path) -> None:
     missing = run('show', 'irb9999')
     assert missing.returncode == 2 and missing.stderr.startswith('irb-robot: unknown robot') and (
         len(missing.stderr.splitlines()) == 1)
+
+
+def test_irb1600_uses_the_ros_industrial_joint_origins_with_the_same_dynamics() -> None:
+    """abb_irb1600_support's irb1600_6_12 joint origins (read from its URDF); moving the frames along their axes
+    moves no body: the dynamics equal those of the rule's frames to round-off."""
+    ros_industrial = [(0, 0, 0), (0.15, 0, 0.4865), (0, 0, 0.475), (0.3, 0, 0), (0.3, 0, 0), (0.065, 0, 0)]
+    arm = load_robot('irb1600_6_12')
+    origins = [arm.model.jointPlacements[j].translation for j in range(1, 7)]
+    assert np.allclose(origins, ros_industrial, atol=1e-12)
+    description = robot_description('irb1600_6_12')
+    rule = load_urdf(description_urdf(dataclasses.replace(description, joint_origins=())), 'rule')
+    for q, qd, qdd in random_states(arm, 10):
+        scale = 1.0 + np.max(np.abs(rule.inverse_dynamics(q, qd, qdd)))
+        assert np.allclose(arm.inverse_dynamics(q, qd, qdd), rule.inverse_dynamics(q, qd, qdd), rtol=0,
+                           atol=1e-10 * scale)
+        assert np.allclose(arm.forward_kinematics(q), rule.forward_kinematics(q), atol=1e-12)

@@ -274,8 +274,17 @@ def to_yaml(r: dict) -> str:
     out += [f"base_mass: {num(r['base_mass'])}  # kg, nominal A2: catalogue_mass minus the links' masses",
             '# motor angle = diag(gear_ratio) @ C @ q. ABB wrists do couple axes 4-6 in the drive train, but no',
             '# public values exist, so identity is the nominal choice (docs/robots.md shows a coupled C).',
-            'transmission: identity',
-            'payloads:  # nominal A4, A10: rigid bodies at the flange, com and inertia in the link_6 frame']
+            'transmission: identity']
+    if r['name'].startswith('irb1600'):  # ROS-I's IRB 1600 URDFs place these joints elsewhere on their axes
+        half = r['dh']['d4'] / 2
+        out += ['# ROS-I places joint_1 at the base origin and joint_4, joint_5 d4/2 apart (abb_irb1600_support);',
+                '# the URDF uses these origins, and irb_model.urdf shifts the com of link_1..link_6 (given above',
+                '# in the frames of the docs/arm.md rule) so that the bodies stay where they are.',
+                'joint_origins:  # m, joint_1..joint_6 in the parent link frame',
+                '  - [0.0, 0.0, 0.0]', f"  - [{num(r['dh']['a1'])}, 0.0, {num(r['dh']['d1'])}]",
+                f"  - [0.0, 0.0, {num(r['dh']['a2'])}]", f'  - [{num(half)}, 0.0, {num(r["dh"]["a3"])}]',
+                f'  - [{num(half)}, 0.0, 0.0]', f"  - [{num(r['dh']['d6'])}, 0.0, 0.0]"]
+    out += ['payloads:  # nominal A4, A10: rigid bodies at the flange, com and inertia in the link_6 frame']
     for p in r['payloads']:
         out += [f"  - name: {p['name']}", f"    description: {p['description']!r}", f"    mass: {num(p['mass'])}  # kg",
                 f"    com: {num(p['com'])}  # m", f"    inertia: {num(p['inertia'])}  # kg m^2"]
@@ -310,6 +319,7 @@ def main() -> None:
         r, s = describe(name)
         text, total = to_yaml(r), r['base_mass'] + sum(b['mass'] for b in r['links'])
         back = yaml.safe_load(text)
+        back.pop('joint_origins', None)  # written from dh (the IRB 1600's ROS-I placement), not part of r
         assert back == {**{k: v for k, v in r.items() if k not in ('mass_note', 'density')},
                         'nominal_dynamics': True, 'transmission': 'identity'}, f'{name}: the YAML does not read back'
         assert abs(total - r['catalogue_mass']) < 1e-9, f'{name}: the masses do not add up'

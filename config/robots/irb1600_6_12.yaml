@@ -112,6 +112,16 @@ base_mass: 89.207  # kg, nominal A2: catalogue_mass minus the links' masses
 # motor angle = diag(gear_ratio) @ C @ q. ABB wrists do couple axes 4-6 in the drive train, but no
 # public values exist, so identity is the nominal choice (docs/robots.md shows a coupled C).
 transmission: identity
+# ROS-I places joint_1 at the base origin and joint_4, joint_5 d4/2 apart (abb_irb1600_support);
+# the URDF uses these origins, and irb_model.urdf shifts the com of link_1..link_6 (given above
+# in the frames of the docs/arm.md rule) so that the bodies stay where they are.
+joint_origins:  # m, joint_1..joint_6 in the parent link frame
+  - [0.0, 0.0, 0.0]
+  - [0.15, 0.0, 0.4865]
+  - [0.0, 0.0, 0.475]
+  - [0.3, 0.0, 0.0]
+  - [0.3, 0.0, 0.0]
+  - [0.065, 0.0, 0.0]
 payloads:  # nominal A4, A10: rigid bodies at the flange, com and inertia in the link_6 frame
   - name: rated
     description: 'rated 6 kg, steel cube of side 0.091 m centred at x6 = 0.15, z6 = -0.075 m (A4: the effort limits)'

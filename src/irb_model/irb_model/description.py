@@ -89,6 +89,7 @@ class RobotDescription:
     nominal_dynamics: bool = True
     payloads: Mapping[str, RigidBody] = field(default_factory=dict)
     source: str = ''
+    joint_origins: tuple[tuple[float, float, float], ...] = ()  # ROS-I's own placement, when it differs
 
 
 def _number(mapping: Mapping[str, Any], key: str, where: str, default: float | None = None) -> float:
@@ -158,6 +159,14 @@ def parse_description(data: Any, source: str = 'description') -> RobotDescriptio
     matrix = np.eye(6) if transmission == 'identity' else np.asarray(transmission, dtype=float)
     if matrix.shape != (6, 6) or not np.all(np.isfinite(matrix)) or abs(np.linalg.det(matrix)) < 1e-9:
         raise DescriptionError(f'{source}: transmission must be identity or an invertible 6x6 matrix')
+    origins = data.get('joint_origins') or ()
+    if origins and not (isinstance(origins, list) and len(origins) == 6
+                        and all(isinstance(o, list) and len(o) == 3 for o in origins)):
+        raise DescriptionError(f'{source}: joint_origins must list six [x, y, z] (m)')
+    try:
+        origins = tuple(tuple(float(c) for c in o) for o in origins)
+    except (TypeError, ValueError):
+        raise DescriptionError(f'{source}: joint_origins must be numbers') from None
     payloads = data.get('payloads') or {}
     if isinstance(payloads, list):  # a list of bodies with a `name` each
         if not all(isinstance(entry, Mapping) and entry.get('name') for entry in payloads):
@@ -170,7 +179,8 @@ def parse_description(data: Any, source: str = 'description') -> RobotDescriptio
         joints=joint_list, links=link_list, transmission=matrix,
         catalogue_mass=_number(data, 'catalogue_mass', source, math.nan),
         base_mass=_number(data, 'base_mass', source, 0.0), nominal_dynamics=bool(data.get('nominal_dynamics', True)),
-        payloads={str(k): _body(v, f'{source}: payloads.{k}') for k, v in payloads.items()}, source=source)
+        payloads={str(k): _body(v, f'{source}: payloads.{k}') for k, v in payloads.items()}, source=source,
+        joint_origins=origins)
 
 
 def read_description(path: str | Path) -> RobotDescription:

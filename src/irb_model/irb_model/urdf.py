@@ -28,6 +28,26 @@ def joint_origins(dh: dict[str, float]) -> list[tuple[float, float, float]]:
             (dh['d4'], 0.0, 0.0), (dh['d6'], 0.0, 0.0)]
 
 
+def placed_links(description: RobotDescription) -> tuple[list[tuple[float, float, float]], list[RigidBody]]:
+    """The joint origins the URDF uses and the links expressed in those frames.
+
+    The description's centres of mass are in the frames of the rule above. Some ROS-I URDFs place a joint
+    elsewhere on its axis (the IRB 1600: joint_1 at the base origin, joint_4 and joint_5 0.3 m apart); with
+    `joint_origins` given, each link frame moves by the difference of the frame origins at q = 0 (all frames are
+    parallel there), so its centre of mass shifts by the opposite and the body, hence the dynamics, stay the same.
+    """
+    rule = joint_origins(dict(description.dh))
+    if not description.joint_origins:
+        return rule, list(description.links)
+    chosen = [tuple(o) for o in description.joint_origins]
+    rule_at, chosen_at = np.cumsum(rule, axis=0), np.cumsum(chosen, axis=0)
+    if not np.allclose(rule_at[-1], chosen_at[-1], atol=1e-12):
+        raise ValueError(f'{description.name}: joint_origins must keep the flange where the DH lengths put it')
+    links = [RigidBody(body.mass, tuple(float(c) for c in np.array(body.com) + shift), body.inertia)
+             for body, shift in zip(description.links, rule_at - chosen_at, strict=True)]
+    return chosen, links
+
+
 def _f(value: float) -> str:
     return repr(float(value))
 
@@ -56,7 +76,7 @@ def _visual(segment: tuple[float, float, float], radius: float) -> str:
 
 def description_urdf(description: RobotDescription) -> str:
     """The URDF text of `description` (links with inertials and visuals, limited revolute joints, drive data)."""
-    origins = joint_origins(dict(description.dh))
+    origins, links = placed_links(description)
     reach = description.dh['a2'] + description.dh['d4']
     radius = 0.06 * reach
     segments = origins[1:] + [(0.0, 0.0, 0.0)]  # each link spans to the next joint's origin
@@ -65,7 +85,7 @@ def description_urdf(description: RobotDescription) -> str:
              f'{"NOMINAL (not ABB data): see docs/robots.md" if description.nominal_dynamics else "as described"} '
              '-->\n', '  <link name="base_link">\n',
              _visual(origins[0], 1.3 * radius), '  </link>\n']
-    for link, body, segment in zip(LINK_NAMES, description.links, segments, strict=True):
+    for link, body, segment in zip(LINK_NAMES, links, segments, strict=True):
         parts += [f'  <link name="{link}">\n', _inertial(body), _visual(segment, radius), '  </link>\n']
     parents = ('base_link', *LINK_NAMES[:-1])
     for joint, parent, child, origin, axis in zip(description.joints, parents, LINK_NAMES, origins, AXES,
