@@ -241,14 +241,15 @@ def test_irb_robot_command(tmp_path) -> None:
         len(missing.stderr.splitlines()) == 1)
 
 
-def test_irb1600_uses_the_ros_industrial_joint_origins_with_the_same_dynamics() -> None:
-    """abb_irb1600_support's irb1600_6_12 joint origins (read from its URDF); moving the frames along their axes
-    moves no body: the dynamics equal those of the rule's frames to round-off."""
-    ros_industrial = [(0, 0, 0), (0.15, 0, 0.4865), (0, 0, 0.475), (0.3, 0, 0), (0.3, 0, 0), (0.065, 0, 0)]
-    arm = load_robot('irb1600_6_12')
+@pytest.mark.parametrize(('name', 'a2'), [('irb1600_6_12', 0.475), ('irb1600_10_145', 0.7)])
+def test_irb1600_uses_the_ros_industrial_joint_origins_with_the_same_dynamics(name: str, a2: float) -> None:
+    """abb_irb1600_support's joint origins (read from its irb1600_6_12 and irb1600_10_145 URDFs); moving the
+    frames along their axes moves no body: the dynamics equal those of the rule's frames to round-off."""
+    ros_industrial = [(0, 0, 0), (0.15, 0, 0.4865), (0, 0, a2), (0.3, 0, 0), (0.3, 0, 0), (0.065, 0, 0)]
+    arm = load_robot(name)
     origins = [arm.model.jointPlacements[j].translation for j in range(1, 7)]
     assert np.allclose(origins, ros_industrial, atol=1e-12)
-    description = robot_description('irb1600_6_12')
+    description = robot_description(name)
     rule = load_urdf(description_urdf(dataclasses.replace(description, joint_origins=())), 'rule')
     for q, qd, qdd in random_states(arm, 10):
         scale = 1.0 + np.max(np.abs(rule.inverse_dynamics(q, qd, qdd)))
