@@ -94,15 +94,20 @@ def test_arm_commands_are_checked_and_a_subset_is_commanded_with_the_rest_held(l
     for _ in range(20):
         observer.publish([0.5, 0.5])  # two values for one commanded joint: rejected
         observer.spin_for(0.01)
-    for _ in range(100):
-        observer.publish([0.2])
+    for _ in range(100):  # 1 N m, well above joint 6's breakaway friction (0.23 N m): it turns
+        observer.publish([1.0])
         observer.spin_for(0.01)
-    reports = [{kv.key: kv.value for kv in d.values} for d in observer.diagnostics if d.name.startswith('sim_node')]
-    assert int(reports[-1]['commands_rejected']) >= 20 and int(reports[-1]['commands_received']) > 50
-    last = observer.states[-1]
+    def reports() -> list[dict]:
+        return [{kv.key: kv.value for kv in d.values} for d in observer.diagnostics if d.name.startswith('sim_node')]
+
+    # The counts come with the next diagnostics (every 0.2 s): wait for them rather than read the last one.
+    assert observer.spin_until(lambda: int(reports()[-1]['commands_rejected']) >= 20
+                               and int(reports()[-1]['commands_received']) > 50, 5.0), reports()[-1]
+    driven = [s for s in observer.states if s.effort[5] == pytest.approx(1.0, abs=1e-12)]
+    assert len(driven) > 100, 'joint 6 applies the commanded 1 N m'
     # Joints 1-5 stay at their hold positions (a 50 Hz holding servo with gravity compensation); joint 6 turns.
-    assert np.allclose(last.position[:5], hold[:5], atol=2e-3), last.position
-    assert last.velocity[5] > 0.0 and last.effort[5] == pytest.approx(0.2, abs=1e-12)
+    assert all(np.allclose(s.position[:5], hold[:5], atol=2e-3) for s in driven)
+    assert driven[-1].velocity[5] > 0.0
 
 
 def test_robot_description_and_tf_show_the_moving_arm(launch, observer) -> None:

@@ -19,7 +19,7 @@ from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_model import JOINT_NAMES, PARAMETER_NAMES, Joint6Params, Joint6Plant, load_joint6_params
-from irb_model.control import ArmPdController, PdController
+from irb_model.control import PdController
 from irb_model.robots import load_robot
 from irb_model.trajectories import HoldReference, SineReference
 
@@ -71,14 +71,14 @@ class PdNode(StoppableNode):
         p = declare_parameters(self, [s for s in parameter_specs(load_joint6_params(model_file or None))
                                       if s.name != 'model_file'], on_change=self._on_parameter_change)
         self.joint: str = p['joint']
-        self.arm_law: ArmPdController | None = None
+        self.arm_law: PdController | None = None
         if p['robot']:
             try:
                 arm = load_robot(p['robot'])
             except (ValueError, OSError) as error:
                 raise ValueError(f'robot {p["robot"]}: {error}') from None
-            self.arm_law = ArmPdController.from_bandwidth(arm, p['arm.bandwidth'], p['arm.damping'],
-                                                          p['gravity_compensation'])
+            self.arm_law = PdController.from_bandwidth(arm, p['arm.bandwidth'], p['arm.damping'],
+                                                       p['gravity_compensation'])
             self.arm_target = np.asarray(p['arm.positions'], dtype=float)
             self.arm_joints = arm.joint_names
         self.theta = Joint6Params(p['k1'], p['k2'], p['k3'], p['k4'], p['ku'])

@@ -199,6 +199,10 @@ class ArmModel:
         """g(q) [N m], the torques that hold the arm still."""
         return pin.computeGeneralizedGravity(self.model, self.data, self._q(q)).copy()
 
+    def gravity_torque(self, q: Sequence[float]) -> np.ndarray:
+        """g(q) [N m]: the name every gravity model of the suite shares (irb_model.control.GravityModel)."""
+        return self.gravity(q)
+
     def friction(self, qd: Sequence[float]) -> np.ndarray:
         """The drives' friction torques f(qd) [N m]."""
         return self.drives.friction(self._q(qd, 'qd'))

@@ -122,6 +122,10 @@ class Joint6Plant:
         """Gravity acceleration k3 g sin q + k4 g cos q (eq. 3.3 divided by J)."""
         return self._k3g * math.sin(q) + self._k4g * math.cos(q)
 
+    def gravity_torque(self, q: float) -> float:
+        """The torque that holds the joint against gravity, (k3 g sin q + k4 g cos q) / ku [N m]."""
+        return self.gravity(q) / self.params.ku
+
     def acceleration(self, q: float, qd: float, tau: float) -> float:
         """Eq. 3.11 (+ enabled effects); tau is the joint torque [N m]."""
         if self.cable is not None:
