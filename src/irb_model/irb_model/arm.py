@@ -45,11 +45,15 @@ class Drives:
         transmission = self.gear_ratio[:, None] * self.coupling
         return transmission.T @ (self.rotor_inertia[:, None] * transmission)
 
+    def __post_init__(self) -> None:
+        # Derived once: friction runs in every stage of every integration step.
+        object.__setattr__(self, '_stribeck_excess', np.maximum(self.stribeck_static, self.coulomb) - self.coulomb)
+        object.__setattr__(self, '_inverse_vs', 1.0 / self.stribeck_velocity)
+
     def friction(self, qd: np.ndarray) -> np.ndarray:
         """f(qd) of the module docstring [N m] (sign(0) = 0)."""
-        level = self.coulomb + (np.maximum(self.stribeck_static, self.coulomb) - self.coulomb) * np.exp(
-            -np.square(qd / self.stribeck_velocity))
-        return np.sign(qd) * level + self.viscous * qd
+        scaled = qd * self._inverse_vs
+        return np.sign(qd) * (self.coulomb + self._stribeck_excess * np.exp(-scaled * scaled)) + self.viscous * qd
 
 
 @dataclass(frozen=True)
@@ -86,6 +90,7 @@ class ArmModel:
             'lower': np.array(model.lowerPositionLimit), 'upper': np.array(model.upperPositionLimit),
             'velocity': np.array(model.velocityLimit), 'effort': np.array(model.effortLimit)}
         self._armature = drives.armature
+        self._links = self._joint_links()
         self._diagonal_armature = np.allclose(self._armature, np.diag(np.diag(self._armature)))
         if self._diagonal_armature:
             self.model.armature = np.diag(self._armature).copy()
@@ -146,7 +151,7 @@ class ArmModel:
         robot_state_publisher puts on /tf."""
         pin.forwardKinematics(self.model, self.data, self._q(q))
         return [(parent, child, self.data.liMi[joint].homogeneous.copy())
-                for joint, (parent, child) in enumerate(self._joint_links, start=1)]
+                for joint, (parent, child) in enumerate(self._links, start=1)]
 
     def fixed_transforms(self) -> list[tuple[str, str, np.ndarray]]:
         """(parent link, child link, 4x4) of the fixed joints (flange, tool0): what goes on /tf_static."""
@@ -163,7 +168,6 @@ class ArmModel:
             found.append((parent.name, frame.name, (parent.placement.inverse() * frame.placement).homogeneous))
         return found
 
-    @property
     def _joint_links(self) -> list[tuple[str, str]]:
         """(parent link, child link) of each joint, from the URDF's body frames."""
         bodies = {}

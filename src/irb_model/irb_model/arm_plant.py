@@ -33,11 +33,7 @@ class ArmPlant:
         self.end_stops = end_stops
         # The per-step path below calls Pinocchio's aba directly when the armature is diagonal (it is then in the
         # model): every numpy call costs about a microsecond, as much as aba itself.
-        drives = arm.drives
         self._fast = arm.has_diagonal_armature
-        self._coulomb, self._viscous = drives.coulomb, drives.viscous
-        self._stribeck = np.maximum(drives.stribeck_static, drives.coulomb) - drives.coulomb
-        self._inverse_vs = 1.0 / drives.stribeck_velocity
         self._middle, self._half_range = (self.upper + self.lower) / 2, (self.upper - self.lower) / 2
 
     def stop_torque(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -55,9 +51,7 @@ class ArmPlant:
             tau = tau + self.stop_torque(q, qd)
         if not self._fast:
             return self.arm.forward_dynamics(q, qd, tau)
-        scaled = qd * self._inverse_vs
-        friction = np.sign(qd) * (self._coulomb + self._stribeck * np.exp(-scaled * scaled)) + self._viscous * qd
-        return pin.aba(self.arm.model, self.arm.data, q, qd, tau - friction)
+        return pin.aba(self.arm.model, self.arm.data, q, qd, tau - self.arm.drives.friction(qd))
 
     def advance(self, dt: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> None:
         """No internal processes."""

@@ -484,12 +484,13 @@ class SimNode(StoppableNode):
             problems.append(f'payload {grasp.phase}' + (f' at t = {grasp.lost_after_steps * self.sim.dt:.3f} s'
                                                         if grasp.phase == LOST else ''))
         lost = grasp is not None and grasp.phase == LOST
-        problems += self.robot.problems()
+        robot_problems = self.robot.problems()
+        problems += robot_problems
         conflict = len(self.command_publishers) > 1
         if conflict:
             problems.append(f'{len(self.command_publishers)} command publishers '
                             f'({", ".join(self.command_publishers)}): all refused, zero torque')
-        level = ERROR if self.error or lost or conflict or self.robot.problems() else (WARN if problems else OK)
+        level = ERROR if self.error or lost or conflict or robot_problems else (WARN if problems else OK)
         values = {
             'mode': self.mode, 'phase': self.phase, 'payload': self.payload, 'sim_time': f'{self.sim.time:.6f}',
             'steps': str(steps), 'real_time_factor': f'{self.sim.time / wall:.3f}' if wall > 0 else '0',
