@@ -83,15 +83,22 @@ def test_pausing_and_killing_the_controller_and_the_simulator(launch, observer) 
     record('nodes', 'SIGSTOP sim_node 0.3 s', 1, 'catches up (steps due are taken on resume)', '0 states',
            'gap-free stamps')
 
+    # Fast DDS may hold a reliable writer back for a while after one of its readers died without a goodbye
+    # (kill -9 leaves its shared-memory port behind; the states catch up afterwards): wait for the states
+    # rather than for a fixed second of wall time, and report how long they took.
     controller.process.send_signal(signal.SIGKILL)
     controller.process.wait(timeout=10)
+    killed = time.monotonic()
     observer.states.clear()
-    observer.spin_for(1.0)
+    wanted = round((WATCHDOG + 0.05) * RATE) + 800
+    assert observer.spin_until(lambda: len(observer.states) >= wanted, 20.0), \
+        f'{len(observer.states)} states in 20 s after kill -9 of the controller'
+    waited = time.monotonic() - killed
     _, efforts = _by_stamp(observer)
     tail = efforts[round((WATCHDOG + 0.05) * RATE):]
-    assert len(tail) > 500 and np.all(tail == 0.0), 'zero torque once the dead controller\'s command is stale'
-    record('nodes', 'kill -9 pd_node', 1, 'zero torque within watchdog_timeout', '-', f'<= {WATCHDOG:g} s of the '
-           'last command')
+    assert np.all(tail == 0.0), 'zero torque once the dead controller\'s command is stale'
+    record('nodes', 'kill -9 pd_node', 1, f'zero torque within watchdog_timeout ({wanted} states in {waited:.1f} s)',
+           '-', f'<= {WATCHDOG:g} s of the last command')
     assert sim.stop() == 0 and 'Traceback' not in sim.output()
 
 
