@@ -7,7 +7,7 @@ joint-space equation (thesis eq. 2.64 with the drives added):
 
     tau = M_rb(q) qdd + C(q, qd) qd + g(q) + A qdd + f(qd),
     A = T^T diag(J_m) T,  T = diag(gear) C  (motor angle = T q),
-    f_i(qd) = sign(qd_i) (Fc_i + (Fs_i - Fc_i) exp(-(qd_i / vs_i)^2)) + Fv_i qd_i,
+    f_i(qd) = sign(qd_i) (Fc_i + (Fs_i - Fc_i) exp(-(qd_i / vs_i)^2)) + Fv_i qd_i (+ an offset),
 
 with C the Coriolis matrix for which dM/dt - 2C is skew-symmetric (Pinocchio's). A is constant, so it adds no
 Coriolis term. Any URDF of a serial arm loads into the same object (`load_urdf`); the drive data comes from the
@@ -29,7 +29,14 @@ STANDARD_GRAVITY_VECTOR = (0.0, 0.0, -9.81)  # m/s^2, floor mounting (the thesis
 
 @dataclass(frozen=True)
 class Drives:
-    """Per-joint drive data (arrays of n) and the transmission matrix (n x n)."""
+    """Per-joint drive data (arrays of n) and the transmission matrix (n x n).
+
+    Friction acts at the motors, in joint-equivalent units: motor i turns at w_i = (C qd)_i (C = `coupling`,
+    the gear ratio taken out) and its friction torque f_i(w_i) (Coulomb, viscous, Stribeck, offset, all seen at
+    joint i) reaches the joints through C^T: f(qd) = C^T f_m(C qd). Without coupling (C = I) this is the
+    per-joint f_i(qd_i) of the module docstring; with a coupled wrist a motor's friction loads both joints it
+    drives.
+    """
 
     gear_ratio: np.ndarray
     rotor_inertia: np.ndarray        # kg m^2 at the motor shaft
@@ -38,6 +45,7 @@ class Drives:
     stribeck_static: np.ndarray      # N m (breakaway; <= coulomb means no Stribeck effect)
     stribeck_velocity: np.ndarray    # rad/s
     coupling: np.ndarray             # motor angle = diag(gear_ratio) @ coupling @ q
+    offset: np.ndarray | None = None  # N m, a constant torque of each drive (None: zero)
 
     @property
     def armature(self) -> np.ndarray:
@@ -47,13 +55,22 @@ class Drives:
 
     def __post_init__(self) -> None:
         # Derived once: friction runs in every stage of every integration step.
+        if self.offset is None:
+            object.__setattr__(self, 'offset', np.zeros(len(self.gear_ratio)))
         object.__setattr__(self, '_stribeck_excess', np.maximum(self.stribeck_static, self.coulomb) - self.coulomb)
         object.__setattr__(self, '_inverse_vs', 1.0 / self.stribeck_velocity)
+        object.__setattr__(self, '_coupled', not np.array_equal(self.coupling, np.eye(len(self.gear_ratio))))
+        object.__setattr__(self, '_has_offset', bool(np.any(self.offset != 0.0)))
 
     def friction(self, qd: np.ndarray) -> np.ndarray:
-        """f(qd) of the module docstring [N m] (sign(0) = 0)."""
-        scaled = qd * self._inverse_vs
-        return np.sign(qd) * (self.coulomb + self._stribeck_excess * np.exp(-scaled * scaled)) + self.viscous * qd
+        """f(qd) = C^T f_m(C qd) [N m] (sign(0) = 0): the class docstring."""
+        speed = self.coupling @ qd if self._coupled else qd
+        scaled = speed * self._inverse_vs
+        torque = (np.sign(speed) * (self.coulomb + self._stribeck_excess * np.exp(-scaled * scaled))
+                  + self.viscous * speed)
+        if self._has_offset:
+            torque = torque + self.offset
+        return self.coupling.T @ torque if self._coupled else torque
 
 
 @dataclass(frozen=True)
@@ -94,6 +111,11 @@ class ArmModel:
         self._diagonal_armature = np.allclose(self._armature, np.diag(np.diag(self._armature)))
         if self._diagonal_armature:
             self.model.armature = np.diag(self._armature).copy()
+
+    @property
+    def link_names(self) -> tuple[str, ...]:
+        """The link each joint moves (its child in the URDF), in joint order."""
+        return tuple(child for _, child in self._links)
 
     @property
     def has_diagonal_armature(self) -> bool:
@@ -245,7 +267,7 @@ class ArmModel:
 
 def _attribute_arrays(root: ElementTree.Element, names: tuple[str, ...], model: pin.Model) -> Drives:
     n = len(names)
-    drive = {key: np.zeros(n) for key in ('rotor_inertia', 'stribeck_static')}
+    drive = {key: np.zeros(n) for key in ('rotor_inertia', 'stribeck_static', 'offset')}
     drive['gear_ratio'], drive['stribeck_velocity'] = np.ones(n), np.full(n, 0.01)
     for element in root.iter('irb_drive'):
         name = element.get('joint')
@@ -264,7 +286,7 @@ def _attribute_arrays(root: ElementTree.Element, names: tuple[str, ...], model: 
         coupling = matrix
     values = [drive[k] for k in ('gear_ratio', 'rotor_inertia')]
     return Drives(*values, np.array(model.friction), np.array(model.damping), drive['stribeck_static'],
-                  drive['stribeck_velocity'], coupling)
+                  drive['stribeck_velocity'], coupling, drive['offset'])
 
 
 def load_urdf(text: str, name: str = '', gravity: Sequence[float] = STANDARD_GRAVITY_VECTOR) -> ArmModel:

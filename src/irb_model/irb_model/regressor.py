@@ -1,0 +1,231 @@
+"""One regressor for the whole arm: tau = W(q, qd, qdd) theta, its base parameters, and physical realisability.
+
+The standard parameters theta (the thesis's eq. 3.11 generalised to n joints, thesis eq. 2.64 plus the drives):
+- per link (the body each joint moves), Pinocchio's 10 inertial parameters about the joint frame:
+  m, m c_x, m c_y, m c_z, Ixx, Ixy, Iyy, Ixz, Iyz, Izz (named `link_3.m`, `link_3.mx`, ..., `link_3.Izz`);
+- per drive, in joint-equivalent units (irb_model.arm.Drives: motor i turns at w_i = (C qd)_i, C the coupling):
+  rotor inertia `joint_i.Ia` [kg m^2] (A = C^T diag(Ia) C, Ia = gear^2 J_m), viscous `joint_i.fv` [N m s/rad],
+  Coulomb `joint_i.fc` [N m], a constant `joint_i.offset` [N m], and with `stribeck` the breakaway excess
+  `joint_i.fs` [N m] with the description's fixed Stribeck speed vs_i (column sign(w) exp(-(w/vs)^2)).
+A motor's columns reach every joint it drives through C^T, so a coupled wrist needs no extra columns.
+
+Base parameters (Gautier 1990; Khalil and Dombre): QR with column pivoting of W stacked over random states; the
+first r pivots are independent, the others combine into them, theta_b = theta_1 + beta theta_2 with
+W_2 = W_1 beta. `BaseParameters.expressions()` says each combination in words.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from irb_model.arm import ArmModel
+
+LINK_PARAMETERS = ('m', 'mx', 'my', 'mz', 'Ixx', 'Ixy', 'Iyy', 'Ixz', 'Iyz', 'Izz')
+DRIVE_PARAMETERS = ('Ia', 'fv', 'fc', 'offset')
+STRIBECK_PARAMETER = 'fs'
+
+
+@dataclass(frozen=True)
+class StandardModel:
+    """The standard parameter layout of `arm` and its regressor (one model: the arm; one workspace: its data)."""
+
+    arm: ArmModel
+    stribeck: bool = False
+    names: tuple[str, ...] = field(init=False)
+
+    def __post_init__(self) -> None:
+        links = [f'{link}.{p}' for link in self.arm.link_names for p in LINK_PARAMETERS]
+        drives = [f'{joint}.{p}' for joint in self.arm.joint_names for p in self.drive_parameters]
+        object.__setattr__(self, 'names', tuple(links + drives))
+
+    @property
+    def drive_parameters(self) -> tuple[str, ...]:
+        return DRIVE_PARAMETERS + ((STRIBECK_PARAMETER,) if self.stribeck else ())
+
+    @property
+    def n(self) -> int:
+        return self.arm.n
+
+    @property
+    def p(self) -> int:
+        return len(self.names)
+
+    def _states(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarray, ...]:
+        arrays = tuple(np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
+        if any(a.ndim != 2 or a.shape[1] != self.n for a in arrays) or len({a.shape for a in arrays}) != 1:
+            shapes = ', '.join(str(np.shape(x)) for x in (q, qd, qdd))
+            raise ValueError(f'q, qd, qdd must be (N, {self.n}) arrays of one shape, got {shapes}')
+        if not all(np.all(np.isfinite(a)) for a in arrays):
+            raise ValueError('q, qd, qdd must be finite')
+        return arrays
+
+    def regressor(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """W: (N n) x p for N samples (rows k n .. k n + n - 1 are sample k's joints); one sample gives n x p."""
+        q, qd, qdd = self._states(q, qd, qdd)
+        samples, n = q.shape
+        model, data = self.arm.model, self.arm.data
+        rigid = np.empty((samples, n, 10 * n))
+        for k in range(samples):
+            rigid[k] = pin.computeJointTorqueRegressor(model, data, q[k], qd[k], qdd[k])
+        coupling = self.arm.drives.coupling
+        speed, acceleration = qd @ coupling.T, qdd @ coupling.T  # motor side, joint-equivalent units
+        bases = [acceleration, speed, np.sign(speed), np.ones_like(speed)]
+        if self.stribeck:
+            scaled = speed / self.arm.drives.stribeck_velocity
+            bases.append(np.sign(speed) * np.exp(-scaled * scaled))
+        # drive[k, j, i, t] = basis_t[k, i] C[i, j]: motor i's parameter t seen at joint j
+        drive = np.stack(bases, axis=-1)[:, None, :, :] * coupling.T[None, :, :, None]
+        return np.concatenate([rigid, drive.reshape(samples, n, -1)], axis=2).reshape(samples * n, self.p)
+
+    def values(self, arm: ArmModel | None = None) -> np.ndarray:
+        """theta of `arm` (default this model's): what its inverse_dynamics computes."""
+        arm = arm or self.arm
+        drives = arm.drives
+        per_drive = [drives.gear_ratio**2 * drives.rotor_inertia, drives.viscous, drives.coulomb, drives.offset]
+        if self.stribeck:
+            per_drive.append(np.maximum(drives.stribeck_static, drives.coulomb) - drives.coulomb)
+        return np.concatenate([arm.inertial_parameters(), np.stack(per_drive, axis=1).ravel()])
+
+    def link_block(self, theta: np.ndarray, link: int) -> np.ndarray:
+        """The 10 inertial parameters of link `link` (0-based) in theta."""
+        return np.asarray(theta[10 * link:10 * link + 10], dtype=float)
+
+    def drive_block(self, theta: np.ndarray) -> dict[str, np.ndarray]:
+        """{'Ia': (n,), 'fv': ..., ...} of theta."""
+        k = len(self.drive_parameters)
+        block = np.asarray(theta[10 * self.n:], dtype=float).reshape(self.n, k)
+        return {name: block[:, t].copy() for t, name in enumerate(self.drive_parameters)}
+
+    def arm_with(self, theta: Sequence[float]) -> ArmModel:
+        """The arm with standard parameters theta (link inertias and drives replaced; kinematics and limits kept).
+
+        Raises ValueError when a link's parameters are not a rigid body (mass <= 0: Pinocchio needs a centre of
+        mass); check `realisable` first."""
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (self.p,):
+            raise ValueError(f'theta must have {self.p} values, got {theta.shape}')
+        model = self.arm.model.copy()
+        for link in range(self.n):
+            block = self.link_block(theta, link)
+            if not block[0] > 0.0:
+                raise ValueError(f'{self.arm.link_names[link]}: mass {block[0]:.4g} kg is not > 0')
+            model.inertias[link + 1] = pin.Inertia.FromDynamicParameters(block)
+        drive = self.drive_block(theta)
+        drives = self.arm.drives
+        stribeck = drive['fc'] + drive[STRIBECK_PARAMETER] if self.stribeck else drive['fc'].copy()
+        new = replace(drives, rotor_inertia=drive['Ia'] / drives.gear_ratio**2, viscous=drive['fv'],
+                      coulomb=drive['fc'], offset=drive['offset'], stribeck_static=stribeck)
+        model.armature = np.zeros(self.n)  # ArmModel puts a diagonal armature back into the model
+        return ArmModel(model, new, self.arm.urdf(), self.arm.name, self.arm.limits)
+
+
+def pseudo_inertia(block: Sequence[float]) -> np.ndarray:
+    """The 4x4 pseudo-inertia [[Sigma, h], [h^T, m]] of 10 inertial parameters about a frame, with
+    Sigma = tr(I)/2 1 - I (I the inertia about the frame origin) and h = m c: positive definite exactly when the
+    parameters are those of a rigid body with positive mass (Wensing, Kim and Slotine 2017)."""
+    m, hx, hy, hz, ixx, ixy, iyy, ixz, iyz, izz = (float(v) for v in block)
+    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    sigma = 0.5 * np.trace(inertia) * np.eye(3) - inertia
+    h = np.array([hx, hy, hz])
+    return np.block([[sigma, h[:, None]], [h[None, :], np.array([[m]])]])
+
+
+def realisability(standard: StandardModel, theta: np.ndarray) -> list[str]:
+    """What makes theta physically impossible: links whose pseudo-inertia is not positive definite, negative
+    rotor inertia or friction. Empty when realisable."""
+    problems = []
+    for link, name in enumerate(standard.arm.link_names):
+        smallest = float(np.linalg.eigvalsh(pseudo_inertia(standard.link_block(theta, link)))[0])
+        if smallest <= 0.0:
+            problems.append(f'{name}: pseudo-inertia not positive definite (smallest eigenvalue {smallest:.3g})')
+    drive = standard.drive_block(theta)
+    for key in ('Ia', 'fv', 'fc'):
+        for joint, value in zip(standard.arm.joint_names, drive[key], strict=True):
+            if value < 0.0:
+                problems.append(f'{joint}.{key} = {value:.4g} < 0')
+    return problems
+
+
+def random_states(arm: ArmModel, samples: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q uniform in the working range (+-pi where unlimited), qd within +-the speed limit (3 rad/s where
+    none), qdd within +-10 rad/s^2: states that reach every column of the regressor."""
+    rng = np.random.default_rng(seed)
+    lower = np.where(np.isfinite(arm.limits['lower']), arm.limits['lower'], -np.pi)
+    upper = np.where(np.isfinite(arm.limits['upper']), arm.limits['upper'], np.pi)
+    speed = np.where(np.isfinite(arm.limits['velocity']) & (arm.limits['velocity'] > 0), arm.limits['velocity'], 3.0)
+    q = rng.uniform(lower, upper, (samples, arm.n))
+    return q, rng.uniform(-speed, speed, (samples, arm.n)), rng.uniform(-10.0, 10.0, (samples, arm.n))
+
+
+@dataclass(frozen=True)
+class BaseParameters:
+    """theta_b = theta[independent] + beta @ theta[dependent]; W theta = W[:, independent] theta_b."""
+
+    standard: StandardModel
+    independent: np.ndarray
+    dependent: np.ndarray
+    beta: np.ndarray
+
+    @classmethod
+    def of(cls, standard: StandardModel, samples: int = 250, seed: int = 0,
+           tolerance: float = 1e-8) -> BaseParameters:
+        """The base parameters of `standard` from its regressor on `samples` random states.
+
+        Columns are taken in the standard order (link 1 first, the drives last) and one is independent when it
+        is not a combination of the independent ones before it (QR of the unit-norm columns, |R_kk| above
+        `tolerance`): the earliest link's parameter leads each group, as in Khalil's regrouping, and later links'
+        parameters combine into it (e.g. link_1.Izz + joint_1.Ia + ...)."""
+        w = standard.regressor(*random_states(standard.arm, samples, seed))
+        norms = np.linalg.norm(w, axis=0)
+        scale = np.where(norms > 0.0, norms, 1.0)
+        r = scipy.linalg.qr(w / scale, mode='r')[0]
+        diagonal = np.abs(np.diag(r))
+        independent = np.flatnonzero((diagonal > tolerance) & (norms > tolerance * norms.max()))
+        dependent = np.setdiff1d(np.arange(standard.p), independent)
+        beta = np.linalg.lstsq(w[:, independent], w[:, dependent], rcond=None)[0]
+        beta[np.abs(beta) < 1e-9] = 0.0
+        return cls(standard, independent, dependent, beta)
+
+    @property
+    def count(self) -> int:
+        return len(self.independent)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Each base parameter's leading standard parameter."""
+        return tuple(self.standard.names[i] for i in self.independent)
+
+    def columns(self, w: np.ndarray) -> np.ndarray:
+        """The base regressor W_b = W[:, independent]."""
+        return w[:, self.independent]
+
+    def values(self, theta: np.ndarray) -> np.ndarray:
+        """theta_b of standard parameters theta."""
+        theta = np.asarray(theta, dtype=float)
+        return theta[self.independent] + self.beta @ theta[self.dependent]
+
+    def unidentifiable(self) -> tuple[str, ...]:
+        """Standard parameters that move no torque at all (their regressor column is zero)."""
+        silent = ~np.any(self.beta != 0.0, axis=0)
+        return tuple(self.standard.names[i] for i in self.dependent[silent])
+
+    def expressions(self) -> list[str]:
+        """Each base parameter as the standard parameters it combines: 'link_2.Izz + 0.1296 link_3.m + ...'."""
+        names = self.standard.names
+        lines = []
+        for row, index in enumerate(self.independent):
+            terms = [names[index]]
+            for coefficient, column in sorted(zip(self.beta[row], self.dependent, strict=True),
+                                              key=lambda pair: -abs(pair[0])):
+                if coefficient != 0.0:
+                    sign = '-' if coefficient < 0 else '+'
+                    magnitude = abs(coefficient)
+                    factor = '' if abs(magnitude - 1.0) < 1e-9 else f'{magnitude:.4g} '
+                    terms.append(f'{sign} {factor}{names[column]}')
+            lines.append(' '.join(terms))
+        return lines
