@@ -35,6 +35,8 @@ stamp and float64 values, so batches are packed and unpacked with numpy through 
 (`_CdrLayout`) instead of one rosbags (de)serialization per message. On the 2-core machine: 100k JointState
 messages are read in 0.42-0.51 s (AnyReader's raw messages, 0.2 s of it; with per-message deserialization
 1.5 s); 100 s of a 1 kHz run is written in 0.9-1.0 s (200k messages), 1.3 s with the reference (300k).
+A whole arm (`write_arm_bag`, `read_arm_run`: /joint_states of n joints at once; `read_joint_run` is its
+one-joint view): 45000 messages of six joints are written in 0.25 s and read in 0.16 s.
 """
 
 from __future__ import annotations
@@ -102,7 +104,7 @@ class BagError(Exception):
 
 # -- CDR of the three message types ---------------------------------------------------------------------------
 def _f64(values: Any) -> np.ndarray:
-    return np.asarray(values, dtype=np.float64).reshape(-1)
+    return np.ascontiguousarray(values, dtype=np.float64).reshape(-1)  # rosbags serializes contiguous arrays only
 
 
 def _header(stamp_ns: int, frame_id: str = '') -> Any:
@@ -593,6 +595,11 @@ def write_run_bag(path: str | Path, t: Any, q: Any, qd: Any, u: Any,
         if len(q_d) != n:
             raise BagError(f'the reference has {len(q_d)} samples, the run {n}')
         streams[REFERENCE] = _joint_trajectory_layout((joint,)).pack(np.column_stack([q_d, qd_d, qdd_d]), stamps)
+    return _write_streams(path, streams, stamps)
+
+
+def _write_streams(path: str | Path, streams: dict[str, list[bytes]], stamps: np.ndarray) -> Path:
+    """A new bag with one message of each stream per stamp [ns] (stamp = log time), in stamp order."""
     with BagWriter(path, flush_period=None) as writer:
         for topic in streams:
             writer.add_topic(topic, TOPICS[topic])
@@ -601,6 +608,48 @@ def write_run_bag(path: str | Path, t: Any, q: Any, qd: Any, u: Any,
             for topic, data in messages:
                 writer.write(topic, stamp, data[k])
     return writer.path
+
+
+def _samples(name: str, values: Any, shape: tuple[int, int]) -> np.ndarray:
+    """`values` as a finite float array of `shape` (samples x joints), else BagError naming the first bad one."""
+    array = np.asarray(values, dtype=np.float64)
+    if array.shape != shape:
+        raise BagError(f'{name} must have shape {shape} (samples x joints), got {array.shape}')
+    bad = np.argwhere(~np.isfinite(array))
+    if len(bad):
+        raise BagError(f'{name}[{bad[0][0]}, {bad[0][1]}] is {array[tuple(bad[0])]}: every value must be finite')
+    return array
+
+
+def write_arm_bag(path: str | Path, t: Any, q: Any, qd: Any | None, effort: Any,
+                  joint_names: Sequence[str]) -> Path:
+    """Write n joints' samples as a bag with /joint_states alone; return the bag directory.
+
+    t [s] (N, finite, >= 0, strictly increasing at 1 ns: it becomes each message's header stamp and log time),
+    q [rad], qd [rad/s] and effort [N m] (N x n, finite), `joint_names` (n, distinct) the JointState names.
+    qd None writes an empty velocity field (JointState's "not measured"; not zeros, which would read as a
+    measured rest): read_arm_run(..., require_velocity=False) then gives qd None. read_arm_run reads back q, qd
+    and effort bit for bit and t as stamps / 1e9 (t rounded to whole ns).
+    """
+    names = tuple(str(name) for name in joint_names)
+    if not names or len(set(names)) != len(names):
+        raise BagError(f'joint_names must be distinct and at least one, got {", ".join(names) or "none"}')
+    (t,) = _columns(t, names='t')
+    if len(t) < 2:
+        raise BagError(f'a run needs at least 2 samples, got {len(t)}')
+    if not np.all(np.isfinite(t)) or t.min() < 0.0:
+        raise BagError('t must be finite and >= 0 s (it becomes the stamps and log times)')
+    stamps = np.round(t * _NS).astype(np.int64)
+    back = np.flatnonzero(np.diff(stamps) <= 0)
+    if len(back):
+        k = int(back[0])
+        raise BagError(f't must increase (by 1 ns at least): t[{k + 1}] = {float(t[k + 1])!r} s follows '
+                       f't[{k}] = {float(t[k])!r} s')
+    shape = (len(t), len(names))
+    columns = [_samples('q', q, shape), *([] if qd is None else [_samples('qd', qd, shape)]),
+               _samples('effort', effort, shape)]
+    layout = _joint_state_layout(names, (len(names), 0 if qd is None else len(names), len(names)))
+    return _write_streams(path, {JOINT_STATES: layout.pack(np.hstack(columns), stamps)}, stamps)
 
 
 # -- MCAP records: one pass over a file that may be damaged or cut short -----------------------------------------
@@ -899,59 +948,121 @@ class JointRun:
         return len(self.t)
 
 
-def _decode_joint(raws: list[bytes], joint: str, source: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Stamps [ns] and (q, qd, u) columns of `joint` in JointState CDR messages.
+@dataclass(frozen=True, eq=False)
+class ArmRun:
+    """n joints' samples from /joint_states, all at once: t [s] (N, header stamps), q [rad], qd [rad/s] (None
+    when the bag has no velocities and read_arm_run was told not to require them) and effort [N m] as (N, n)
+    arrays with a column per joint of `joints`, the rate [Hz] from the median step, and where they came from;
+    `repeated_stamps`, `run`, `runs`, `gaps` and `warnings` as in JointRun."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray | None
+    effort: np.ndarray
+    joints: tuple[str, ...]
+    rate: float
+    source: Path
+    repeated_stamps: int = 0
+    run: int = 0
+    runs: tuple[RunSpan, ...] = ()
+    gaps: tuple[Gap, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def joint_run(self, joint: str) -> JointRun:
+        """One joint of the run as a JointRun (u = its effort)."""
+        if joint not in self.joints:
+            raise BagError(f'{self.source}: joint {joint} was not read (joints: {", ".join(self.joints)})')
+        if self.qd is None:
+            raise BagError(f'{self.source}: {JOINT_STATES} has no velocity for {joint}')
+        k = self.joints.index(joint)
+        return JointRun(self.t, self.q[:, k], self.qd[:, k], self.effort[:, k], self.rate, joint, self.source,
+                        self.repeated_stamps, self.run, self.runs, self.gaps, self.warnings)
+
+
+_STATE_FIELDS = ('position', 'velocity', 'effort')
+
+
+def _joint_columns(names: Sequence[str], joints: Sequence[str] | None, source: Path) -> tuple[str, ...]:
+    """The joints to read (default all of `names`, the first message's), each once and each in `names`."""
+    wanted = tuple(names) if joints is None else tuple(joints)
+    if not wanted:
+        raise BagError(f'{source}: no joints to read')
+    if len(set(wanted)) != len(wanted):
+        raise BagError(f'{source}: joints {", ".join(wanted)} name one twice')
+    absent = [joint for joint in wanted if joint not in names]
+    if absent:
+        raise BagError(f'{source}: joint{"s" * (len(absent) > 1)} {", ".join(absent)} '
+                       f'{"are" if len(absent) > 1 else "is"} not in {JOINT_STATES} (joints: '
+                       f'{", ".join(names) or "none"})')
+    return wanted
+
+
+def _decode_joints(raws: list[bytes], joints: Sequence[str] | None, source: Path,
+                   require_velocity: bool) -> tuple[tuple[str, ...], tuple[str, ...], np.ndarray, np.ndarray]:
+    """The joints read, the fields read (position, velocity unless absent and not required, effort), the stamps
+    [ns] (N) and the values (N x fields x joints) of JointState CDR messages.
 
     The shape of the first message is decoded in bulk with its byte template; messages of another shape
-    (other names or lengths) are deserialized one by one.
+    (other names, order or lengths) are deserialized one by one and matched by name.
     """
     msgtype = TOPICS[JOINT_STATES]
     first = TYPESTORE.deserialize_cdr(raws[0], msgtype)
     names = tuple(first.name)
-    if joint not in names:
-        raise BagError(f'{source}: joint {joint} is not in {JOINT_STATES} (joints: {", ".join(names) or "none"})')
+    wanted = _joint_columns(names, joints, source)
     sizes = (len(first.position), len(first.velocity), len(first.effort))
+    fields = _STATE_FIELDS if require_velocity or sizes[1] else ('position', 'effort')
+    index = [names.index(joint) for joint in wanted]
+    for name in fields:
+        lacking = [joint for joint, i in zip(wanted, index, strict=True) if i >= sizes[_STATE_FIELDS.index(name)]]
+        if lacking:
+            raise BagError(f'{source}: {JOINT_STATES} has no {name} for {", ".join(lacking)}'
+                           + (' (require_velocity=False reads a bag without velocities)' if name == 'velocity'
+                              and not sizes[1] else ''))
     layout = _joint_state_layout(names, sizes, first.header.frame_id)
-    index = names.index(joint)
-    missing = [field for field, size in zip(('position', 'velocity', 'effort'), sizes, strict=True) if index >= size]
-    if missing:
-        raise BagError(f'{source}: {JOINT_STATES} has no {" or ".join(missing)} for {joint}')
-    wanted = [index, sizes[0] + index, sizes[0] + sizes[1] + index]
+    starts = dict(zip(_STATE_FIELDS, np.cumsum([0, *sizes[:2]]).tolist(), strict=True))
+    columns = np.array([[starts[name] + i for i in index] for name in fields])
     n = len(raws)
-    stamps, values = np.zeros(n, np.int64), np.zeros((n, 3))
+    stamps, values = np.zeros(n, np.int64), np.zeros((n, len(fields), len(wanted)))
     same_size = np.fromiter(map(len, raws), np.int64, n) == layout.size
     fast = np.flatnonzero(same_size)
     joined = b''.join(raws) if len(fast) == n else b''.join(raws[k] for k in fast)
     rows = np.frombuffer(joined, np.uint8).reshape(len(fast), layout.size)
     matches, fast_stamps, fast_values = layout.unpack(rows)
-    stamps[fast[matches]], values[fast[matches]] = fast_stamps[matches], fast_values[matches][:, wanted]
+    stamps[fast[matches]], values[fast[matches]] = fast_stamps[matches], fast_values[matches][:, columns]
     done = np.zeros(n, bool)
     done[fast[matches]] = True
     for k in np.flatnonzero(~done):
         msg = TYPESTORE.deserialize_cdr(raws[k], msgtype)
         try:
-            i = list(msg.name).index(joint)
-            values[k] = msg.position[i], msg.velocity[i], msg.effort[i]
+            order = [list(msg.name).index(joint) for joint in wanted]
+            values[k] = [getattr(msg, name)[order] for name in fields]
         except (ValueError, IndexError):
-            raise BagError(f'{source}: {JOINT_STATES} message {k} has no position, velocity and effort for '
-                           f'{joint}') from None
+            raise BagError(f'{source}: {JOINT_STATES} message {k} has no {", ".join(fields)} for all of '
+                           f'{", ".join(wanted)}') from None
         stamps[k] = msg.header.stamp.sec * _NS + msg.header.stamp.nanosec
-    return stamps, values
+    return wanted, fields, stamps, values
 
 
-def read_joint_run(path: str | Path, joint: str = 'joint_6', run: int | None = None) -> JointRun:
-    """Read `joint`'s samples from a bag's /joint_states.
+def read_arm_run(path: str | Path, joints: Sequence[str] | None = None, run: int | None = None,
+                 require_velocity: bool = True) -> ArmRun:
+    """Read the samples of `joints` (default every joint of the first message, in its order) from a bag's
+    /joint_states, all at once: t (N), q, qd, effort (N x n).
 
-    A message that repeats the previous stamp (sim_node's lockstep hand-shake re-publishes t = 0) is dropped.
-    Stamps that go backwards begin a new run (sim_node restarted during the recording): `run` = k reads run k
-    (0 the first); None reads the longest (the last of equally long ones) and warns, listing the runs.
+    Messages that repeat the previous stamp are dropped, and `run` picks a run, as in read_joint_run. BagError
+    (one line) for a joint not in /joint_states, a field (position, velocity, effort) without a value for every
+    joint read, a non-finite value in the run read (the first one is named: sample, stamp, field, joint) and a
+    run of fewer than 2 samples. A bag written without velocities (an empty velocity field: write_arm_bag with
+    qd None) reads with `require_velocity=False`, giving qd None.
     """
     directory = _bag_directory(path)
     raws = read_topic(directory, JOINT_STATES)
     if len(raws) < 2:
         raise BagError(f'{directory}: {len(raws)} messages on {JOINT_STATES}, a run needs at least 2')
     with _bag_errors(directory):
-        stamps, values = _decode_joint(raws, joint, directory)
+        wanted, fields, stamps, values = _decode_joints(raws, joints, directory, require_velocity)
     keep = _distinct(stamps)
     stamps, values = stamps[keep], values[keep]
     runs = _run_spans(stamps)
@@ -970,20 +1081,35 @@ def read_joint_run(path: str | Path, joint: str = 'joint_6', run: int | None = N
     if len(stamps) < 2:
         raise BagError(f'{directory}: run {run or 0} of {JOINT_STATES} has {len(stamps)} distinct stamp(s), a run '
                        f'needs at least 2' + (f' ({_describe_runs(runs)})' if len(runs) > 1 else ''))
+    where = f'{directory}: {JOINT_STATES}' + (f' run {run}' if len(runs) > 1 else '')
+    bad = ~np.isfinite(values)
+    if bad.any():
+        sample, field, joint = (int(i[0]) for i in np.nonzero(bad))
+        raise BagError(f'{where} sample {sample} (t = {stamps[sample] / _NS:.6f} s) has a non-finite '
+                       f'{fields[field]} of {wanted[joint]} ({int(bad.any(axis=(1, 2)).sum())} such samples)')
     gaps = stamp_gaps(stamps)
     if gaps:
-        warnings.append(f'{directory}: {JOINT_STATES}' + (f' run {run}' if len(runs) > 1 else '')
-                        + f': {_describe_gaps(gaps)}')
+        warnings.append(f'{where}: {_describe_gaps(gaps)}')
     for warning in warnings:
         _LOG.warning(warning)
-    steps = np.diff(stamps)
-    arrays = [stamps / _NS, *values.T.copy()]
+    arrays = [stamps / _NS, *(values[:, k].copy() for k in range(len(fields)))]
     for array in arrays:
         array.setflags(write=False)
-    t, q, qd, u = arrays
-    return JointRun(t, q, qd, u, rate=float(_NS / np.median(steps)), joint=joint, source=directory,
-                    repeated_stamps=int(np.count_nonzero(~keep)), run=run or 0, runs=tuple(runs), gaps=tuple(gaps),
-                    warnings=tuple(warnings))
+    t, q, *rest = arrays
+    qd, effort = (rest if len(rest) == 2 else (None, rest[0]))
+    return ArmRun(t, q, qd, effort, wanted, rate=float(_NS / np.median(np.diff(stamps))), source=directory,
+                  repeated_stamps=int(np.count_nonzero(~keep)), run=run or 0, runs=tuple(runs), gaps=tuple(gaps),
+                  warnings=tuple(warnings))
+
+
+def read_joint_run(path: str | Path, joint: str = 'joint_6', run: int | None = None) -> JointRun:
+    """Read `joint`'s samples from a bag's /joint_states (read_arm_run of that joint alone).
+
+    A message that repeats the previous stamp (sim_node's lockstep hand-shake re-publishes t = 0) is dropped.
+    Stamps that go backwards begin a new run (sim_node restarted during the recording): `run` = k reads run k
+    (0 the first); None reads the longest (the last of equally long ones) and warns, listing the runs.
+    """
+    return read_arm_run(path, (joint,), run).joint_run(joint)
 
 
 @dataclass
