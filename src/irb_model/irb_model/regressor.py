@@ -140,8 +140,9 @@ def realisability(standard: StandardModel, theta: np.ndarray) -> list[str]:
     rotor inertia or friction. Empty when realisable."""
     problems = []
     for link, name in enumerate(standard.arm.link_names):
-        smallest = float(np.linalg.eigvalsh(pseudo_inertia(standard.link_block(theta, link)))[0])
-        if smallest <= 0.0:
+        values = np.linalg.eigvalsh(pseudo_inertia(standard.link_block(theta, link)))
+        smallest = float(values[0])
+        if smallest < -1e-9 * max(float(values[-1]), 0.0) or values[-1] <= 0.0:
             problems.append(f'{name}: pseudo-inertia not positive definite (smallest eigenvalue {smallest:.3g})')
     drive = standard.drive_block(theta)
     for key in ('Ia', 'fv', 'fc'):

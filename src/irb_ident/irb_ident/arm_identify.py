@@ -1,0 +1,181 @@
+"""Whole-arm identification, end to end and ROS-free: record -> regression -> estimate -> validation -> model.
+
+`identify_arm` runs irb_ident.arm_processing (filtering, lag, parallel decimation, resting rows) on the training
+part, one estimator of irb_ident.arm_estimators, and the same processing (with the training's lag) on the
+held-out part; metrics per joint are the torque RMSE [N m] and the relative RMSE (RMSE / RMS of the measured
+torque) at the rate of the processed rows (`rate_hz`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from irb_ident.acceptance import CONDITION_BAD
+from irb_ident.arm_estimators import POORLY_IDENTIFIED, Estimate, condition, estimate, realisation_problems
+from irb_ident.arm_processing import ArmSignals, ProcessingOptions, Regression, SignalError, regression
+from irb_model.arm import ArmModel
+from irb_model.regressor import BaseParameters, StandardModel
+
+
+@dataclass(frozen=True)
+class JointMetrics:
+    """Per joint (in `joints` order): torque RMSE [N m] and RMSE / RMS of the measured torque; at `rate_hz`."""
+
+    joints: tuple[str, ...]
+    rmse: tuple[float, ...]
+    rel_rmse: tuple[float, ...]
+    rate_hz: float
+    rows: int
+
+    def as_json(self) -> dict:
+        return {'joints': list(self.joints), 'rmse': list(self.rmse), 'rel_rmse': list(self.rel_rmse),
+                'rate_hz': self.rate_hz, 'rows': self.rows}
+
+
+def joint_metrics(data: Regression, theta: np.ndarray, joints: tuple[str, ...]) -> JointMetrics:
+    rmse, relative = [], []
+    residual = data.y - data.w @ theta
+    for j in range(len(joints)):
+        rows = data.joint == j
+        if not np.any(rows):
+            rmse.append(math.nan)
+            relative.append(math.nan)
+            continue
+        error = float(np.sqrt(np.mean(residual[rows] ** 2)))
+        scale = float(np.sqrt(np.mean(data.y[rows] ** 2)))
+        rmse.append(error)
+        relative.append(error / scale if scale > 0 else math.inf)
+    return JointMetrics(joints, tuple(rmse), tuple(relative), data.rate, len(data.y))
+
+
+@dataclass
+class ArmIdentification:
+    """Everything one identification found (see as_json for the fields users read)."""
+
+    arm: ArmModel
+    base: BaseParameters
+    estimate: Estimate
+    train: Regression
+    validation: Regression | None
+    train_metrics: JointMetrics
+    validation_metrics: JointMetrics | None
+    n_samples: int
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def condition(self) -> float:
+        """cond of the column-normalised base regressor (the acceptance policy's measure)."""
+        return condition(self.train.w)
+
+    @property
+    def condition_unscaled(self) -> float:
+        return condition(self.train.w, scaled=False)
+
+    def log_det(self) -> float:
+        """log det(W_b^T W_b / rows) of the column-normalised base regressor (D-optimality)."""
+        scaled = self.train.w / np.where(np.linalg.norm(self.train.w, axis=0) > 0,
+                                         np.linalg.norm(self.train.w, axis=0), 1.0)
+        sign, value = np.linalg.slogdet(scaled.T @ scaled)
+        return float(value) if sign > 0 else -math.inf
+
+    def base_table(self) -> list[dict]:
+        expressions = self.base.expressions()
+        return [{'name': name, 'value': float(value), 'std': float(std), 'rel_std': float(rel),
+                 'combines': expression}
+                for name, value, std, rel, expression in zip(self.base.names, self.estimate.theta, self.estimate.std,
+                                                             self.estimate.relative_std, expressions, strict=True)]
+
+    def as_json(self) -> dict:
+        return {
+            'robot': self.arm.name, 'estimator': self.estimate.estimator, 'n_samples': self.n_samples,
+            'n_base': self.base.count, 'n_standard': self.base.standard.p, 'cond': self.condition,
+            'cond_unscaled': self.condition_unscaled, 'log_det': self.log_det(),
+            'cutoff_hz': self.train.cutoff, 'lag_s': self.train.lag,
+            'base_parameters': self.base_table(),
+            'unidentifiable': list(self.base.unidentifiable()),
+            'train': self.train_metrics.as_json(),
+            'validation': self.validation_metrics.as_json() if self.validation_metrics else None,
+            'warnings': list(self.warnings),
+        }
+
+    def metrics_table(self) -> str:
+        """The per-joint validation table (markdown)."""
+        joints = self.train_metrics.joints
+        lines = ['| run | rate [Hz] | ' + ' | '.join(joints) + ' |', '|---|---|' + '---|' * len(joints)]
+        for label, metrics in (('training', self.train_metrics), ('held out', self.validation_metrics)):
+            if metrics is None:
+                continue
+            cells = ' | '.join(f'{100 * r:.1f} % ({e:.3g} N m)' for r, e in
+                               zip(metrics.rel_rmse, metrics.rmse, strict=True))
+            lines.append(f'| {label} | {metrics.rate_hz:.0f} | {cells} |')
+        return '\n'.join(lines)
+
+    def identified_arm(self) -> ArmModel:
+        """The arm with the identified standard parameters (needs the consistent estimator's realisable set)."""
+        if self.estimate.standard is None:
+            raise ValueError(f'{self.estimate.estimator} estimates base parameters only; the consistent estimator '
+                             'gives a model that can be written')
+        return self.base.standard.arm_with(self.estimate.standard)
+
+
+def split(signals: ArmSignals, holdout: float) -> tuple[ArmSignals, ArmSignals]:
+    """The first (1 - holdout) of the record for training, the rest held out."""
+    if not 0.0 < holdout < 1.0:
+        raise SignalError(f'holdout must be a fraction in (0, 1), got {holdout!r}')
+    cut = int(round(len(signals) * (1.0 - holdout)))
+    first = ArmSignals(signals.q[:cut], signals.tau[:cut], signals.rate, signals.joint_names)
+    return first, ArmSignals(signals.q[cut:], signals.tau[cut:], signals.rate, signals.joint_names)
+
+
+def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | None = None,
+                 estimator: str = 'wls', stribeck: bool = False, options: ProcessingOptions | None = None,
+                 progress: Callable[[str], None] | None = None) -> ArmIdentification:
+    """Identify the base parameters of `arm` from `signals`, validate on `validation` (held out)."""
+    say = progress or (lambda message: None)
+    options = options or ProcessingOptions()
+    standard = StandardModel(arm, stribeck=stribeck)
+    say(f'base parameters of {arm.name or "the arm"} (QR of {standard.p} standard columns)')
+    base = BaseParameters.of(standard)
+    say(f'{base.count} base parameters; filtering, differentiating and building the regressor of '
+        f'{len(signals)} samples')
+    train = regression(signals, base, options)
+    say(f'torque lag {1e3 * train.lag:.2f} ms; {len(train.y)} rows at {train.rate:.0f} Hz; estimating ({estimator})')
+    result = estimate(train, estimator, standard.values())
+    held_out = None
+    if validation is not None:
+        say('validating on the held-out part')
+        held_out = regression(validation, base, ProcessingOptions(
+            cutoff_hz=train.cutoff, rate_hz=train.rate, rest_speed=options.rest_speed, lag_s=train.lag,
+            order=options.order))
+    joints = tuple(arm.joint_names)
+    outcome = ArmIdentification(arm, base, result, train, held_out, joint_metrics(train, result.theta, joints),
+                                joint_metrics(held_out, result.theta, joints) if held_out else None, len(signals))
+    outcome.warnings.extend(_warnings(outcome, options))
+    return outcome
+
+
+def _warnings(outcome: ArmIdentification, options: ProcessingOptions) -> list[str]:
+    found = []
+    cond = outcome.condition
+    if not cond <= CONDITION_BAD:
+        found.append(f'cond {cond:.3g} of the normalised base regressor > {CONDITION_BAD:g}: NOT persistently '
+                     'exciting; some base parameters are noise (design an excitation: irb-excite --design)')
+    poor = [name for name, rel in zip(outcome.base.names, outcome.estimate.relative_std, strict=True)
+            if not rel <= POORLY_IDENTIFIED]
+    if poor:
+        shown = ', '.join(poor[:8]) + (', ...' if len(poor) > 8 else '')
+        found.append(f'{len(poor)} of {outcome.base.count} base parameters poorly identified (relative standard '
+                     f'deviation > {100 * POORLY_IDENTIFIED:.0f} %): {shown}')
+    problems = realisation_problems(outcome.base, outcome.estimate, outcome.base.standard.values())
+    if problems:
+        found.append(f'{outcome.estimate.estimator} estimate not physically realisable with the model\'s other '
+                     f'parameters ({problems[0]}{"; ..." if len(problems) > 1 else ""}): use --estimator '
+                     'consistent for a model to load')
+    share = outcome.train.dropped_resting / max(outcome.train.dropped_resting + len(outcome.train.y), 1)
+    if share > 0.2:
+        found.append(f'{100 * share:.0f} % of the rows dropped: drives slower than {options.rest_speed:g} rad/s')
+    return found

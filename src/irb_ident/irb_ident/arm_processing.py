@@ -1,0 +1,242 @@
+"""From a whole-arm record to the base-parameter regression y = W_b theta_b (ROS-free), as real logs need it.
+
+The thesis filtered one joint's signals with a state-variable filter (eq. 3.12-3.17); for the arm the field's
+practice (Gautier's IDIM-LS; notes: identification-anchors.md) is, in order:
+
+1. zero-phase Butterworth low-pass of q at `cutoff` (default: 10x the motion bandwidth, the frequency below which
+   99 % of the velocity's power lies), then qd and qdd by central differences of the filtered q (band-limited
+   differentiation: no phase lag, noise above the cut-off removed);
+2. W(q, qd, qdd) on every sample, reduced to the base columns (irb_model.regressor);
+3. the time lag between torque and position (logs often stamp them a few ms apart): the integer shift d that
+   minimises the least-squares residual of tau[k + d] on W[k], refined by a parabola through its neighbours, then
+   tau resampled by d (linear interpolation) so both describe the same instants;
+4. parallel decimation: the same zero-phase low-pass applied to every column of W_b and to tau, then both
+   downsampled by the same factor (so the fit compares like with like), and the filter's edge samples dropped;
+5. rows of joints whose drives rest (|motor speed| < `rest_speed`) are dropped: sign(qd) is the sign of noise
+   there, and a Coulomb column filled with noise biases every estimate;
+6. optionally, averaging over the excitation's periods before step 1 (a periodic excitation, noise / sqrt(K)).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+
+from irb_ident.identify import suggest_cutoff
+from irb_model.regressor import BaseParameters
+
+EDGE_TIME_CONSTANTS = 5.0  # samples dropped at each end: this many 1 / (2 pi f_c) time constants of the filters
+
+
+class SignalError(ValueError):
+    """Signals that cannot be identified from (one line, says which and why)."""
+
+
+@dataclass(frozen=True)
+class ArmSignals:
+    """A whole-arm record: uniform samples at `rate` [Hz], q [rad] and joint torques tau [N m] as (N, n)."""
+
+    q: np.ndarray
+    tau: np.ndarray
+    rate: float
+    joint_names: tuple[str, ...]
+
+    @classmethod
+    def from_record(cls, t: np.ndarray, q: np.ndarray, tau: np.ndarray, joint_names: tuple[str, ...],
+                    segment: tuple[int | None, int | None] = (None, None)) -> ArmSignals:
+        """Check a record (one sample per row, uniform stamps t [s]) and keep `segment` (start, stop indices)."""
+        t, q, tau = (np.asarray(x, dtype=float) for x in (t, q, tau))
+        n = len(joint_names)
+        if q.ndim != 2 or q.shape[1] != n or tau.shape != q.shape or t.shape != (len(q),):
+            raise SignalError(f'q and tau must be (N, {n}) and t (N,), got {q.shape}, {tau.shape}, {t.shape}')
+        t, q, tau = t[slice(*segment)], q[slice(*segment)], tau[slice(*segment)]
+        if len(t) < 100:
+            raise SignalError(f'{len(t)} samples: identification needs at least 100')
+        for name, array in (('t', t), ('q', q), ('tau', tau)):
+            bad = np.flatnonzero(~np.all(np.isfinite(array.reshape(len(t), -1)), axis=1))
+            if bad.size:
+                raise SignalError(f'{name} is not finite at sample {bad[0]} ({bad.size} samples)')
+        steps = np.diff(t)
+        step = float(np.median(steps))
+        if not step > 0 or np.any(np.abs(steps - step) > 0.5 * step):
+            worst = int(np.argmax(np.abs(steps - step)))
+            raise SignalError(f'samples are not uniform in time: step {steps[worst]:.6g} s at sample {worst} '
+                              f'against the median {step:.6g} s (gaps or repeated stamps; resample first)')
+        resting = [name for name, column in zip(joint_names, q.T, strict=True) if np.ptp(column) < 1e-6]
+        if resting:
+            raise SignalError(f'{", ".join(resting)} did not move (range < 1e-6 rad): nothing to identify '
+                              'their dynamics from (excite every joint)')
+        return cls(q, tau, 1.0 / step, tuple(joint_names))
+
+    def __len__(self) -> int:
+        return len(self.q)
+
+    def averaged(self, period_samples: int) -> ArmSignals:
+        """The mean over the whole periods of a periodic excitation (period in samples)."""
+        periods = len(self) // period_samples
+        if period_samples < 10 or periods < 2:
+            raise SignalError(f'averaging needs at least 2 periods of >= 10 samples, got {periods} of {period_samples}')
+        shape = (periods, period_samples, -1)
+        used = periods * period_samples
+        return ArmSignals(self.q[:used].reshape(shape).mean(axis=0), self.tau[:used].reshape(shape).mean(axis=0),
+                          self.rate, self.joint_names)
+
+
+@dataclass(frozen=True)
+class ProcessingOptions:
+    """cutoff_hz: low-pass of q before differentiation (None: 10x the motion bandwidth, at most 0.4 x rate);
+    rate_hz: rate after parallel decimation (None: the lower of the record's and 5 x the cut-off... see
+    `decimation`); rest_speed: drives slower than this [rad/s, joint side] drop their rows; lag_s: the torque's
+    delay behind q (None: estimated within +-max_lag_s; 0: none); period_s: average over periods of this length
+    first (None: no averaging)."""
+
+    cutoff_hz: float | None = None
+    rate_hz: float | None = None
+    rest_speed: float = 0.02
+    lag_s: float | None = None
+    max_lag_s: float = 0.02
+    period_s: float | None = None
+    order: int = 4
+
+    def __post_init__(self) -> None:
+        for name in ('cutoff_hz', 'rate_hz', 'period_s'):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise SignalError(f'{name} must be a finite number > 0, got {value!r}')
+        if self.lag_s is not None and not math.isfinite(self.lag_s):
+            raise SignalError(f'lag_s must be finite, got {self.lag_s!r}')
+        if not (math.isfinite(self.rest_speed) and self.rest_speed >= 0):
+            raise SignalError(f'rest_speed must be >= 0 rad/s, got {self.rest_speed!r}')
+        if not (math.isfinite(self.max_lag_s) and self.max_lag_s >= 0):
+            raise SignalError(f'max_lag_s must be >= 0 s, got {self.max_lag_s!r}')
+
+
+@dataclass(frozen=True)
+class Regression:
+    """y = W_b theta_b over the kept rows: rows of sample k are its joints' equations (joint[r] says which);
+    t [s] per row, at `rate` [Hz]; `cutoff` [Hz] and `lag` [s] as used."""
+
+    w: np.ndarray
+    y: np.ndarray
+    joint: np.ndarray
+    t: np.ndarray
+    rate: float
+    cutoff: float
+    lag: float
+    dropped_resting: int
+    base: BaseParameters
+
+    def rows_of(self, joint: int) -> np.ndarray:
+        return np.flatnonzero(self.joint == joint)
+
+    def select(self, mask: np.ndarray) -> Regression:
+        return Regression(self.w[mask], self.y[mask], self.joint[mask], self.t[mask], self.rate, self.cutoff,
+                          self.lag, self.dropped_resting, self.base)
+
+
+def lowpass(x: np.ndarray, cutoff: float, rate: float, order: int = 4) -> np.ndarray:
+    """Zero-phase Butterworth low-pass along axis 0."""
+    sos = scipy.signal.butter(order, cutoff, fs=rate, output='sos')
+    return scipy.signal.sosfiltfilt(sos, x, axis=0)
+
+
+def motion_cutoff(q: np.ndarray, rate: float) -> float:
+    """10x the motion bandwidth of the fastest joint (irb_ident.identify.suggest_cutoff), <= 0.4 x rate."""
+    velocity = np.gradient(q, 1.0 / rate, axis=0)
+    return max(suggest_cutoff(column, 1.0 / rate) for column in velocity.T)
+
+
+def derivatives(q: np.ndarray, rate: float, cutoff: float, order: int = 4) -> tuple[np.ndarray, ...]:
+    """(q, qd, qdd) band-limited: zero-phase low-pass of q, then central differences."""
+    smooth = lowpass(q, cutoff, rate, order)
+    qd = np.gradient(smooth, 1.0 / rate, axis=0)
+    return smooth, qd, np.gradient(qd, 1.0 / rate, axis=0)
+
+
+def estimate_lag(w: np.ndarray, tau: np.ndarray, rate: float, max_lag_s: float, stride: int = 1) -> float:
+    """The delay d [s] of tau behind W (tau[k] belongs to W[k - d]) within +-max_lag_s: the integer shift with the
+    least residual of the least-squares fit of tau[k + d] on W[k], refined to a fraction of a sample by a parabola
+    through its neighbours. w is (N, n, b), tau (N, n); every `stride`-th sample enters the fit."""
+    samples = len(tau)
+    reach = int(math.ceil(max_lag_s * rate))
+    if reach == 0:
+        return 0.0
+    if samples <= 4 * reach + 10:
+        raise SignalError(f'{samples} samples are too few to search a lag of +-{max_lag_s} s')
+    rows = np.arange(reach, samples - reach, stride)
+    matrix = w[rows].reshape(len(rows) * w.shape[1], -1)
+    scale = np.linalg.norm(matrix, axis=0)
+    q_factor, _ = np.linalg.qr(matrix / np.where(scale > 0, scale, 1.0))
+    shifts = np.arange(-reach, reach + 1)
+    residual = np.empty(len(shifts))
+    for i, shift in enumerate(shifts):
+        y = tau[rows + shift].ravel()
+        residual[i] = y @ y - np.sum((q_factor.T @ y) ** 2)
+    best = int(np.argmin(residual))
+    fraction = 0.0
+    if 0 < best < len(shifts) - 1:
+        left, middle, right = residual[best - 1:best + 2]
+        curvature = left - 2 * middle + right
+        if curvature > 0:
+            fraction = 0.5 * (left - right) / curvature
+    return float((shifts[best] + fraction) / rate)
+
+
+def shift(x: np.ndarray, samples: float) -> np.ndarray:
+    """x advanced by `samples` (x[k + s], linear interpolation between samples, edges held)."""
+    index = np.arange(len(x), dtype=float)
+    return np.column_stack([np.interp(index + samples, index, column) for column in x.T])
+
+
+def decimation(rate: float, cutoff: float, wanted: float | None) -> int:
+    """The downsampling factor: to `wanted` Hz if given, else to about 5 x the cut-off (the filtered signals
+    hold nothing above it); at least 1."""
+    target = wanted if wanted is not None else 5.0 * cutoff
+    return max(1, int(round(rate / target)) if wanted is not None else int(rate // target))
+
+
+def regression(signals: ArmSignals, base: BaseParameters, options: ProcessingOptions | None = None) -> Regression:
+    """Steps 1-6 of the module docstring."""
+    options = options or ProcessingOptions()
+    standard = base.standard
+    if tuple(standard.arm.joint_names) != signals.joint_names:
+        raise SignalError(f'the record has joints {", ".join(signals.joint_names)}, the model '
+                          f'{", ".join(standard.arm.joint_names)}')
+    if options.period_s is not None:
+        signals = signals.averaged(int(round(options.period_s * signals.rate)))
+    rate, n = signals.rate, len(signals.joint_names)
+    cutoff = options.cutoff_hz or motion_cutoff(signals.q, rate)
+    if cutoff >= 0.5 * rate:
+        raise SignalError(f'cutoff {cutoff:g} Hz must be below half the sampling rate ({rate / 2:g} Hz)')
+    q, qd, qdd = derivatives(signals.q, rate, cutoff, options.order)
+    w = base.columns(standard.regressor(q, qd, qdd)).reshape(len(q), n, -1)
+    tau = signals.tau
+    if options.lag_s is None:
+        lag = estimate_lag(w, lowpass(tau, cutoff, rate, options.order), rate, options.max_lag_s,
+                           stride=max(1, int(rate // 500)))
+    else:
+        lag = options.lag_s
+    if lag != 0.0:
+        tau = shift(tau, lag * rate)
+    factor = decimation(rate, cutoff, options.rate_hz)
+    out_rate = rate / factor
+    parallel = min(cutoff, 0.4 * out_rate)
+    w_filtered = lowpass(w.reshape(len(q), -1), parallel, rate, options.order).reshape(w.shape)
+    tau_filtered = lowpass(tau, parallel, rate, options.order)
+    edge = int(math.ceil(EDGE_TIME_CONSTANTS * rate / (2 * math.pi * min(parallel, cutoff)))) + int(
+        math.ceil(abs(lag) * rate))
+    keep = np.arange(edge, len(q) - edge, factor)
+    if len(keep) < 10:
+        raise SignalError(f'{len(q)} samples leave {len(keep)} after the filters\' edges: record longer')
+    speed = (qd[keep] @ standard.arm.drives.coupling.T)  # motor speeds, joint-equivalent [rad/s]
+    driven = np.abs(standard.arm.drives.coupling) > 0  # driven[i, j]: motor i moves joint j
+    slowest = np.array([np.min(np.abs(speed[:, driven[:, j]]), axis=1) for j in range(n)]).T
+    moving = (slowest >= options.rest_speed).ravel()
+    times = np.repeat(keep / rate, n)
+    joints = np.tile(np.arange(n), len(keep))
+    result = Regression(w_filtered[keep].reshape(len(keep) * n, -1), tau_filtered[keep].ravel(), joints, times,
+                        out_rate, cutoff, lag, int(np.count_nonzero(~moving)), base)
+    return result.select(moving)
