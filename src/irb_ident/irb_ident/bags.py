@@ -52,6 +52,7 @@ from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
+from dataclasses import fields as dataclass_fields
 from datetime import UTC, datetime
 from functools import lru_cache
 from io import BytesIO
@@ -922,8 +923,24 @@ def _describe_gaps(gaps: Sequence[Gap]) -> str:
             f'messages missing, the largest {largest.duration:.3f} s at t = {largest.start_ns / _NS:.3f} s')
 
 
+@dataclass(frozen=True, eq=False, kw_only=True)
+class _StampedRun:
+    """What JointRun and ArmRun say about the run read, besides the samples: the messages dropped because they
+    repeated the previous stamp (lockstep hand-shake), the index of the run read among all `runs` of the bag,
+    the `gaps` in its stamps (lost messages) and `warnings` saying both in words (also logged)."""
+
+    repeated_stamps: int = 0
+    run: int = 0
+    runs: tuple[RunSpan, ...] = ()
+    gaps: tuple[Gap, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+    def __len__(self) -> int:
+        return len(self.t)  # every subclass has t
+
+
 @dataclass(frozen=True, eq=False)
-class JointRun:
+class JointRun(_StampedRun):
     """One joint's samples from /joint_states: t [s] (header stamps), q [rad], qd [rad/s], u [N m] (effort,
     the applied torque), the sampling rate [Hz] estimated from the stamps, and where they came from.
 
@@ -938,18 +955,10 @@ class JointRun:
     rate: float
     joint: str
     source: Path
-    repeated_stamps: int = 0  # messages dropped because they repeated the previous stamp (lockstep hand-shake)
-    run: int = 0
-    runs: tuple[RunSpan, ...] = ()
-    gaps: tuple[Gap, ...] = ()
-    warnings: tuple[str, ...] = ()
-
-    def __len__(self) -> int:
-        return len(self.t)
 
 
 @dataclass(frozen=True, eq=False)
-class ArmRun:
+class ArmRun(_StampedRun):
     """n joints' samples from /joint_states, all at once: t [s] (N, header stamps), q [rad], qd [rad/s] (None
     when the bag has no velocities and read_arm_run was told not to require them) and effort [N m] as (N, n)
     arrays with a column per joint of `joints`, the rate [Hz] from the median step, and where they came from;
@@ -962,14 +971,6 @@ class ArmRun:
     joints: tuple[str, ...]
     rate: float
     source: Path
-    repeated_stamps: int = 0
-    run: int = 0
-    runs: tuple[RunSpan, ...] = ()
-    gaps: tuple[Gap, ...] = ()
-    warnings: tuple[str, ...] = ()
-
-    def __len__(self) -> int:
-        return len(self.t)
 
     def joint_run(self, joint: str) -> JointRun:
         """One joint of the run as a JointRun (u = its effort)."""
@@ -979,7 +980,7 @@ class ArmRun:
             raise BagError(f'{self.source}: {JOINT_STATES} has no velocity for {joint}')
         k = self.joints.index(joint)
         return JointRun(self.t, self.q[:, k], self.qd[:, k], self.effort[:, k], self.rate, joint, self.source,
-                        self.repeated_stamps, self.run, self.runs, self.gaps, self.warnings)
+                        **{f.name: getattr(self, f.name) for f in dataclass_fields(_StampedRun)})
 
 
 _STATE_FIELDS = ('position', 'velocity', 'effort')
