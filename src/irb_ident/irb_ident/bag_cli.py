@@ -1,4 +1,4 @@
-"""irb-bag: look into run bags and rebuild those cut short by a crash (no ROS graph needed)."""
+"""irb-bag: look into run bags, rebuild those cut short by a crash, import CSV logs (no ROS graph needed)."""
 
 from __future__ import annotations
 
@@ -7,11 +7,12 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
+from irb_ident.bag_import import JointSamples, joint_csv, motor_csv, parse_offsets
 from irb_ident.bags import BagError, bag_info, format_bag_info, recover_bag
 
 DESCRIPTION = """\
-Run bags are rosbag2 directories (metadata.yaml version 9, MCAP storage), as recorder_node and irb-excite
-write them. Installed with colcon, run it as: ros2 run irb_ident irb-bag COMMAND ...
+Run bags are rosbag2 directories (metadata.yaml version 9, MCAP storage), as recorder_node, irb-excite and
+irb-bag import write them. Installed with colcon, run it as: ros2 run irb_ident irb-bag COMMAND ...
 
 commands:
   info DIR                  topics with their types, message counts and rates; duration, start and end
@@ -26,9 +27,22 @@ commands:
                             Writes DIR2 (default DIR-recovered next to DIR) and reads it back with an
                             independent reader before it reports success; DIR itself is only read. Prints
                             what it kept and dropped (per topic, and why), then the info of the new bag.
+  import FILE.csv --out BAG [--joints J1,J2,...]
+                            a joint log into a new bag (/joint_states, every joint): a header row, then
+                            time [s], q_<joint> [rad] of every joint, optionally qd_<joint> [rad/s] of
+                            every joint, tau_<joint> [N m] (joint-side torque) of every joint. --joints
+                            picks and orders the joints (default: the q_ columns in order).
+  import --positions POS.csv --torques TAU.csv --motor-side --robot NAME|URDF --rate HZ
+         [--offsets V1,...,Vn] --out BAG
+                            motor-side logs (header: the robot's joint names, any case; no time column;
+                            motor angles [rad], motor torques [N m]; sample k at t = k / HZ) converted with
+                            the robot's transmission T = diag(gear_ratio) coupling: q = T^-1 qm + offsets,
+                            tau = T^T taum. Offsets [rad] may be multiples of pi (0,-pi/2,pi/2,0,0,0; write
+                            --offsets=-pi/2,... when the first is negative). Velocities are left empty.
 
-Errors (missing, empty, corrupt bags, nothing left to recover) print one line on stderr and exit with code 2;
-they suggest recover only when it has intact data to work with."""
+Errors (missing, empty, corrupt bags, nothing left to recover; for import a bad CSV file, named with the data
+row and column of a bad cell) print one line on stderr and exit with code 2; they suggest recover only when it
+has intact data to work with."""
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -48,7 +62,49 @@ def _parser() -> argparse.ArgumentParser:
     recover.add_argument('bag', metavar='DIR', help='bag directory left by the crashed recording')
     recover.add_argument('--out', metavar='DIR2', default=None,
                          help='where to write the recovered bag (must not exist; default DIR-recovered)')
+    imports = commands.add_parser('import', help='a CSV joint log into a bag')
+    imports.add_argument('csv', metavar='FILE.csv', nargs='?', default=None, help='a log in the standard form')
+    imports.add_argument('--out', metavar='BAG', required=True, help='the bag directory to write (must not exist)')
+    imports.add_argument('--joints', metavar='J1,J2,...', default=None,
+                         help='standard form: the joints to import, in this order (default: every q_ column)')
+    imports.add_argument('--positions', metavar='POS.csv', default=None, help='motor-side form: motor angles [rad]')
+    imports.add_argument('--torques', metavar='TAU.csv', default=None, help='motor-side form: motor torques [N m]')
+    imports.add_argument('--motor-side', action='store_true', help='convert motor angles and torques to the joints')
+    imports.add_argument('--robot', metavar='NAME|URDF', default=None,
+                         help='motor-side form: the robot whose transmission and joint names apply')
+    imports.add_argument('--rate', metavar='HZ', type=float, default=None, help='motor-side form: sampling rate')
+    imports.add_argument('--offsets', metavar='V1,...', default=None,
+                         help='motor-side form: added to the joint angles [rad] after the conversion')
+    imports.set_defaults(import_parser=imports)
     return parser
+
+
+def _progress(line: str) -> None:
+    sys.stdout.write(line + '\n')
+    sys.stdout.flush()
+
+
+def _import_samples(args: argparse.Namespace) -> JointSamples:
+    """The samples `irb-bag import` asks for; usage errors (exit 2) for options of the other form."""
+    command = args.import_parser
+    motor = [name for name in ('positions', 'torques', 'robot', 'rate', 'offsets') if getattr(args, name) is not None]
+    if not args.motor_side:
+        if motor:
+            command.error(f'--{motor[0]} belongs to the motor-side form: add --motor-side (without FILE.csv)')
+        if args.csv is None:
+            command.error('give FILE.csv, or --positions and --torques with --motor-side')
+        joints = None if args.joints is None else [name.strip() for name in args.joints.split(',')]
+        _progress(f'irb-bag import: reading {args.csv}')
+        return joint_csv(args.csv, joints)
+    if args.csv is not None or args.joints is not None:
+        command.error('--motor-side reads --positions and --torques (no FILE.csv, no --joints: the robot names '
+                      'the joints)')
+    lacking = [f'--{name}' for name in ('positions', 'torques', 'robot', 'rate') if getattr(args, name) is None]
+    if lacking:
+        command.error(f'--motor-side needs {", ".join(lacking)}')
+    offsets = None if args.offsets is None else parse_offsets(args.offsets)
+    _progress(f'irb-bag import: reading {args.positions} and {args.torques} (motor side, {args.robot})')
+    return motor_csv(args.positions, args.torques, args.robot, args.rate, offsets)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -56,6 +112,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == 'info':
             sys.stdout.write(format_bag_info(bag_info(args.bag)))
+        elif args.command == 'import':
+            samples = _import_samples(args)
+            samples.write(args.out)
+            sys.stdout.write(samples.summary(args.out) + '\n')
         else:
             recovery = recover_bag(args.bag, args.out)
             sys.stdout.write(f'recovered {args.bag} into {recovery.path}\n{recovery.summary()}'
