@@ -1,4 +1,4 @@
-"""irb-identify: identify the joint-6 parameters of eq. 3.11 from a recorded bag (thesis chapter 3)."""
+"""irb-identify: identify the joint-6 parameters of eq. 3.11 (thesis chapter 3), or the whole arm, from a bag."""
 
 from __future__ import annotations
 
@@ -8,7 +8,9 @@ import math
 import sys
 from pathlib import Path
 
+from irb_ident import arm_cli
 from irb_ident.acceptance import AcceptancePolicy
+from irb_ident.arm_processing import SignalError
 from irb_ident.bags import BagError, read_joint_run
 from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
 from irb_ident.report import summary_table, write_report
@@ -27,10 +29,12 @@ excitation (cond <= --max-condition), physical signs, split-half agreement (the 
 the record within --max-split-half of ||y||) and, with --previous, plausibility against the model it replaces
 (prediction change <= --max-change of ||y||). A refused estimate is not written unless --force.
 
+""" + '\n\n' + arm_cli.ARM_HELP + """
+
 exit codes: 0 done; 2 bad input (missing/corrupt bag, bad option); 3 --out refused by the acceptance policy
 (nothing written; the reasons are on stderr)."""
 
-EXIT_REFUSED = 3
+EXIT_REFUSED = arm_cli.EXIT_REFUSED
 
 
 def _segment(text: str | None) -> tuple[int | None, int | None]:
@@ -47,7 +51,8 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='irb-identify', description=DESCRIPTION,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('bag', type=Path, help='bag directory')
-    p.add_argument('--model', choices=('joint6',), default='joint6', help='model structure (eq. 3.11)')
+    p.add_argument('--model', choices=('joint6', 'arm'), default='joint6',
+                   help='joint6: eq. 3.11 for one joint (default); arm: every joint of --robot')
     p.add_argument('--joint', choices=JOINT_NAMES, default='joint_6', help='joint to read (default joint_6)')
     p.add_argument('--run', type=int, default=None, metavar='K',
                    help='run K of a bag holding several (a simulator restarted during the recording; 0 = the '
@@ -77,6 +82,7 @@ def parser() -> argparse.ArgumentParser:
                    help='largest accepted prediction change against --previous, share of ||y|| '
                         f'(default {defaults.max_change:g})')
     p.add_argument('--reference', type=Path, help='true parameters (YAML) to show beside the estimates')
+    arm_cli.add_arguments(p)
     return p
 
 
@@ -98,6 +104,12 @@ def main(argv: list[str] | None = None) -> int:
         if not quiet:
             print(f'  {message} ...', file=sys.stderr, flush=True)
 
+    if args.model == 'arm':
+        try:
+            return arm_cli.run(args)
+        except (ValueError, SignalError, BagError, OSError) as error:
+            print(f'irb-identify: {error}', file=sys.stderr)
+            return 2
     try:
         if not (math.isfinite(args.lam) and args.lam > 0):
             raise ValueError(f'--lambda must be > 0, got {args.lam}')

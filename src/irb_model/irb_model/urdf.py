@@ -117,3 +117,53 @@ def description_urdf(description: RobotDescription) -> str:
         parts.append(f'  <irb_coupling joints="{" ".join(JOINT_NAMES)}" matrix="{rows}"/>\n')
     parts.append('</robot>\n')
     return ''.join(parts)
+
+
+def with_dynamics(urdf_text: str, arm) -> str:
+    """`urdf_text` (the URDF `arm` was loaded from) with `arm`'s dynamics written in: each moving link's inertial
+    (Pinocchio's body of its joint, which includes what fixed joints attach to it: those links' inertials are
+    removed so nothing counts twice), `<dynamics damping friction>` per joint and an `<irb_drive>` per joint
+    (rotor inertia, Stribeck, offset). What irb-identify --out writes; load_urdf reads it back."""
+    import xml.etree.ElementTree as ElementTree
+
+    root = ElementTree.fromstring(urdf_text)
+    links = {link.get('name'): link for link in root.findall('link')}
+    joints = {joint.get('name'): joint for joint in root.findall('joint')}  # not <transmission>'s <joint>
+    fixed_children: dict[str, list[str]] = {}
+    for joint in joints.values():
+        if joint.get('type') == 'fixed':
+            fixed_children.setdefault(joint.find('parent').get('link'), []).append(joint.find('child').get('link'))
+    drives = arm.drives
+    for index, (joint_name, link_name) in enumerate(zip(arm.joint_names, arm.link_names, strict=True)):
+        inertia = arm.model.inertias[index + 1]
+        link = links[link_name]
+        for old in link.findall('inertial'):
+            link.remove(old)
+        pending = list(fixed_children.get(link_name, []))
+        while pending:
+            child = links[pending.pop()]
+            for old in child.findall('inertial'):
+                child.remove(old)
+            pending.extend(fixed_children.get(child.get('name'), []))
+        rotational = inertia.inertia
+        inertial = ElementTree.SubElement(link, 'inertial')
+        ElementTree.SubElement(inertial, 'origin', xyz=' '.join(_f(c) for c in inertia.lever), rpy='0 0 0')
+        ElementTree.SubElement(inertial, 'mass', value=_f(inertia.mass))
+        ElementTree.SubElement(inertial, 'inertia', ixx=_f(rotational[0, 0]), ixy=_f(rotational[0, 1]),
+                               ixz=_f(rotational[0, 2]), iyy=_f(rotational[1, 1]), iyz=_f(rotational[1, 2]),
+                               izz=_f(rotational[2, 2]))
+        joint = joints[joint_name]
+        for old in joint.findall('dynamics'):
+            joint.remove(old)
+        ElementTree.SubElement(joint, 'dynamics', damping=_f(drives.viscous[index]),
+                               friction=_f(drives.coulomb[index]))
+    for old in root.findall('irb_drive'):
+        root.remove(old)
+    for index, joint_name in enumerate(arm.joint_names):
+        ElementTree.SubElement(root, 'irb_drive', joint=joint_name, gear_ratio=_f(drives.gear_ratio[index]),
+                               rotor_inertia=_f(drives.rotor_inertia[index]),
+                               stribeck_static=_f(drives.stribeck_static[index]),
+                               stribeck_velocity=_f(drives.stribeck_velocity[index]),
+                               offset=_f(drives.offset[index]))
+    ElementTree.indent(root)
+    return '<?xml version="1.0"?>\n' + ElementTree.tostring(root, encoding='unicode') + '\n'

@@ -1,0 +1,180 @@
+"""`irb-identify BAG --model arm`: the whole-arm identification of irb_ident.arm_identify from the command line,
+with its validation table, JSON, plots and the identified model file."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from irb_ident.acceptance import AcceptancePolicy, Evidence, Verdict, assess
+from irb_ident.arm_estimators import ESTIMATORS, consistent
+from irb_ident.arm_identify import ArmIdentification, identify_arm, split
+from irb_ident.arm_processing import ArmSignals, ProcessingOptions
+from irb_ident.bags import read_arm_run
+from irb_model.robots import load_robot
+from irb_model.urdf import with_dynamics
+
+EXIT_REFUSED = 3
+ARM_HELP = """\
+--model arm identifies every joint of the arm of --robot (a name of irb-robot list, or a URDF): per link the
+10 inertial parameters, per drive rotor inertia, viscous and Coulomb friction and an offset (--stribeck adds the
+Stribeck excess), reduced to base parameters by QR. Processing: zero-phase low-pass of q (--cutoff, default 10x
+the motion bandwidth) and band-limited derivatives, the torque lag removed (estimated within +-20 ms, or
+--lag), parallel decimation (--rate), rows of resting drives dropped (--rest-speed). --holdout F or --validate
+BAG2 gives held-out torque RMSE per joint. --out writes a URDF with the identified dynamics (from the physically
+consistent estimate) that load_robot and the controllers load."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    arm = parser.add_argument_group('whole arm (--model arm)')
+    arm.add_argument('--robot', help='robot name (irb-robot list) or URDF path (required with --model arm)')
+    arm.add_argument('--estimator', choices=ESTIMATORS, default='wls', help='base-parameter estimator (default wls)')
+    arm.add_argument('--holdout', type=float, metavar='F', help='validate on the last fraction F of the record')
+    arm.add_argument('--validate', type=Path, metavar='BAG2', help='validate on another bag')
+    arm.add_argument('--stribeck', action='store_true', help='add a Stribeck column per drive (vs of the model)')
+    arm.add_argument('--cutoff', type=float, metavar='HZ', help='low-pass of q before differentiation')
+    arm.add_argument('--rate', type=float, metavar='HZ', help='rate after parallel decimation (default 5x cutoff)')
+    arm.add_argument('--lag', type=float, metavar='S', help='torque delay behind q [s] (default: estimated)')
+    arm.add_argument('--rest-speed', type=float, default=ProcessingOptions.rest_speed, metavar='RAD_S',
+                     help=f'drop rows of drives slower than this (default {ProcessingOptions.rest_speed:g} rad/s)')
+    arm.add_argument('--period', type=float, metavar='S', help='average over excitation periods of S seconds')
+
+
+def _signals(bag: Path, joints: tuple[str, ...], run: int | None, segment) -> ArmSignals:
+    record = read_arm_run(bag, joints, run=run, require_velocity=False)
+    return ArmSignals.from_record(record.t, record.q, record.effort, joints, segment)
+
+
+def write_arm_report(result: ArmIdentification, folder: Path, title: str) -> list[Path]:
+    """Measured against predicted torque and the residual per joint (held-out rows when there are any), and
+    summary.md with the tables; returns the files written."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    data = result.validation if result.validation is not None else result.train
+    which = 'held out' if result.validation is not None else 'training'
+    predicted = data.w @ result.estimate.theta
+    joints = result.train_metrics.joints
+    figure, axes = plt.subplots(len(joints), 2, figsize=(12, 2.0 * len(joints)), sharex=True, squeeze=False)
+    metrics = result.validation_metrics or result.train_metrics
+    for j, name in enumerate(joints):
+        rows = data.joint == j
+        axes[j, 0].plot(data.t[rows], data.y[rows], lw=0.8, label='measured')
+        axes[j, 0].plot(data.t[rows], predicted[rows], lw=0.8, label='predicted')
+        axes[j, 0].set_ylabel(f'{name} [N m]')
+        axes[j, 1].plot(data.t[rows], data.y[rows] - predicted[rows], lw=0.6, color='tab:red')
+        axes[j, 1].set_ylabel('residual [N m]')
+        axes[j, 1].set_title(f'RMSE {metrics.rmse[j]:.3g} N m ({100 * metrics.rel_rmse[j]:.1f} %)', fontsize=8)
+    axes[0, 0].legend(fontsize=7)
+    axes[0, 0].set_title(f'{title}: {which} torque, {result.estimate.estimator}', fontsize=9)
+    axes[-1, 0].set_xlabel('t [s]')
+    axes[-1, 1].set_xlabel('t [s]')
+    figure.tight_layout()
+    plot = folder / 'torque_prediction.png'
+    figure.savefig(plot, dpi=110)
+    plt.close(figure)
+    summary = folder / 'summary.md'
+    lines = [f'# {title}', '', f'estimator {result.estimate.estimator}; {result.base.count} base parameters of '
+             f'{result.base.standard.p}; cond {result.condition:.3g} (normalised columns; raw '
+             f'{result.condition_unscaled:.3g}); lag {1e3 * result.train.lag:.2f} ms; cut-off '
+             f'{result.train.cutoff:.3g} Hz', '', '## Torque RMSE (relative: RMSE / RMS of the measured torque)', '',
+             result.metrics_table(), '', '## Base parameters', '', '| # | value | std | rel. std | combines |',
+             '|---|---|---|---|---|']
+    for k, row in enumerate(result.base_table()):
+        lines.append(f'| {k} | {row["value"]:.5g} | {row["std"]:.2g} | {100 * row["rel_std"]:.1f} % | '
+                     f'{row["combines"]} |')
+    if result.warnings:
+        lines += ['', '## Warnings', ''] + [f'- {w}' for w in result.warnings]
+    summary.write_text('\n'.join(lines) + '\n')
+    return [plot, summary]
+
+
+def _finite(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    """irb-identify --model arm (errors raise ValueError / BagError / OSError: the caller prints one line)."""
+    def say(message: str) -> None:
+        if not args.json:
+            print(f'  {message} ...', file=sys.stderr, flush=True)
+
+    if not args.robot:
+        raise ValueError('--model arm needs --robot NAME|URDF')
+    if args.holdout is not None and args.validate is not None:
+        raise ValueError('give --holdout or --validate, not both')
+    arm = load_robot(args.robot)
+    options = ProcessingOptions(cutoff_hz=args.cutoff, rate_hz=args.rate, rest_speed=args.rest_speed,
+                                lag_s=args.lag, period_s=args.period)
+    say(f'reading {args.bag}')
+    signals = _signals(args.bag, arm.joint_names, args.run, args.segment)
+    validation = None
+    if args.validate is not None:
+        validation = _signals(args.validate, arm.joint_names, None, (None, None))
+    elif args.holdout is not None:
+        signals, validation = split(signals, args.holdout)
+    result = identify_arm(arm, signals, validation, args.estimator, args.stribeck, options, progress=say)
+    verdict, written = None, False
+    if args.out is not None:
+        chosen = result.estimate if result.estimate.standard is not None else consistent(result.train)
+        if chosen is not result.estimate:
+            say('fitting the physically consistent model for --out')
+        verdict = _judge(result, chosen.theta, args)
+        if verdict.accepted or args.force:
+            identified = result.base.standard.arm_with(chosen.standard)
+            args.out.write_text(with_dynamics(arm.urdf(), identified))
+            written = True
+    if args.report:
+        files = write_arm_report(result, args.report, f'{args.bag.name} ({arm.name})')
+        say(f'report: {len(files)} files in {args.report}')
+    acceptance = None if verdict is None else {'accepted': verdict.accepted, 'reasons': list(verdict.reasons),
+                                               **verdict.figures}
+    if args.json:
+        print(json.dumps(_finite({**result.as_json(), 'bag': str(args.bag), 'acceptance': acceptance,
+                                  'out': str(args.out) if written else None})))
+        return _refused(args, verdict, written)
+    print(f'{arm.name}: {result.base.count} base parameters, estimator {result.estimate.estimator}, '
+          f'{result.n_samples} samples; cond {result.condition:.3g} (normalised; raw {result.condition_unscaled:.3g});'
+          f' torque lag {1e3 * result.train.lag:.2f} ms; cut-off {result.train.cutoff:.3g} Hz')
+    print()
+    print(result.metrics_table())
+    print()
+    width = max(len(n) for n in result.base.names)
+    for row in result.base_table():
+        print(f'{row["name"]:<{width}} {row["value"]:>12.5g} +- {row["std"]:<9.2g} ({100 * row["rel_std"]:5.1f} %)'
+              f'   = {row["combines"]}')
+    if result.base.unidentifiable():
+        print(f'\nno effect on the torques (not identifiable): {", ".join(result.base.unidentifiable())}')
+    if result.warnings:
+        print('\nwarnings:\n' + '\n'.join(f'  - {w}' for w in result.warnings))
+    if verdict is not None:
+        print(f'\nacceptance of the model for --out: {verdict.summary()}')
+    if written:
+        print(f'wrote the identified model to {args.out} (load_robot({str(args.out)!r}))'
+              + ('' if verdict.accepted else ' (forced)'))
+    return _refused(args, verdict, written)
+
+
+def _judge(result: ArmIdentification, theta, args: argparse.Namespace) -> Verdict:
+    """The acceptance policy (irb_ident.acceptance) on the base regression and the estimate --out writes."""
+    policy = AcceptancePolicy(args.max_condition, args.max_split_half, args.max_change)
+    evidence = Evidence(result.base.names, theta, result.train.w, result.train.y)
+    return assess(evidence, None, policy)
+
+
+def _refused(args: argparse.Namespace, verdict: Verdict | None, written: bool) -> int:
+    if verdict is None or written:
+        return 0
+    print(f'irb-identify: {args.out} not written: {verdict.summary()} (--force writes it anyway)', file=sys.stderr)
+    return EXIT_REFUSED
