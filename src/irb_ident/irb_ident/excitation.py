@@ -2,8 +2,9 @@
 
 All are sums of sinusoids q_d(t) = offset + sum_k A_k sin(w_k t + phi_k), so position, velocity and
 acceleration have closed forms and scale together: fitting to position / velocity / acceleration limits is one
-scale factor. `fourier_excitation` is the periodic finite Fourier series of Swevers et al. (1997) with its
-coefficients chosen to minimise the condition number of the joint-6 regressor (eq. 3.11).
+scale factor. `FourierSeries` is the periodic finite Fourier series of Swevers et al. (1997) for n joints;
+`fourier_excitation` is its one-joint case with the coefficients chosen to minimise the condition number of the
+joint-6 regressor (eq. 3.11). The whole arm's design is irb_ident.excitation_design.
 """
 
 from __future__ import annotations
@@ -18,16 +19,21 @@ from irb_model.params import STANDARD_GRAVITY
 
 @dataclass(frozen=True)
 class MotionLimits:
-    """Bounds on |q_d - offset| [rad], |q_d'| [rad/s] and |q_d''| [rad/s^2]."""
+    """Bounds on |q_d - offset| [rad], |q_d'| [rad/s] and |q_d''| [rad/s^2]: floats for one joint, or one value
+    per joint (arrays of n) for an arm."""
 
-    position: float
-    velocity: float
-    acceleration: float
+    position: float | np.ndarray
+    velocity: float | np.ndarray
+    acceleration: float | np.ndarray
 
     def __post_init__(self) -> None:
         for name in ('position', 'velocity', 'acceleration'):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
+            if np.ndim(value):
+                value = np.array(value, dtype=float)
+                value.flags.writeable = False
+                object.__setattr__(self, name, value)
+            if not (np.all(np.isfinite(value)) and np.all(np.asarray(value) > 0)):
                 raise ValueError(f'{name} limit must be finite and > 0, got {value!r}')
 
     @classmethod
@@ -83,6 +89,91 @@ class SumOfSines:
         return self.scaled(factor)
 
 
+@dataclass(frozen=True)
+class FourierSeries:
+    """n joints' finite Fourier series with base frequency wf = `base_omega` [rad/s] and H harmonics (Swevers 1997):
+
+        q_j(t) = offsets_j + sum_l a_jl / (l wf) sin(l wf t) - b_jl / (l wf) cos(l wf t),   l = 1..H
+        q_j'(t) = sum_l a_jl cos(l wf t) + b_jl sin(l wf t)
+        q_j''(t) = sum_l -a_jl l wf sin(l wf t) + b_jl l wf cos(l wf t)
+
+    a, b: (n, H) [rad/s]; offsets (n,) [rad]. Periodic with 2 pi / wf. Each joint's trajectory is linear in its
+    coefficients x_j = (offset_j, a_j1..a_jH, b_j1..b_jH): `basis(t)` gives the three maps, and `x` / `of_x`
+    convert to and from the stacked vector (n (2H + 1)). At rest at t = 0 (and every period) when
+    sum_l a_jl = 0 and sum_l l b_jl = 0 for every joint."""
+
+    base_omega: float
+    offsets: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+
+    def __post_init__(self) -> None:
+        offsets, a, b = (np.array(v, dtype=float, ndmin=1) for v in (self.offsets, self.a, self.b))
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        if a.shape != b.shape or offsets.shape != (a.shape[0],) or a.shape[1] < 1:
+            raise ValueError(f'a, b must be (n, H) and offsets (n,), got {a.shape}, {b.shape}, {offsets.shape}')
+        if not (math.isfinite(self.base_omega) and self.base_omega > 0):
+            raise ValueError(f'base_omega must be finite and > 0 rad/s, got {self.base_omega!r}')
+        if not all(np.all(np.isfinite(v)) for v in (offsets, a, b)):
+            raise ValueError('Fourier coefficients and offsets must be finite')
+        for name, value in (('offsets', offsets), ('a', a), ('b', b)):
+            value.flags.writeable = False
+            object.__setattr__(self, name, value)
+
+    @property
+    def n(self) -> int:
+        return self.a.shape[0]
+
+    @property
+    def harmonics(self) -> int:
+        return self.a.shape[1]
+
+    @property
+    def period(self) -> float:
+        return 2 * math.pi / self.base_omega
+
+    def basis(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Bq, Bqd, Bqdd), each (N, 2H + 1): q_j(t_k) = Bq[k] @ x_j, and so on."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        w = self.base_omega * np.arange(1, self.harmonics + 1)
+        angle = t[:, None] * w[None, :]
+        s, c = np.sin(angle), np.cos(angle)
+        one, zero = np.ones((len(t), 1)), np.zeros((len(t), 1))
+        return (np.hstack([one, s / w, -c / w]), np.hstack([zero, c, s]), np.hstack([zero, -s * w, c * w]))
+
+    @property
+    def x(self) -> np.ndarray:
+        """The stacked coefficient vector: per joint (offset, a_1..a_H, b_1..b_H)."""
+        return np.hstack([self.offsets[:, None], self.a, self.b]).ravel()
+
+    @classmethod
+    def of_x(cls, base_omega: float, x: np.ndarray, n: int) -> FourierSeries:
+        rows = np.asarray(x, dtype=float).reshape(n, -1)
+        h = (rows.shape[1] - 1) // 2
+        return cls(base_omega, rows[:, 0], rows[:, 1:1 + h], rows[:, 1 + h:])
+
+    def sample(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, q', q''), each (N, n), at times t [s]."""
+        rows = self.x.reshape(self.n, -1)
+        return tuple(basis @ rows.T for basis in self.basis(t))
+
+    def scaled(self, factor: float) -> FourierSeries:
+        """The same offsets with every harmonic scaled by `factor` (the motion about the offsets scales alike)."""
+        return FourierSeries(self.base_omega, self.offsets, self.a * factor, self.b * factor)
+
+    def rest_residual(self) -> np.ndarray:
+        """(n, 2): q'(0) = sum_l a_jl [rad/s] and q''(0) = wf sum_l l b_jl [rad/s^2]; zero when at rest at t = 0."""
+        order = np.arange(1, self.harmonics + 1)
+        return np.column_stack([self.a.sum(axis=1), self.base_omega * (self.b @ order)])
+
+    def to_sum_of_sines(self, joint: int = 0) -> SumOfSines:
+        """One joint as a SumOfSines (a sin x - b cos x = hypot(a, b) sin(x + atan2(-b, a)))."""
+        omegas = self.base_omega * np.arange(1, self.harmonics + 1)
+        a, b = self.a[joint], self.b[joint]
+        return SumOfSines(tuple(np.hypot(a, b) / omegas), tuple(omegas), tuple(np.arctan2(-b, a)),
+                          float(self.offsets[joint]))
+
+
 def single_sine(amplitude: float, omega: float, offset: float = 0.0) -> SumOfSines:
     """The thesis's a sin(w t) (Table 3.8, eq. 3.20)."""
     return SumOfSines((amplitude,), (omega,), (0.0,), offset)
@@ -122,13 +213,10 @@ def fourier_excitation(base_omega: float, harmonics: int, limits: MotionLimits, 
     if harmonics < 1:
         raise ValueError('a Fourier excitation needs at least one harmonic')
     rng = np.random.default_rng(seed)
-    omegas = tuple(base_omega * np.arange(1, harmonics + 1))
     best: tuple[float, SumOfSines] | None = None
     for _ in range(trials):
         a, b = rng.standard_normal(harmonics), rng.standard_normal(harmonics)
-        amplitudes = np.hypot(a, b) / np.asarray(omegas)
-        phases = np.arctan2(-b, a)  # a sin x - b cos x = hypot(a, b) sin(x + atan2(-b, a))
-        candidate = SumOfSines(tuple(amplitudes), omegas, tuple(phases), offset).fit_to(limits)
+        candidate = FourierSeries(base_omega, [offset], a, b).to_sum_of_sines().fit_to(limits)
         condition = regressor_condition(candidate)
         if best is None or condition < best[0]:
             best = (condition, candidate)

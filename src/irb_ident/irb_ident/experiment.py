@@ -3,7 +3,8 @@
 Sample k is taken exactly as sim_node + pd_node do it in lockstep: the measured state at t_k is answered by
 u_k = PD(state_k, reference(t_k)), which the plant holds over [t_k, t_k+1). The record follows JointState's
 convention: the effort stored with state k is the torque applied over the step that led to it, u_{k-1}
-(u_{-1} = 0).
+(u_{-1} = 0). One joint (the thesis's joint-6 plant, floats) or a whole arm (PlantSimulator over ArmPlant,
+arrays of n per sample).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from irb_model.control import PdController
-from irb_model.simulator import Joint6SimConfig, build_joint6_simulator
+from irb_model.simulator import Joint6SimConfig, PlantSimulator, build_joint6_simulator
 
 Reference = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
@@ -36,21 +37,33 @@ class ExcitationRecord:
 def run_excitation(config: Joint6SimConfig, reference: Reference, duration: float, controller: PdController,
                    progress: Callable[[float], None] | None = None) -> ExcitationRecord:
     """Simulate `duration` s of closed-loop tracking; `progress(fraction)` is called about 20 times."""
-    sim = build_joint6_simulator(config)
     steps = round(duration / config.dt)
     t = np.arange(steps + 1) * config.dt
-    q_ref, qd_ref, qdd_ref = reference(t)
-    q = np.empty(steps + 1)
-    qd = np.empty(steps + 1)
-    u = np.empty(steps + 1)
-    q_ref_list, qd_ref_list = q_ref.tolist(), qd_ref.tolist()
+    return track(build_joint6_simulator(config), t, reference(t), controller, progress=progress)
+
+
+def track(sim: PlantSimulator, t: np.ndarray, reference: tuple[np.ndarray, np.ndarray, np.ndarray],
+          controller: PdController, feedforward: np.ndarray | None = None,
+          progress: Callable[[float], None] | None = None) -> ExcitationRecord:
+    """Closed-loop tracking of `reference` (q_d, q_d', q_d'' at the stamps t, spaced by sim.dt) from the state
+    `sim` holds: u_k = controller(state_k, reference_k) [+ feedforward[k]], clamped to the controller's limit.
+    One joint: (N,) arrays; n joints: (N, n)."""
+    q_ref, qd_ref, qdd_ref = reference
+    steps = len(t) - 1
+    shape = np.shape(q_ref)
+    q, qd, u = np.empty(shape), np.empty(shape), np.empty(shape)
+    q_ref_list, qd_ref_list = (q_ref.tolist(), qd_ref.tolist()) if sim.scalar else (q_ref, qd_ref)
+    limit = controller.effort_limit
     report_every = max(1, steps // 20)
     for k in range(steps + 1):
         u[k] = sim.applied_effort
         q[k], qd[k] = sim.measure()
         if k == steps:
             break
-        sim.step(controller.torque(q[k], qd[k], q_ref_list[k], qd_ref_list[k]))
+        command = controller.torque(q[k], qd[k], q_ref_list[k], qd_ref_list[k])
+        if feedforward is not None:
+            command = np.clip(command + feedforward[k], -limit, limit)
+        sim.step(command)
         if progress is not None and k % report_every == 0:
             progress(k / steps)
     return ExcitationRecord(t, q, qd, u, q_ref, qd_ref, qdd_ref)
