@@ -20,6 +20,8 @@ from irb_ident.arm_processing import ArmSignals, ProcessingOptions, Regression, 
 from irb_model.arm import ArmModel
 from irb_model.regressor import BaseParameters, StandardModel
 
+METRIC_BAND = 0.2  # held-out torques are low-passed at this fraction of the metric's rate
+
 
 @dataclass(frozen=True)
 class JointMetrics:
@@ -64,6 +66,7 @@ class ArmIdentification:
     train_metrics: JointMetrics
     validation_metrics: JointMetrics | None
     n_samples: int
+    validation_moving_metrics: JointMetrics | None = None
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -99,6 +102,8 @@ class ArmIdentification:
             'unidentifiable': list(self.base.unidentifiable()),
             'train': self.train_metrics.as_json(),
             'validation': self.validation_metrics.as_json() if self.validation_metrics else None,
+            'validation_moving': (self.validation_moving_metrics.as_json() if self.validation_moving_metrics
+                                  else None),
             'warnings': list(self.warnings),
         }
 
@@ -106,7 +111,8 @@ class ArmIdentification:
         """The per-joint validation table (markdown)."""
         joints = self.train_metrics.joints
         lines = ['| run | rate [Hz] | ' + ' | '.join(joints) + ' |', '|---|---|' + '---|' * len(joints)]
-        for label, metrics in (('training', self.train_metrics), ('held out', self.validation_metrics)):
+        for label, metrics in (('training', self.train_metrics), ('held out', self.validation_metrics),
+                               ('held out, drives moving', self.validation_moving_metrics)):
             if metrics is None:
                 continue
             cells = ' | '.join(f'{100 * r:.1f} % ({e:.3g} N m)' for r, e in
@@ -131,6 +137,16 @@ def split(signals: ArmSignals, holdout: float) -> tuple[ArmSignals, ArmSignals]:
     return first, ArmSignals(signals.q[cut:], signals.tau[cut:], signals.rate, signals.joint_names)
 
 
+def validation_options(train: Regression, options: ProcessingOptions) -> ProcessingOptions:
+    """How held-out data is processed: the training's cut-off, lag and rate, every row kept (a model must
+    predict the torque everywhere, resting or not), and the torque low-passed at METRIC_BAND x the rate only
+    (100 Hz at 500 Hz, as FIGAROH's TX40 example does), so the figure is not flattered by filtering the torque
+    harder than that."""
+    return ProcessingOptions(cutoff_hz=train.cutoff, rate_hz=train.rate, rest_speed=options.rest_speed,
+                             lag_s=train.lag, order=options.order,
+                             parallel_ratio=METRIC_BAND * train.rate / train.cutoff, drop_resting=False)
+
+
 def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | None = None,
                  estimator: str = 'wls', stribeck: bool = False, options: ProcessingOptions | None = None,
                  progress: Callable[[str], None] | None = None) -> ArmIdentification:
@@ -148,12 +164,12 @@ def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | No
     held_out = None
     if validation is not None:
         say('validating on the held-out part')
-        held_out = regression(validation, base, ProcessingOptions(
-            cutoff_hz=train.cutoff, rate_hz=train.rate, rest_speed=options.rest_speed, lag_s=train.lag,
-            order=options.order))
+        held_out = regression(validation, base, validation_options(train, options))
     joints = tuple(arm.joint_names)
     outcome = ArmIdentification(arm, base, result, train, held_out, joint_metrics(train, result.theta, joints),
-                                joint_metrics(held_out, result.theta, joints) if held_out else None, len(signals))
+                                joint_metrics(held_out, result.theta, joints) if held_out else None, len(signals),
+                                joint_metrics(held_out.select(~held_out.resting), result.theta, joints)
+                                if held_out else None)
     outcome.warnings.extend(_warnings(outcome, options))
     return outcome
 

@@ -11,9 +11,12 @@ practice (Gautier's IDIM-LS; notes: identification-anchors.md) is, in order:
    minimises the least-squares residual of tau[k + d] on W[k], refined by a parabola through its neighbours, then
    tau resampled by d (linear interpolation) so both describe the same instants;
 4. parallel decimation: the same zero-phase low-pass applied to every column of W_b and to tau, then both
-   downsampled by the same factor (so the fit compares like with like), and the filter's edge samples dropped;
-5. rows of joints whose drives rest (|motor speed| < `rest_speed`) are dropped: sign(qd) is the sign of noise
-   there, and a Coulomb column filled with noise biases every estimate;
+   downsampled by the same factor (so the fit compares like with like), and the filters' edge samples dropped
+   (EDGE_CYCLES periods of each cut-off);
+5. rows of joints whose drives rest or reverse (|motor speed| < `rest_speed`, widened by one period of the
+   parallel filter, which spreads what happens there) are dropped: sign(qd) is the sign of noise there, a drive
+   sticks while it reverses, and a Coulomb column filled with either biases every estimate;
+0. stale rows of q (a real log repeats a row now and then: the encoders were not read again) interpolated;
 6. optionally, averaging over the excitation's periods before step 1 (a periodic excitation, noise / sqrt(K)).
 """
 
@@ -23,12 +26,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.ndimage
 import scipy.signal
 
 from irb_ident.identify import suggest_cutoff
 from irb_model.regressor import BaseParameters
 
-EDGE_TIME_CONSTANTS = 5.0  # samples dropped at each end: this many 1 / (2 pi f_c) time constants of the filters
+EDGE_CYCLES = 4.0  # dropped at each end, per zero-phase filter: this many periods of its cut-off (a 4th-order
+# Butterworth's impulse response has died out to < 1e-3 of its peak by then)
 
 
 class SignalError(ValueError):
@@ -100,6 +105,8 @@ class ProcessingOptions:
     max_lag_s: float = 0.02
     period_s: float | None = None
     order: int = 4
+    parallel_ratio: float = 0.5
+    drop_resting: bool = True
 
     def __post_init__(self) -> None:
         for name in ('cutoff_hz', 'rate_hz', 'period_s'):
@@ -128,13 +135,30 @@ class Regression:
     lag: float
     dropped_resting: int
     base: BaseParameters
+    resting: np.ndarray | None = None  # per row: a drive rests or reverses there (rows kept with drop_resting off)
 
     def rows_of(self, joint: int) -> np.ndarray:
         return np.flatnonzero(self.joint == joint)
 
     def select(self, mask: np.ndarray) -> Regression:
         return Regression(self.w[mask], self.y[mask], self.joint[mask], self.t[mask], self.rate, self.cutoff,
-                          self.lag, self.dropped_resting, self.base)
+                          self.lag, self.dropped_resting, self.base,
+                          None if self.resting is None else self.resting[mask])
+
+
+def refresh_stale(q: np.ndarray) -> tuple[np.ndarray, int]:
+    """q with stale rows (identical in every joint to the row before: the encoders were not read again, a few
+    percent of a real log) replaced by linear interpolation between the fresh rows around them; and their
+    number. A resting arm repeats its rows too, and interpolating between equal rows leaves them as they are."""
+    stale = np.zeros(len(q), bool)
+    stale[1:] = np.all(q[1:] == q[:-1], axis=1)
+    if not stale.any():
+        return q, 0
+    index = np.arange(len(q))
+    fresh = ~stale
+    repaired = np.column_stack([np.interp(index, index[fresh], column[fresh]) for column in q.T])
+    moving = int(np.count_nonzero(np.any(repaired[stale] != q[stale], axis=1)))
+    return repaired, moving
 
 
 def lowpass(x: np.ndarray, cutoff: float, rate: float, order: int = 4) -> np.ndarray:
@@ -156,24 +180,27 @@ def derivatives(q: np.ndarray, rate: float, cutoff: float, order: int = 4) -> tu
     return smooth, qd, np.gradient(qd, 1.0 / rate, axis=0)
 
 
-def estimate_lag(w: np.ndarray, tau: np.ndarray, rate: float, max_lag_s: float, stride: int = 1) -> float:
+def estimate_lag(w: np.ndarray, tau: np.ndarray, rate: float, max_lag_s: float, usable: np.ndarray | None = None,
+                 stride: int = 1, edge: int = 0) -> float:
     """The delay d [s] of tau behind W (tau[k] belongs to W[k - d]) within +-max_lag_s: the integer shift with the
     least residual of the least-squares fit of tau[k + d] on W[k], refined to a fraction of a sample by a parabola
-    through its neighbours. w is (N, n, b), tau (N, n); every `stride`-th sample enters the fit."""
-    samples = len(tau)
+    through its neighbours. w is (N, n, b), tau (N, n); `usable` (N, n) marks the equations to fit (default all),
+    every `stride`-th sample enters, `edge` samples at each end stay out."""
+    samples, n = tau.shape
     reach = int(math.ceil(max_lag_s * rate))
     if reach == 0:
         return 0.0
-    if samples <= 4 * reach + 10:
+    rows = np.arange(reach + edge, samples - reach - edge, stride)
+    if len(rows) < 10:
         raise SignalError(f'{samples} samples are too few to search a lag of +-{max_lag_s} s')
-    rows = np.arange(reach, samples - reach, stride)
-    matrix = w[rows].reshape(len(rows) * w.shape[1], -1)
+    chosen = np.ones((len(rows), n), bool) if usable is None else usable[rows]
+    matrix = w[rows][chosen]
     scale = np.linalg.norm(matrix, axis=0)
     q_factor, _ = np.linalg.qr(matrix / np.where(scale > 0, scale, 1.0))
     shifts = np.arange(-reach, reach + 1)
     residual = np.empty(len(shifts))
     for i, shift in enumerate(shifts):
-        y = tau[rows + shift].ravel()
+        y = tau[rows + shift][chosen]
         residual[i] = y @ y - np.sum((q_factor.T @ y) ** 2)
     best = int(np.argmin(residual))
     fraction = 0.0
@@ -208,35 +235,40 @@ def regression(signals: ArmSignals, base: BaseParameters, options: ProcessingOpt
     if options.period_s is not None:
         signals = signals.averaged(int(round(options.period_s * signals.rate)))
     rate, n = signals.rate, len(signals.joint_names)
-    cutoff = options.cutoff_hz or motion_cutoff(signals.q, rate)
+    positions, stale = refresh_stale(signals.q)
+    cutoff = options.cutoff_hz or motion_cutoff(positions, rate)
     if cutoff >= 0.5 * rate:
         raise SignalError(f'cutoff {cutoff:g} Hz must be below half the sampling rate ({rate / 2:g} Hz)')
-    q, qd, qdd = derivatives(signals.q, rate, cutoff, options.order)
+    q, qd, qdd = derivatives(positions, rate, cutoff, options.order)
     w = base.columns(standard.regressor(q, qd, qdd)).reshape(len(q), n, -1)
     tau = signals.tau
+    factor = decimation(rate, cutoff, options.rate_hz)
+    out_rate = rate / factor
+    parallel = min(options.parallel_ratio * cutoff, 0.4 * out_rate)
+    # a drive at rest (or reversing, where it sticks) makes its joints' rows unusable for one period of the
+    # parallel filter around it: the filter spreads the unmodelled torque over that span
+    speed = qd @ standard.arm.drives.coupling.T  # motor speeds, joint-equivalent [rad/s]
+    driven = np.abs(standard.arm.drives.coupling) > 0  # driven[i, j]: motor i moves joint j
+    slow = np.column_stack([np.min(np.abs(speed[:, driven[:, j]]), axis=1) < options.rest_speed for j in range(n)])
+    spread = int(math.ceil(rate / parallel))
+    usable = ~scipy.ndimage.binary_dilation(slow, structure=np.ones((2 * spread + 1, 1), bool))
     if options.lag_s is None:
-        lag = estimate_lag(w, lowpass(tau, cutoff, rate, options.order), rate, options.max_lag_s,
-                           stride=max(1, int(rate // 500)))
+        lag = estimate_lag(w, lowpass(tau, cutoff, rate, options.order), rate, options.max_lag_s, usable,
+                           stride=max(1, int(rate // 500)), edge=int(math.ceil(EDGE_CYCLES * rate / cutoff)))
     else:
         lag = options.lag_s
     if lag != 0.0:
         tau = shift(tau, lag * rate)
-    factor = decimation(rate, cutoff, options.rate_hz)
-    out_rate = rate / factor
-    parallel = min(cutoff, 0.4 * out_rate)
     w_filtered = lowpass(w.reshape(len(q), -1), parallel, rate, options.order).reshape(w.shape)
     tau_filtered = lowpass(tau, parallel, rate, options.order)
-    edge = int(math.ceil(EDGE_TIME_CONSTANTS * rate / (2 * math.pi * min(parallel, cutoff)))) + int(
-        math.ceil(abs(lag) * rate))
+    edge = int(math.ceil(EDGE_CYCLES * rate * (1.0 / cutoff + 1.0 / parallel) + abs(lag) * rate))
     keep = np.arange(edge, len(q) - edge, factor)
     if len(keep) < 10:
         raise SignalError(f'{len(q)} samples leave {len(keep)} after the filters\' edges: record longer')
-    speed = (qd[keep] @ standard.arm.drives.coupling.T)  # motor speeds, joint-equivalent [rad/s]
-    driven = np.abs(standard.arm.drives.coupling) > 0  # driven[i, j]: motor i moves joint j
-    slowest = np.array([np.min(np.abs(speed[:, driven[:, j]]), axis=1) for j in range(n)]).T
-    moving = (slowest >= options.rest_speed).ravel()
+    resting = ~usable[keep].ravel()
+    moving = ~resting if options.drop_resting else np.ones(len(keep) * n, bool)
     times = np.repeat(keep / rate, n)
     joints = np.tile(np.arange(n), len(keep))
     result = Regression(w_filtered[keep].reshape(len(keep) * n, -1), tau_filtered[keep].ravel(), joints, times,
-                        out_rate, cutoff, lag, int(np.count_nonzero(~moving)), base)
+                        out_rate, cutoff, lag, int(np.count_nonzero(~moving)), base, resting)
     return result.select(moving)
