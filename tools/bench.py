@@ -37,6 +37,7 @@ from irb_model import (
 )
 
 PLANT_TARGET = 200.0
+ARM_IDENTIFICATION_TARGET = 3.0  # x the floor (issue 10)
 ARM_PLANT_TARGET = 50.0
 ARM_LOCKSTEP_TARGET = 10.0
 LOCKSTEP_TARGET = 10.0
@@ -200,6 +201,42 @@ def bench_identification(duration: float, repeats: int = 3) -> tuple[float, floa
     return min(end_to_end), min(floor), min(end_to_end) / min(floor)
 
 
+def bench_arm_identification(duration: float, repeats: int = 2) -> tuple[float, float, float]:
+    """Whole-arm identification of a `duration` s, 1 kHz, six-joint bag (issue 10): (end to end [s], floor [s],
+    ratio). Floor: read the bag, build the base regressor with Pinocchio on every sample, one least-squares
+    solve. End to end: irb_ident.arm_identify.identify_arm (filters, lag search, parallel decimation, WLS) on the
+    same bag, reading included. The bag holds torques of the IRB 140's inverse dynamics along smooth motion."""
+    from irb_ident.arm_identify import identify_arm
+    from irb_ident.arm_processing import ArmSignals
+    from irb_ident.bags import read_arm_run, write_arm_bag
+    from irb_model.regressor import BaseParameters, StandardModel
+    from irb_model.robots import load_robot
+
+    arm = load_robot('irb140')
+    t = np.arange(int(duration * 1000)) / 1000.0
+    rng = np.random.default_rng(5)
+    frequencies, phases = rng.uniform(0.1, 0.8, (6, 3)), rng.uniform(0, 6.3, (6, 3))
+    angle = 2 * np.pi * frequencies[None] * t[:, None, None] + phases[None]
+    q = 0.3 * np.sin(angle).sum(axis=2)
+    qd = 0.3 * (2 * np.pi * frequencies * np.cos(angle)).sum(axis=2)
+    qdd = -0.3 * ((2 * np.pi * frequencies) ** 2 * np.sin(angle)).sum(axis=2)
+    tau = np.array([arm.inverse_dynamics(*state) for state in zip(q, qd, qdd, strict=True)])
+    bag = write_arm_bag(Path(tempfile.mkdtemp(prefix='irb-bench-')) / 'arm', t, q, qd, tau, arm.joint_names)
+    base = BaseParameters.of(StandardModel(arm))
+    floor, end_to_end = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run = read_arm_run(bag)
+        w = base.columns(base.standard.regressor(run.q, run.qd, np.gradient(run.qd, 1e-3, axis=0)))
+        np.linalg.lstsq(w, run.effort.ravel(), rcond=None)
+        floor.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        run = read_arm_run(bag)
+        identify_arm(arm, ArmSignals.from_record(run.t, run.q, run.effort, arm.joint_names), estimator='wls')
+        end_to_end.append(time.perf_counter() - start)
+    return min(end_to_end), min(floor), min(end_to_end) / min(floor)
+
+
 def bench_latency(duration: float, domain_id: int) -> str:
     log = Path(tempfile.mkdtemp(prefix='irb-bench-'))
     controller = NodeProcess('pbrc_node', {}, domain_id=domain_id, log_path=log / 'pbrc.log')
@@ -240,6 +277,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f'\n{"model calls (IRB 140, random states)":<52}{"us per call":>20}')
     for label, micros in bench_arm_calls(20_000):
         print(f'{label:<52}{micros:>20.2f}')
+    print('  running the whole-arm identification of a 60 s bag ...', file=sys.stderr, flush=True)
+    total, floor_s, ratio = bench_arm_identification(60.0)
+    ok = 'ok' if ratio <= ARM_IDENTIFICATION_TARGET else 'MISSED'
+    print(f'\n{"arm identification, 60 s at 1 kHz, 6 joints":<52}{"end to end / floor":>20}{"target":>10}')
+    print(f'{f"  {total:.2f} s / {floor_s:.2f} s (read + regressor + lstsq)":<52}{ratio:>20.2f}'
+          f'{ARM_IDENTIFICATION_TARGET:>9.0f}x  {ok}')
     if args.arm_only:
         return 0
     print()
