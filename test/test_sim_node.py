@@ -356,14 +356,20 @@ def test_two_command_publishers_give_zero_torque_and_an_error(launch, observer) 
     def conflict_reports() -> list:
         return [d for d in observer.diagnostics if d.level == b'\x02' and 'command publishers' in d.message]
 
+    def naming_both() -> list:
+        # a publisher's node name reaches the graph after its endpoint (the first report may say 'a node not
+        # discovered yet'); the report names both once discovery has caught up
+        return [r for r in conflict_reports() if {'pd_node', 'test_observer'} <= set(
+            {kv.key: kv.value for kv in r.values}['command_publishers'].replace('/', ' ').replace(',', ' ').split())]
+
     second = observer.command_publisher()
     deadline = time.monotonic() + 20.0
-    while not conflict_reports() and time.monotonic() < deadline:
+    while not naming_both() and time.monotonic() < deadline:
         second.publish(Float64MultiArray(data=[5.0]))
         observer.spin_for(0.01)
     assert conflict_reports(), observer.diagnostics[-3:]
+    assert naming_both(), [kv.value for kv in conflict_reports()[-1].values]
     values = {kv.key: kv.value for kv in conflict_reports()[0].values}
-    assert 'pd_node' in values['command_publishers'] and 'test_observer' in values['command_publishers']
     reported_at = round(float(values['sim_time']) * 1e9)
     observer.spin_for(0.5)
     after = [s.effort[5] for s in observer.states if s.stamp_ns > reported_at]
