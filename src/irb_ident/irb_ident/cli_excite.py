@@ -1,16 +1,28 @@
-"""irb-excite: run an excitation experiment on the simulated joint offline and write the bag a recording gives."""
+"""irb-excite: run an excitation experiment on the simulated joint offline and write the bag a recording gives;
+with --robot, design a whole-arm excitation (--design) or run one on the simulated arm (--trajectory)."""
 
 from __future__ import annotations
 
 import argparse
 import math
+import shutil
 import sys
 import time
 from pathlib import Path
 
-from irb_ident.bags import BagError, write_run_bag
+import numpy as np
+
+from irb_ident.bags import BagError, write_arm_bag, write_run_bag
 from irb_ident.excitation import EXCITATIONS, SumOfSines, make_excitation
-from irb_ident.experiment import run_excitation
+from irb_ident.excitation_design import (
+    DesignLimits,
+    design_excitation,
+    figures,
+    single_sine_excitation,
+    stderr_progress,
+)
+from irb_ident.excitation_file import ExcitationTrajectory, load_trajectory
+from irb_ident.experiment import run_excitation, track
 from irb_model import PAYLOADS, CableTubeOptions, Joint6Plant, Joint6SimConfig, MeasurementOptions, PlantDivergedError
 from irb_model.control import PdController
 from irb_model.params import load_joint6_params
@@ -22,7 +34,16 @@ measured q, q dot and applied torque are written as a rosbag2 MCAP bag, the same
 sim_node. Excitations: 'sine' is a sin(omega t) (thesis Table 3.8); 'multisine' (Schroeder phases) and
 'fourier' (finite Fourier series with coefficients chosen for a well-conditioned regressor) are persistently
 exciting and are scaled to the sine's envelope: |q| <= a, |q dot| <= a omega, |q ddot| <= a omega^2, unless
---max-velocity / --max-acceleration say otherwise."""
+--max-velocity / --max-acceleration say otherwise.
+
+The whole arm (docs/excitation.md):
+  irb-excite --robot irb140 --design [--harmonics 5 --period 10 --seed 0 ...] --out traj.yaml
+      optimises a periodic Fourier series per joint for the condition number of the base regressor within the
+      robot's limits (progress line on stderr) and writes the trajectory file;
+  irb-excite --trajectory traj.yaml [--robot NAME] --bag DIR [--periods K] [--torque-noise ...]
+      runs it on the simulated arm under PD + gravity (as the robot's own controller would) and writes a bag
+      with /joint_states of every joint (position, velocity, effort = applied torque); the trajectory file,
+      the reference, is copied into the bag directory as excitation.yaml."""
 
 
 def build_excitation(args: argparse.Namespace) -> SumOfSines:
@@ -50,7 +71,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--kp', type=float, default=400.0, help='PD proportional gain [N m/rad] (default 400)')
     p.add_argument('--kd', type=float, default=40.0, help='PD derivative gain [N m s/rad] (default 40)')
     p.add_argument('--effort-limit', type=float, default=150.0, help='torque saturation [N m] (default 150)')
-    p.add_argument('--payload', choices=tuple(PAYLOADS), default='empty', help='thesis Table 4.1 scenario')
+    p.add_argument('--payload', help='thesis Table 4.1 scenario (default empty); with --robot a payload of its '
+                   'description (default none)')
     p.add_argument('--cable', action='store_true', help='cable-tube disturbance (thesis §3.3), default amplitudes')
     p.add_argument('--stribeck', type=float, metavar='KS', help='Stribeck breakaway level [rad/s^2] (>= k1)')
     p.add_argument('--position-noise', type=float, default=0.0, help='white noise on q [rad]')
@@ -58,12 +80,131 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument('--position-resolution', type=float, default=0.0, help='encoder quantum of q [rad]')
     p.add_argument('--velocity-resolution', type=float, default=0.0, help='quantum of q dot [rad/s]')
     p.add_argument('--torque-noise', type=float, default=0.0, help='white noise on the applied torque [N m]')
-    p.add_argument('--out', type=Path, help='bag directory to create (default bags/excite-<time>)')
+    p.add_argument('--out', type=Path, help='bag directory to create (default bags/excite-<time>); with --design '
+                   'the trajectory file (default excitation-<robot>.yaml)')
+    arm = p.add_argument_group('whole arm (--robot)')
+    arm.add_argument('--robot', help='robot name (irb-robot list) or URDF path; default with --trajectory: its robot')
+    arm.add_argument('--design', action='store_true', help='design an excitation and write it to --out')
+    arm.add_argument('--trajectory', type=Path, help='trajectory file to run on the simulated arm into --bag')
+    arm.add_argument('--bag', type=Path, help='bag directory to create (default bags/excite-<robot>-<time>)')
+    arm.add_argument('--period', type=float, default=10.0, help='period of the design [s] (default 10)')
+    arm.add_argument('--periods', type=int, help='periods to run (default the file\'s; --design stores it, '
+                     'default 5)')
+    arm.add_argument('--starts', type=int, default=3, help='random starts of the optimiser (default 3)')
+    arm.add_argument('--samples', type=int, default=100, help='grid points per period of the optimisation '
+                     '(default 100; the result is checked at --rate)')
+    arm.add_argument('--max-iterations', type=int, default=100, help='SLSQP iterations per start (default 100)')
+    arm.add_argument('--position-margin', type=float, default=0.1, help='kept from each end of the working '
+                     'range [rad] (default 0.1)')
+    arm.add_argument('--velocity-fraction', type=float, default=0.8, help='of the speed limits (default 0.8)')
+    arm.add_argument('--acceleration-fraction', type=float, default=0.5, help='of effort_i / M_ii(0), the '
+                     'acceleration limits (default 0.5)')
+    arm.add_argument('--effort-fraction', type=float, default=0.8, help='of the effort limits, for the nominal '
+                     'model\'s torque (default 0.8)')
+    arm.add_argument('--floor', type=float, default=0.1, help='lowest z of the flange in base_link [m] '
+                     '(default 0.1)')
+    arm.add_argument('--base-radius', type=float, default=0.3, help='least distance of the flange from the '
+                     'base axis [m] (default 0.3)')
+    arm.add_argument('--frame', default='flange', help='frame kept above the floor and clear of the base')
+    arm.add_argument('--rms-fraction', type=float, default=0.2, help='least RMS speed of every joint, as a fraction '
+                     'of its (reduced) speed limit (default 0.2; 0: none)')
+    arm.add_argument('--bandwidth', type=float, default=5.0, help='PD bandwidth per joint [Hz] (default 5)')
+    arm.add_argument('--damping', type=float, default=1.0, help='PD damping ratio (default 1)')
+    arm.add_argument('--feedforward', action='store_true', help='add the nominal model\'s inverse dynamics '
+                     '(beyond gravity) at the reference to the PD + gravity torque')
     return p
 
 
+def measurement(args: argparse.Namespace) -> MeasurementOptions:
+    return MeasurementOptions(args.position_noise, args.velocity_noise, args.position_resolution,
+                              args.velocity_resolution, args.torque_noise)
+
+
+def load_arm(robot: str, payload: str | None):  # noqa: ANN201 - Pinocchio loads only in the arm modes
+    from irb_model.robots import load_robot
+    return load_robot(robot, payload=payload or None)
+
+
+def design_main(args: argparse.Namespace) -> int:
+    """--design: optimise, report, write the trajectory file."""
+    if not args.robot:
+        raise ValueError('--design needs --robot NAME|URDF')
+    arm = load_arm(args.robot, args.payload)
+    periods = 5 if args.periods is None else args.periods
+    if periods < 1 or args.rate <= 0:
+        raise ValueError('--periods must be >= 1 and --rate > 0')
+    limits = DesignLimits.of_arm(arm, args.position_margin, args.velocity_fraction, args.acceleration_fraction,
+                                 args.effort_fraction, args.floor, args.base_radius, args.frame, args.rms_fraction)
+    seed = 0 if args.seed is None else args.seed
+    print(f'irb-excite: designing {arm.name}: {args.harmonics} harmonics of {1 / args.period:g} Hz, '
+          f'{args.starts} starts, seed {seed}', file=sys.stderr)
+    design = design_excitation(arm, args.period, args.harmonics, limits, args.samples, args.starts, seed,
+                               args.max_iterations, args.rate, progress=stderr_progress)
+    trajectory = ExcitationTrajectory.of_design(args.robot, arm, design, periods, args.rate)
+    out = args.out or Path(f'excitation-{Path(args.robot).stem}.yaml')
+    trajectory.save(out)
+    f = design.figures
+    from irb_model.regressor import BaseParameters, StandardModel
+    base = BaseParameters.of(StandardModel(arm))
+    sine = figures(base, single_sine_excitation(arm, args.period, limits, check_rate=args.rate))
+    print(f'irb-excite: cond {f.cond_scaled:.4g} (base regressor, {base.count} parameters, unit-norm columns; '
+          f'{f.cond:.4g} unscaled), log det(W^T W / N) {f.logdet_scaled:.4g} scaled, {f.logdet:.4g} unscaled; '
+          f'one sine per joint at {1 / args.period:g} Hz within the same limits: cond {sine.cond_scaled:.3g} '
+          f'({sine.cond:.3g} unscaled); {design.iterations} iterations in {design.seconds:.1f} s', file=sys.stderr)
+    print(out)
+    return 0
+
+
+def run_main(args: argparse.Namespace) -> int:
+    """--trajectory: the simulated arm under PD + gravity tracking the file's trajectory, into a bag."""
+    robot = args.robot or load_trajectory(args.trajectory).robot
+    arm = load_arm(robot, args.payload)
+    trajectory = load_trajectory(args.trajectory, arm, args.rate)
+    periods = trajectory.periods if args.periods is None else args.periods
+    if periods < 1 or not (args.rate > 0 and args.bandwidth > 0):
+        raise ValueError('--periods must be >= 1, --rate and --bandwidth > 0')
+    from irb_model.arm_plant import ArmPlant
+    from irb_model.simulator import PlantSimulator
+    t = trajectory.times(args.rate, periods)
+    reference = trajectory.sample(t)
+    controller = PdController.from_bandwidth(arm, args.bandwidth, args.damping)
+    feedforward = None
+    if args.feedforward:
+        feedforward = np.array([arm.inverse_dynamics(*point) - arm.gravity(point[0])
+                                for point in zip(*reference, strict=True)])
+    sim = PlantSimulator(ArmPlant(arm), 1.0 / args.rate, arm.limits['effort'], measurement(args), args.seed,
+                         trajectory.start, 0.0)
+    print(f'irb-excite: {args.trajectory} on {arm.name}: {periods} x {trajectory.period:g} s at {args.rate:g} Hz, '
+          f'PD + gravity at {args.bandwidth:g} Hz{" + feed-forward" if args.feedforward else ""}', file=sys.stderr)
+    record = track(sim, t, reference, controller, feedforward,
+                   progress=lambda f: print(f'\r  simulating {f:4.0%}', end='', file=sys.stderr))
+    print('\r  simulating 100%', file=sys.stderr)
+    out = args.bag or Path('bags') / time.strftime(f'excite-{Path(robot).stem}-%Y%m%d-%H%M%S')
+    path = write_arm_bag(out, record.t, record.q, record.qd, record.u, arm.joint_names)
+    shutil.copyfile(args.trajectory, Path(path) / 'excitation.yaml')
+    error = np.max(np.abs(record.q - record.q_ref), axis=0)
+    print(f'  max |q - q_d| per joint [rad]: {" ".join(f"{e:.3g}" for e in error)}; '
+          f'{sim.saturated_steps} of {len(t) - 1} steps saturated', file=sys.stderr)
+    print(path)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    p = parser()
+    args = p.parse_args(argv)
+    if args.design or args.trajectory or args.robot:
+        if args.design == bool(args.trajectory):
+            p.error('with --robot give either --design or --trajectory FILE')
+        try:
+            return design_main(args) if args.design else run_main(args)
+        except (ValueError, BagError, OSError, PlantDivergedError) as error:
+            print(f'\nirb-excite: {error}' if args.design else f'irb-excite: {error}', file=sys.stderr)
+            return 2
+    if args.payload is None:
+        args.payload = 'empty'
+    elif args.payload not in PAYLOADS:
+        p.error(f"argument --payload: invalid choice: '{args.payload}' (choose from "
+                f"{', '.join(repr(name) for name in PAYLOADS)})")
     try:
         if not (args.duration > 0 and args.rate > 0 and args.amplitude > 0 and args.omega > 0):
             raise ValueError('duration, rate, amplitude and omega must be > 0')
