@@ -125,6 +125,16 @@ def test_base_parameters_count_and_combinations() -> None:
     a2 = 0.36  # the IRB 140's upper arm: link 3's mass reaches joint 2 at a2, its inertia at a2^2
     assert f'+ {a2:.4g} link_3.m' in words['link_2.mz'] and f'+ {a2 ** 2:.4g} link_3.m' in words['link_2.Iyy']
     assert set(base.unidentifiable()) >= {'link_1.m', 'link_1.mx', 'link_1.my', 'link_1.mz'}
+    # the TX40's coupled wrist with its path (motor 6 into joint 5) free: 3 more columns (Ia, fv, fc), 61 base
+    # parameters like FIGAROH's; its tied values reproduce the model's torques, so 'tied' is a special case
+    tx40 = load_robot(f'{TX40}/tx40.urdf')
+    free = StandardModel(tx40, coupling='free')
+    assert free.names[-3:] == ('joint_5.Ia_from_joint_6', 'joint_5.fv_from_joint_6', 'joint_5.fc_from_joint_6')
+    assert (free.p, BaseParameters.of(free).count, BaseParameters.of(StandardModel(tx40)).count) == (87, 61, 58)
+    q, qd, qdd = random_states(tx40, 20, seed=3)
+    expected = np.concatenate([tx40.inverse_dynamics(*state) for state in zip(q, qd, qdd, strict=True)])
+    computed = free.regressor(q, qd, qdd) @ free.values()
+    assert np.allclose(computed, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
 
 
 def test_noise_free_simulation_recovers_the_base_parameters(irb140, clean_run) -> None:
@@ -175,16 +185,17 @@ def test_held_out_error_at_the_noise_floor(irb140) -> None:
     train, held_out = split(ArmSignals.from_record(t, q, tau, irb140.joint_names), 0.3)
     for estimator in ('ols', 'wls'):
         result = identify_arm(irb140, train, held_out, estimator=estimator)
-        floor = _filtered_noise_std(sigma, METRIC_BAND * result.train.rate, RATE)  # the held-out torque filter
+        band = min(result.train.cutoff, METRIC_BAND * result.train.rate)  # the held-out torque filter
+        floor = _filtered_noise_std(sigma, band, RATE)
         rmse = np.array(result.validation_moving_metrics.rmse)
         assert np.all(rmse <= 1.2 * floor) and np.all(rmse >= 0.9 * floor), (estimator, rmse, floor)
 
 
 def test_real_tx40_beats_the_other_toolbox_held_out(tx40_signals) -> None:
     """The real Stäubli TX40 record (motor side, coupled wrist), FIGAROH's split, metrics at its 500 Hz on every
-    held-out row: the relative RMSE below FIGAROH's on joints 1-4 and 6 (joint 5: within 10 %, the target missed),
-    for WLS and for the physically consistent estimate; the consistent one is realisable while WLS, realised with
-    the URDF's other parameters, is not."""
+    held-out row: the relative RMSE below FIGAROH's on every joint, for WLS and for the physically consistent
+    estimate (the wrist's coupling path with its own friction and inertia, as FIGAROH's three wrist columns); the
+    consistent one is realisable while WLS, realised with the URDF's other parameters, is not."""
     arm, train, held_out = tx40_signals
     # FIGAROH's own processing choices for this record (its TX40_config.yaml): q low-passed at 100 Hz, 500 Hz
     options = ProcessingOptions(cutoff_hz=100.0, rate_hz=500.0, rest_speed=0.0)
@@ -192,10 +203,7 @@ def test_real_tx40_beats_the_other_toolbox_held_out(tx40_signals) -> None:
         result = identify_arm(arm, train, held_out, estimator=estimator, options=options)
         assert math.isclose(result.validation_metrics.rate_hz, 500.0)
         relative = np.array(result.validation_metrics.rel_rmse)
-        beaten = relative < FIGAROH_HELD_OUT
-        # joint 5 is NOT beaten (measured 43 % against 41.7 %: docs/identification.md); the others are
-        assert np.all(beaten[[0, 1, 2, 3, 5]]), (estimator, relative.round(3))
-        assert relative[4] < 1.1 * FIGAROH_HELD_OUT[4], (estimator, relative.round(3))
+        assert np.all(relative < FIGAROH_HELD_OUT), (estimator, relative.round(3))
         problems = realisation_problems(result.base, result.estimate, result.base.standard.values())
         assert (problems == []) == (estimator == 'consistent'), problems
 

@@ -153,10 +153,12 @@ class _Consistent:
     def phi_of(self, theta: np.ndarray, mass_floor: float) -> np.ndarray:
         links = [_log_cholesky(_realisable_block(self.standard.link_block(theta, j), mass_floor))
                  for j in range(self.n)]
-        drives = np.asarray(theta[10 * self.n:], dtype=float).reshape(self.n, self.k).copy()
+        end = 10 * self.n + self.n * self.k
+        drives = np.asarray(theta[10 * self.n:end], dtype=float).reshape(self.n, self.k).copy()
         floor = 1e-6 * max(1.0, float(np.max(np.abs(drives)))) if drives.size else 1e-6
         drives[:, self.positive] = np.log(np.maximum(drives[:, self.positive], floor))
-        return np.concatenate(links + [drives.ravel()])
+        # coupling paths of StandardModel(coupling='free') stay free (a path's share may take either sign)
+        return np.concatenate(links + [drives.ravel(), np.asarray(theta[end:], dtype=float)])
 
     def theta_and_jacobian(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         p = len(phi)
@@ -166,14 +168,15 @@ class _Consistent:
             parameters = pin.LogCholeskyParameters(phi[block])
             theta[block] = parameters.toDynamicParameters()
             jacobian[block, block] = parameters.calculateJacobian()
-        drives = phi[10 * self.n:].reshape(self.n, self.k)
+        start, end = 10 * self.n, 10 * self.n + self.n * self.k
+        drives = phi[start:end].reshape(self.n, self.k)
         values = drives.copy()
         values[:, self.positive] = np.exp(drives[:, self.positive])
         derivative = np.ones_like(drives)
         derivative[:, self.positive] = values[:, self.positive]
-        start = 10 * self.n
-        theta[start:] = values.ravel()
-        jacobian[start:, start:] = np.diag(derivative.ravel())
+        theta[start:end] = values.ravel()
+        theta[end:] = phi[end:]
+        jacobian[start:, start:] = np.diag(np.concatenate([derivative.ravel(), np.ones(p - end)]))
         return theta, jacobian
 
 
@@ -221,7 +224,8 @@ def consistent(regression: Regression, prior: np.ndarray | None = None, max_eval
 
     # exp-parametrised drive values stay within 1e-9 .. 1e6 (no overflow); log-Cholesky parameters are free
     lower, upper = np.full(len(phi0), -np.inf), np.full(len(phi0), np.inf)
-    positive = np.concatenate([np.zeros(10 * standard.n, bool), np.tile(model.positive, standard.n)])
+    positive = np.concatenate([np.zeros(10 * standard.n, bool), np.tile(model.positive, standard.n),
+                               np.zeros(standard.p - 10 * standard.n - standard.n * model.k, bool)])
     lower[positive], upper[positive] = math.log(1e-9), math.log(1e6)
     logs = np.zeros(len(phi0), bool)  # alpha, d1, d2, d3 of every link: exponents too
     for j in range(standard.n):

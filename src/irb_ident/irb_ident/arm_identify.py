@@ -20,7 +20,7 @@ from irb_ident.arm_processing import ArmSignals, ProcessingOptions, Regression, 
 from irb_model.arm import ArmModel
 from irb_model.regressor import BaseParameters, StandardModel
 
-METRIC_BAND = 0.2  # held-out torques are low-passed at this fraction of the metric's rate
+METRIC_BAND = 0.4  # held-out torques are low-passed at the q cut-off, at most this fraction of the rate
 
 
 @dataclass(frozen=True)
@@ -139,21 +139,22 @@ def split(signals: ArmSignals, holdout: float) -> tuple[ArmSignals, ArmSignals]:
 
 def validation_options(train: Regression, options: ProcessingOptions) -> ProcessingOptions:
     """How held-out data is processed: the training's cut-off, lag and rate, every row kept (a model must
-    predict the torque everywhere, resting or not), and the torque low-passed at METRIC_BAND x the rate only
-    (100 Hz at 500 Hz, as FIGAROH's TX40 example does), so the figure is not flattered by filtering the torque
-    harder than that."""
+    predict the torque everywhere, resting or not), and the torque low-passed at the q cut-off (what the
+    band-limited q can predict), at most 0.4x the rate: with --cutoff 100 at 500 Hz that is FIGAROH's 100 Hz."""
     return ProcessingOptions(cutoff_hz=train.cutoff, rate_hz=train.rate, rest_speed=options.rest_speed,
                              lag_s=train.lag, order=options.order,
-                             parallel_ratio=METRIC_BAND * train.rate / train.cutoff, drop_resting=False)
+                             parallel_ratio=min(1.0, METRIC_BAND * train.rate / train.cutoff), drop_resting=False)
 
 
 def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | None = None,
                  estimator: str = 'wls', stribeck: bool = False, options: ProcessingOptions | None = None,
-                 progress: Callable[[str], None] | None = None) -> ArmIdentification:
-    """Identify the base parameters of `arm` from `signals`, validate on `validation` (held out)."""
+                 progress: Callable[[str], None] | None = None, coupling: str = 'free') -> ArmIdentification:
+    """Identify the base parameters of `arm` from `signals`, validate on `validation` (held out). `coupling`:
+    irb_model.regressor.StandardModel's ('free' gives a coupled wrist's paths their own friction and inertia;
+    the same model as 'tied' for an arm without coupling)."""
     say = progress or (lambda message: None)
     options = options or ProcessingOptions()
-    standard = StandardModel(arm, stribeck=stribeck)
+    standard = StandardModel(arm, stribeck=stribeck, coupling=coupling)
     say(f'base parameters of {arm.name or "the arm"} (QR of {standard.p} standard columns)')
     base = BaseParameters.of(standard)
     say(f'{base.count} base parameters; filtering, differentiating and building the regressor of '

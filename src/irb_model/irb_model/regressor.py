@@ -7,7 +7,11 @@ The standard parameters theta (the thesis's eq. 3.11 generalised to n joints, th
   rotor inertia `joint_i.Ia` [kg m^2] (A = C^T diag(Ia) C, Ia = gear^2 J_m), viscous `joint_i.fv` [N m s/rad],
   Coulomb `joint_i.fc` [N m], a constant `joint_i.offset` [N m], and with `stribeck` the breakaway excess
   `joint_i.fs` [N m] with the description's fixed Stribeck speed vs_i (column sign(w) exp(-(w/vs)^2)).
-A motor's columns reach every joint it drives through C^T, so a coupled wrist needs no extra columns.
+A motor's columns reach every joint it drives through C^T, so a coupled wrist needs no extra columns
+(`coupling='tied'`). Real couplings (a bevel-gear wrist) can load the joint they couple into differently from the
+motor's own axis: `coupling='free'` gives each off-diagonal path (motor i into joint j != i) its own rotor
+inertia, viscous and Coulomb parameters `joint_j.Ia_from_joint_i`, ... (FIGAROH's TX40 example does the same with
+its three wrist columns); tied values satisfy them, so the tied model is a special case.
 
 Base parameters (Gautier 1990; Khalil and Dombre): QR with column pivoting of W stacked over random states; the
 first r pivots are independent, the others combine into them, theta_b = theta_1 + beta theta_2 with
@@ -36,12 +40,29 @@ class StandardModel:
 
     arm: ArmModel
     stribeck: bool = False
+    coupling: str = 'tied'
     names: tuple[str, ...] = field(init=False)
 
     def __post_init__(self) -> None:
+        if self.coupling not in ('tied', 'free'):
+            raise ValueError(f"coupling must be 'tied' or 'free', got {self.coupling!r}")
         links = [f'{link}.{p}' for link in self.arm.link_names for p in LINK_PARAMETERS]
         drives = [f'{joint}.{p}' for joint in self.arm.joint_names for p in self.drive_parameters]
-        object.__setattr__(self, 'names', tuple(links + drives))
+        joints = self.arm.joint_names
+        paths = [f'{joints[j]}.{t}_from_{joints[i]}' for i, j in self.coupling_paths for t in self.path_parameters]
+        object.__setattr__(self, 'names', tuple(links + drives + paths))
+
+    @property
+    def coupling_paths(self) -> list[tuple[int, int]]:
+        """(motor i, joint j != i) with C[i, j] != 0 that get their own parameters (coupling 'free')."""
+        if self.coupling != 'free':
+            return []
+        matrix = self.arm.drives.coupling
+        return [(i, j) for i in range(self.n) for j in range(self.n) if i != j and matrix[i, j] != 0.0]
+
+    @property
+    def path_parameters(self) -> tuple[str, ...]:
+        return ('Ia', 'fv', 'fc') + ((STRIBECK_PARAMETER,) if self.stribeck else ())
 
     @property
     def drive_parameters(self) -> tuple[str, ...]:
@@ -78,9 +99,21 @@ class StandardModel:
         if self.stribeck:
             scaled = speed / self.arm.drives.stribeck_velocity
             bases.append(np.sign(speed) * np.exp(-scaled * scaled))
+        stacked = np.stack(bases, axis=-1)
+        paths = self.coupling_paths
+        main = coupling.copy()
+        for i, j in paths:  # those paths leave the motor's own columns
+            main[i, j] = 0.0
         # drive[k, j, i, t] = basis_t[k, i] C[i, j]: motor i's parameter t seen at joint j
-        drive = np.stack(bases, axis=-1)[:, None, :, :] * coupling.T[None, :, :, None]
-        return np.concatenate([rigid, drive.reshape(samples, n, -1)], axis=2).reshape(samples * n, self.p)
+        drive = stacked[:, None, :, :] * main.T[None, :, :, None]
+        parts = [rigid, drive.reshape(samples, n, -1)]
+        kept = [DRIVE_PARAMETERS.index(t) if t in DRIVE_PARAMETERS else len(DRIVE_PARAMETERS)
+                for t in self.path_parameters]
+        for i, j in paths:  # motor i's Ia, fv, fc (fs) into joint j, own parameters
+            block = np.zeros((samples, n, len(kept)))
+            block[:, j, :] = coupling[i, j] * stacked[:, i, kept]
+            parts.append(block)
+        return np.concatenate(parts, axis=2).reshape(samples * n, self.p)
 
     def values(self, arm: ArmModel | None = None) -> np.ndarray:
         """theta of `arm` (default this model's): what its inverse_dynamics computes."""
@@ -89,7 +122,10 @@ class StandardModel:
         per_drive = [drives.gear_ratio**2 * drives.rotor_inertia, drives.viscous, drives.coulomb, drives.offset]
         if self.stribeck:
             per_drive.append(np.maximum(drives.stribeck_static, drives.coulomb) - drives.coulomb)
-        return np.concatenate([arm.inertial_parameters(), np.stack(per_drive, axis=1).ravel()])
+        table = np.stack(per_drive, axis=1)
+        kept = [self.drive_parameters.index(t) for t in self.path_parameters]
+        paths = [table[i, kept] for i, _ in self.coupling_paths]  # tied: a path carries its motor's values
+        return np.concatenate([arm.inertial_parameters(), table.ravel(), *paths])
 
     def link_block(self, theta: np.ndarray, link: int) -> np.ndarray:
         """The 10 inertial parameters of link `link` (0-based) in theta."""
@@ -98,7 +134,7 @@ class StandardModel:
     def drive_block(self, theta: np.ndarray) -> dict[str, np.ndarray]:
         """{'Ia': (n,), 'fv': ..., ...} of theta."""
         k = len(self.drive_parameters)
-        block = np.asarray(theta[10 * self.n:], dtype=float).reshape(self.n, k)
+        block = np.asarray(theta[10 * self.n:10 * self.n + k * self.n], dtype=float).reshape(self.n, k)
         return {name: block[:, t].copy() for t, name in enumerate(self.drive_parameters)}
 
     def arm_with(self, theta: Sequence[float]) -> ArmModel:
