@@ -267,7 +267,9 @@ class ExcitationProblem:
         count = -(-samples // self.WINDOW)
         self.windows = (np.arange(count)[:, None] * self.WINDOW + np.arange(self.WINDOW)) % samples  # periodic
         self.windows2 = np.hstack([self.windows, self.windows + samples])  # both sides of a two-sided limit
-        self.coulomb = np.array([i for i, name in enumerate(self.standard.names) if name.endswith('.fc')])
+        # sign(w) columns (Coulomb, Stribeck; of a coupling path too): derivative in q' zero away from w = 0
+        self.coulomb = np.array([i for i, name in enumerate(self.standard.names)
+                                 if name.split('.')[-1].split('_')[0] in ('fc', 'fs')], dtype=int)
         drives = arm.drives
         self._stribeck = np.maximum(drives.stribeck_static, drives.coulomb) - drives.coulomb
         self._cache: tuple[bytes, dict] | None = None
