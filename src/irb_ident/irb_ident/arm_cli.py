@@ -7,6 +7,7 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from irb_ident.acceptance import AcceptancePolicy, Evidence, Verdict, assess
@@ -14,6 +15,7 @@ from irb_ident.arm_estimators import ESTIMATORS, consistent
 from irb_ident.arm_identify import ArmIdentification, identify_arm, split
 from irb_ident.arm_processing import ArmSignals, ProcessingOptions
 from irb_ident.bags import read_arm_run
+from irb_model.arm import ArmModel
 from irb_model.robots import load_robot
 from irb_model.urdf import with_dynamics
 
@@ -104,6 +106,58 @@ def _finite(value):
     return value
 
 
+def identify_arm_bag(bag: Path, robot: str | Path | ArmModel, estimator: str = 'wls',
+                     holdout: float | None = None, validate: Path | None = None, run: int | None = None,
+                     segment: tuple[int | None, int | None] = (None, None), stribeck: bool = False,
+                     options: ProcessingOptions | None = None, policy: AcceptancePolicy | None = None,
+                     judge: bool = False, out: Path | None = None, force: bool = False,
+                     progress: Callable[[str], None] | None = None
+                     ) -> tuple[ArmIdentification, Verdict | None, bool]:
+    """Bag -> identification -> verdict -> URDF, for `irb-identify --model arm` and `ident_node` (model arm).
+
+    Reads every joint of `robot` (a name, a URDF path or an ArmModel) from `bag` (run `run`, samples `segment`),
+    identifies with `estimator`, validates on the last `holdout` of the record or on the bag `validate`. The
+    acceptance `policy` (default the documented one) judges the model when `out` is given or `judge`: with `out`
+    the physically consistent estimate (fitted for the file after an OLS/WLS run), else the estimate itself.
+    `out` is written (a URDF with the identified dynamics) only when the verdict accepts it, or `force`.
+    Returns (identification, verdict or None, written). Errors raise ValueError / SignalError / BagError / OSError.
+    """
+    say = progress or (lambda message: None)
+    if holdout is not None and validate is not None:
+        raise ValueError('give --holdout or --validate, not both')
+    arm = robot if isinstance(robot, ArmModel) else load_robot(robot)
+    say(f'reading {bag}')
+    signals = _signals(bag, arm.joint_names, run, segment)
+    validation = None
+    if validate is not None:
+        validation = _signals(validate, arm.joint_names, None, (None, None))
+    elif holdout is not None:
+        signals, validation = split(signals, holdout)
+    result = identify_arm(arm, signals, validation, estimator, stribeck, options, progress=say)
+    if out is None and not judge:
+        return result, None, False
+    chosen = result.estimate
+    if out is not None and chosen.standard is None:
+        say('fitting the physically consistent model for --out')
+        chosen = consistent(result.train)
+    evidence = Evidence(result.base.names, chosen.theta, result.train.w, result.train.y)
+    verdict = assess(evidence, None, policy or AcceptancePolicy())
+    written = False
+    if out is not None and (verdict.accepted or force):
+        identified = result.base.standard.arm_with(chosen.standard)
+        Path(out).write_text(with_dynamics(arm.urdf(), identified))
+        written = True
+    return result, verdict, written
+
+
+def headline(result: ArmIdentification) -> str:
+    """One line: robot, base parameters, estimator, samples, condition, torque lag, cut-off."""
+    return (f'{result.arm.name}: {result.base.count} base parameters, estimator {result.estimate.estimator}, '
+            f'{result.n_samples} samples; cond {result.condition:.3g} (normalised; raw '
+            f'{result.condition_unscaled:.3g}); torque lag {1e3 * result.train.lag:.2f} ms; cut-off '
+            f'{result.train.cutoff:.3g} Hz')
+
+
 def run(args: argparse.Namespace) -> int:
     """irb-identify --model arm (errors raise ValueError / BagError / OSError: the caller prints one line)."""
     def say(message: str) -> None:
@@ -112,29 +166,13 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.robot:
         raise ValueError('--model arm needs --robot NAME|URDF')
-    if args.holdout is not None and args.validate is not None:
-        raise ValueError('give --holdout or --validate, not both')
-    arm = load_robot(args.robot)
     options = ProcessingOptions(cutoff_hz=args.cutoff, rate_hz=args.rate, rest_speed=args.rest_speed,
                                 lag_s=args.lag, period_s=args.period)
-    say(f'reading {args.bag}')
-    signals = _signals(args.bag, arm.joint_names, args.run, args.segment)
-    validation = None
-    if args.validate is not None:
-        validation = _signals(args.validate, arm.joint_names, None, (None, None))
-    elif args.holdout is not None:
-        signals, validation = split(signals, args.holdout)
-    result = identify_arm(arm, signals, validation, args.estimator, args.stribeck, options, progress=say)
-    verdict, written = None, False
-    if args.out is not None:
-        chosen = result.estimate if result.estimate.standard is not None else consistent(result.train)
-        if chosen is not result.estimate:
-            say('fitting the physically consistent model for --out')
-        verdict = _judge(result, chosen.theta, args)
-        if verdict.accepted or args.force:
-            identified = result.base.standard.arm_with(chosen.standard)
-            args.out.write_text(with_dynamics(arm.urdf(), identified))
-            written = True
+    policy = AcceptancePolicy(args.max_condition, args.max_split_half, args.max_change)
+    result, verdict, written = identify_arm_bag(
+        args.bag, args.robot, args.estimator, args.holdout, args.validate, args.run, args.segment, args.stribeck,
+        options, policy, out=args.out, force=args.force, progress=say)
+    arm = result.arm
     if args.report:
         files = write_arm_report(result, args.report, f'{args.bag.name} ({arm.name})')
         say(f'report: {len(files)} files in {args.report}')
@@ -144,9 +182,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(_finite({**result.as_json(), 'bag': str(args.bag), 'acceptance': acceptance,
                                   'out': str(args.out) if written else None})))
         return _refused(args, verdict, written)
-    print(f'{arm.name}: {result.base.count} base parameters, estimator {result.estimate.estimator}, '
-          f'{result.n_samples} samples; cond {result.condition:.3g} (normalised; raw {result.condition_unscaled:.3g});'
-          f' torque lag {1e3 * result.train.lag:.2f} ms; cut-off {result.train.cutoff:.3g} Hz')
+    print(headline(result))
     print()
     print(result.metrics_table())
     print()
@@ -164,13 +200,6 @@ def run(args: argparse.Namespace) -> int:
         print(f'wrote the identified model to {args.out} (load_robot({str(args.out)!r}))'
               + ('' if verdict.accepted else ' (forced)'))
     return _refused(args, verdict, written)
-
-
-def _judge(result: ArmIdentification, theta, args: argparse.Namespace) -> Verdict:
-    """The acceptance policy (irb_ident.acceptance) on the base regression and the estimate --out writes."""
-    policy = AcceptancePolicy(args.max_condition, args.max_split_half, args.max_change)
-    evidence = Evidence(result.base.names, theta, result.train.w, result.train.y)
-    return assess(evidence, None, policy)
 
 
 def _refused(args: argparse.Namespace, verdict: Verdict | None, written: bool) -> int:
