@@ -13,6 +13,7 @@ import scipy.signal
 from irb_ident import arm_cli  # noqa: F401  (the command's module imports cleanly)
 from irb_ident.arm_estimators import consistent, ols, realisation_problems, wls
 from irb_ident.arm_identify import METRIC_BAND, identify_arm, split
+from irb_ident.arm_iv import ClosedLoop, instrumental
 from irb_ident.arm_processing import ArmSignals, ProcessingOptions, SignalError, regression
 from irb_ident.bag_import import motor_csv
 from irb_ident.bags import write_arm_bag
@@ -220,6 +221,24 @@ def test_consistent_estimate_fits_like_wls_when_the_data_allow(irb140, clean_run
     assert np.linalg.norm(data.w @ (a.theta - b.theta)) <= 2 * np.linalg.norm(data.y - data.w @ a.theta)
     assert np.linalg.norm(data.y - data.w @ c.theta) <= 1.01 * np.linalg.norm(data.y - data.w @ b.theta) + 1e-6 * scale
     assert realisability(base.standard, c.standard) == []
+
+
+def test_instrumental_variables_remove_the_closed_loop_bias(irb140) -> None:
+    """1e-4 rad position and 1e-2 rad/s velocity noise fed back by the PD, q low-passed at 60 Hz (so noise reaches
+    qdd): OLS is biased (errors in the variables, correlated with the torque through the loop), IV with the
+    simulated twin's regressor as instruments is not: its parameter error below half of OLS's."""
+    t, q, tau = _simulate(irb140, MeasurementOptions(1e-4, 1e-2, 0.0, 0.0, 0.5), seed=5)
+    base = BaseParameters.of(StandardModel(irb140))
+    signals = ArmSignals.from_record(t, q, tau, irb140.joint_names)
+    options = ProcessingOptions(cutoff_hz=60.0)
+    data = regression(signals, base, options)
+    truth = base.values(StandardModel(irb140).values())
+    loop = ClosedLoop(PdController.from_bandwidth(irb140, 5.0), lambda times: _reference(irb140, times))
+    iv = instrumental(data, signals, loop, options)
+    least_squares = ols(data)
+    error = {e.estimator: np.linalg.norm(e.theta - truth) / np.linalg.norm(truth) for e in (iv, least_squares)}
+    assert error['iv'] < 0.5 * error['ols'], error
+    assert np.all(np.isfinite(iv.std)) and iv.std.shape == truth.shape
 
 
 def test_bad_records_give_one_line_errors(irb140, clean_run) -> None:

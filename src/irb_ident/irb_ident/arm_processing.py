@@ -3,8 +3,8 @@
 The thesis filtered one joint's signals with a state-variable filter (eq. 3.12-3.17); for the arm the field's
 practice (Gautier's IDIM-LS; notes: identification-anchors.md) is, in order:
 
-1. zero-phase Butterworth low-pass of q at `cutoff` (default: 10x the motion bandwidth, the frequency below which
-   99 % of the velocity's power lies), then qd and qdd by central differences of the filtered q (band-limited
+1. zero-phase Butterworth low-pass of q at `cutoff` (default: 20x the motion bandwidth, the frequency below which
+   99 % of the position's power lies), then qd and qdd by central differences of the filtered q (band-limited
    differentiation: no phase lag, noise above the cut-off removed);
 2. W(q, qd, qdd) on every sample, reduced to the base columns (irb_model.regressor);
 3. the time lag between torque and position (logs often stamp them a few ms apart): the integer shift d that
@@ -29,9 +29,9 @@ import numpy as np
 import scipy.ndimage
 import scipy.signal
 
-from irb_ident.identify import suggest_cutoff
 from irb_model.regressor import BaseParameters
 
+CUTOFF_FACTOR = 20.0  # default q cut-off / position bandwidth
 EDGE_CYCLES = 4.0  # dropped at each end, per zero-phase filter: this many periods of its cut-off (a 4th-order
 # Butterworth's impulse response has died out to < 1e-3 of its peak by then)
 
@@ -167,10 +167,22 @@ def lowpass(x: np.ndarray, cutoff: float, rate: float, order: int = 4) -> np.nda
     return scipy.signal.sosfiltfilt(sos, x, axis=0)
 
 
-def motion_cutoff(q: np.ndarray, rate: float) -> float:
-    """10x the motion bandwidth of the fastest joint (irb_ident.identify.suggest_cutoff), <= 0.4 x rate."""
-    velocity = np.gradient(q, 1.0 / rate, axis=0)
-    return max(suggest_cutoff(column, 1.0 / rate) for column in velocity.T)
+def motion_cutoff(q: np.ndarray, rate: float, share: float = 0.99) -> float:
+    """20x the position bandwidth of the fastest joint (about 10x its velocity's for smooth excitations), at most
+    0.4x the rate: the bandwidth is the frequency below which `share` of the power of the position lies (mean
+    removed, Hann window against leakage). The position's spectrum, not the velocity's: differentiated sensor
+    noise is white and would push a velocity-based bandwidth to the Nyquist rate."""
+    window = np.hanning(len(q))
+    freqs = np.fft.rfftfreq(len(q), 1.0 / rate)
+    best = 0.0
+    for column in q.T:
+        power = np.abs(np.fft.rfft((column - column.mean()) * window)) ** 2
+        total = float(np.sum(power[1:]))
+        if total <= 0.0:
+            continue
+        cumulative = np.cumsum(power[1:]) / total
+        best = max(best, float(freqs[1:][min(np.searchsorted(cumulative, share), len(cumulative) - 1)]))
+    return min(CUTOFF_FACTOR * best, 0.4 * rate) if best > 0 else 0.4 * rate
 
 
 def derivatives(q: np.ndarray, rate: float, cutoff: float, order: int = 4) -> tuple[np.ndarray, ...]:

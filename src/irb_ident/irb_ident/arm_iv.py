@@ -1,0 +1,81 @@
+"""Instrumental variables for the whole arm (the thesis's theta_2, eq. 3.18 with instruments, generalised).
+
+In closed loop the measured q carries the noise the controller fed back, so W(q) is correlated with the torque
+noise and least squares is biased. The instruments are the regressor of a simulated twin: the identified arm
+(the realisable standard set of the consistent estimate) under the same controller tracking the same reference,
+noise-free; its W_sim is processed exactly like the measured W (same cut-off, rate, edges and rows), and
+
+    theta_iv = (Z^T W)^-1 Z^T y,   Z = W_sim,   Cov = sigma^2 (Z^T W)^-1 Z^T Z (W^T Z)^-1
+
+(Gautier, Janot and Vandanjon 2013, IDIM-IV). Unlike joint 6's theta_2 (open loop driven by the measured torque,
+which diverges for an arm under gravity), the twin runs the experiment's own loop, so the correction is complete.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from irb_ident.arm_estimators import Estimate, consistent
+from irb_ident.arm_processing import ArmSignals, ProcessingOptions, Regression, regression
+from irb_model.arm import ArmModel
+from irb_model.arm_plant import ArmPlant
+from irb_model.control import PdController
+from irb_model.simulator import PlantSimulator
+
+Reference = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]  # t [s] (N,) -> q_d, qd_d (N, n)
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """What ran during the experiment: the controller (with its own gravity model) and the reference."""
+
+    controller: PdController
+    reference: Reference
+
+
+def simulate_loop(arm: ArmModel, loop: ClosedLoop, t: np.ndarray, q0: np.ndarray, qd0: np.ndarray) -> np.ndarray:
+    """q (N, n) of `arm` under `loop`, noise-free, sampled at t (uniform), RK4 with the torque held per step."""
+    dt = float(t[1] - t[0])
+    q_ref, qd_ref = loop.reference(t)
+    sim = PlantSimulator(ArmPlant(arm), dt, arm.limits['effort'], None, 0, q0, qd0)
+    q = np.empty((len(t), arm.n))
+    for k in range(len(t)):
+        q[k] = sim.position
+        sim.step(loop.controller.torque(sim.position, sim.velocity, q_ref[k], qd_ref[k]))
+    return q
+
+
+def instrumental(data: Regression, signals: ArmSignals, loop: ClosedLoop, options: ProcessingOptions,
+                 twin: Estimate | None = None) -> Estimate:
+    """theta_iv of the module docstring for the regression `data` built from `signals` with `options` (the
+    training part); `twin` is the consistent estimate whose arm the simulation uses (fitted when None)."""
+    twin = twin or consistent(data)
+    standard = data.base.standard
+    arm = standard.arm_with(twin.standard)
+    t = np.arange(len(signals)) / signals.rate
+    q0 = signals.q[0]
+    qd0 = (signals.q[1] - signals.q[0]) * signals.rate
+    q_sim = simulate_loop(arm, loop, t, q0, qd0)
+    simulated = ArmSignals(q_sim, signals.tau, signals.rate, signals.joint_names)
+    same = ProcessingOptions(cutoff_hz=data.cutoff, rate_hz=data.rate, rest_speed=options.rest_speed, lag_s=data.lag,
+                             order=options.order, parallel_ratio=options.parallel_ratio, drop_resting=False)
+    instruments = regression(simulated, data.base, same)
+    measured = regression(signals, data.base, same)
+    rows = ~measured.resting  # the rows the fit used
+    if len(instruments.y) != len(measured.y):
+        raise ValueError('the simulated twin and the record gave different rows')
+    z, w, y = instruments.w[rows], measured.w[rows], measured.y[rows]
+    scale = np.where(np.linalg.norm(w, axis=0) > 0, np.linalg.norm(w, axis=0), 1.0)
+    zw = (z / scale).T @ (w / scale)
+    theta = np.linalg.solve(zw, (z / scale).T @ y) / scale
+    residual = y - w @ theta
+    variance = float(residual @ residual) / max(len(y) - len(theta), 1)
+    inverse = np.linalg.inv(zw)
+    zz = (z / scale).T @ (z / scale)
+    covariance = variance * (inverse @ zz @ inverse.T) / np.outer(scale, scale)
+    joints = measured.joint[rows]
+    sigma = np.array([np.sqrt(np.mean(residual[joints == j] ** 2)) for j in range(standard.n)])
+    return Estimate('iv', theta, covariance, sigma)
