@@ -23,6 +23,7 @@ from irb_ident.excitation_design import (
     design_excitation,
     figures,
     single_sine_excitation,
+    single_threaded_blas,
 )
 from irb_ident.excitation_file import ExcitationTrajectory, TrajectoryError, load_trajectory
 from irb_model.regressor import BaseParameters, StandardModel, random_states
@@ -127,14 +128,17 @@ def test_design_starts_and_ends_at_rest_and_is_periodic(design):
 
 
 def test_condition_number_beats_one_sine_per_joint(arm, limits, design, sine, base):
-    """Measured (2-core machine, seed 0): the design 9.99 (scaled; 152 unscaled), one sine per joint at 0.1 Hz within
-    the same limits 2.3e16 (1.6e18): numerically singular, for all joints move in phase."""
-    assert check(arm, sine, limits.without_rms(), CHECK_RATE).ok and math.isclose(sine.period, PERIOD)
-    mine, theirs = design.figures, figures(base, sine)
+    """Measured (seed 0): the design 9.99 (scaled; 152 unscaled); one sine per joint at 0.1 Hz within the same limits
+    2.3e16 (1.6e18), numerically singular, for all joints move in phase; joint j at harmonic j instead 1107
+    (1.5e4)."""
+    mine = design.figures
     assert mine.cond_scaled <= 100.0, mine
-    assert mine.cond_scaled * 10 <= theirs.cond_scaled, (mine, theirs)
-    assert mine.cond * 10 <= theirs.cond, (mine, theirs)
-    assert mine.logdet_scaled > theirs.logdet_scaled
+    for baseline in (sine, single_sine_excitation(arm, PERIOD, limits, check_rate=CHECK_RATE, distinct=True)):
+        assert check(arm, baseline, limits.without_rms(), CHECK_RATE).ok and math.isclose(baseline.period, PERIOD)
+        theirs = figures(base, baseline)
+        assert mine.cond_scaled * 10 <= theirs.cond_scaled, (mine, theirs)
+        assert mine.cond * 10 <= theirs.cond, (mine, theirs)
+        assert mine.logdet_scaled > theirs.logdet_scaled
 
 
 def _ols_errors(base: BaseParameters, series: FourierSeries, effort: np.ndarray, seed: int) -> tuple[float, float]:
@@ -145,7 +149,8 @@ def _ols_errors(base: BaseParameters, series: FourierSeries, effort: np.ndarray,
     w = base.columns(base.standard.regressor(*series.sample(t)))
     theta = base.values(base.standard.values())
     noise = np.random.default_rng(seed).standard_normal((len(t), len(effort))) * 0.01 * effort
-    estimate = np.linalg.lstsq(w, w @ theta + noise.ravel(), rcond=None)[0]
+    with single_threaded_blas():  # a 12000 x 58 solve: OpenBLAS's threads cost more than they save here
+        estimate = np.linalg.lstsq(w, w @ theta + noise.ravel(), rcond=None)[0]
     nonzero = np.abs(theta) > 1e-9
     relative = np.median(np.abs(estimate - theta)[nonzero] / np.abs(theta[nonzero]))
     reference = base.columns(base.standard.regressor(*random_states(base.standard.arm, 500, seed=7)))

@@ -236,8 +236,9 @@ def figures(base: BaseParameters, series: FourierSeries, rate: float = 200.0) ->
     t = np.arange(0.0, series.period, 1.0 / rate)
     w = base.columns(base.standard.regressor(*series.sample(t)))
     norms = np.linalg.norm(w, axis=0)
-    raw = np.linalg.svd(w, compute_uv=False)
-    scaled = np.linalg.svd(w / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    with single_threaded_blas():
+        raw = np.linalg.svd(w, compute_uv=False)
+        scaled = np.linalg.svd(w / np.where(norms > 0, norms, 1.0), compute_uv=False)
     with np.errstate(divide='ignore'):
         logdet = float(np.sum(np.log(raw**2 / len(t))))
         return Figures(float(raw[0] / raw[-1]), float(scaled[0] / scaled[-1]), logdet,
@@ -558,16 +559,19 @@ def _design(arm: ArmModel, period: float, harmonics: int, limits: DesignLimits, 
 
 
 def single_sine_excitation(arm: ArmModel, period: float, limits: DesignLimits, home: np.ndarray | None = None,
-                           check_rate: float = 1000.0) -> FourierSeries:
-    """One sine per joint, q_j = c_j - A_j cos(wf t) (at rest in velocity at t = 0), all at the design's base
-    frequency, centred at `home` (default the zero pose), each A_j as large as its range, speed and acceleration
-    limits allow, then all scaled down together until the torque, floor and base constraints hold too
-    (fit_to_check; the RMS speed floor, a design aid, is not applied): the baseline a design must beat at the
-    same duration and limits."""
+                           check_rate: float = 1000.0, distinct: bool = False) -> FourierSeries:
+    """One sine per joint, q_j = c_j - A_j cos(l_j wf t) (at rest in velocity at t = 0), centred at `home` (default
+    the zero pose), all at the design's base frequency (l_j = 1) or with `distinct` joint j at harmonic j, each A_j
+    as large as its range, speed and acceleration limits allow, then all scaled down together until the torque,
+    floor and base constraints hold too (fit_to_check; the RMS speed floor, a design aid, is not applied): the
+    baselines a design must beat at the same duration and limits."""
     omega = 2 * math.pi / period
     centre = _home(limits, home)
     room = np.minimum(centre - limits.lower, limits.upper - centre)
-    amplitude = np.min([room, limits.motion.velocity / omega, limits.motion.acceleration / omega**2], axis=0)
-    b = (amplitude * omega)[:, None]
+    order = np.arange(1, arm.n + 1) if distinct else np.ones(arm.n, dtype=int)
+    amplitude = np.min([room, limits.motion.velocity / (omega * order),
+                        limits.motion.acceleration / (omega * order)**2], axis=0)
+    b = np.zeros((arm.n, int(order.max())))
+    b[np.arange(arm.n), order - 1] = amplitude * omega * order
     series = FourierSeries(omega, centre, np.zeros_like(b), b)
     return fit_to_check(arm, series, limits.without_rms(), check_rate)[0]
