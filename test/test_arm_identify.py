@@ -147,6 +147,13 @@ def test_noise_free_simulation_recovers_the_base_parameters(irb140, clean_run) -
     result = identify_arm(irb140, signals, estimator='ols')
     truth = result.base.values(StandardModel(irb140).values())
     assert np.linalg.norm(result.estimate.theta - truth) <= 1e-3 * np.linalg.norm(truth)
+    # and one by one: every base parameter that carries at least 1 % of the torques (|theta_i| >= s_i, the
+    # acceptance policy's significance value 0.01 ||y|| / ||W_i||) within 0.1 % of its true value
+    significance = 0.01 * np.linalg.norm(result.train.y) / np.linalg.norm(result.train.w, axis=0)
+    carried = np.abs(truth) >= significance
+    assert carried.sum() >= 15, 'the inertias, masses and friction that move the arm'
+    relative = np.abs(result.estimate.theta - truth)[carried] / np.abs(truth)[carried]
+    assert relative.max() <= 1e-3, dict(zip(np.array(result.base.names)[carried], relative.round(5), strict=True))
     assert abs(result.train.lag + 0.5 / RATE) <= 0.1 / RATE
 
 
