@@ -15,19 +15,23 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from irb_common.diagnostics import OK, WARN, diagnostics_publisher, publish_status
-from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.parameters import ParamSpec, check_writable_file, declare_parameters
 from irb_common.qos import STREAM_QOS
 from irb_common.remote_parameters import RemoteParameters
 from irb_common.runner import StoppableNode, run_node
 from irb_ident.acceptance import AcceptancePolicy
+from irb_ident.arm_cli import headline, identify_arm_bag
+from irb_ident.arm_estimators import ESTIMATORS
 from irb_ident.bags import latest_bag, read_joint_run
 from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
 from irb_ident.rls import OnlineJoint6Identifier
 from irb_model import JOINT_NAMES
+from irb_model.arm import ArmModel
 from irb_model.params import PARAMETER_NAMES, Joint6Params, load_joint6_params
+from irb_model.robots import load_robot
 
 SUMMARY = """\
-Identification of the joint-6 model (thesis eq. 3.11) as services.
+Identification of the joint-6 model (thesis eq. 3.11), or with `model` arm of a whole arm, as services.
   ~/estimate (std_srvs/Trigger): offline identification of the bag `bag_path` (or the newest bag under
       `bags_root`, i.e. the recorder's latest run), as irb-identify does; the response message is a readable
       summary; the chosen estimate (`estimate`) is published on ~/estimate (Float64MultiArray, labels k1..ku).
@@ -40,9 +44,25 @@ condition <= acceptance.max_condition), physical signs (k1 >= 0, k2 >= 0, ku > 0
 parameters `previous_model` holds, else the k1..ku that `apply_to` holds now (read through its get_parameters
 service when ~/estimate is called; it waits up to 5 s for the answer). A refused estimate is neither published
 nor applied, and ~/estimate answers success=false with the reasons, unless `force_apply`. When `apply_to` names
-a node, each accepted estimate is pushed to its parameters k1..ku through /<apply_to>/set_parameters."""
+a node, each accepted estimate is pushed to its parameters k1..ku through /<apply_to>/set_parameters.
+With `model` arm, ~/estimate identifies every joint of `robot` from the bag as irb-identify --model arm does
+(estimator `estimator`, validated on the last `holdout` of the record), answers with the per-joint torque-RMSE
+table, cond, lag, warnings and the acceptance verdict (persistent excitation, split-half agreement; no previous
+model), publishes the base parameters on ~/estimate (labelled with their names), writes the identified URDF to
+`model_out`, and pushes its path to the string parameter model_file of `apply_to` (the whole-arm controller).
+A refused model is neither published, written nor pushed, unless `force_apply`. ~/start etc. are joint-6 only."""
 
 SPECS = [
+    ParamSpec('model', 'joint6', "what ~/estimate identifies: 'joint6' = eq. 3.11 of `joint`; 'arm' = every "
+              'joint of `robot` (base parameters)', choices=('joint6', 'arm')),
+    ParamSpec('robot', '', "model arm: robot name (irb-robot list) or URDF path; required with model arm"),
+    ParamSpec('estimator', 'consistent', 'model arm: base-parameter estimator of the published estimate '
+              '(model_out always holds the physically consistent model, fitted for it after ols or wls)',
+              choices=ESTIMATORS, read_only=False),
+    ParamSpec('holdout', 0.3, 'model arm: share of the record (its end) held out for validation; 0 = none', '',
+              0.0, 0.9, read_only=False),
+    ParamSpec('model_out', '', "model arm: URDF file the identified model is written to (accepted only); '' = "
+              'none', read_only=False),
     ParamSpec('bag_path', '', "bag directory for ~/estimate; '' = newest bag under bags_root", read_only=False),
     ParamSpec('bags_root', 'bags', 'where recorder_node writes its runs'),
     ParamSpec('joint', 'joint_6', 'joint to identify', choices=JOINT_NAMES),
@@ -51,8 +71,8 @@ SPECS = [
               choices=('theta2', 'theta1', 'bounded')),
     ParamSpec('forgetting_factor', 1.0, 'RLS forgetting factor (1 = growing window)', '', 0.9, 1.0),
     ParamSpec('publish_period', 0.1, 'period of ~/online_estimate', 's', 0.01, 10.0),
-    ParamSpec('apply_to', '', "node whose k1..ku parameters receive accepted estimates; '' = none",
-              read_only=False),
+    ParamSpec('apply_to', '', "node whose k1..ku parameters (model arm: model_file, the path of model_out) "
+              "receive accepted estimates; '' = none", read_only=False),
     ParamSpec('force_apply', False, 'publish and push estimates even when the acceptance policy refuses them',
               read_only=False),
     ParamSpec('previous_model', '', "YAML k1..ku an estimate must be plausible against; '' = what apply_to holds "
@@ -77,6 +97,7 @@ class IdentNode(StoppableNode):
     def __init__(self) -> None:
         super().__init__('ident_node')
         self.p = declare_parameters(self, SPECS, on_change=self.p_update)
+        self.arm = self._load_arm() if self.p['model'] == 'arm' else None
         self.estimate_pub = self.create_publisher(Float64MultiArray, '~/estimate', 10)
         self.online_pub = self.create_publisher(Float64MultiArray, '~/online_estimate', 10)
         self.diag_pub = diagnostics_publisher(self)
@@ -92,9 +113,25 @@ class IdentNode(StoppableNode):
         self.dropped = 0
         self.last_offline = ''
         self.remote = RemoteParameters('ident_node_parameter_reader', self.context)
-        self.get_logger().info('ready: ~/estimate (offline), ~/start ~/stop ~/reset (online RLS)')
+        if self.arm is None:
+            self.get_logger().info('ready: ~/estimate (offline), ~/start ~/stop ~/reset (online RLS)')
+        else:
+            self.get_logger().info(f'ready: ~/estimate identifies {self.arm.name} ({self.arm.n} joints) from a bag')
+
+    def _load_arm(self) -> ArmModel:
+        robot = self.p['robot']
+        if not robot:
+            raise ValueError("model arm needs robot (a robot name of irb-robot list or a URDF path)")
+        try:
+            arm = load_robot(robot)
+        except (ValueError, OSError) as error:
+            raise ValueError(f'robot {robot}: {error}') from None
+        check_writable_file(self.p['model_out'], 'model_out')
+        return arm
 
     def p_update(self, changes: dict[str, Any]) -> None:
+        if changes.get('model_out'):
+            check_writable_file(changes['model_out'], 'model_out')  # ValueError: the change is refused
         self.p.update(changes)
 
     # -- offline ------------------------------------------------------------------------------------------------
@@ -126,6 +163,8 @@ class IdentNode(StoppableNode):
         return model, f'/{target} now'
 
     def _on_estimate(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if self.arm is not None:
+            return self._estimate_arm(response)
         started = time.monotonic()
         try:
             bag = self._bag()
@@ -134,9 +173,7 @@ class IdentNode(StoppableNode):
             previous, source = self._previous()
             estimate, label, verdict = judge(result, self.p['estimate'], previous, self._policy())
         except Exception as error:  # noqa: BLE001 - a service must answer, never take the node down
-            response.success, response.message = False, f'identification failed: {error}'
-            self.get_logger().error(response.message)
-            return response
+            return self._failed(response, error)
         values = ', '.join(f'{n} = {getattr(estimate, n):.6g}' for n in PARAMETER_NAMES)
         exciting = 'persistently exciting' if result.persistently_exciting else 'NOT persistently exciting'
         lines = [f'{bag}: {result.n_samples} samples, cond {result.condition:.3g} ({exciting}), '
@@ -149,9 +186,48 @@ class IdentNode(StoppableNode):
             lines.append(self._apply(estimate) + ('' if verdict.accepted else ' (FORCED: force_apply is true)'))
         else:
             lines.append('not published, not applied (force_apply overrides)')
-        response.success, response.message = usable, '\n'.join(lines)
         self.last_offline = lines[1]
-        summary = f'estimated in {time.monotonic() - started:.2f} s: {lines[1]}; {lines[2]}'
+        return self._answer(response, usable, lines, f'estimated in {time.monotonic() - started:.2f} s: '
+                            f'{lines[1]}; {lines[2]}')
+
+    def _estimate_arm(self, response: Trigger.Response) -> Trigger.Response:
+        """~/estimate with model arm: irb_ident.arm_cli.identify_arm_bag (the command's pipeline) on the bag."""
+        started = time.monotonic()
+        out = Path(self.p['model_out']).expanduser() if self.p['model_out'] else None
+        force = self.p['force_apply']
+        try:
+            bag = self._bag()
+            result, verdict, written = identify_arm_bag(
+                bag, self.arm, self.p['estimator'], self.p['holdout'] or None, policy=self._policy(), judge=True,
+                out=out, force=force, progress=lambda message: self.get_logger().debug(message))
+        except Exception as error:  # noqa: BLE001 - a service must answer, never take the node down
+            return self._failed(response, error)
+        lines = [f'{bag}: {headline(result)}', result.metrics_table()]
+        lines += [f'warning: {w}' for w in result.warnings]
+        lines.append(f'acceptance: {verdict.summary()}')
+        usable = verdict.accepted or force
+        forced = '' if verdict.accepted else ' (FORCED: force_apply is true)'
+        if usable:
+            self.estimate_pub.publish(labelled(list(result.estimate.theta), list(result.base.names)))
+            if written:
+                lines.append(f'wrote the identified model to {out}{forced}')
+                lines.append(self._push([Parameter(name='model_file', value=ParameterValue(
+                    type=ParameterType.PARAMETER_STRING, string_value=str(out.resolve())))],
+                    f'the model file {out.resolve()}'))
+            else:
+                lines.append(f'published{forced}; no model file written, none applied (model_out is empty)')
+        else:
+            lines.append('not published, not written, not applied (force_apply overrides)')
+        return self._answer(response, usable, lines, f'estimated in {time.monotonic() - started:.2f} s: '
+                            f'{lines[0]}; acceptance: {verdict.summary()}')
+
+    def _failed(self, response: Trigger.Response, error: Exception) -> Trigger.Response:
+        response.success, response.message = False, f'identification failed: {error}'
+        self.get_logger().error(response.message)
+        return response
+
+    def _answer(self, response: Trigger.Response, usable: bool, lines: list[str], summary: str) -> Trigger.Response:
+        response.success, response.message = usable, '\n'.join(lines)
         if usable:  # two call sites: rclpy refuses one call site logging at two severities
             self.get_logger().info(summary)
         else:
@@ -160,6 +236,13 @@ class IdentNode(StoppableNode):
 
     def _apply(self, estimate: Joint6Params) -> str:
         """Push k1..ku to `apply_to` through its set_parameters service (asynchronously)."""
+        return self._push([Parameter(name=n, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                                  double_value=getattr(estimate, n)))
+                           for n in PARAMETER_NAMES], 'the estimate')
+
+    def _push(self, parameters: list[Parameter], what: str) -> str:
+        """Set `parameters` on `apply_to` through its set_parameters service (asynchronously; its answer is
+        logged)."""
         target = self.p['apply_to'].strip('/')
         if not target:
             return 'not applied (apply_to is empty)'
@@ -167,17 +250,15 @@ class IdentNode(StoppableNode):
         if not client.service_is_ready() and not client.wait_for_service(timeout_sec=2.0):
             self.destroy_client(client)
             return f'not applied: /{target}/set_parameters is not available'
-        request = SetParameters.Request(parameters=[
-            Parameter(name=n, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
-                                                   double_value=getattr(estimate, n))) for n in PARAMETER_NAMES])
+        request = SetParameters.Request(parameters=parameters)
 
         def done(future) -> None:
             results = future.result().results if future.result() else []
             refused = [r.reason for r in results if not r.successful]
             if refused:
-                self.get_logger().error(f'{target} refused the estimate: {"; ".join(refused)}')
+                self.get_logger().error(f'{target} refused {what}: {"; ".join(refused)}')
             else:
-                self.get_logger().info(f'applied the estimate to {target}')
+                self.get_logger().info(f'applied {what} to {target}')
             self.destroy_client(client)
 
         client.call_async(request).add_done_callback(done)
