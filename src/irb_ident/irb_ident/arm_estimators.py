@@ -28,6 +28,7 @@ ESTIMATORS = ('ols', 'wls', 'consistent')
 POORLY_IDENTIFIED = 0.2  # relative standard deviation above which a base parameter is reported poorly identified
 PRIOR_WEIGHT = 1e-3  # the prior's pull, relative to the data, on a standard parameter's deviation from its prior
 INFLATION_LAGS = 10
+FTOL = 1e-6  # consistent fit: stop when an iteration improves the cost by less than this share
 
 
 @dataclass(frozen=True)
@@ -188,9 +189,11 @@ def base_map(base: BaseParameters) -> np.ndarray:
     return k
 
 
-def consistent(regression: Regression, prior: np.ndarray | None = None, max_evaluations: int = 2000) -> Estimate:
+def consistent(regression: Regression, prior: np.ndarray | None = None, max_evaluations: int = 300) -> Estimate:
     """The realisable standard parameters closest to the data (WLS criterion), from `prior` (default the
-    model's own standard values) as the starting point and weak prior."""
+    model's own standard values) as the starting point and weak prior. `max_evaluations` 300: from the WLS start
+    the predictions settle within 100 (TX40: the held-out table the same to 0.1 % at 100, 300 and 2000); what
+    follows moves the standard parameters along directions the data cannot see."""
     base = regression.base
     standard = base.standard
     first = wls(regression)
@@ -233,7 +236,7 @@ def consistent(regression: Regression, prior: np.ndarray | None = None, max_eval
     lower[logs], upper[logs] = -30.0, 30.0
     phi0 = np.clip(phi0, lower + 1e-9, upper - 1e-9)
     solution = scipy.optimize.least_squares(residual, phi0, jac=jacobian, method='trf', x_scale='jac',
-                                            bounds=(lower, upper), max_nfev=max_evaluations)
+                                            bounds=(lower, upper), max_nfev=max_evaluations, ftol=FTOL)
     theta_standard = model.theta_and_jacobian(solution.x)[0]
     theta_base = k_map @ theta_standard
     covariance, joint_sigma = _covariance(regression, theta_base, first.joint_sigma)
