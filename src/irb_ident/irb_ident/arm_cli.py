@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     arm.add_argument('--holdout', type=float, metavar='F', help='validate on the last fraction F of the record')
     arm.add_argument('--validate', type=Path, metavar='BAG2', help='validate on another bag')
     arm.add_argument('--stribeck', action='store_true', help='add a Stribeck column per drive (vs of the model)')
+    arm.add_argument('--coupling', choices=('free', 'tied'), default='free',
+                     help="a coupled wrist's paths (motor i into joint j): own rotor inertia and friction (free, "
+                          "default) or the motor's own values (tied); no effect without coupling")
     arm.add_argument('--cutoff', type=float, metavar='HZ', help='low-pass of q before differentiation')
     arm.add_argument('--rate', type=float, metavar='HZ', help='rate after parallel decimation (default 5x cutoff)')
     arm.add_argument('--lag', type=float, metavar='S', help='torque delay behind q [s] (default: estimated)')
@@ -111,7 +114,7 @@ def identify_arm_bag(bag: Path, robot: str | Path | ArmModel, estimator: str = '
                      segment: tuple[int | None, int | None] = (None, None), stribeck: bool = False,
                      options: ProcessingOptions | None = None, policy: AcceptancePolicy | None = None,
                      judge: bool = False, out: Path | None = None, force: bool = False,
-                     progress: Callable[[str], None] | None = None
+                     progress: Callable[[str], None] | None = None, coupling: str = 'free'
                      ) -> tuple[ArmIdentification, Verdict | None, bool]:
     """Bag -> identification -> verdict -> URDF, for `irb-identify --model arm` and `ident_node` (model arm).
 
@@ -133,7 +136,7 @@ def identify_arm_bag(bag: Path, robot: str | Path | ArmModel, estimator: str = '
         validation = _signals(validate, arm.joint_names, None, (None, None))
     elif holdout is not None:
         signals, validation = split(signals, holdout)
-    result = identify_arm(arm, signals, validation, estimator, stribeck, options, progress=say)
+    result = identify_arm(arm, signals, validation, estimator, stribeck, options, progress=say, coupling=coupling)
     if out is None and not judge:
         return result, None, False
     chosen = result.estimate
@@ -171,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
     policy = AcceptancePolicy(args.max_condition, args.max_split_half, args.max_change)
     result, verdict, written = identify_arm_bag(
         args.bag, args.robot, args.estimator, args.holdout, args.validate, args.run, args.segment, args.stribeck,
-        options, policy, out=args.out, force=args.force, progress=say)
+        options, policy, out=args.out, force=args.force, progress=say, coupling=args.coupling)
     arm = result.arm
     if args.report:
         files = write_arm_report(result, args.report, f'{args.bag.name} ({arm.name})')
