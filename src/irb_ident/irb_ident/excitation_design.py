@@ -199,14 +199,12 @@ def check(arm: ArmModel, series: FourierSeries, limits: DesignLimits, rate: floa
             allowed = f'[{limits.lower[j]:.4g}, {limits.upper[j]:.4g}]' if bound is None else f'+-{bound[j]:.4g}'
             violations.append(f'{arm.joint_names[j]} {kind} {values[k, j]:.4g} {unit} outside {allowed} '
                               f'at t = {t[k]:.3f} s')
-    if margins['floor'].min() < 0.0:
-        k = int(np.argmin(margins['floor']))
-        violations.append(f'{limits.frame} at z = {xyz[k, 2]:.3f} m, below the floor {limits.floor:g} m, '
-                          f'at t = {t[k]:.3f} s')
-    if margins['base'].min() < 0.0:
-        k = int(np.argmin(margins['base']))
-        violations.append(f'{limits.frame} {np.hypot(*xyz[k, :2]):.3f} m from the base axis, inside '
-                          f'{limits.base_radius:g} m, at t = {t[k]:.3f} s')
+    flange = {'floor': lambda k: f'at z = {xyz[k, 2]:.3f} m, below the floor {limits.floor:g} m',
+              'base': lambda k: f'{np.hypot(*xyz[k, :2]):.3f} m from the base axis, inside {limits.base_radius:g} m'}
+    for kind, where in flange.items():
+        if margins[kind].min() < 0.0:
+            k = int(np.argmin(margins[kind]))
+            violations.append(f'{limits.frame} {where(k)}, at t = {t[k]:.3f} s')
     if margins['rms_speed'].min() < 0.0:
         j = int(np.argmin(margins['rms_speed']))
         violations.append(f'{arm.joint_names[j]} RMS speed {np.sqrt(np.mean(qd[:, j]**2)):.4g} rad/s below '
