@@ -18,6 +18,7 @@ from irb_ident.arm_processing import ArmSignals, ProcessingOptions, SignalError,
 from irb_ident.bag_import import motor_csv
 from irb_ident.bags import write_arm_bag
 from irb_ident.cli_identify import main as identify_main
+from irb_ident.experiment import track
 from irb_model.arm_plant import ArmPlant
 from irb_model.control import PdController
 from irb_model.regressor import BaseParameters, StandardModel, random_states, realisability
@@ -33,9 +34,9 @@ TX40 = 'data/tx40'
 FIGAROH_HELD_OUT = (0.101, 0.116, 0.202, 0.128, 0.417, 0.209)
 
 
-def _reference(arm, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _reference(arm, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A multi-sine per joint (three incommensurate frequencies each, 0.1-0.9 Hz) around the middle of the working
-    range, 0.25-0.45 of its half-width: every joint moves, and no two joints move alike."""
+    range, 0.25-0.45 of its half-width: every joint moves, and no two joints move alike. (q, qd, qdd)."""
     rng = np.random.default_rng(4)
     middle = np.clip((arm.limits['lower'] + arm.limits['upper']) / 2, -1.0, 1.0)
     half = np.minimum((arm.limits['upper'] - arm.limits['lower']) / 2, 2.0)
@@ -43,26 +44,26 @@ def _reference(arm, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     amplitudes = rng.uniform(0.25, 0.45, (arm.n, 3)) * half[:, None] / 3
     phases = rng.uniform(0, 2 * np.pi, (arm.n, 3))
     angle = 2 * np.pi * frequencies[None] * t[:, None, None] + phases[None]
-    q = middle + np.sum(amplitudes * np.sin(angle), axis=2)
-    qd = np.sum(amplitudes * 2 * np.pi * frequencies * np.cos(angle), axis=2)
-    return q, qd
+    omega = 2 * np.pi * frequencies
+    return (middle + np.sum(amplitudes * np.sin(angle), axis=2), np.sum(amplitudes * omega * np.cos(angle), axis=2),
+            -np.sum(amplitudes * omega**2 * np.sin(angle), axis=2))
+
+
+def _loop(arm) -> ClosedLoop:
+    """PD + gravity (5 Hz bandwidth) tracking _reference at 1 kHz for DURATION s."""
+    t = np.arange(int(DURATION * RATE)) / RATE
+    return ClosedLoop(PdController.from_bandwidth(arm, 5.0), t, _reference(arm, t))
 
 
 def _simulate(arm, measurement: MeasurementOptions | None = None, seed: int = 1) -> tuple[np.ndarray, ...]:
-    """The arm under PD + gravity (5 Hz bandwidth) tracking _reference at 1 kHz for DURATION s: t, measured q,
-    commanded (= reported) torque."""
-    t = np.arange(int(DURATION * RATE)) / RATE
-    q_ref, qd_ref = _reference(arm, t)
-    sim = PlantSimulator(ArmPlant(arm), 1.0 / RATE, arm.limits['effort'], measurement, seed, q_ref[0], qd_ref[0])
-    controller = PdController.from_bandwidth(arm, 5.0)
-    q_out, tau_out = np.empty((len(t), arm.n)), np.empty((len(t), arm.n))
-    for k in range(len(t)):
-        q_measured, qd_measured = sim.measure()
-        torque = controller.torque(q_measured, qd_measured, q_ref[k], qd_ref[k])
-        q_out[k], tau_out[k] = q_measured, sim.saturate(torque)
-        sim.step(torque)
+    """The arm under _loop (irb_ident.experiment.track, as irb-excite runs it): t, measured q, applied torque
+    (the torque held over the step before each sample, as a drive reports it)."""
+    loop = _loop(arm)
+    sim = PlantSimulator(ArmPlant(arm), 1.0 / RATE, arm.limits['effort'], measurement, seed, loop.reference[0][0],
+                         loop.reference[1][0])
+    record = track(sim, loop.t, loop.reference, loop.controller)
     assert sim.saturated_steps == 0, 'the run stays inside the effort limits'
-    return t, q_out, tau_out
+    return loop.t, record.q, record.u
 
 
 @pytest.fixture(scope='module')
@@ -140,8 +141,8 @@ def test_base_parameters_count_and_combinations() -> None:
 
 def test_noise_free_simulation_recovers_the_base_parameters(irb140, clean_run) -> None:
     """The simulated IRB 140 (RK4 at 1 kHz, PD + gravity, no noise): the base parameters within 0.1 % in the norm
-    (||theta_b - theta_b,true|| <= 1e-3 ||theta_b,true||); the lag found is the half sample by which a torque
-    held over each step (zero-order hold) leads the sampled state, within 0.1 sample."""
+    (||theta_b - theta_b,true|| <= 1e-3 ||theta_b,true||); the lag found is the half sample by which the torque
+    reported at a sample (held over the step before it: zero-order hold) trails the state, within 0.1 sample."""
     t, q, tau = clean_run
     signals = ArmSignals.from_record(t, q, tau, irb140.joint_names)
     result = identify_arm(irb140, signals, estimator='ols')
@@ -154,7 +155,7 @@ def test_noise_free_simulation_recovers_the_base_parameters(irb140, clean_run) -
     assert carried.sum() >= 15, 'the inertias, masses and friction that move the arm'
     relative = np.abs(result.estimate.theta - truth)[carried] / np.abs(truth)[carried]
     assert relative.max() <= 1e-3, dict(zip(np.array(result.base.names)[carried], relative.round(5), strict=True))
-    assert abs(result.train.lag + 0.5 / RATE) <= 0.1 / RATE
+    assert abs(result.train.lag - 0.5 / RATE) <= 0.1 / RATE
 
 
 def test_a_torque_lag_is_found_and_removed(irb140, clean_run) -> None:
@@ -164,7 +165,7 @@ def test_a_torque_lag_is_found_and_removed(irb140, clean_run) -> None:
     late = np.vstack([np.repeat(tau[:1], 4, axis=0), tau[:-4]])
     signals = ArmSignals.from_record(t, q, late, irb140.joint_names)
     result = identify_arm(irb140, signals, estimator='ols')
-    assert abs(result.train.lag - 0.004) <= 1.0 / RATE  # (3.5 samples: 4 late, half a sample early by the hold)
+    assert abs(result.train.lag - 0.004) <= 1.0 / RATE  # (4.5 samples: 4 late, half a sample by the hold)
     truth = result.base.values(StandardModel(irb140).values())
     assert np.linalg.norm(result.estimate.theta - truth) <= 1e-3 * np.linalg.norm(truth)
     ignored = identify_arm(irb140, signals, estimator='ols', options=ProcessingOptions(lag_s=0.0))
@@ -240,8 +241,7 @@ def test_instrumental_variables_remove_the_closed_loop_bias(irb140) -> None:
     options = ProcessingOptions(cutoff_hz=60.0)
     data = regression(signals, base, options)
     truth = base.values(StandardModel(irb140).values())
-    loop = ClosedLoop(PdController.from_bandwidth(irb140, 5.0), lambda times: _reference(irb140, times))
-    iv = instrumental(data, signals, loop, options)
+    iv = instrumental(data, signals, _loop(irb140), options)
     least_squares = ols(data)
     error = {e.estimator: np.linalg.norm(e.theta - truth) / np.linalg.norm(truth) for e in (iv, least_squares)}
     assert error['iv'] < 0.5 * error['ols'], error
@@ -302,3 +302,28 @@ def test_the_command_end_to_end(tmp_path, irb140, clean_run, capsys) -> None:
     assert identify_main([str(bag), '--model', 'arm', '--robot', 'irb140']) == 2
     errors = [line for line in capsys.readouterr().err.splitlines() if not line.startswith('  ')]
     assert len(errors) == 1 and errors[0].startswith('irb-identify:'), errors  # progress lines are indented
+
+
+def test_designed_excitation_run_and_iv_from_the_command_line(tmp_path, capsys) -> None:
+    """The user's route: the shipped IRB 140 excitation (config/excitations/irb140.yaml, irb-excite --design) run
+    on the simulated arm by irb-excite into a bag, identified by irb-identify --estimator iv (its loop from the
+    bag's excitation.yaml): the held-out torque of the moving rows within 1.2x WLS's on every joint (IV trades a
+    little variance for no bias), the instruments' loop refused without the trajectory file."""
+    from irb_ident.cli_excite import main as excite_main
+
+    bag = tmp_path / 'run'
+    assert excite_main(['--trajectory', 'config/excitations/irb140.yaml', '--bag', str(bag), '--periods', '2',
+                        '--torque-noise', '0.3', '--position-noise', '1e-5', '--seed', '2']) == 0
+    capsys.readouterr()
+    reports = {}
+    for estimator in ('wls', 'iv'):
+        assert identify_main([str(bag), '--model', 'arm', '--robot', 'irb140', '--holdout', '0.3', '--estimator',
+                              estimator, '--json']) == 0
+        reports[estimator] = json.loads(capsys.readouterr().out)
+    assert reports['iv']['estimator'] == 'iv' and reports['iv']['n_base'] == 58
+    assert reports['iv']['cond'] < 50, 'the designed excitation keeps the base regressor well conditioned'
+    wls_error, iv_error = (np.array(reports[e]['validation_moving']['rmse']) for e in ('wls', 'iv'))
+    assert np.all(iv_error <= 1.2 * wls_error), (iv_error, wls_error)
+    (bag / 'excitation.yaml').unlink()
+    assert identify_main([str(bag), '--model', 'arm', '--robot', 'irb140', '--estimator', 'iv']) == 2
+    assert 'excitation.yaml' in capsys.readouterr().err

@@ -8,14 +8,21 @@ import json
 import math
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from irb_ident.acceptance import AcceptancePolicy, Evidence, Verdict, assess
 from irb_ident.arm_estimators import ESTIMATORS, consistent
 from irb_ident.arm_identify import ArmIdentification, identify_arm, split
+from irb_ident.arm_iv import ClosedLoop
 from irb_ident.arm_processing import ArmSignals, ProcessingOptions
 from irb_ident.bags import read_arm_run
+from irb_ident.excitation_file import load_trajectory
+from irb_ident.experiment import nominal_feedforward
 from irb_model.arm import ArmModel
+from irb_model.control import PdController
 from irb_model.robots import load_robot
 from irb_model.urdf import with_dynamics
 
@@ -46,6 +53,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     arm.add_argument('--rest-speed', type=float, default=ProcessingOptions.rest_speed, metavar='RAD_S',
                      help=f'drop rows of drives slower than this (default {ProcessingOptions.rest_speed:g} rad/s)')
     arm.add_argument('--period', type=float, metavar='S', help='average over excitation periods of S seconds')
+    arm.add_argument('--trajectory', type=Path, metavar='FILE',
+                     help='--estimator iv: the excitation that ran (default BAG/excitation.yaml, which irb-excite '
+                          'writes); its time 0 is the bag\'s first sample')
+    arm.add_argument('--loop-bandwidth', type=float, default=5.0, metavar='HZ',
+                     help='--estimator iv: the PD + gravity bandwidth that ran (irb-excite --bandwidth, default 5)')
+    arm.add_argument('--loop-damping', type=float, default=1.0, help='--estimator iv: its damping ratio (default 1)')
+    arm.add_argument('--loop-feedforward', action='store_true',
+                     help='--estimator iv: the run added the nominal feed-forward (irb-excite --feedforward)')
 
 
 def _signals(bag: Path, joints: tuple[str, ...], run: int | None, segment) -> ArmSignals:
@@ -109,13 +124,35 @@ def _finite(value):
     return value
 
 
+@dataclass(frozen=True)
+class LoopSpec:
+    """The closed loop an excitation bag was recorded under (irb-excite --trajectory): the trajectory file
+    (None: BAG/excitation.yaml) and the PD + gravity of the robot's nominal model at `bandwidth` [Hz]."""
+
+    trajectory: Path | None = None
+    bandwidth: float = 5.0
+    damping: float = 1.0
+    feedforward: bool = False
+
+    def closed_loop(self, arm: ArmModel, bag: Path, samples: int, rate: float, first: int = 0) -> ClosedLoop:
+        """The loop on the grid of `samples` samples at `rate` from sample `first` of the bag."""
+        path = self.trajectory or Path(bag) / 'excitation.yaml'
+        if not path.is_file():
+            raise ValueError(f'--estimator iv needs the excitation that ran: no {path} (give --trajectory FILE)')
+        trajectory = load_trajectory(path, arm, rate)
+        t = (first + np.arange(samples)) / rate
+        reference = trajectory.sample(t)
+        feedforward = nominal_feedforward(arm, reference) if self.feedforward else None
+        return ClosedLoop(PdController.from_bandwidth(arm, self.bandwidth, self.damping), t, reference, feedforward)
+
+
 def identify_arm_bag(bag: Path, robot: str | Path | ArmModel, estimator: str = 'wls',
                      holdout: float | None = None, validate: Path | None = None, run: int | None = None,
                      segment: tuple[int | None, int | None] = (None, None), stribeck: bool = False,
                      options: ProcessingOptions | None = None, policy: AcceptancePolicy | None = None,
                      judge: bool = False, out: Path | None = None, force: bool = False,
-                     progress: Callable[[str], None] | None = None, coupling: str = 'free'
-                     ) -> tuple[ArmIdentification, Verdict | None, bool]:
+                     progress: Callable[[str], None] | None = None, coupling: str = 'free',
+                     loop: LoopSpec | None = None) -> tuple[ArmIdentification, Verdict | None, bool]:
     """Bag -> identification -> verdict -> URDF, for `irb-identify --model arm` and `ident_node` (model arm).
 
     Reads every joint of `robot` (a name, a URDF path or an ArmModel) from `bag` (run `run`, samples `segment`),
@@ -136,7 +173,11 @@ def identify_arm_bag(bag: Path, robot: str | Path | ArmModel, estimator: str = '
         validation = _signals(validate, arm.joint_names, None, (None, None))
     elif holdout is not None:
         signals, validation = split(signals, holdout)
-    result = identify_arm(arm, signals, validation, estimator, stribeck, options, progress=say, coupling=coupling)
+    closed = None
+    if estimator == 'iv':
+        closed = (loop or LoopSpec()).closed_loop(arm, bag, len(signals), signals.rate, segment[0] or 0)
+    result = identify_arm(arm, signals, validation, estimator, stribeck, options, progress=say, coupling=coupling,
+                          loop=closed)
     if out is None and not judge:
         return result, None, False
     chosen = result.estimate
@@ -174,7 +215,8 @@ def run(args: argparse.Namespace) -> int:
     policy = AcceptancePolicy(args.max_condition, args.max_split_half, args.max_change)
     result, verdict, written = identify_arm_bag(
         args.bag, args.robot, args.estimator, args.holdout, args.validate, args.run, args.segment, args.stribeck,
-        options, policy, out=args.out, force=args.force, progress=say, coupling=args.coupling)
+        options, policy, out=args.out, force=args.force, progress=say, coupling=args.coupling,
+        loop=LoopSpec(args.trajectory, args.loop_bandwidth, args.loop_damping, args.loop_feedforward))
     arm = result.arm
     if args.report:
         files = write_arm_report(result, args.report, f'{args.bag.name} ({arm.name})')

@@ -24,7 +24,7 @@ from irb_ident.arm_processing import Regression
 from irb_ident.identify import variance_inflation
 from irb_model.regressor import BaseParameters, StandardModel, realisability
 
-ESTIMATORS = ('ols', 'wls', 'consistent')
+ESTIMATORS = ('ols', 'wls', 'consistent', 'iv')  # iv: irb_ident.arm_iv (needs the experiment's loop)
 POORLY_IDENTIFIED = 0.2  # relative standard deviation above which a base parameter is reported poorly identified
 PRIOR_WEIGHT = 1e-3  # the prior's pull, relative to the data, on a standard parameter's deviation from its prior
 INFLATION_LAGS = 10
@@ -251,7 +251,7 @@ def estimate(regression: Regression, estimator: str, prior: np.ndarray | None = 
         return wls(regression)
     if estimator == 'consistent':
         return consistent(regression, prior)
-    raise ValueError(f'unknown estimator {estimator!r}; known: {", ".join(ESTIMATORS)}')
+    raise ValueError(f'unknown estimator {estimator!r}; known here: ols, wls, consistent (iv: irb_ident.arm_iv)')
 
 
 def standard_realisation(base: BaseParameters, theta_base: np.ndarray, prior: np.ndarray) -> np.ndarray:

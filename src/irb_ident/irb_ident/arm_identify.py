@@ -16,6 +16,7 @@ import numpy as np
 
 from irb_ident.acceptance import CONDITION_BAD
 from irb_ident.arm_estimators import POORLY_IDENTIFIED, Estimate, condition, estimate, realisation_problems
+from irb_ident.arm_iv import ClosedLoop, instrumental
 from irb_ident.arm_processing import ArmSignals, ProcessingOptions, Regression, SignalError, regression
 from irb_model.arm import ArmModel
 from irb_model.regressor import BaseParameters, StandardModel
@@ -148,10 +149,12 @@ def validation_options(train: Regression, options: ProcessingOptions) -> Process
 
 def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | None = None,
                  estimator: str = 'wls', stribeck: bool = False, options: ProcessingOptions | None = None,
-                 progress: Callable[[str], None] | None = None, coupling: str = 'free') -> ArmIdentification:
+                 progress: Callable[[str], None] | None = None, coupling: str = 'free',
+                 loop: ClosedLoop | None = None) -> ArmIdentification:
     """Identify the base parameters of `arm` from `signals`, validate on `validation` (held out). `coupling`:
     irb_model.regressor.StandardModel's ('free' gives a coupled wrist's paths their own friction and inertia;
-    the same model as 'tied' for an arm without coupling)."""
+    the same model as 'tied' for an arm without coupling). Estimator 'iv' needs the experiment's `loop` on the
+    grid of `signals` (irb_ident.arm_iv)."""
     say = progress or (lambda message: None)
     options = options or ProcessingOptions()
     standard = StandardModel(arm, stribeck=stribeck, coupling=coupling)
@@ -161,7 +164,13 @@ def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | No
         f'{len(signals)} samples')
     train = regression(signals, base, options)
     say(f'torque lag {1e3 * train.lag:.2f} ms; {len(train.y)} rows at {train.rate:.0f} Hz; estimating ({estimator})')
-    result = estimate(train, estimator, standard.values())
+    if estimator == 'iv':
+        if loop is None:
+            raise ValueError("estimator 'iv' needs the experiment's closed loop (controller and reference)")
+        say('simulating the identified twin under the experiment\'s loop for the instruments')
+        result = instrumental(train, signals, loop, options)
+    else:
+        result = estimate(train, estimator, standard.values())
     held_out = None
     if validation is not None:
         say('validating on the held-out part')

@@ -13,39 +13,36 @@ which diverges for an arm under gravity), the twin runs the experiment's own loo
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from irb_ident.arm_estimators import Estimate, consistent
 from irb_ident.arm_processing import ArmSignals, ProcessingOptions, Regression, regression
+from irb_ident.experiment import track
 from irb_model.arm import ArmModel
 from irb_model.arm_plant import ArmPlant
 from irb_model.control import PdController
 from irb_model.simulator import PlantSimulator
 
-Reference = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]  # t [s] (N,) -> q_d, qd_d (N, n)
-
 
 @dataclass(frozen=True)
 class ClosedLoop:
-    """What ran during the experiment: the controller (with its own gravity model) and the reference."""
+    """What ran during the experiment, on the record's time grid t [s]: the controller (with its own gravity
+    model), the reference (q_d, q_d', q_d'') as (N, n) arrays and the feed-forward torque (N, n) or None."""
 
     controller: PdController
-    reference: Reference
+    t: np.ndarray
+    reference: tuple[np.ndarray, np.ndarray, np.ndarray]
+    feedforward: np.ndarray | None = None
 
 
-def simulate_loop(arm: ArmModel, loop: ClosedLoop, t: np.ndarray, q0: np.ndarray, qd0: np.ndarray) -> np.ndarray:
-    """q (N, n) of `arm` under `loop`, noise-free, sampled at t (uniform), RK4 with the torque held per step."""
-    dt = float(t[1] - t[0])
-    q_ref, qd_ref = loop.reference(t)
-    sim = PlantSimulator(ArmPlant(arm), dt, arm.limits['effort'], None, 0, q0, qd0)
-    q = np.empty((len(t), arm.n))
-    for k in range(len(t)):
-        q[k] = sim.position
-        sim.step(loop.controller.torque(sim.position, sim.velocity, q_ref[k], qd_ref[k]))
-    return q
+def simulate_loop(arm: ArmModel, loop: ClosedLoop, q0: np.ndarray) -> np.ndarray:
+    """q (N, n) of `arm` under `loop`, noise-free (irb_ident.experiment.track, the loop irb-excite runs), from q0
+    with the reference's initial speed."""
+    sim = PlantSimulator(ArmPlant(arm), float(loop.t[1] - loop.t[0]), arm.limits['effort'], None, 0, q0,
+                         loop.reference[1][0])
+    return track(sim, loop.t, loop.reference, loop.controller, loop.feedforward).q
 
 
 def instrumental(data: Regression, signals: ArmSignals, loop: ClosedLoop, options: ProcessingOptions,
@@ -55,10 +52,9 @@ def instrumental(data: Regression, signals: ArmSignals, loop: ClosedLoop, option
     twin = twin or consistent(data)
     standard = data.base.standard
     arm = standard.arm_with(twin.standard)
-    t = np.arange(len(signals)) / signals.rate
-    q0 = signals.q[0]
-    qd0 = (signals.q[1] - signals.q[0]) * signals.rate
-    q_sim = simulate_loop(arm, loop, t, q0, qd0)
+    if len(loop.t) != len(signals):
+        raise ValueError(f'the loop has {len(loop.t)} samples, the record {len(signals)}')
+    q_sim = simulate_loop(arm, loop, signals.q[0])
     simulated = ArmSignals(q_sim, signals.tau, signals.rate, signals.joint_names)
     same = ProcessingOptions(cutoff_hz=data.cutoff, rate_hz=data.rate, rest_speed=options.rest_speed, lag_s=data.lag,
                              order=options.order, parallel_ratio=options.parallel_ratio, drop_resting=False)

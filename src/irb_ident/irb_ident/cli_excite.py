@@ -22,7 +22,7 @@ from irb_ident.excitation_design import (
     stderr_progress,
 )
 from irb_ident.excitation_file import ExcitationTrajectory, load_trajectory
-from irb_ident.experiment import run_excitation, track
+from irb_ident.experiment import nominal_feedforward, run_excitation, track
 from irb_model import PAYLOADS, CableTubeOptions, Joint6Plant, Joint6SimConfig, MeasurementOptions, PlantDivergedError
 from irb_model.control import PdController
 from irb_model.params import load_joint6_params
@@ -170,8 +170,7 @@ def run_main(args: argparse.Namespace) -> int:
     controller = PdController.from_bandwidth(arm, args.bandwidth, args.damping)
     feedforward = None
     if args.feedforward:
-        feedforward = np.array([arm.inverse_dynamics(*point) - arm.gravity(point[0])
-                                for point in zip(*reference, strict=True)])
+        feedforward = nominal_feedforward(arm, reference)
     sim = PlantSimulator(ArmPlant(arm), 1.0 / args.rate, arm.limits['effort'], measurement(args), args.seed,
                          trajectory.start, 0.0)
     print(f'irb-excite: {args.trajectory} on {arm.name}: {periods} x {trajectory.period:g} s at {args.rate:g} Hz, '

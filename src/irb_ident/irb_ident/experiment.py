@@ -42,6 +42,12 @@ def run_excitation(config: Joint6SimConfig, reference: Reference, duration: floa
     return track(build_joint6_simulator(config), t, reference(t), controller, progress=progress)
 
 
+def nominal_feedforward(arm, reference: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+    """The model's inverse dynamics along the reference less its gravity (the PD + gravity loop adds g(q)): the
+    feed-forward torque (N, n) irb-excite --feedforward adds."""
+    return np.array([arm.inverse_dynamics(*point) - arm.gravity(point[0]) for point in zip(*reference, strict=True)])
+
+
 def track(sim: PlantSimulator, t: np.ndarray, reference: tuple[np.ndarray, np.ndarray, np.ndarray],
           controller: PdController, feedforward: np.ndarray | None = None,
           progress: Callable[[float], None] | None = None) -> ExcitationRecord:
