@@ -248,6 +248,23 @@ def test_instrumental_variables_remove_the_closed_loop_bias(irb140) -> None:
     assert np.all(np.isfinite(iv.std)) and iv.std.shape == truth.shape
 
 
+def test_averaging_over_periods_divides_the_noise_by_sqrt_k() -> None:
+    """K = 8 periods of a periodic record with white torque noise sigma: the average keeps the periodic signal
+    exactly and leaves noise of sigma / sqrt(8) (its sample standard deviation within 5 %: 2000 values, relative
+    spread 1 / sqrt(2 x 2000) = 1.6 %, so 5 % is three spreads)."""
+    rate, period, periods, sigma = 1000.0, 1.0, 8, 0.4
+    t = np.arange(int(periods * period * rate)) / rate
+    q = np.column_stack([np.sin(2 * np.pi * t / period), 0.5 * np.cos(4 * np.pi * t / period)])
+    clean = np.column_stack([3.0 * np.cos(2 * np.pi * t / period), np.sin(4 * np.pi * t / period)])
+    noisy = clean + np.random.default_rng(0).normal(0.0, sigma, clean.shape)
+    averaged = ArmSignals.from_record(t, q, noisy, ('joint_1', 'joint_2')).averaged(int(period * rate))
+    assert averaged.q.shape == (1000, 2) and np.allclose(averaged.q, q[:1000], atol=1e-12)
+    remaining = np.std(averaged.tau - clean[:1000])
+    assert abs(remaining - sigma / math.sqrt(periods)) <= 0.05 * sigma / math.sqrt(periods)
+    with pytest.raises(SignalError, match='at least 2 periods'):
+        ArmSignals.from_record(t[:1500], q[:1500], noisy[:1500], ('joint_1', 'joint_2')).averaged(1000)
+
+
 def test_bad_records_give_one_line_errors(irb140, clean_run) -> None:
     t, q, tau = clean_run
     resting = q.copy()
