@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,6 +20,7 @@ from irb_ident.arm_processing import ArmSignals, ProcessingOptions
 from irb_ident.bags import read_arm_run
 from irb_ident.excitation_file import load_trajectory
 from irb_ident.experiment import nominal_feedforward
+from irb_ident.report import finite_json
 from irb_model.arm import ArmModel
 from irb_model.control import PdController
 from irb_model.robots import load_robot
@@ -112,16 +112,6 @@ def write_arm_report(result: ArmIdentification, folder: Path, title: str) -> lis
         lines += ['', '## Warnings', ''] + [f'- {w}' for w in result.warnings]
     summary.write_text('\n'.join(lines) + '\n')
     return [plot, summary]
-
-
-def _finite(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_finite(v) for v in value]
-    return value
 
 
 @dataclass(frozen=True)
@@ -224,7 +214,7 @@ def run(args: argparse.Namespace) -> int:
     acceptance = None if verdict is None else {'accepted': verdict.accepted, 'reasons': list(verdict.reasons),
                                                **verdict.figures}
     if args.json:
-        print(json.dumps(_finite({**result.as_json(), 'bag': str(args.bag), 'acceptance': acceptance,
+        print(json.dumps(finite_json({**result.as_json(), 'bag': str(args.bag), 'acceptance': acceptance,
                                   'out': str(args.out) if written else None})))
         return _refused(args, verdict, written)
     print(headline(result))

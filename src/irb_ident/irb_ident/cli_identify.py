@@ -13,7 +13,7 @@ from irb_ident.acceptance import AcceptancePolicy
 from irb_ident.arm_processing import SignalError
 from irb_ident.bags import BagError, read_joint_run
 from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
-from irb_ident.report import summary_table, write_report
+from irb_ident.report import finite_json, summary_table, write_report
 from irb_model import JOINT_NAMES
 from irb_model.params import load_joint6_params, save_joint6_params
 
@@ -86,16 +86,6 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-def _finite(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_finite(v) for v in value]
-    return value
-
-
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     quiet = args.json
@@ -135,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     acceptance = {'accepted': verdict.accepted, 'reasons': list(verdict.reasons), **verdict.figures}
     if args.json:
-        print(json.dumps(_finite({**result.as_json(), 'bag': str(args.bag), 'joint': args.joint,
+        print(json.dumps(finite_json({**result.as_json(), 'bag': str(args.bag), 'joint': args.joint,
                                   'acceptance': acceptance, 'written_estimate': label if write else None})))
     else:
         print(summary_table(result, reference))

@@ -36,6 +36,7 @@ import yaml
 from irb_ident.excitation import FourierSeries, MotionLimits
 from irb_ident.excitation_design import Design, DesignLimits, check
 from irb_model.arm import ArmModel
+from irb_model.resources import read_yaml
 
 FORMAT = 'irb_excitation_trajectory'
 VERSION = 1
@@ -219,14 +220,7 @@ def validate(trajectory: ExcitationTrajectory, arm: ArmModel, rate: float = 1000
 def load_trajectory(path: str | Path, arm: ArmModel | None = None, rate: float = 1000.0) -> ExcitationTrajectory:
     """The trajectory in `path`; with `arm`, also validated against it (validate)."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise TrajectoryError(f'{path}: {error.strerror}') from None
-    except yaml.YAMLError as error:
-        mark = getattr(error, 'problem_mark', None)
-        line = f' at line {mark.line + 1}' if mark is not None else ''
-        raise TrajectoryError(f'{path}: not valid YAML{line}') from None
+    data = read_yaml(path, TrajectoryError, 'trajectory file')
     trajectory = parse_trajectory(data, str(path))
     if arm is not None:
         validate(trajectory, arm, rate, str(path))

@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
+
+from irb_model.resources import read_yaml
 
 JOINT_NAMES = tuple(f'joint_{i}' for i in range(1, 7))
 LINK_NAMES = tuple(f'link_{i}' for i in range(1, 7))
@@ -186,10 +187,4 @@ def parse_description(data: Any, source: str = 'description') -> RobotDescriptio
 def read_description(path: str | Path) -> RobotDescription:
     """Read and check a description file."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise DescriptionError(f'{path}: {error.strerror}') from None
-    except yaml.YAMLError as error:
-        raise DescriptionError(f'{path}: not valid YAML ({error})') from None
-    return parse_description(data, str(path))
+    return parse_description(read_yaml(path, DescriptionError, 'robot description'), str(path))

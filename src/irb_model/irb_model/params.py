@@ -10,7 +10,7 @@ from typing import Any
 
 import yaml
 
-from irb_model.resources import config_path
+from irb_model.resources import config_path, read_yaml
 
 PARAMETER_NAMES: tuple[str, ...] = ('k1', 'k2', 'k3', 'k4', 'ku')
 STANDARD_GRAVITY = 9.81  # m/s^2, the value the thesis uses in eq. 3.11
@@ -111,14 +111,7 @@ def _find_parameter_mapping(node: Any) -> Mapping[str, Any] | None:
 def load_joint6_params(path: str | Path | None = None) -> Joint6Params:
     """Load theta from a YAML file; without a path, the thesis Table 3.2 file shipped in config/."""
     file_path = Path(path) if path else config_path('irb_model', DEFAULT_PARAMS_FILE)
-    try:
-        text = file_path.read_text()
-    except OSError as error:
-        raise ValueError(f'cannot read joint-6 parameter file {file_path}: {error.strerror}') from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ValueError(f'{file_path}: not valid YAML ({error})') from None
+    data = read_yaml(file_path, ValueError, 'joint-6 parameter file')
     return Joint6Params.from_mapping(data or {}, source=str(file_path))
 
 

@@ -5,6 +5,9 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import Any
+
+import yaml
 
 
 def config_path(package: str, file_name: str) -> Path:
@@ -22,3 +25,21 @@ def config_path(package: str, file_name: str) -> Path:
             return candidate
     searched = '\n  '.join(str(c) for c in candidates)
     raise FileNotFoundError(f'config file {file_name!r} of package {package!r} not found; searched:\n  {searched}')
+
+
+def read_yaml(path: str | Path, error: type[Exception] = ValueError, what: str = '') -> Any:
+    """The YAML document in `path`, or `error` with one line: `what` and the file, and the line of a syntax error
+    (one reader for the description, parameter and trajectory files)."""
+    path = Path(path)
+    label = f'{what} {path}' if what else str(path)
+    try:
+        text = path.read_text()
+    except OSError as failure:
+        raise error(f'cannot read {label}: {failure.strerror}') from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as failure:
+        mark = getattr(failure, 'problem_mark', None)
+        line = f' at line {mark.line + 1}' if mark is not None else ''
+        problem = getattr(failure, 'problem', None)
+        raise error(f'{label}: not valid YAML{line}' + (f' ({problem})' if problem else '')) from None
