@@ -1,4 +1,4 @@
-"""The controller and the simulated joint in one loop without ROS: 1 kHz sampling, zero-order hold (as sim_node).
+"""The controller and the simulated joint or arm in one loop without ROS: sampled, zero-order hold (as sim_node).
 
 For unit tests and quick studies; `irb-experiments` runs the same loop over DDS with the nodes.
 """
@@ -17,7 +17,8 @@ from irb_model.trajectories import Reference
 
 @dataclass(frozen=True)
 class ClosedLoopRun:
-    """t [s], true q [rad] and q_d [rad] per step, and when the payload was lost (None = held or none)."""
+    """t [s], true q [rad] and q_d [rad] per step ((steps,) for one joint, (steps, n) for n), and when the payload
+    was lost (None = held or none)."""
 
     t: np.ndarray
     q: np.ndarray
@@ -32,11 +33,11 @@ class ClosedLoopRun:
 
 def run_closed_loop(sim: PlantSimulator, controller: PassivityBasedController, reference: Reference,
                     duration: float, lookahead: float | None = None) -> ClosedLoopRun:
-    """Track `reference` for `duration` s; the law sees the measured state and the reference `lookahead`
-    ahead (default half a step, as pbrc_node)."""
+    """Track `reference` (t -> q_d, q_d', q_d'': floats for one joint, arrays of n for an arm) for `duration` s;
+    the law sees the measured state and the reference `lookahead` ahead (default half a step, as pbrc_node)."""
     lookahead = 0.5 * sim.dt if lookahead is None else lookahead
     steps = round(duration / sim.dt)
-    q, q_d = np.empty(steps), np.empty(steps)
+    q, q_d = np.empty((steps, *np.shape(sim.position))), np.empty((steps, *np.shape(sim.position)))
     grasp = sim.plant if isinstance(sim.plant, GraspedPayloadPlant) else None
     lost_at = None
     for k in range(steps):

@@ -1,4 +1,5 @@
-"""Spong's passivity-based robust controller for joint 6 (thesis eq. 4.3-4.6 with the robust term of eq. 2.80).
+"""Spong's passivity-based robust controller for n joints (thesis eq. 2.65-2.71, 2.80), joint 6 (eq. 4.3-4.6) its
+one-joint case.
 
 Eq. 4.3 is eq. 2.71, u = Y(q, q', a, v) theta_hat - K' r, written for eq. 3.11. Multiplying eq. 3.11 by
 J = 1/ku gives J q'' + (k1/ku) sign(q') + (k2/ku) q' + (k3/ku) g sin q + (k4/ku) g cos q = u, which is linear in the
@@ -16,6 +17,18 @@ Robust term (eq. 2.77, 2.80): theta_hat = theta_0 + delta_theta with delta_theta
 |Y^T r| > epsilon, else -(rho/epsilon) Y^T r, where rho bounds |theta - theta_0| in the physical units above.
 'eNFC' (thesis §4.2) is friction_compensation = False: k1 = k2 = 0 in theta_0.
 
+n joints (eq. 2.65-2.71): with q~ = q - q_d, v = q_d' - Lambda1 q~, a = q_d'' - Lambda2 q~', r = q' - v (per-joint
+diagonal Lambda1, Lambda2),
+
+    u = Y(q, q', a, v) theta_hat - K' r,   Y theta = M(q) a + C(q, q') v + g(q) + A a + f(v),
+
+C the Christoffel Coriolis matrix (Pinocchio's; dM/dt - 2C skew-symmetric), A the rotor inertia through the
+transmission and f the drives' friction at the speed v (`friction_compensation` False drops it). Y is built from
+Pinocchio's joint-torque regressor W(q, q', q'') (rnea = W theta) by polarisation: C(q, x) y is symmetric in x, y,
+so M a + C(q, q') v + g = W(q, 0, a) theta + [W(q, q' + v, 0) - W(q, q' - v, 0)] theta / 4, and the drive
+columns of irb_model.regressor take a and v. theta is the arm's standard parameter vector; K' = K diag(M(0)),
+the thesis's acceleration gain K turned into N m s/rad per joint as K/ku is for joint 6.
+
 Sampling: a torque computed from the state at t_k is held over [t_k, t_k + T). Evaluated at the midpoint of that
 interval instead (q + q' T/2, the reference at t_k + T/2: `lookahead` = T/2), the hold's average lag of T/2 is
 compensated; in simulation this lowers the steady tracking error at 0.1 rad/s from 3e-4 to 3e-6 rad.
@@ -25,29 +38,49 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, Protocol
 
-from irb_model.control import clamp
+import numpy as np
+
+from irb_model.arm import ArmModel
 from irb_model.params import Joint6Params
+from irb_model.regressor import StandardModel
+
+
+def _positive(name: str, value: Any) -> None:
+    values = np.atleast_1d(np.asarray(value, dtype=float))
+    if not (np.all(np.isfinite(values)) and np.all(values > 0)):
+        raise ValueError(f'{name} must be finite and > 0, got {value!r}')
 
 
 @dataclass(frozen=True)
 class PbrcGains:
-    """lambda1, lambda2 [1/s], K [1/s] (eq. 4.3-4.6), rho [physical units of theta], epsilon [N m rad/s]."""
+    """lambda1, lambda2 [1/s], K [1/s] (eq. 4.3-4.6; a number, or one per joint), rho [physical units of theta],
+    epsilon [N m rad/s]."""
 
-    lambda1: float = 2.0
-    lambda2: float = 1.0
-    K: float = 2.0
+    lambda1: Any = 2.0
+    lambda2: Any = 1.0
+    K: Any = 2.0
     rho: float = 0.0
     epsilon: float = 0.01
     friction_compensation: bool = True
 
     def __post_init__(self) -> None:
         for name in ('lambda1', 'lambda2', 'K', 'epsilon'):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f'{name} must be finite and > 0, got {value!r}')
+            _positive(name, getattr(self, name))
         if not (math.isfinite(self.rho) and self.rho >= 0):
             raise ValueError(f'rho must be finite and >= 0, got {self.rho!r}')
+
+
+class PbrcModel(Protocol):
+    """What the law needs of a model: n joints, theta_0 (p,), Y(q, q', a, v) (n x p) and the inertia that turns
+    the acceleration gain K into a torque gain (n,)."""
+
+    n: int
+    theta0: np.ndarray
+    inertia: np.ndarray
+
+    def regressor(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray, v: np.ndarray) -> np.ndarray: ...
 
 
 def physical_parameters(theta: Joint6Params, friction_compensation: bool = True) -> tuple[float, ...]:
@@ -57,50 +90,109 @@ def physical_parameters(theta: Joint6Params, friction_compensation: bool = True)
     return (j, *friction, theta.k3 * j, theta.k4 * j)
 
 
+class Joint6Model:
+    """Eq. 3.11 for the law: Y = [a, sign(v), v, g sin q, g cos q] (module docstring), theta_0 physical."""
+
+    n = 1
+
+    def __init__(self, theta: Joint6Params, friction_compensation: bool = True) -> None:
+        theta.require_physical()
+        self.theta = theta
+        self.theta0 = np.array(physical_parameters(theta, friction_compensation))
+        self.inertia = np.array([1.0 / theta.ku])
+
+    def regressor(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray, v: np.ndarray) -> np.ndarray:
+        g, angle = self.theta.g, float(q[0])
+        return np.array([[float(a[0]), float(np.sign(v[0])), float(v[0]), g * math.sin(angle), g * math.cos(angle)]])
+
+
+class ArmPbrcModel:
+    """A whole arm for the law: Y by polarisation (module docstring), theta_0 = the arm's standard parameters
+    (the controller's model: nominal, identified or with load data), friction dropped when not compensated."""
+
+    def __init__(self, arm: ArmModel, friction_compensation: bool = True) -> None:
+        self.arm = arm
+        self.standard = StandardModel(arm)
+        self.n = arm.n
+        theta = self.standard.values()
+        if not friction_compensation:
+            block = theta[10 * self.n:].reshape(self.n, -1)
+            for name in ('fv', 'fc', 'offset'):
+                block[:, self.standard.drive_parameters.index(name)] = 0.0
+        self.theta0 = theta
+        self.inertia = np.diag(arm.mass_matrix(np.zeros(arm.n))).copy()
+
+    def regressor(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray, v: np.ndarray) -> np.ndarray:
+        zero = np.zeros(self.n)
+        standard = self.standard
+        w_inertial = standard.regressor(q, zero, a)              # M a + g + A a + f(0)
+        w_plus = standard.regressor(q, qd + v, zero)             # C(x) x + g + f(x), x = q' + v
+        w_minus = standard.regressor(q, qd - v, zero)
+        rigid = slice(0, 10 * self.n)
+        y = w_inertial.copy()
+        y[:, rigid] += 0.25 * (w_plus[:, rigid] - w_minus[:, rigid])
+        y[:, 10 * self.n:] = standard.drive_columns(v, a)[0]     # A a + f(v): the drive columns at (a, v)
+        return y
+
+
 @dataclass(frozen=True)
 class PbrcOutput:
-    """The torque and the signals that explain it (for diagnostics and plots)."""
+    """The torque and the signals that explain it (for diagnostics and plots); floats for one joint."""
 
-    torque: float
-    unclamped: float
-    position_error: float
-    r: float
+    torque: Any
+    unclamped: Any
+    position_error: Any
+    r: Any
     robust_norm: float  # |delta_theta|
 
 
 class PassivityBasedController:
-    """u = Y(q, q', a, v) (theta_0 + delta_theta) - (K / ku_hat) r, clamped to +-effort_limit."""
+    """u = Y(q, q', a, v) (theta_0 + delta_theta) - K' r, clamped to +-effort_limit, for any PbrcModel (a
+    Joint6Params gives the thesis's joint-6 law)."""
 
-    def __init__(self, theta: Joint6Params, gains: PbrcGains, effort_limit: float) -> None:
-        theta.require_physical()
-        if not (math.isfinite(effort_limit) and effort_limit > 0):
-            raise ValueError(f'effort_limit must be finite and > 0, got {effort_limit!r}')
-        self.theta, self.gains, self.effort_limit = theta, gains, effort_limit
-        self.theta0 = physical_parameters(theta, gains.friction_compensation)
-        self.k_torque = gains.K / theta.ku
+    def __init__(self, model: PbrcModel | Joint6Params, gains: PbrcGains, effort_limit: Any) -> None:
+        if isinstance(model, Joint6Params):
+            model = Joint6Model(model, gains.friction_compensation)
+        _positive('effort_limit', effort_limit)
+        self.model, self.gains = model, gains
+        self.n = model.n
+        shape = (self.n,)
+        self.lambda1, self.lambda2, k, self.effort_limit = (
+            np.broadcast_to(np.asarray(x, dtype=float), shape).copy()
+            for x in (gains.lambda1, gains.lambda2, gains.K, effort_limit))
+        self.theta0 = model.theta0
+        self.k_torque = k * model.inertia
+        self.theta = getattr(model, 'theta', None)
 
-    def torque(self, q: float, qd: float, q_d: float, qd_d: float, qdd_d: float,
-               lookahead: float = 0.0) -> PbrcOutput:
-        """u for the measured q, q' and the reference q_d, q_d', q_d'' sampled at t + lookahead [s]."""
+    def torque(self, q: Any, qd: Any, q_d: Any, qd_d: Any, qdd_d: Any, lookahead: float = 0.0) -> PbrcOutput:
+        """u for the measured q, q' and the reference q_d, q_d', q_d'' sampled at t + lookahead [s]; floats for
+        one joint, arrays of n otherwise."""
+        scalar = np.ndim(q) == 0
+        q, qd, q_d, qd_d, qdd_d = (np.atleast_1d(np.asarray(x, dtype=float)) for x in (q, qd, q_d, qd_d, qdd_d))
         g = self.gains
+        if not all(np.all(np.isfinite(x)) for x in (q, qd, q_d, qd_d, qdd_d)):
+            nothing = np.zeros(self.n)  # a non-finite input never becomes a torque
+            if scalar:
+                return PbrcOutput(0.0, 0.0, math.nan, math.nan, 0.0)
+            return PbrcOutput(nothing, nothing, np.full(self.n, math.nan), np.full(self.n, math.nan), 0.0)
         q = q + qd * lookahead
         q_err, qd_err = q - q_d, qd - qd_d
-        v = qd_d - g.lambda1 * q_err  # eq. 4.4
-        a = qdd_d - g.lambda2 * qd_err  # eq. 4.5
-        r = qd - v  # eq. 4.6
-        sign_v = 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
-        gravity = self.theta.g
-        y = (a, sign_v, v, gravity * math.sin(q), gravity * math.cos(q))
+        v = qd_d - self.lambda1 * q_err  # eq. 2.66 / 4.4
+        a = qdd_d - self.lambda2 * qd_err  # eq. 2.67 / 4.5
+        r = qd - v  # eq. 2.68 / 4.6
+        y = self.model.regressor(q, qd, a, v)
         theta_hat = self.theta0
         robust_norm = 0.0
         if g.rho > 0:
-            ytr = [yi * r for yi in y]
-            norm = math.sqrt(sum(x * x for x in ytr))
+            ytr = y.T @ r
+            norm = float(np.linalg.norm(ytr))
             scale = g.rho / norm if norm > g.epsilon else g.rho / g.epsilon  # eq. 2.80
-            delta = [-scale * x for x in ytr]
-            robust_norm = math.sqrt(sum(x * x for x in delta))
-            theta_hat = tuple(t + d for t, d in zip(self.theta0, delta, strict=True))
-        u = sum(yi * ti for yi, ti in zip(y, theta_hat, strict=True)) - self.k_torque * r  # eq. 4.3 / 2.71
-        if not math.isfinite(u):
-            u = 0.0
-        return PbrcOutput(clamp(u, self.effort_limit), u, q_err, r, robust_norm)
+            delta = -scale * ytr
+            robust_norm = float(np.linalg.norm(delta))
+            theta_hat = self.theta0 + delta
+        u = y @ theta_hat - self.k_torque * r  # eq. 2.71 / 4.3
+        u = np.where(np.isfinite(u), u, 0.0)
+        torque = np.clip(u, -self.effort_limit, self.effort_limit)
+        if scalar:
+            return PbrcOutput(float(torque[0]), float(u[0]), float(q_err[0]), float(r[0]), robust_norm)
+        return PbrcOutput(torque, u, q_err, r, robust_norm)

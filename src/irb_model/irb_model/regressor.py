@@ -93,6 +93,12 @@ class StandardModel:
         rigid = np.empty((samples, n, 10 * n))
         for k in range(samples):
             rigid[k] = pin.computeJointTorqueRegressor(model, data, q[k], qd[k], qdd[k])
+        return np.concatenate([rigid, self.drive_columns(qd, qdd)], axis=2).reshape(samples * n, self.p)
+
+    def drive_columns(self, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """The drive part of W, (N, n, p - 10 n): rotor inertia at qdd, friction and offset at the speed qd."""
+        qd, qdd = np.atleast_2d(qd), np.atleast_2d(qdd)
+        samples, n = qd.shape
         coupling = self.arm.drives.coupling
         speed, acceleration = qd @ coupling.T, qdd @ coupling.T  # motor side, joint-equivalent units
         bases = [acceleration, speed, np.sign(speed), np.ones_like(speed)]
@@ -106,14 +112,14 @@ class StandardModel:
             main[i, j] = 0.0
         # drive[k, j, i, t] = basis_t[k, i] C[i, j]: motor i's parameter t seen at joint j
         drive = stacked[:, None, :, :] * main.T[None, :, :, None]
-        parts = [rigid, drive.reshape(samples, n, -1)]
+        parts = [drive.reshape(samples, n, -1)]
         kept = [DRIVE_PARAMETERS.index(t) if t in DRIVE_PARAMETERS else len(DRIVE_PARAMETERS)
                 for t in self.path_parameters]
         for i, j in paths:  # motor i's Ia, fv, fc (fs) into joint j, own parameters
             block = np.zeros((samples, n, len(kept)))
             block[:, j, :] = coupling[i, j] * stacked[:, i, kept]
             parts.append(block)
-        return np.concatenate(parts, axis=2).reshape(samples * n, self.p)
+        return np.concatenate(parts, axis=2)
 
     def values(self, arm: ArmModel | None = None) -> np.ndarray:
         """theta of `arm` (default this model's): what its inverse_dynamics computes."""
