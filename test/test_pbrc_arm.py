@@ -42,14 +42,15 @@ def test_y_theta_is_m_a_plus_c_v_plus_g_plus_drives(robot) -> None:
 
 
 def test_the_joint6_law_is_the_one_joint_case() -> None:
-    """Joint6Model's Y is eq. 4.3's [a, sign v, v, g sin q, g cos q] and the controller returns floats for it."""
+    """Joint6Model's Y is eq. 4.3's [a, sign v, v, g sin q, g cos q], in floats (the same statements of the law
+    serve floats and arrays), and the controller returns floats for it."""
     theta = load_joint6_params()
     controller = PassivityBasedController(theta, PbrcGains(), effort_limit=100.0)
     assert isinstance(controller.model, Joint6Model) and controller.n == 1
     out = controller.torque(0.3, -0.2, 0.25, 0.1, -0.4)
     assert isinstance(out.torque, float)
-    y = controller.model.regressor(np.array([0.3]), np.array([-0.2]), np.array([-0.1]), np.array([0.2]))
-    assert np.allclose(y, [[-0.1, 1.0, 0.2, theta.g * math.sin(0.3), theta.g * math.cos(0.3)]])
+    y = controller.model.regressor(0.3, -0.2, -0.1, 0.2)
+    assert np.allclose(y, [-0.1, 1.0, 0.2, theta.g * math.sin(0.3), theta.g * math.cos(0.3)])
 
 
 def _arm_reference(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

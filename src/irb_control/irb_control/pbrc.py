@@ -41,8 +41,10 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
+import pinocchio as pin
 
 from irb_model.arm import ArmModel
+from irb_model.control import clamp
 from irb_model.params import Joint6Params
 from irb_model.regressor import StandardModel
 
@@ -73,14 +75,19 @@ class PbrcGains:
 
 
 class PbrcModel(Protocol):
-    """What the law needs of a model: n joints, theta_0 (p,), Y(q, q', a, v) (n x p) and the inertia that turns
-    the acceleration gain K into a torque gain (n,)."""
+    """What the law needs of a model: n joints, theta_0, Y(q, q', a, v), the inertia that turns the acceleration gain
+    K into a torque gain, and Y's linear algebra in the model's representation (floats for one joint, the
+    suite's convention: irb_model.integrator; numpy arrays for n)."""
 
     n: int
-    theta0: np.ndarray
-    inertia: np.ndarray
+    theta0: Any
+    inertia: Any
 
-    def regressor(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray, v: np.ndarray) -> np.ndarray: ...
+    def regressor(self, q: Any, qd: Any, a: Any, v: Any) -> Any: ...
+    def product(self, y: Any, theta: Any) -> Any: ...          # Y theta (n torques)
+    def transposed(self, y: Any, r: Any) -> Any: ...           # Y^T r (p values)
+    def shifted(self, theta: Any, direction: Any, step: float) -> Any: ...  # theta + step direction
+    def norm(self, values: Any) -> float: ...
 
 
 def physical_parameters(theta: Joint6Params, friction_compensation: bool = True) -> tuple[float, ...]:
@@ -91,19 +98,36 @@ def physical_parameters(theta: Joint6Params, friction_compensation: bool = True)
 
 
 class Joint6Model:
-    """Eq. 3.11 for the law: Y = [a, sign(v), v, g sin q, g cos q] (module docstring), theta_0 physical."""
+    """Eq. 3.11 for the law, in floats: Y = (a, sign(v), v, g sin q, g cos q) (module docstring), theta_0 physical."""
 
     n = 1
 
     def __init__(self, theta: Joint6Params, friction_compensation: bool = True) -> None:
         theta.require_physical()
         self.theta = theta
-        self.theta0 = np.array(physical_parameters(theta, friction_compensation))
-        self.inertia = np.array([1.0 / theta.ku])
+        self.theta0 = physical_parameters(theta, friction_compensation)
+        self.inertia = 1.0 / theta.ku
 
-    def regressor(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray, v: np.ndarray) -> np.ndarray:
-        g, angle = self.theta.g, float(q[0])
-        return np.array([[float(a[0]), float(np.sign(v[0])), float(v[0]), g * math.sin(angle), g * math.cos(angle)]])
+    def regressor(self, q: float, qd: float, a: float, v: float) -> tuple[float, ...]:
+        g = self.theta.g
+        sign_v = 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
+        return (a, sign_v, v, g * math.sin(q), g * math.cos(q))
+
+    @staticmethod
+    def product(y: tuple[float, ...], theta: tuple[float, ...]) -> float:
+        return sum(yi * ti for yi, ti in zip(y, theta, strict=True))
+
+    @staticmethod
+    def transposed(y: tuple[float, ...], r: float) -> tuple[float, ...]:
+        return tuple(yi * r for yi in y)
+
+    @staticmethod
+    def shifted(theta: tuple[float, ...], direction: tuple[float, ...], step: float) -> tuple[float, ...]:
+        return tuple(t + step * d for t, d in zip(theta, direction, strict=True))
+
+    @staticmethod
+    def norm(values: tuple[float, ...]) -> float:
+        return math.sqrt(sum(x * x for x in values))
 
 
 class ArmPbrcModel:
@@ -121,18 +145,31 @@ class ArmPbrcModel:
                 block[:, self.standard.drive_parameters.index(name)] = 0.0
         self.theta0 = theta
         self.inertia = np.diag(arm.mass_matrix(np.zeros(arm.n))).copy()
+        self._zero = np.zeros(arm.n)
 
     def regressor(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray, v: np.ndarray) -> np.ndarray:
-        zero = np.zeros(self.n)
-        standard = self.standard
-        w_inertial = standard.regressor(q, zero, a)              # M a + g + A a + f(0)
-        w_plus = standard.regressor(q, qd + v, zero)             # C(x) x + g + f(x), x = q' + v
-        w_minus = standard.regressor(q, qd - v, zero)
-        rigid = slice(0, 10 * self.n)
-        y = w_inertial.copy()
-        y[:, rigid] += 0.25 * (w_plus[:, rigid] - w_minus[:, rigid])
-        y[:, 10 * self.n:] = standard.drive_columns(v, a)[0]     # A a + f(v): the drive columns at (a, v)
-        return y
+        model, data, zero = self.arm.model, self.arm.data, self._zero
+        # M a + g (rigid body), then + C(q, q') v by polarisation: 1/4 [W(q' + v) - W(q' - v)] at zero acceleration
+        rigid = pin.computeJointTorqueRegressor(model, data, q, zero, a).copy()
+        rigid += 0.25 * pin.computeJointTorqueRegressor(model, data, q, qd + v, zero)
+        rigid -= 0.25 * pin.computeJointTorqueRegressor(model, data, q, qd - v, zero)
+        return np.concatenate([rigid, self.standard.drive_columns(v, a)[0]], axis=1)  # + A a + f(v)
+
+    @staticmethod
+    def product(y: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        return y @ theta
+
+    @staticmethod
+    def transposed(y: np.ndarray, r: np.ndarray) -> np.ndarray:
+        return y.T @ r
+
+    @staticmethod
+    def shifted(theta: np.ndarray, direction: np.ndarray, step: float) -> np.ndarray:
+        return theta + step * direction
+
+    @staticmethod
+    def norm(values: np.ndarray) -> float:
+        return float(np.linalg.norm(values))
 
 
 @dataclass(frozen=True)
@@ -146,9 +183,14 @@ class PbrcOutput:
     robust_norm: float  # |delta_theta|
 
 
+def _finite(*values: Any) -> bool:
+    return all(math.isfinite(x) if isinstance(x, float) else bool(np.all(np.isfinite(x))) for x in values)
+
+
 class PassivityBasedController:
     """u = Y(q, q', a, v) (theta_0 + delta_theta) - K' r, clamped to +-effort_limit, for any PbrcModel (a
-    Joint6Params gives the thesis's joint-6 law)."""
+    Joint6Params gives the thesis's joint-6 law). One joint works in floats, n joints in numpy arrays: the same
+    statements serve both (as irb_model.integrator.rk4_step does)."""
 
     def __init__(self, model: PbrcModel | Joint6Params, gains: PbrcGains, effort_limit: Any) -> None:
         if isinstance(model, Joint6Params):
@@ -156,43 +198,46 @@ class PassivityBasedController:
         _positive('effort_limit', effort_limit)
         self.model, self.gains = model, gains
         self.n = model.n
-        shape = (self.n,)
-        self.lambda1, self.lambda2, k, self.effort_limit = (
-            np.broadcast_to(np.asarray(x, dtype=float), shape).copy()
-            for x in (gains.lambda1, gains.lambda2, gains.K, effort_limit))
+        self.scalar = self.n == 1 and isinstance(model, Joint6Model)
+
+        def per_joint(value: Any) -> Any:
+            if self.scalar:
+                return float(np.atleast_1d(np.asarray(value, dtype=float))[0])
+            return np.broadcast_to(np.asarray(value, dtype=float), (self.n,)).copy()
+
+        self.lambda1, self.lambda2, k, self.effort_limit = (per_joint(x) for x in (gains.lambda1, gains.lambda2,
+                                                                                     gains.K, effort_limit))
         self.theta0 = model.theta0
         self.k_torque = k * model.inertia
         self.theta = getattr(model, 'theta', None)
 
     def torque(self, q: Any, qd: Any, q_d: Any, qd_d: Any, qdd_d: Any, lookahead: float = 0.0) -> PbrcOutput:
         """u for the measured q, q' and the reference q_d, q_d', q_d'' sampled at t + lookahead [s]; floats for
-        one joint, arrays of n otherwise."""
-        scalar = np.ndim(q) == 0
-        q, qd, q_d, qd_d, qdd_d = (np.atleast_1d(np.asarray(x, dtype=float)) for x in (q, qd, q_d, qd_d, qdd_d))
-        g = self.gains
-        if not all(np.all(np.isfinite(x)) for x in (q, qd, q_d, qd_d, qdd_d)):
-            nothing = np.zeros(self.n)  # a non-finite input never becomes a torque
-            if scalar:
-                return PbrcOutput(0.0, 0.0, math.nan, math.nan, 0.0)
-            return PbrcOutput(nothing, nothing, np.full(self.n, math.nan), np.full(self.n, math.nan), 0.0)
+        the one-joint model, arrays of n otherwise."""
+        if not self.scalar:
+            q, qd, q_d, qd_d, qdd_d = (np.asarray(x, dtype=float) for x in (q, qd, q_d, qd_d, qdd_d))
+        if not _finite(q, qd, q_d, qd_d, qdd_d):  # a non-finite input never becomes a torque
+            zero = 0.0 if self.scalar else np.zeros(self.n)
+            unknown = math.nan if self.scalar else np.full(self.n, math.nan)
+            return PbrcOutput(zero, zero, unknown, unknown, 0.0)
+        g, model = self.gains, self.model
         q = q + qd * lookahead
         q_err, qd_err = q - q_d, qd - qd_d
         v = qd_d - self.lambda1 * q_err  # eq. 2.66 / 4.4
         a = qdd_d - self.lambda2 * qd_err  # eq. 2.67 / 4.5
         r = qd - v  # eq. 2.68 / 4.6
-        y = self.model.regressor(q, qd, a, v)
+        y = model.regressor(q, qd, a, v)
         theta_hat = self.theta0
         robust_norm = 0.0
         if g.rho > 0:
-            ytr = y.T @ r
-            norm = float(np.linalg.norm(ytr))
+            ytr = model.transposed(y, r)
+            norm = model.norm(ytr)
             scale = g.rho / norm if norm > g.epsilon else g.rho / g.epsilon  # eq. 2.80
-            delta = -scale * ytr
-            robust_norm = float(np.linalg.norm(delta))
-            theta_hat = self.theta0 + delta
-        u = y @ theta_hat - self.k_torque * r  # eq. 2.71 / 4.3
+            robust_norm = scale * norm
+            theta_hat = model.shifted(self.theta0, ytr, -scale)
+        u = model.product(y, theta_hat) - self.k_torque * r  # eq. 2.71 / 4.3
+        if self.scalar:
+            u = u if math.isfinite(u) else 0.0
+            return PbrcOutput(clamp(u, self.effort_limit), u, q_err, r, robust_norm)
         u = np.where(np.isfinite(u), u, 0.0)
-        torque = np.clip(u, -self.effort_limit, self.effort_limit)
-        if scalar:
-            return PbrcOutput(float(torque[0]), float(u[0]), float(q_err[0]), float(r[0]), robust_norm)
-        return PbrcOutput(torque, u, q_err, r, robust_norm)
+        return PbrcOutput(np.clip(u, -self.effort_limit, self.effort_limit), u, q_err, r, robust_norm)
