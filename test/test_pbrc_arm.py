@@ -14,7 +14,7 @@ from irb_control.pbrc import ArmPbrcModel, Joint6Model, PassivityBasedController
 from irb_model.arm_plant import ArmPlant
 from irb_model.control import PdController
 from irb_model.params import load_joint6_params
-from irb_model.regressor import StandardModel, random_states
+from irb_model.regressor import BaseParameters, StandardModel, random_states, realisability
 from irb_model.robots import load_robot
 from irb_model.simulator import PlantSimulator
 
@@ -81,7 +81,7 @@ class _PdLaw:
     def __init__(self, arm, gains: PbrcGains, k_torque: np.ndarray) -> None:
         self.pd = PdController(k_torque * gains.lambda1, k_torque, arm.limits['effort'], arm)
 
-    def torque(self, q, qd, q_d, qd_d, qdd_d, lookahead=0.0):
+    def torque(self, q, qd, q_d, qd_d, qdd_d, lookahead=0.0, dt=0.0):
         class Out:
             pass
         out = Out()
@@ -123,3 +123,32 @@ def test_bad_inputs_give_zero_and_limits_hold(irb140) -> None:
     assert np.array_equal(out.torque, zeros), 'a non-finite state gives zero torque, not a NaN command'
     with pytest.raises(ValueError, match='lambda1'):
         PbrcGains(lambda1=[1.0, 0.0, 1.0, 1.0, 1.0, 1.0])
+
+
+def test_adaptation_lowers_the_error_cycle_after_cycle(irb140) -> None:
+    """The Slotine-Li update (gains.adaptation) from every standard parameter 20 % off, on a periodic six-joint
+    motion (5 s, harmonics 1-5 of 0.2 Hz), four cycles: the tracking error falls from each cycle to the next,
+    and the model's torque error on random states (its base-parameter error seen through the regressor) ends
+    below where it started: the projection keeps every link realisable while it learns."""
+    period = 5.0
+    frequencies = 2 * math.pi / period * np.array([[1, 2, 3], [1, 2, 4], [1, 3, 4], [2, 3, 4], [1, 2, 5], [1, 3, 5]])
+
+    def periodic(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        centre, amplitude, angle = np.array([0.0, 0.3, -0.3, 0.0, 0.5, 0.0]), 0.1, frequencies * t
+        return (centre + amplitude * np.sin(angle).sum(axis=1), amplitude * (frequencies * np.cos(angle)).sum(axis=1),
+                -amplitude * (frequencies**2 * np.sin(angle)).sum(axis=1))
+
+    standard = StandardModel(irb140)
+    start = standard.values() * np.where(np.arange(standard.p) % 2 == 0, 1.2, 0.8)
+    controller = PassivityBasedController(ArmPbrcModel(standard.arm_with(start)),
+                                          PbrcGains(10.0, 10.0, 20.0, adaptation=1.0), irb140.limits['effort'])
+    sim = PlantSimulator(ArmPlant(irb140), 1e-3, irb140.limits['effort'], None, 0, *periodic(0.0)[:2])
+    run = run_closed_loop(sim, controller, periodic, 4 * period)
+    per_cycle = np.abs(run.error).reshape(4, round(period * 1000), 6).max(axis=(1, 2))
+    assert np.all(np.diff(per_cycle) < 0), per_cycle
+    base = BaseParameters.of(standard)
+    w = base.columns(standard.regressor(*random_states(irb140, 30, seed=1)))
+    truth = base.values(standard.values())
+    before, after = (np.linalg.norm(w @ (base.values(theta) - truth)) for theta in (start, controller.theta_hat))
+    assert after < before, (before, after)
+    assert realisability(standard, controller.theta_hat) == []

@@ -47,5 +47,5 @@ def run_closed_loop(sim: PlantSimulator, controller: PassivityBasedController, r
             lost_at = t
         measured_q, measured_qd = sim.measure()
         target = reference(t + lookahead)
-        sim.step(controller.torque(measured_q, measured_qd, *target, lookahead).torque)
+        sim.step(controller.torque(measured_q, measured_qd, *target, lookahead, sim.dt).torque)
     return ClosedLoopRun(np.arange(steps) * sim.dt, q, q_d, lost_at)

@@ -46,7 +46,7 @@ import pinocchio as pin
 from irb_model.arm import ArmModel
 from irb_model.control import clamp
 from irb_model.params import Joint6Params
-from irb_model.regressor import StandardModel
+from irb_model.regressor import StandardModel, projected
 
 
 def _positive(name: str, value: Any) -> None:
@@ -58,7 +58,7 @@ def _positive(name: str, value: Any) -> None:
 @dataclass(frozen=True)
 class PbrcGains:
     """lambda1, lambda2 [1/s], K [1/s] (eq. 4.3-4.6; a number, or one per joint), rho [physical units of theta],
-    epsilon [N m rad/s]."""
+    epsilon [N m rad/s]; adaptation gamma [1/(N m rad)] of the Slotine-Li update (0: none, the module docstring)."""
 
     lambda1: Any = 2.0
     lambda2: Any = 1.0
@@ -66,12 +66,15 @@ class PbrcGains:
     rho: float = 0.0
     epsilon: float = 0.01
     friction_compensation: bool = True
+    adaptation: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ('lambda1', 'lambda2', 'K', 'epsilon'):
             _positive(name, getattr(self, name))
-        if not (math.isfinite(self.rho) and self.rho >= 0):
-            raise ValueError(f'rho must be finite and >= 0, got {self.rho!r}')
+        for name in ('rho', 'adaptation'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f'{name} must be finite and >= 0, got {value!r}')
 
 
 class PbrcModel(Protocol):
@@ -88,6 +91,8 @@ class PbrcModel(Protocol):
     def transposed(self, y: Any, r: Any) -> Any: ...           # Y^T r (p values)
     def shifted(self, theta: Any, direction: Any, step: float) -> Any: ...  # theta + step direction
     def norm(self, values: Any) -> float: ...
+    def project(self, theta: np.ndarray) -> Any: ...           # the nearest physically consistent theta
+    scale: np.ndarray                                            # typical size of each parameter (p,)
 
 
 def physical_parameters(theta: Joint6Params, friction_compensation: bool = True) -> tuple[float, ...]:
@@ -107,6 +112,12 @@ class Joint6Model:
         self.theta = theta
         self.theta0 = physical_parameters(theta, friction_compensation)
         self.inertia = 1.0 / theta.ku
+        self.scale = np.maximum(np.abs(self.theta0), 1e-3 * max(abs(t) for t in self.theta0))
+
+    def project(self, theta: np.ndarray) -> tuple[float, ...]:
+        """Inertia at least 1 % of its start, friction at least 0; the gravity moments as they are."""
+        inertia = max(float(theta[0]), 0.01 * self.theta0[0])
+        return (inertia, max(float(theta[1]), 0.0), max(float(theta[2]), 0.0), float(theta[3]), float(theta[4]))
 
     def regressor(self, q: float, qd: float, a: float, v: float) -> tuple[float, ...]:
         g = self.theta.g
@@ -146,6 +157,12 @@ class ArmPbrcModel:
         self.theta0 = theta
         self.inertia = np.diag(arm.mass_matrix(np.zeros(arm.n))).copy()
         self._zero = np.zeros(arm.n)
+        self.scale = np.maximum(np.abs(theta), 1e-3 * np.max(np.abs(theta)))
+        self._mass_floor = 1e-3 * max(float(theta[10 * j]) for j in range(self.n))
+
+    def project(self, theta: np.ndarray) -> np.ndarray:
+        """Every link realisable, rotor inertia and friction >= 0 (irb_model.regressor.projected)."""
+        return projected(self.standard, theta, self._mass_floor)
 
     def regressor(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray, v: np.ndarray) -> np.ndarray:
         model, data, zero = self.arm.model, self.arm.data, self._zero
@@ -208,12 +225,16 @@ class PassivityBasedController:
         self.lambda1, self.lambda2, k, self.effort_limit = (per_joint(x) for x in (gains.lambda1, gains.lambda2,
                                                                                      gains.K, effort_limit))
         self.theta0 = model.theta0
+        self.theta_hat = model.theta0  # the adaptive estimate (theta_0 while adaptation is 0)
         self.k_torque = k * model.inertia
         self.theta = getattr(model, 'theta', None)
 
-    def torque(self, q: Any, qd: Any, q_d: Any, qd_d: Any, qdd_d: Any, lookahead: float = 0.0) -> PbrcOutput:
+    def torque(self, q: Any, qd: Any, q_d: Any, qd_d: Any, qdd_d: Any, lookahead: float = 0.0,
+               dt: float = 0.0) -> PbrcOutput:
         """u for the measured q, q' and the reference q_d, q_d', q_d'' sampled at t + lookahead [s]; floats for
-        the one-joint model, arrays of n otherwise."""
+        the one-joint model, arrays of n otherwise. With gains.adaptation > 0 and the control period dt [s], the
+        estimate then moves by the Slotine-Li law, theta_hat' = -gamma diag(s^2) Y^T r (s: each parameter's typical
+        size), projected onto the physically consistent parameters."""
         if not self.scalar:
             q, qd, q_d, qd_d, qdd_d = (np.asarray(x, dtype=float) for x in (q, qd, q_d, qd_d, qdd_d))
         if not _finite(q, qd, q_d, qd_d, qdd_d):  # a non-finite input never becomes a torque
@@ -227,15 +248,18 @@ class PassivityBasedController:
         a = qdd_d - self.lambda2 * qd_err  # eq. 2.67 / 4.5
         r = qd - v  # eq. 2.68 / 4.6
         y = model.regressor(q, qd, a, v)
-        theta_hat = self.theta0
+        theta_hat = self.theta_hat
         robust_norm = 0.0
         if g.rho > 0:
             ytr = model.transposed(y, r)
             norm = model.norm(ytr)
             scale = g.rho / norm if norm > g.epsilon else g.rho / g.epsilon  # eq. 2.80
             robust_norm = scale * norm
-            theta_hat = model.shifted(self.theta0, ytr, -scale)
+            theta_hat = model.shifted(self.theta_hat, ytr, -scale)
         u = model.product(y, theta_hat) - self.k_torque * r  # eq. 2.71 / 4.3
+        if g.adaptation > 0 and dt > 0:
+            step = -g.adaptation * dt * model.scale**2 * np.asarray(model.transposed(y, r), dtype=float)
+            self.theta_hat = model.project(np.asarray(self.theta_hat, dtype=float) + step)
         if self.scalar:
             u = u if math.isfinite(u) else 0.0
             return PbrcOutput(clamp(u, self.effort_limit), u, q_err, r, robust_norm)

@@ -22,7 +22,7 @@ import scipy.optimize
 
 from irb_ident.arm_processing import Regression
 from irb_ident.identify import variance_inflation
-from irb_model.regressor import BaseParameters, StandardModel, realisability
+from irb_model.regressor import BaseParameters, StandardModel, realisability, realisable_block
 
 ESTIMATORS = ('ols', 'wls', 'consistent', 'iv')  # iv: irb_ident.arm_iv (needs the experiment's loop)
 POORLY_IDENTIFIED = 0.2  # relative standard deviation above which a base parameter is reported poorly identified
@@ -127,21 +127,6 @@ def _log_cholesky(block: np.ndarray) -> np.ndarray:
                      u[0, 3], u[1, 3], u[2, 3]])
 
 
-def _realisable_block(block: np.ndarray, floor: float) -> np.ndarray:
-    """block made realisable: mass at least `floor`, and the second moments of the mass about the centre of mass
-    (Sigma_c = tr(I_c)/2 - I_c) at least floor x (1 mm)^2 along every axis."""
-    block = np.array(block, dtype=float)
-    mass = max(block[0], floor)
-    com = block[1:4] / block[0] if block[0] > 0 else np.zeros(3)
-    about_com = pin.Inertia.FromDynamicParameters(np.concatenate([[mass], mass * com, block[4:]])).inertia
-    about_com = 0.5 * (about_com + about_com.T)
-    second = 0.5 * np.trace(about_com) * np.eye(3) - about_com
-    values, vectors = np.linalg.eigh(second)
-    second = vectors @ np.diag(np.maximum(values, floor * 1e-6)) @ vectors.T
-    rotational = np.trace(second) * np.eye(3) - second
-    return pin.Inertia(mass, com, rotational).toDynamicParameters()
-
-
 class _Consistent:
     """theta(phi) and its Jacobian for the standard layout of `standard`."""
 
@@ -152,7 +137,7 @@ class _Consistent:
         self.positive = np.array([name in ('Ia', 'fv', 'fc', 'fs') for name in standard.drive_parameters])
 
     def phi_of(self, theta: np.ndarray, mass_floor: float) -> np.ndarray:
-        links = [_log_cholesky(_realisable_block(self.standard.link_block(theta, j), mass_floor))
+        links = [_log_cholesky(realisable_block(self.standard.link_block(theta, j), mass_floor))
                  for j in range(self.n)]
         end = 10 * self.n + self.n * self.k
         drives = np.asarray(theta[10 * self.n:end], dtype=float).reshape(self.n, self.k).copy()

@@ -194,6 +194,35 @@ def realisability(standard: StandardModel, theta: np.ndarray) -> list[str]:
     return problems
 
 
+def realisable_block(block: np.ndarray, floor: float) -> np.ndarray:
+    """block made realisable: mass at least `floor`, and the second moments of the mass about the centre of mass
+    (Sigma_c = tr(I_c)/2 - I_c) at least floor x (1 mm)^2 along every axis."""
+    block = np.array(block, dtype=float)
+    mass = max(block[0], floor)
+    com = block[1:4] / block[0] if block[0] > 0 else np.zeros(3)
+    about_com = pin.Inertia.FromDynamicParameters(np.concatenate([[mass], mass * com, block[4:]])).inertia
+    about_com = 0.5 * (about_com + about_com.T)
+    second = 0.5 * np.trace(about_com) * np.eye(3) - about_com
+    values, vectors = np.linalg.eigh(second)
+    second = vectors @ np.diag(np.maximum(values, floor * 1e-6)) @ vectors.T
+    rotational = np.trace(second) * np.eye(3) - second
+    return pin.Inertia(mass, com, rotational).toDynamicParameters()
+
+
+def projected(standard: StandardModel, theta: np.ndarray, mass_floor: float) -> np.ndarray:
+    """theta made physically consistent: every link through realisable_block, rotor inertia, viscous and
+    Coulomb friction (and Stribeck excess) at least 0; offsets and coupling paths as they are."""
+    theta = np.array(theta, dtype=float)
+    for link in range(standard.n):
+        theta[10 * link:10 * link + 10] = realisable_block(standard.link_block(theta, link), mass_floor)
+    k = len(standard.drive_parameters)
+    drives = theta[10 * standard.n:10 * standard.n + k * standard.n].reshape(standard.n, k)
+    positive = [standard.drive_parameters.index(t) for t in ('Ia', 'fv', 'fc', STRIBECK_PARAMETER)
+                if t in standard.drive_parameters]
+    drives[:, positive] = np.maximum(drives[:, positive], 0.0)
+    return theta
+
+
 def random_states(arm: ArmModel, samples: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """q uniform in the working range (+-pi where unlimited), qd within +-the speed limit (3 rad/s where
     none), qdd within +-10 rad/s^2: states that reach every column of the regressor."""
