@@ -17,6 +17,7 @@ setup(
         (os.path.join('share', PACKAGE, 'config'), [
             os.path.join(CONFIG_DIR, 'pd_node.yaml'),
             os.path.join(CONFIG_DIR, 'pbrc_node.yaml'),
+            os.path.join(CONFIG_DIR, 'pbrc_node_irb140.yaml'),
             os.path.join(CONFIG_DIR, 'reference_node.yaml'),
         ]),
     ],

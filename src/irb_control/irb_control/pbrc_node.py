@@ -8,6 +8,7 @@ import sys
 import time
 from typing import Any
 
+import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -17,8 +18,10 @@ from irb_common.effort import COMMAND_TOPIC, send_final_zero, unsolicited_zero
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
-from irb_control.pbrc import PassivityBasedController, PbrcGains
+from irb_control.pbrc import ArmPbrcModel, PassivityBasedController, PbrcGains
 from irb_model import JOINT_NAMES, PARAMETER_NAMES, Joint6Params, load_joint6_params
+from irb_model.arm import ArmModel, LoadData
+from irb_model.robots import load_robot
 
 SUMMARY = """\
 Passivity-based robust controller for one joint (joint_6): u = Y(q, q', a, v)(theta_0 + delta_theta) - K r/ku
@@ -36,7 +39,16 @@ Safety: no fresh state for state_timeout s (wall clock), or a reference that end
 s ago (or never came) -> zero torque and an ERROR diagnostic; |q'| above velocity_limit -> zero torque and
 ERROR; NaN/inf or wrong-size states and references are rejected (throttled warning; a rejected state is
 answered with zero torque); the output is clamped to +-effort_limit; an explicit zero command is sent at
-shutdown (the ros2_control forward controller holds the last command forever)."""
+shutdown (the ros2_control forward controller holds the last command forever).
+
+With `robot` (a robot name of irb-robot list, or a URDF), it controls every joint of that arm with the n-joint law
+(irb_control/pbrc.py: Y theta = M a + C v + g + A a + f(v)): gains arm.lambda1, arm.lambda2, arm.K per joint,
+rho/epsilon/friction_compensation as above, the controller's model = model_file (a URDF with identified dynamics,
+as irb-identify --out and ident_node model_out write it; changeable at run time, so ident_node's apply_to push
+takes effect) or the robot's description, carrying the load data payload.* (ABB's: mass, centre of mass and
+inertia at the flange; changeable at run time, e.g. at a pick). Commands are the joints in the model's order;
+per-joint effort and velocity limits are the description's (arm.effort_scale scales the efforts). The reference
+must name every joint of the arm."""
 
 WATCHDOG_PERIOD = 0.02  # s: the state watchdog's tick
 
@@ -50,12 +62,30 @@ GAIN_SPECS = [
     ParamSpec('friction_compensation', True, "k1, k2 in theta_0; false = the thesis's 'eNFC' case",
               read_only=False),
 ]
+ARM_SPECS = [
+    ParamSpec('robot', '', "'' = joint 6 with the eq. 3.11 model; a robot name or .urdf path = the whole arm"),
+    ParamSpec('arm.lambda1', [10.0] * 6, 'robot: lambda1 per joint (eq. 2.66)', '1/s', 1e-3, 1e3, length=6,
+              read_only=False),
+    ParamSpec('arm.lambda2', [10.0] * 6, 'robot: lambda2 per joint (eq. 2.67)', '1/s', 1e-3, 1e3, length=6,
+              read_only=False),
+    ParamSpec('arm.K', [20.0] * 6, 'robot: K per joint (acceleration gain; torque gain K M_ii(0))', '1/s', 1e-3,
+              1e4, length=6, read_only=False),
+    ParamSpec('arm.effort_scale', 1.0, 'robot: output clamp as a share of the description\'s effort limits', '',
+              1e-3, 1.0, read_only=False),
+    ParamSpec('payload.mass', 0.0, 'robot: load data at the flange: mass', 'kg', 0.0, 1e3, read_only=False),
+    ParamSpec('payload.com', [0.0, 0.0, 0.0], 'robot: load data: centre of mass in the flange frame', 'm', -5.0,
+              5.0, length=3, read_only=False),
+    ParamSpec('payload.inertia', [0.0] * 6, 'robot: load data: ixx iyy izz ixy ixz iyz about the centre of mass',
+              'kg m^2', -1e3, 1e3, length=6, read_only=False),
+]
 SPECS = [
+    *ARM_SPECS,
     ParamSpec('joint', 'joint_6', 'controlled joint', choices=JOINT_NAMES),
     ParamSpec('reference_topic', '/reference_node/reference', 'JointTrajectory reference topic (reference_node '
               "publishes here; excitation_node on /excitation/reference)"),
     ParamSpec('model_file', '', "theta_hat as irb-identify --out writes it; '' = thesis Table 3.2; sets the "
-              'defaults of k1..ku'),
+              "defaults of k1..ku. With robot: a URDF with the identified dynamics ('' = the description's)",
+              read_only=False),
     *GAIN_SPECS,
     ParamSpec('effort_limit', 150.0, 'output clamp', 'N m', 1e-3, 1e4, read_only=False),
     ParamSpec('velocity_limit', 6.0, 'zero torque and ERROR above this joint speed', 'rad/s', 1e-3, 100.0,
@@ -77,16 +107,17 @@ def model_specs(theta: Joint6Params) -> list[ParamSpec]:
 
 
 class Reference:
-    """The current trajectory for one joint: point times [ns] and (q, q', q'') per point."""
+    """The current trajectory of the controlled joints: point times [ns] and (q, q', q'') per point, (k, 3, n)."""
 
-    def __init__(self, times_ns: list[int], points: list[tuple[float, float, float]]) -> None:
+    def __init__(self, times_ns: list[int], points: np.ndarray) -> None:
         self.times_ns, self.points = times_ns, points
 
     @property
     def end_ns(self) -> int:
         return self.times_ns[-1]
 
-    def sample(self, t_ns: int) -> tuple[float, float, float]:
+    def sample(self, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, q', q'') at t [ns] (arrays of n), extended from the last point before t with its q' and q''."""
         i = max(0, bisect.bisect_right(self.times_ns, t_ns) - 1)
         q, qd, qdd = self.points[i]
         dt = max(0.0, (t_ns - self.times_ns[i]) * 1e-9)
@@ -96,11 +127,22 @@ class Reference:
 class PbrcNode(StoppableNode):
     def __init__(self) -> None:
         super().__init__('pbrc_node')
-        model_file = declare_parameters(self, [s for s in SPECS if s.name == 'model_file'])['model_file']
-        theta = load_joint6_params(model_file or None)
-        self.p = declare_parameters(self, [s for s in SPECS if s.name != 'model_file'] + model_specs(theta),
-                                    on_change=self._on_parameter_change)
-        self.joint = self.p['joint']
+        first = declare_parameters(self, [s for s in SPECS if s.name in ('model_file', 'robot')],
+                                   on_change=self._on_parameter_change)
+        self.robot = first['robot']
+        theta = load_joint6_params(None if self.robot else (first['model_file'] or None))
+        self.p = {**first, **declare_parameters(self, [s for s in SPECS if s.name not in ('model_file', 'robot')]
+                                                + model_specs(theta), on_change=self._on_parameter_change)}
+        self.arm: ArmModel | None = None
+        if self.robot:
+            try:
+                self.arm = load_robot(self.robot)
+            except (ValueError, OSError) as error:
+                raise ValueError(f'robot {self.robot}: {error}') from None
+            self.joints = tuple(self.arm.joint_names)
+        else:
+            self.joints = (self.p['joint'],)
+        self.joint = self.joints[0] if not self.robot else ''
         self._build_controller(self.p)
         self.command = Float64MultiArray()
         self.publisher = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STREAM_QOS)
@@ -110,25 +152,66 @@ class PbrcNode(StoppableNode):
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
         self.create_timer(self.p['diagnostics_period'], self._publish_diagnostics)
         self.reference: Reference | None = None
-        self.index: int | None = None
+        self.order: list[int] | None = None
         self.last_state_wall = -math.inf
         self.last_watchdog = time.monotonic()
         self.last_state_ns = 0
         self.fault = 'waiting for the first state'
         self.rejected = 0
         self.errors: list[float] = []
-        self.get_logger().info(f'PBRC on {self.joint}: lambda1={self.p["lambda1"]:g} lambda2={self.p["lambda2"]:g} '
-                               f'K={self.p["K"]:g} rho={self.p["rho"]:g}; reference on {self.p["reference_topic"]}')
+        if self.robot:
+            self.get_logger().info(f'PBRC on {self.robot} joints {", ".join(self.joints)}: lambda1 '
+                                   f'{self.p["arm.lambda1"]}, K {self.p["arm.K"]}, rho={self.p["rho"]:g}; model '
+                                   f'{self.p["model_file"] or "the description"}; reference on '
+                                   f'{self.p["reference_topic"]}')
+        else:
+            self.get_logger().info(f'PBRC on {self.joint}: lambda1={self.p["lambda1"]:g} '
+                                   f'lambda2={self.p["lambda2"]:g} K={self.p["K"]:g} rho={self.p["rho"]:g}; '
+                                   f'reference on {self.p["reference_topic"]}')
+
+    def _controller_arm(self, p: dict[str, Any]) -> ArmModel:
+        """The controller's model: model_file (identified URDF) or the robot's description, with the load data."""
+        assert self.arm is not None
+        arm = self.arm
+        if p['model_file']:
+            arm = load_robot(p['model_file'])
+            same = (tuple(arm.joint_names) == self.joints and len(arm.model.jointPlacements) == len(
+                self.arm.model.jointPlacements) and all(
+                np.allclose(a.homogeneous, b.homogeneous, atol=1e-9)
+                for a, b in zip(arm.model.jointPlacements, self.arm.model.jointPlacements, strict=True)))
+            if not same:
+                raise ValueError(f'model_file {p["model_file"]} is not a model of {self.robot} (other joints or '
+                                 'kinematics)')
+        ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in p['payload.inertia'])
+        load = LoadData(float(p['payload.mass']), tuple(float(c) for c in p['payload.com']),
+                        (ixx, iyy, izz, ixy, ixz, iyz))
+        return arm.with_payload(load if load.mass > 0 else None)
 
     def _build_controller(self, p: dict[str, Any]) -> None:
+        if self.robot:
+            gains = PbrcGains(p['arm.lambda1'], p['arm.lambda2'], p['arm.K'], p['rho'], p['epsilon'],
+                              p['friction_compensation'])
+            arm = self._controller_arm(p)
+            self.effort_limits = self.arm.limits['effort'] * p['arm.effort_scale']
+            self.velocity_limits = self.arm.limits['velocity']
+            self.controller = PassivityBasedController(ArmPbrcModel(arm, p['friction_compensation']), gains,
+                                                       self.effort_limits)
+            return
         gains = PbrcGains(p['lambda1'], p['lambda2'], p['K'], p['rho'], p['epsilon'], p['friction_compensation'])
         theta = Joint6Params(*(float(p[n]) for n in PARAMETER_NAMES))
         self.controller = PassivityBasedController(theta, gains, p['effort_limit'])
 
     def _on_parameter_change(self, changes: dict[str, Any]) -> None:
+        if not changes:  # a change of the other declaration's parameters
+            return
+        if 'model_file' in changes and not self.robot:
+            raise ValueError('model_file is read at start-up for joint 6 (set k1..ku at run time)')
         candidate = {**self.p, **changes}
         self._build_controller(candidate)  # raises ValueError for an inconsistent set; rclpy then refuses it
         self.p = candidate
+        if 'model_file' in changes or any(name.startswith('payload.') for name in changes):
+            self.get_logger().info(f'controller model now {candidate["model_file"] or "the description"} with '
+                                   f'{candidate["payload.mass"]:g} kg load data')
 
     # -- inputs -------------------------------------------------------------------------------------------------
     def _reject(self, what: str) -> None:
@@ -136,41 +219,61 @@ class PbrcNode(StoppableNode):
         self.get_logger().warn(f'rejected {what}', throttle_duration_sec=1.0)
 
     def _on_reference(self, msg: JointTrajectory) -> None:
-        if self.joint not in msg.joint_names:
-            return self._reject(f'reference without {self.joint}')
-        j, n = msg.joint_names.index(self.joint), len(msg.joint_names)
+        names = list(msg.joint_names)
+        missing = [j for j in self.joints if j not in names]
+        if missing:
+            return self._reject(f'reference without {", ".join(missing)}')
+        columns, n = [names.index(j) for j in self.joints], len(names)
         start = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec or self.last_state_ns
         times, points = [], []
         for point in msg.points:
             if len(point.positions) != n or len(point.velocities) not in (0, n) or len(point.accelerations) not in (
                     0, n):
                 return self._reject('reference point with wrong sizes')
-            values = (point.positions[j], point.velocities[j] if point.velocities else 0.0,
-                      point.accelerations[j] if point.accelerations else 0.0)
-            if not all(math.isfinite(x) for x in values):
+            values = np.zeros((3, len(columns)))
+            values[0] = [point.positions[c] for c in columns]
+            if point.velocities:
+                values[1] = [point.velocities[c] for c in columns]
+            if point.accelerations:
+                values[2] = [point.accelerations[c] for c in columns]
+            if not np.all(np.isfinite(values)):
                 return self._reject('reference point with NaN/inf')
             times.append(start + point.time_from_start.sec * 1_000_000_000 + point.time_from_start.nanosec)
             points.append(values)
         if not points or any(b < a for a, b in zip(times, times[1:], strict=False)):
             return self._reject('empty reference or points out of time order')
-        self.reference = Reference(times, points)
+        self.reference = Reference(times, np.array(points))
+
+    def _state_columns(self, msg: JointState) -> list[int] | None:
+        names = msg.name
+        order = self.order
+        if order is None or len(names) <= max(order) or any(names[i] != j for i, j in zip(order, self.joints,
+                                                                                          strict=True)):
+            order = [names.index(j) for j in self.joints] if all(j in names for j in self.joints) else None
+            self.order = order
+        return order
 
     def _on_state(self, msg: JointState) -> None:
-        if self.index is None or self.index >= len(msg.name) or msg.name[self.index] != self.joint:
-            self.index = msg.name.index(self.joint) if self.joint in msg.name else None
-        i = self.index
-        if i is None or i >= len(msg.position) or i >= len(msg.velocity):
-            self._reject(f'state without position/velocity of {self.joint}')
-            return self._send(0.0)
-        q, qd = msg.position[i], msg.velocity[i]
-        if not (math.isfinite(q) and math.isfinite(qd)):
+        order = self._state_columns(msg)
+        if order is None or max(order) >= len(msg.position) or max(order) >= len(msg.velocity):
+            self._reject(f'state without position/velocity of {", ".join(self.joints)}')
+            return self._send_zero()
+        q = np.array([msg.position[i] for i in order])
+        qd = np.array([msg.velocity[i] for i in order])
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             self._reject('state with NaN/inf')
-            return self._send(0.0)
+            return self._send_zero()
         self.last_state_wall = time.monotonic()
         self.last_state_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         p = self.p
-        if abs(qd) > p['velocity_limit']:
-            return self._fail(f'|q dot| = {abs(qd):.4g} rad/s above velocity_limit {p["velocity_limit"]:g}')
+        limits = self.velocity_limits if self.robot else p['velocity_limit']
+        too_fast = np.abs(qd) > limits
+        if np.any(too_fast):
+            if not self.robot:
+                return self._fail(f'|q dot| = {abs(qd[0]):.4g} rad/s above velocity_limit {limits:g}')
+            worst = int(np.argmax(np.abs(qd) - limits))
+            return self._fail(f'|q dot| of {self.joints[worst]} = {abs(qd[worst]):.4g} rad/s above its velocity '
+                              f'limit {limits[worst]:g} (the description\'s)')
         reference = self.reference
         if reference is None:
             return self._fail('no reference yet')
@@ -178,22 +281,31 @@ class PbrcNode(StoppableNode):
             return self._fail('reference is stale (ended more than reference_timeout ago)')
         lookahead = p['lookahead']
         q_d, qd_d, qdd_d = reference.sample(self.last_state_ns + round(lookahead * 1e9))
-        output = self.controller.torque(q, qd, q_d, qd_d, qdd_d, lookahead)
+        if self.controller.scalar:
+            output = self.controller.torque(float(q[0]), float(qd[0]), float(q_d[0]), float(qd_d[0]),
+                                            float(qdd_d[0]), lookahead)
+            torques = [output.torque]
+        else:
+            output = self.controller.torque(q, qd, q_d, qd_d, qdd_d, lookahead)
+            torques = output.torque.tolist()
         self.fault = ''
-        self.errors.append(q - reference.sample(self.last_state_ns)[0])
-        self._send(output.torque)
+        self.errors.append(float(np.max(np.abs(q - reference.sample(self.last_state_ns)[0]))))
+        self._send(torques)
 
     def _fail(self, reason: str, solicited: bool = True) -> None:
         if reason != self.fault:
             self.get_logger().error(f'{reason}: zero torque')
         self.fault = reason
         if solicited:
-            self._send(0.0)
+            self._send_zero()
         else:  # not an answer to a state: marked, so a lockstep simulator does not take it as one
-            self.publisher.publish(unsolicited_zero())
+            self.publisher.publish(unsolicited_zero(len(self.joints)))
 
-    def _send(self, torque: float) -> None:
-        self.command.data = [torque]
+    def _send_zero(self) -> None:
+        self._send([0.0] * len(self.joints))
+
+    def _send(self, torques: list[float]) -> None:
+        self.command.data = torques
         self.publisher.publish(self.command)
 
     def _watchdog(self) -> None:
@@ -213,14 +325,19 @@ class PbrcNode(StoppableNode):
         errors, self.errors = self.errors, []
         values = {'fault': self.fault or 'none', 'rejected_inputs': self.rejected, 'samples': len(errors),
                   'max_abs_error': f'{max(map(abs, errors)):.3e}' if errors else 'nan',
-                  'rms_error': f'{math.sqrt(sum(e * e for e in errors) / len(errors)):.3e}' if errors else 'nan',
-                  **{n: self.p[n] for n in ('lambda1', 'lambda2', 'K', 'rho', *PARAMETER_NAMES)}}
+                  'rms_error': f'{math.sqrt(sum(e * e for e in errors) / len(errors)):.3e}' if errors else 'nan'}
+        if self.robot:
+            values.update({n: str(self.p[n]) for n in ('arm.lambda1', 'arm.K', 'rho', 'model_file',
+                                                       'payload.mass')})
+        else:
+            values.update({n: self.p[n] for n in ('lambda1', 'lambda2', 'K', 'rho', *PARAMETER_NAMES)})
         level = ERROR if self.fault else (WARN if self.rejected else OK)
-        publish_status(self, self.diag_pub, f'pbrc_node: {self.joint}', 'irb140_joint6', level,
+        name = self.robot or 'irb140_joint6'
+        publish_status(self, self.diag_pub, f'pbrc_node: {self.robot or self.joint}', name, level,
                        self.fault or 'tracking', values)
 
     def close(self) -> None:
-        send_final_zero(self.publisher)
+        send_final_zero(self.publisher, len(self.joints))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,143 @@
+"""pbrc_node for the whole arm (robot:=irb140) over DDS: the six-joint law in lockstep with sim_node (one
+composed process, as the suite deploys its fast path), a latched six-joint reference, run-time load data and
+model_file, and the six-joint safety answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+from builtin_interfaces.msg import Duration
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from irb_common.observer import Observer
+from irb_common.qos import REFERENCE_QOS
+from irb_control.reference_node import REFERENCE_TOPIC
+from irb_model import JOINT_NAMES
+from irb_model.arm import LoadData
+from irb_model.robots import load_robot
+
+START = np.array([0.0, 0.3, -0.3, 0.0, 0.5, 0.0])
+FREQUENCIES = 2 * math.pi * np.array([0.2, 0.25, 0.3, 0.22, 0.27, 0.24])
+
+
+def _reference(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """0.1 rad sines from rest-free START (q_d(0) = START, q_d'(0) = 0.1 w): six joints, different rates."""
+    angle = FREQUENCIES * t[:, None]
+    return (START + 0.1 * np.sin(angle), 0.1 * FREQUENCIES * np.cos(angle), -0.1 * FREQUENCIES**2 * np.sin(angle))
+
+
+def _trajectory(duration: float, step: float = 0.01) -> JointTrajectory:
+    t = np.arange(0.0, duration + step / 2, step)
+    q, qd, qdd = _reference(t)
+    msg = JointTrajectory(joint_names=list(JOINT_NAMES))
+    for k, time in enumerate(t):
+        nanoseconds = round(time * 1e9)
+        msg.points.append(JointTrajectoryPoint(positions=q[k].tolist(), velocities=qd[k].tolist(),
+                                               accelerations=qdd[k].tolist(),
+                                               time_from_start=Duration(sec=nanoseconds // 1_000_000_000,
+                                                                        nanosec=nanoseconds % 1_000_000_000)))
+    return msg
+
+
+@pytest.fixture
+def observer(ros_context):
+    obs = Observer(ros_context)
+    yield obs
+    obs.close()
+
+
+def test_six_joint_pbrc_tracks_in_lockstep(launch, observer, tmp_path) -> None:
+    """The composed sim_node (robot irb140, lockstep, 4 s) + pbrc_node (robot irb140, default gains 10/10/20):
+    max |q~| after the first second below 1e-3 rad on every joint. The ROS-free run of the same law measured
+    2.5e-4 (test_pbrc_arm.py); the reference here is 10 ms points extended with their q' and q'' in between
+    (an error of |q_d'''| dt^3 / 6 <= 0.1 w^3 (0.01 s)^3 / 6 = 6e-8 rad), so what remains is the law's."""
+    publisher = observer.node.create_publisher(JointTrajectory, REFERENCE_TOPIC, REFERENCE_QOS)
+    publisher.publish(_trajectory(5.0))  # latched: the controller gets it when it subscribes
+    log = tmp_path / 'run.npz'
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({
+        'sim_node': {'ros__parameters': {'robot': 'irb140', 'mode': 'lockstep', 'duration': 4.0, 'seed': 3,
+                                         'trajectory_log': str(log), 'initial_positions': START.tolist()}},
+        'pbrc_node': {'ros__parameters': {'robot': 'irb140'}}}))
+    run = launch('irb_compose', None, extra_args=['sim_node', 'pbrc_node', '--ros-args', '--params-file',
+                                                 str(params)])
+    deadline = 120.0
+    while run.process.poll() is None and deadline > 0:
+        observer.spin_for(0.2)
+        deadline -= 0.2
+    assert run.wait(timeout=10) == 0, run.output()
+    assert 'lockstep stalls 0' in run.output() and 'PBRC on irb140 joints joint_1' in run.output()
+    with np.load(log) as data:
+        t, q = data['t'], data['q']
+    late = t >= 1.0
+    error = np.abs(q[late] - _reference(t[late])[0]).max(axis=0)
+    assert np.all(error < 1e-3), error
+
+
+def test_arm_safety_load_data_and_model_file(launch, observer, tmp_path) -> None:
+    """Real-time pbrc_node (robot irb140) fed by the test, holding START: at rest there it answers exactly g(q);
+    a five-joint state and a NaN state are answered with six zeros; a state faster than joint 6's limit gives
+    zeros and an ERROR naming it; load data and an identified model_file are taken at run time, a model_file of
+    another arm is refused."""
+    controller = launch('pbrc_node', {'robot': 'irb140', 'state_timeout': 5.0})
+    publisher = observer.node.create_publisher(JointTrajectory, REFERENCE_TOPIC, REFERENCE_QOS)
+    hold = JointTrajectory(joint_names=list(JOINT_NAMES), points=[JointTrajectoryPoint(
+        positions=START.tolist(), velocities=[0.0] * 6, accelerations=[0.0] * 6,
+        time_from_start=Duration(sec=600))])  # hold START for 10 minutes: at rest there, u = g(q) exactly
+    publisher.publish(hold)
+    states = observer.node.create_publisher(JointState, '/joint_states', 10)
+    commands = observer.commands
+    assert observer.spin_until(lambda: states.get_subscription_count() > 0
+                               and observer.node.count_publishers('/effort_controller/commands') > 0, 20.0), \
+        controller.output()
+    observer.spin_for(0.5)  # the endpoints matched both ways
+
+    def answer(names, position, velocity) -> list[float]:
+        commands.clear()
+        msg = JointState(name=names, position=position, velocity=velocity)
+        msg.header.stamp.sec = 1
+        states.publish(msg)
+        assert observer.spin_until(lambda: len(commands) > 0, 10.0), controller.output()
+        return list(commands[-1])
+
+    arm = load_robot('irb140')
+    good = answer(list(JOINT_NAMES), START.tolist(), [0.0] * 6)
+    assert np.allclose(good, arm.gravity(START), rtol=1e-9, atol=1e-9), 'at rest on the reference: u = g(q)'
+    assert answer(list(JOINT_NAMES[:5]), START[:5].tolist(), [0.0] * 5) == [0.0] * 6
+    assert answer(list(JOINT_NAMES), [math.nan] + START[1:].tolist(), [0.0] * 6) == [0.0] * 6
+    assert answer(list(JOINT_NAMES), START.tolist(), [0.0] * 5 + [50.0]) == [0.0] * 6
+    assert observer.spin_until(lambda: 'joint_6' in controller.output() and 'velocity limit' in
+                               controller.output(), 5.0), controller.output()
+
+    def set_parameters(values: dict) -> list:
+        client = observer.node.create_client(SetParameters, '/pbrc_node/set_parameters')
+        assert client.wait_for_service(timeout_sec=10.0)
+        request = SetParameters.Request(parameters=[Parameter(name=k, value=v) for k, v in values.items()])
+        future = client.call_async(request)
+        assert observer.spin_until(future.done, 10.0)
+        return future.result().results
+
+    def double(x: float) -> ParameterValue:
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=x)
+
+    def text(x: str) -> ParameterValue:
+        return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=x)
+
+    assert all(r.successful for r in set_parameters({'payload.mass': double(5.0)}))
+    loaded = answer(list(JOINT_NAMES), START.tolist(), [0.0] * 6)
+    # 5 kg at the flange (load data): the controller now holds the loaded arm's gravity
+    assert np.allclose(loaded, arm.with_payload(LoadData(5.0)).gravity(START), rtol=1e-9, atol=1e-9)
+    identified = tmp_path / 'identified.urdf'
+    identified.write_text(arm.urdf())
+    assert all(r.successful for r in set_parameters({'model_file': text(str(identified))}))
+    other = tmp_path / 'tx40.urdf'
+    other.write_text(load_robot('data/tx40/tx40.urdf').urdf())
+    results = set_parameters({'model_file': text(str(other))})
+    assert not results[0].successful
+    assert controller.stop() == 0 and 'Traceback' not in controller.output()
