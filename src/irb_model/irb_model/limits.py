@@ -10,6 +10,10 @@ q_c'' = q_d''/c^2 (a sine a sin(w t) becomes a sin((w/c) t)). With u = 1/c^2 in 
 - effort (eq. 3.11 solved for u): |(q_d'' u + k1 sign(q_d') + k2 q_d' sqrt(u) + k3 g sin q + k4 g cos q)/ku|
   <= utilisation * effort_limit, by bisection on u (the required torque grows with u for these paths).
 
+For an arm (`model` an irb_model.arm.ArmModel; the reference's samples (N, n)) velocity, acceleration and effort
+limits are per joint (numbers or arrays of n) and the torque is the arm's inverse dynamics (with the payload of
+`arm_payload`) at q, q_d' sqrt(u), q_d'' u: the binding joint is named.
+
 The limits are checked on samples of the reference (dense enough to resolve it); a path that no slowing down
 makes feasible (the payload's weight alone above the grasp's allowance, gravity above the effort allowance)
 is an error, not a silent clamp.
@@ -20,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -40,23 +45,27 @@ class MotionLimitSet:
     grasp capacities the planned motion may use (the rest is margin for tracking error and model error).
     """
 
-    velocity: float = math.inf
-    acceleration: float = math.inf
-    effort_limit: float = math.inf
-    model: Joint6Params | None = None
+    velocity: Any = math.inf
+    acceleration: Any = math.inf
+    effort_limit: Any = math.inf
+    model: Any = None  # Joint6Params (eq. 3.11) or an ArmModel
     payload: Payload | None = None
     grasp: GraspOptions | None = None
     utilisation: float = 0.97
 
     def __post_init__(self) -> None:
         for name in ('velocity', 'acceleration', 'effort_limit'):
-            value = getattr(self, name)
-            if not value > 0.0:
-                raise ValueError(f'{name} limit must be > 0, got {value!r}')
+            value = np.asarray(getattr(self, name), dtype=float)
+            if not np.all(value > 0.0):
+                raise ValueError(f'{name} limit must be > 0, got {getattr(self, name)!r}')
         if not 0.0 < self.utilisation <= 1.0:
             raise ValueError(f'utilisation must be in (0, 1], got {self.utilisation!r}')
-        if math.isfinite(self.effort_limit) and self.model is None:
+        if np.any(np.isfinite(self.effort_limit)) and self.model is None:
             raise ValueError('an effort limit needs the joint model')
+
+    @property
+    def for_arm(self) -> bool:
+        return self.model is not None and not isinstance(self.model, Joint6Params)
 
 
 @dataclass(frozen=True)
@@ -101,11 +110,56 @@ def _torque_peak(model: Joint6Params, q: np.ndarray, qd: np.ndarray, qdd: np.nda
     return float(np.max(np.abs(acceleration))) / model.ku
 
 
+def _arm_effort_ratio(arm: Any, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, u: float,
+                      limit: np.ndarray) -> tuple[float, int]:
+    """(max over samples and joints of |tau_j| / limit_j, the joint) for the arm's inverse dynamics at scaling u."""
+    speed, acceleration = qd * math.sqrt(u), qdd * u
+    torque = np.array([arm.inverse_dynamics(*state) for state in zip(q, speed, acceleration, strict=True)])
+    ratio = np.max(np.abs(torque), axis=0) / limit
+    return float(np.max(ratio)), int(np.argmax(ratio))
+
+
+def _arm_time_scaling(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, limits: MotionLimitSet) -> TimeScaling:
+    """time_scaling for n joints (module docstring)."""
+    arm, n = limits.model, q.shape[1]
+    names = arm.joint_names
+    candidates: list[tuple[float, str]] = [(1.0, '')]
+    velocity = np.broadcast_to(np.asarray(limits.velocity, dtype=float), (n,))
+    acceleration = np.broadcast_to(np.asarray(limits.acceleration, dtype=float), (n,))
+    for kind, peaks, bound, power in (('velocity', np.max(np.abs(qd), axis=0), velocity, 2),
+                                      ('acceleration', np.max(np.abs(qdd), axis=0), acceleration, 1)):
+        ratio = peaks / bound
+        worst = int(np.argmax(ratio))
+        if ratio[worst] > 1.0:
+            candidates.append((ratio[worst] ** -power, f'{kind} limit {bound[worst]:g} of {names[worst]}'))
+    effort = np.broadcast_to(np.asarray(limits.effort_limit, dtype=float), (n,))
+    if np.any(np.isfinite(effort)):
+        loaded = arm.with_payload(limits.payload) if limits.payload is not None else arm
+        allowance = limits.utilisation * effort
+        at_rest, joint = _arm_effort_ratio(loaded, q, qd, qdd, 0.0, allowance)
+        if at_rest > 1.0:
+            raise ValueError(f'holding this path against gravity alone needs more than {allowance[joint]:.1f} N m '
+                             f'at {names[joint]} ({limits.utilisation:g} x its effort limit)')
+        full, joint = _arm_effort_ratio(loaded, q, qd, qdd, 1.0, allowance)
+        if full > 1.0:
+            low, high = 0.0, 1.0
+            for _ in range(40):
+                middle = 0.5 * (low + high)
+                ratio, joint = _arm_effort_ratio(loaded, q, qd, qdd, middle, allowance)
+                low, high = (middle, high) if ratio <= 1.0 else (low, middle)
+            candidates.append((low, f'effort limit of {names[joint]} ({limits.utilisation:g} x '
+                                    f'{effort[joint]:g} N m)'))
+    u, binding = min(candidates, key=lambda c: c[0])
+    return TimeScaling(1.0 / math.sqrt(u), binding)
+
+
 def time_scaling(sample: Sampler, times: np.ndarray, limits: MotionLimitSet) -> TimeScaling:
     """The smallest slow-down c >= 1 under which the reference `sample`(times) meets every limit."""
     q, qd, qdd = sample(np.asarray(times, dtype=float))
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))):
         raise ValueError('the reference has NaN/inf samples')
+    if limits.for_arm:
+        return _arm_time_scaling(q, qd, qdd, limits)
     candidates: list[tuple[float, str]] = [(1.0, '')]  # (u, binding constraint)
     peak_velocity, peak_acceleration = float(np.max(np.abs(qd))), float(np.max(np.abs(qdd)))
     if peak_velocity > limits.velocity:

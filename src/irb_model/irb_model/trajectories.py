@@ -63,15 +63,22 @@ class HoldReference:
 class PointToPoint:
     """Minimum-jerk moves through `waypoints` [rad] in a cycle (back to the first), `move_time` [s] per move and
     `dwell` [s] at each waypoint: q = q0 + (q1 - q0)(10 s^3 - 15 s^4 + 6 s^5), s = t/move_time (Flash and Hogan
-    1985); velocity and acceleration are zero at every waypoint, peak velocity 1.875 |dq|/move_time."""
+    1985); velocity and acceleration are zero at every waypoint, peak velocity 1.875 |dq|/move_time.
 
-    waypoints: tuple[float, ...]
+    A waypoint is a number (one joint: floats out) or a tuple of n joint positions (all joints move together
+    and arrive together: arrays of n out, samples (N, n))."""
+
+    waypoints: tuple
     move_time: float
     dwell: float = 0.0
 
     def __post_init__(self) -> None:
-        if len(self.waypoints) < 2 or not all(math.isfinite(w) for w in self.waypoints):
-            raise ValueError('point-to-point needs at least two finite waypoints')
+        try:
+            points = np.asarray(self.waypoints, dtype=float)
+        except ValueError:  # waypoints of different lengths
+            points = np.empty(0)
+        if points.ndim not in (1, 2) or len(points) < 2 or not np.all(np.isfinite(points)):
+            raise ValueError('point-to-point needs at least two finite waypoints (numbers, or equal-length tuples)')
         if not (math.isfinite(self.move_time) and self.move_time > 0.0):
             raise ValueError(f'move_time must be finite and > 0 s, got {self.move_time!r}')
         if not (math.isfinite(self.dwell) and self.dwell >= 0.0):
@@ -79,20 +86,25 @@ class PointToPoint:
 
     def sample(self, times: np.ndarray) -> Samples:
         times = np.asarray(times, dtype=float)
+        points = np.asarray(self.waypoints, dtype=float)
         segment_time = self.dwell + self.move_time
-        count = len(self.waypoints)
+        count = len(points)
         cycle = np.mod(times, count * segment_time)
         index = np.minimum((cycle // segment_time).astype(int), count - 1)
-        start = np.asarray(self.waypoints)[index]
-        step = np.asarray(self.waypoints)[(index + 1) % count] - start
+        start = points[index]
+        step = points[(index + 1) % count] - start
         s = np.clip((cycle - index * segment_time - self.dwell) / self.move_time, 0.0, 1.0)
+        if points.ndim == 2:
+            s = s[..., None]  # one profile for every joint of a waypoint
         shape = s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
         rate = 30.0 * s * s * (1.0 - s) ** 2 / self.move_time
         curvature = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / self.move_time**2
         return start + step * shape, step * rate, step * curvature
 
-    def __call__(self, t: float) -> tuple[float, float, float]:
+    def __call__(self, t: float) -> tuple:
         q, qd, qdd = self.sample(np.array([t]))
+        if q.ndim == 2:
+            return q[0], qd[0], qdd[0]
         return float(q[0]), float(qd[0]), float(qdd[0])
 
 
