@@ -5,6 +5,7 @@ model_file, and the six-joint safety answers."""
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -36,8 +37,8 @@ def _trajectory(duration: float, step: float = 0.01) -> JointTrajectory:
     t = np.arange(0.0, duration + step / 2, step)
     q, qd, qdd = _reference(t)
     msg = JointTrajectory(joint_names=list(JOINT_NAMES))
-    for k, time in enumerate(t):
-        nanoseconds = round(time * 1e9)
+    for k, instant in enumerate(t):
+        nanoseconds = round(instant * 1e9)
         msg.points.append(JointTrajectoryPoint(positions=q[k].tolist(), velocities=qd[k].tolist(),
                                                accelerations=qdd[k].tolist(),
                                                time_from_start=Duration(sec=nanoseconds // 1_000_000_000,
@@ -141,3 +142,35 @@ def test_arm_safety_load_data_and_model_file(launch, observer, tmp_path) -> None
     results = set_parameters({'model_file': text(str(other))})
     assert not results[0].successful
     assert controller.stop() == 0 and 'Traceback' not in controller.output()
+
+
+def test_reference_node_drives_the_arm_through_waypoints(launch, tmp_path) -> None:
+    """reference_node robot:=irb140 (minimum-jerk moves through two six-joint waypoints) + pbrc_node + sim_node,
+    composed, lockstep: while the reference dwells at the second waypoint the arm is there within 1e-3 rad on
+    every joint. Moves of 0.2 s are slowed by the limiter, which names the binding joint."""
+    first, second = START.tolist(), [0.5, 0.5, -0.1, 0.6, 0.2, 1.0]
+    log = tmp_path / 'run.npz'
+    params = tmp_path / 'params.yaml'
+    params.write_text(yaml.safe_dump({
+        'sim_node': {'ros__parameters': {'robot': 'irb140', 'mode': 'lockstep', 'duration': 3.0,
+                                         'trajectory_log': str(log), 'initial_positions': first}},
+        'reference_node': {'ros__parameters': {'robot': 'irb140', 'trajectory': 'point_to_point',
+                                               'arm.waypoints': first + second, 'move_time': 2.0, 'dwell': 0.5,
+                                               'duration': 6.0}},
+        'pbrc_node': {'ros__parameters': {'robot': 'irb140'}}}))
+    run = launch('irb_compose', None, extra_args=['sim_node', 'reference_node', 'pbrc_node', '--ros-args',
+                                                 '--params-file', str(params)])
+    assert run.wait(timeout=120) == 0, run.output()
+    assert 'within all limits' in run.output(), run.output()
+    with np.load(log) as data:
+        t, q = data['t'], data['q']
+    dwelling = (t >= 2.6) & (t <= 2.95)  # the reference sits at the second waypoint from 2.5 s to 3.0 s
+    assert np.all(np.abs(q[dwelling] - second).max(axis=0) < 1e-3), np.abs(q[dwelling] - second).max(axis=0)
+    fast = launch('reference_node', {'robot': 'irb140', 'trajectory': 'point_to_point',
+                                     'arm.waypoints': first + second, 'move_time': 0.2, 'duration': 2.0})
+    deadline = 30.0
+    while 'time_scale=' not in fast.output() and deadline > 0:
+        time.sleep(0.2)
+        deadline -= 0.2
+    assert 'slowed down by' in fast.output() and 'of joint_' in fast.output(), fast.output()
+    assert fast.stop() == 0

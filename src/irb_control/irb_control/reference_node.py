@@ -17,7 +17,9 @@ from irb_common.qos import CONTROL_QOS, REFERENCE_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_common.trajectory import trajectory_message
 from irb_model import JOINT_NAMES, PAYLOADS, GraspOptions, load_joint6_params, payload_by_name
+from irb_model.arm import ArmModel, LoadData
 from irb_model.limits import MotionLimitSet, TimeScaling, time_scaling
+from irb_model.robots import load_robot
 from irb_model.trajectories import HoldReference, PointToPoint, Reference, SineReference, TimeScaled
 
 REFERENCE_TOPIC = '/reference_node/reference'
@@ -44,9 +46,24 @@ a sine's omega becomes omega/c) until its velocity, acceleration, the torque eq.
 `payload`) and the axial load on the grasp holding `payload` (grasp.static_force, irb_model.grasp) stay within
 limits.utilisation of their limits. A path no slowing down makes feasible (the payload's weight alone above
 the grasp's allowance) is refused at start-up with the reason (exit code 2). The scaling, the binding limit
-and the effective omega are logged and reported in /diagnostics."""
+and the effective omega are logged and reported in /diagnostics.
+
+With `robot` (a robot name or URDF, as pbrc_node's), the reference is for every joint of that arm:
+'point_to_point' minimum-jerk moves through arm.waypoints (n values per waypoint, joint_1..joint_n, all joints
+arriving together) or 'hold' at the first waypoint, slowed by the limiter for n joints: each joint's speed limit
+(the description's), arm.acceleration, and the torque the arm's inverse dynamics needs with the load data
+payload.mass / payload.com against limits.utilisation x the description's effort limits; the binding joint is
+named."""
 
 SPECS = [
+    ParamSpec('robot', '', "'' = one joint (`joint`); a robot name or .urdf path = every joint of that arm"),
+    ParamSpec('arm.waypoints', [0.0] * 6, "robot: waypoints of 'point_to_point', n values each (joint_1..joint_n)",
+              'rad', -4 * math.pi, 4 * math.pi),
+    ParamSpec('arm.acceleration', [10.0] * 6, 'robot: acceleration limit per joint', 'rad/s^2', 1e-3, 1e4,
+              length=6),
+    ParamSpec('payload.mass', 0.0, 'robot: load data at the flange for the torque limit: mass', 'kg', 0.0, 1e3),
+    ParamSpec('payload.com', [0.0, 0.0, 0.0], 'robot: load data: centre of mass in the flange frame', 'm', -5.0,
+              5.0, length=3),
     ParamSpec('joint', 'joint_6', 'joint the reference is for', choices=JOINT_NAMES),
     ParamSpec('trajectory', 'sine', 'reference type', choices=('sine', 'point_to_point', 'hold')),
     ParamSpec('amplitude', math.pi / 2, "a of 'sine'", 'rad', 0.0, 2 * math.pi),
@@ -74,8 +91,24 @@ SPECS = [
 ]
 
 
-def make_reference(p: dict) -> Reference:
-    """The unlimited reference the parameters describe."""
+def arm_waypoints(p: dict, arm: ArmModel) -> tuple[tuple[float, ...], ...]:
+    """arm.waypoints as n-joint tuples (ValueError when its length is not a multiple of n)."""
+    values = list(p['arm.waypoints'])
+    if not values or len(values) % arm.n:
+        raise ValueError(f'arm.waypoints needs {arm.n} values per waypoint ({", ".join(arm.joint_names)}), got '
+                         f'{len(values)}')
+    return tuple(tuple(values[i:i + arm.n]) for i in range(0, len(values), arm.n))
+
+
+def make_reference(p: dict, arm: ArmModel | None = None) -> Reference:
+    """The unlimited reference the parameters describe (for every joint of `arm` when given)."""
+    if arm is not None:
+        waypoints = arm_waypoints(p, arm)
+        if p['trajectory'] == 'sine':
+            raise ValueError("trajectory 'sine' is for one joint; with robot use point_to_point or hold")
+        if p['trajectory'] == 'point_to_point' and len(waypoints) >= 2:
+            return PointToPoint(waypoints, p['move_time'], p['dwell'])
+        return PointToPoint((waypoints[0], waypoints[0]), p['move_time'])  # hold: a move that does not move
     if p['trajectory'] == 'sine':
         return SineReference(p['amplitude'], p['omega'], p['offset'])
     if p['trajectory'] == 'point_to_point':
@@ -83,10 +116,17 @@ def make_reference(p: dict) -> Reference:
     return HoldReference(p['offset'])
 
 
-def limit_reference(reference: Reference, p: dict) -> tuple[Reference, TimeScaling]:
+def limit_reference(reference: Reference, p: dict, arm: ArmModel | None = None) -> tuple[Reference, TimeScaling]:
     """The reference slowed to the limits in `p` (the node's parameters), and the scaling used."""
     if not p['limits.enabled']:
         return reference, TimeScaling(1.0, '')
+    if arm is not None:
+        load = LoadData(p['payload.mass'], tuple(p['payload.com'])) if p['payload.mass'] > 0 else None
+        limits = MotionLimitSet(arm.limits['velocity'], np.asarray(p['arm.acceleration'][:arm.n]),
+                                arm.limits['effort'], arm, load, None, p['limits.utilisation'])
+        times = np.arange(0.0, p['duration'] + 0.5 * p['point_period'], max(p['point_period'], 0.01))
+        scaling = time_scaling(reference.sample, times, limits)
+        return (TimeScaled(reference, scaling.factor) if scaling.factor > 1.0 else reference), scaling
     limits = MotionLimitSet(p['limits.velocity'], p['limits.acceleration'], p['limits.effort'],
                             load_joint6_params(p['model_file'] or None), payload_by_name(p['payload']),
                             GraspOptions(p['grasp.static_force'], 0.0, 0.0), p['limits.utilisation'])
@@ -99,11 +139,19 @@ class ReferenceNode(StoppableNode):
     def __init__(self) -> None:
         super().__init__('reference_node')
         p = declare_parameters(self, SPECS)
-        self.joint, self.duration, self.point_period = p['joint'], p['duration'], p['point_period']
+        arm = None
+        if p['robot']:
+            try:
+                arm = load_robot(p['robot'])
+            except (ValueError, OSError) as error:
+                raise ValueError(f'robot {p["robot"]}: {error}') from None
+        self.joints = tuple(arm.joint_names) if arm is not None else (p['joint'],)
+        self.joint = ', '.join(self.joints)
+        self.duration, self.point_period = p['duration'], p['point_period']
         self.horizon = p['horizon']
         self.start_stamp = None  # header stamp (builtin_interfaces/Time) of the first state, when started
         self.next_window = 0  # index k of the window published next
-        self.reference, self.scaling = limit_reference(make_reference(p), p)
+        self.reference, self.scaling = limit_reference(make_reference(p, arm), p, arm)
         self.describe = p['trajectory'] + (f' a={p["amplitude"]:g} rad omega={p["omega"]:g} rad/s'
                                            if p['trajectory'] == 'sine' else '')
         self.effective_omega = self.scaling.omega(p['omega']) if p['trajectory'] == 'sine' else math.nan
@@ -146,7 +194,7 @@ class ReferenceNode(StoppableNode):
         start_ns = self.start_stamp.sec * 1_000_000_000 + self.start_stamp.nanosec + offset_ns
         stamp = TimeMsg(sec=start_ns // 1_000_000_000, nanosec=start_ns % 1_000_000_000) if offset_ns else (
             self.start_stamp)
-        self.publisher.publish(trajectory_message(self.joint, stamp, (np.arange(first, last + 1) - first)
+        self.publisher.publish(trajectory_message(self.joints, stamp, (np.arange(first, last + 1) - first)
                                                   * self.point_period, *self.reference.sample(times)))
         self.next_window = -1 if last >= steps else k + 1
         start = self.start_stamp.sec + 1e-9 * self.start_stamp.nanosec
