@@ -107,17 +107,18 @@ def model_specs(theta: Joint6Params) -> list[ParamSpec]:
 
 
 class Reference:
-    """The current trajectory of the controlled joints: point times [ns] and (q, q', q'') per point, (k, 3, n)."""
+    """The current trajectory of the controlled joints: point times [ns] and (q, q', q'') per point (floats for
+    one joint, arrays of n: sample() is the same arithmetic on both)."""
 
-    def __init__(self, times_ns: list[int], points: np.ndarray) -> None:
+    def __init__(self, times_ns: list[int], points: list) -> None:
         self.times_ns, self.points = times_ns, points
 
     @property
     def end_ns(self) -> int:
         return self.times_ns[-1]
 
-    def sample(self, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q, q', q'') at t [ns] (arrays of n), extended from the last point before t with its q' and q''."""
+    def sample(self, t_ns: int) -> tuple:
+        """(q, q', q'') at t [ns], extended from the last point before t with its q' and q''."""
         i = max(0, bisect.bisect_right(self.times_ns, t_ns) - 1)
         q, qd, qdd = self.points[i]
         dt = max(0.0, (t_ns - self.times_ns[i]) * 1e-9)
@@ -242,7 +243,9 @@ class PbrcNode(StoppableNode):
             points.append(values)
         if not points or any(b < a for a, b in zip(times, times[1:], strict=False)):
             return self._reject('empty reference or points out of time order')
-        self.reference = Reference(times, np.array(points))
+        if len(self.joints) == 1:  # floats: the one-joint controller's fast path
+            points = [(float(v[0, 0]), float(v[1, 0]), float(v[2, 0])) for v in points]
+        self.reference = Reference(times, points)
 
     def _state_columns(self, msg: JointState) -> list[int] | None:
         names = msg.name
@@ -258,22 +261,26 @@ class PbrcNode(StoppableNode):
         if order is None or max(order) >= len(msg.position) or max(order) >= len(msg.velocity):
             self._reject(f'state without position/velocity of {", ".join(self.joints)}')
             return self._send_zero()
-        q = np.array([msg.position[i] for i in order])
-        qd = np.array([msg.velocity[i] for i in order])
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        if self.controller.scalar:  # one joint in floats (the thesis's 1 kHz loop: no numpy per state)
+            q, qd = msg.position[order[0]], msg.velocity[order[0]]
+            finite = math.isfinite(q) and math.isfinite(qd)
+        else:
+            q = np.array([msg.position[i] for i in order])
+            qd = np.array([msg.velocity[i] for i in order])
+            finite = bool(np.all(np.isfinite(q)) and np.all(np.isfinite(qd)))
+        if not finite:
             self._reject('state with NaN/inf')
             return self._send_zero()
         self.last_state_wall = time.monotonic()
         self.last_state_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         p = self.p
-        limits = self.velocity_limits if self.robot else p['velocity_limit']
-        too_fast = np.abs(qd) > limits
-        if np.any(too_fast):
-            if not self.robot:
-                return self._fail(f'|q dot| = {abs(qd[0]):.4g} rad/s above velocity_limit {limits:g}')
-            worst = int(np.argmax(np.abs(qd) - limits))
+        if self.controller.scalar:
+            if abs(qd) > p['velocity_limit']:
+                return self._fail(f'|q dot| = {abs(qd):.4g} rad/s above velocity_limit {p["velocity_limit"]:g}')
+        elif np.any(np.abs(qd) > self.velocity_limits):
+            worst = int(np.argmax(np.abs(qd) - self.velocity_limits))
             return self._fail(f'|q dot| of {self.joints[worst]} = {abs(qd[worst]):.4g} rad/s above its velocity '
-                              f'limit {limits[worst]:g} (the description\'s)')
+                              f'limit {self.velocity_limits[worst]:g} (the description\'s)')
         reference = self.reference
         if reference is None:
             return self._fail('no reference yet')
@@ -281,16 +288,15 @@ class PbrcNode(StoppableNode):
             return self._fail('reference is stale (ended more than reference_timeout ago)')
         lookahead = p['lookahead']
         q_d, qd_d, qdd_d = reference.sample(self.last_state_ns + round(lookahead * 1e9))
-        if self.controller.scalar:
-            output = self.controller.torque(float(q[0]), float(qd[0]), float(q_d[0]), float(qd_d[0]),
-                                            float(qdd_d[0]), lookahead)
-            torques = [output.torque]
-        else:
-            output = self.controller.torque(q, qd, q_d, qd_d, qdd_d, lookahead)
-            torques = output.torque.tolist()
+        output = self.controller.torque(q, qd, q_d, qd_d, qdd_d, lookahead)
         self.fault = ''
-        self.errors.append(float(np.max(np.abs(q - reference.sample(self.last_state_ns)[0]))))
-        self._send(torques)
+        error = q - reference.sample(self.last_state_ns)[0]
+        if self.controller.scalar:
+            self.errors.append(error)
+            self._send([output.torque])
+        else:
+            self.errors.append(float(np.max(np.abs(error))))
+            self._send(output.torque.tolist())
 
     def _fail(self, reason: str, solicited: bool = True) -> None:
         if reason != self.fault:
