@@ -38,15 +38,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-import pinocchio as pin
 
-from irb_model.arm import ArmModel
 from irb_model.control import clamp
 from irb_model.params import Joint6Params
-from irb_model.regressor import StandardModel, projected
+
+if TYPE_CHECKING:  # Pinocchio is imported by the arm's path only: the joint-6 node starts without it
+    from irb_model.arm import ArmModel
 
 
 def _positive(name: str, value: Any) -> None:
@@ -146,6 +146,11 @@ class ArmPbrcModel:
     (the controller's model: nominal, identified or with load data), friction dropped when not compensated."""
 
     def __init__(self, arm: ArmModel, friction_compensation: bool = True) -> None:
+        import pinocchio
+
+        from irb_model.regressor import StandardModel, projected
+
+        self._torque_regressor, self._projected = pinocchio.computeJointTorqueRegressor, projected
         self.arm = arm
         self.standard = StandardModel(arm)
         self.n = arm.n
@@ -162,14 +167,15 @@ class ArmPbrcModel:
 
     def project(self, theta: np.ndarray) -> np.ndarray:
         """Every link realisable, rotor inertia and friction >= 0 (irb_model.regressor.projected)."""
-        return projected(self.standard, theta, self._mass_floor)
+        return self._projected(self.standard, theta, self._mass_floor)
 
     def regressor(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray, v: np.ndarray) -> np.ndarray:
         model, data, zero = self.arm.model, self.arm.data, self._zero
         # M a + g (rigid body), then + C(q, q') v by polarisation: 1/4 [W(q' + v) - W(q' - v)] at zero acceleration
-        rigid = pin.computeJointTorqueRegressor(model, data, q, zero, a).copy()
-        rigid += 0.25 * pin.computeJointTorqueRegressor(model, data, q, qd + v, zero)
-        rigid -= 0.25 * pin.computeJointTorqueRegressor(model, data, q, qd - v, zero)
+        regressor = self._torque_regressor
+        rigid = regressor(model, data, q, zero, a).copy()
+        rigid += 0.25 * regressor(model, data, q, qd + v, zero)
+        rigid -= 0.25 * regressor(model, data, q, qd - v, zero)
         return np.concatenate([rigid, self.standard.drive_columns(v, a)[0]], axis=1)  # + A a + f(v)
 
     @staticmethod

@@ -6,7 +6,7 @@ import bisect
 import math
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -20,8 +20,9 @@ from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_control.pbrc import ArmPbrcModel, PassivityBasedController, PbrcGains
 from irb_model import JOINT_NAMES, PARAMETER_NAMES, Joint6Params, load_joint6_params
-from irb_model.arm import ArmModel, LoadData
-from irb_model.robots import load_robot
+
+if TYPE_CHECKING:
+    from irb_model.arm import ArmModel
 
 SUMMARY = """\
 Passivity-based robust controller for one joint (joint_6): u = Y(q, q', a, v)(theta_0 + delta_theta) - K r/ku
@@ -136,6 +137,7 @@ class PbrcNode(StoppableNode):
                                                 + model_specs(theta), on_change=self._on_parameter_change)}
         self.arm: ArmModel | None = None
         if self.robot:
+            from irb_model.robots import load_robot  # Pinocchio: the arm's path only
             try:
                 self.arm = load_robot(self.robot)
             except (ValueError, OSError) as error:
@@ -172,6 +174,9 @@ class PbrcNode(StoppableNode):
 
     def _controller_arm(self, p: dict[str, Any]) -> ArmModel:
         """The controller's model: model_file (identified URDF) or the robot's description, with the load data."""
+        from irb_model.arm import LoadData
+        from irb_model.robots import load_robot
+
         assert self.arm is not None
         arm = self.arm
         if p['model_file']:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+from typing import TYPE_CHECKING
 
 import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
@@ -17,10 +18,11 @@ from irb_common.qos import CONTROL_QOS, REFERENCE_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_common.trajectory import trajectory_message
 from irb_model import JOINT_NAMES, PAYLOADS, GraspOptions, load_joint6_params, payload_by_name
-from irb_model.arm import ArmModel, LoadData
 from irb_model.limits import MotionLimitSet, TimeScaling, time_scaling
-from irb_model.robots import load_robot
 from irb_model.trajectories import HoldReference, PointToPoint, Reference, SineReference, TimeScaled
+
+if TYPE_CHECKING:  # Pinocchio is imported by the arm's path only
+    from irb_model.arm import ArmModel
 
 REFERENCE_TOPIC = '/reference_node/reference'
 
@@ -121,6 +123,8 @@ def limit_reference(reference: Reference, p: dict, arm: ArmModel | None = None) 
     if not p['limits.enabled']:
         return reference, TimeScaling(1.0, '')
     if arm is not None:
+        from irb_model.arm import LoadData
+
         load = LoadData(p['payload.mass'], tuple(p['payload.com'])) if p['payload.mass'] > 0 else None
         limits = MotionLimitSet(arm.limits['velocity'], np.asarray(p['arm.acceleration'][:arm.n]),
                                 arm.limits['effort'], arm, load, None, p['limits.utilisation'])
@@ -141,6 +145,7 @@ class ReferenceNode(StoppableNode):
         p = declare_parameters(self, SPECS)
         arm = None
         if p['robot']:
+            from irb_model.robots import load_robot  # Pinocchio: the arm's path only
             try:
                 arm = load_robot(p['robot'])
             except (ValueError, OSError) as error:
