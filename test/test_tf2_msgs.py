@@ -62,11 +62,12 @@ def _missing_build_tools() -> str | None:
 
 @pytest.fixture(scope='module')
 def tf_message():
-    """The TFMessage class; the module is skipped only when the build tools are absent."""
+    """The TFMessage class. Without it these tests fail (never skip): with the line make setup printed when the
+    build tools are absent (the rest of the suite runs without tf2_msgs), else with what to run."""
     if importlib.util.find_spec('tf2_msgs') is None:
         missing = _missing_build_tools()
         if missing is not None:
-            pytest.skip(f'build tools absent: {missing}')
+            pytest.fail(f'tf2_msgs was not generated because the build tools are absent: {missing}')
         pytest.fail('tf2_msgs is not installed although the build tools are present: run make setup')
     from tf2_msgs.msg import TFMessage
 

@@ -119,56 +119,29 @@ def _arm_effort_ratio(arm: Any, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, 
     return float(np.max(ratio)), int(np.argmax(ratio))
 
 
-def _arm_time_scaling(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, limits: MotionLimitSet) -> TimeScaling:
-    """time_scaling for n joints (module docstring)."""
-    arm, n = limits.model, q.shape[1]
-    names = arm.joint_names
-    candidates: list[tuple[float, str]] = [(1.0, '')]
-    velocity = np.broadcast_to(np.asarray(limits.velocity, dtype=float), (n,))
-    acceleration = np.broadcast_to(np.asarray(limits.acceleration, dtype=float), (n,))
-    for kind, peaks, bound, power in (('velocity', np.max(np.abs(qd), axis=0), velocity, 2),
-                                      ('acceleration', np.max(np.abs(qdd), axis=0), acceleration, 1)):
-        ratio = peaks / bound
-        worst = int(np.argmax(ratio))
-        if ratio[worst] > 1.0:
-            candidates.append((ratio[worst] ** -power, f'{kind} limit {bound[worst]:g} of {names[worst]}'))
-    effort = np.broadcast_to(np.asarray(limits.effort_limit, dtype=float), (n,))
-    if np.any(np.isfinite(effort)):
-        loaded = arm.with_payload(limits.payload) if limits.payload is not None else arm
-        allowance = limits.utilisation * effort
-        at_rest, joint = _arm_effort_ratio(loaded, q, qd, qdd, 0.0, allowance)
-        if at_rest > 1.0:
-            raise ValueError(f'holding this path against gravity alone needs more than {allowance[joint]:.1f} N m '
-                             f'at {names[joint]} ({limits.utilisation:g} x its effort limit)')
-        full, joint = _arm_effort_ratio(loaded, q, qd, qdd, 1.0, allowance)
-        if full > 1.0:
-            low, high = 0.0, 1.0
-            for _ in range(40):
-                middle = 0.5 * (low + high)
-                ratio, joint = _arm_effort_ratio(loaded, q, qd, qdd, middle, allowance)
-                low, high = (middle, high) if ratio <= 1.0 else (low, middle)
-            candidates.append((low, f'effort limit of {names[joint]} ({limits.utilisation:g} x '
-                                    f'{effort[joint]:g} N m)'))
-    u, binding = min(candidates, key=lambda c: c[0])
-    return TimeScaling(1.0 / math.sqrt(u), binding)
-
-
 def time_scaling(sample: Sampler, times: np.ndarray, limits: MotionLimitSet) -> TimeScaling:
-    """The smallest slow-down c >= 1 under which the reference `sample`(times) meets every limit."""
+    """The smallest slow-down c >= 1 under which the reference `sample`(times) meets every limit: one joint
+    (samples (N,), eq. 3.11) or n (samples (N, n), the arm's inverse dynamics), the same checks per joint."""
     q, qd, qdd = sample(np.asarray(times, dtype=float))
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))):
         raise ValueError('the reference has NaN/inf samples')
-    if limits.for_arm:
-        return _arm_time_scaling(q, qd, qdd, limits)
+    arm = limits.model if limits.for_arm else None
+    n = 1 if arm is None else q.shape[1]
+
+    def of(joint: int) -> str:  # which joint binds, for an arm
+        return '' if arm is None else f' of {arm.joint_names[joint]}'
+
     candidates: list[tuple[float, str]] = [(1.0, '')]  # (u, binding constraint)
-    peak_velocity, peak_acceleration = float(np.max(np.abs(qd))), float(np.max(np.abs(qdd)))
-    if peak_velocity > limits.velocity:
-        candidates.append(((limits.velocity / peak_velocity) ** 2, f'velocity limit {limits.velocity:g} rad/s'))
-    if peak_acceleration > limits.acceleration:
-        candidates.append((limits.acceleration / peak_acceleration,
-                           f'acceleration limit {limits.acceleration:g} rad/s^2'))
+    for kind, unit, values, bound, power in (('velocity', 'rad/s', qd, limits.velocity, 2),
+                                             ('acceleration', 'rad/s^2', qdd, limits.acceleration, 1)):
+        peaks = np.max(np.abs(np.reshape(values, (len(values), n))), axis=0)
+        ratio = peaks / np.broadcast_to(np.asarray(bound, dtype=float), (n,))
+        joint = int(np.argmax(ratio))
+        if ratio[joint] > 1.0:
+            limit = float(np.broadcast_to(np.asarray(bound, dtype=float), (n,))[joint])
+            candidates.append((ratio[joint] ** -power, f'{kind} limit {limit:g} {unit}{of(joint)}'))
     model = limits.model
-    if limits.grasp is not None and limits.payload is not None and limits.payload.parts:
+    if limits.grasp is not None and getattr(limits.payload, 'parts', None):
         g = model.g if model is not None else STANDARD_GRAVITY
         low, high = _grasp_interval(limits, q, qd, qdd, g)
         if high < 1.0:
@@ -176,17 +149,30 @@ def time_scaling(sample: Sampler, times: np.ndarray, limits: MotionLimitSet) -> 
                                      f'the {limits.payload.name})'))
         if low > 0.0:
             raise ValueError('the grasp needs this path faster than it is, which the limiter does not do')
-    if math.isfinite(limits.effort_limit):
-        loaded = apply_payload(model, limits.payload) if limits.payload is not None else model
-        allowance = limits.utilisation * limits.effort_limit
-        if _torque_peak(loaded, q, qd, qdd, 0.0) > allowance:
-            raise ValueError(f'holding this path against gravity alone needs more than {allowance:.1f} N m '
-                             f'({limits.utilisation:g} x effort_limit)')
-        if _torque_peak(loaded, q, qd, qdd, 1.0) > allowance:
+    effort = np.broadcast_to(np.asarray(limits.effort_limit, dtype=float), (n,))
+    if np.any(np.isfinite(effort)):
+        allowance = limits.utilisation * effort
+        if arm is None:
+            loaded = apply_payload(model, limits.payload) if limits.payload is not None else model
+
+            def effort_ratio(u: float) -> tuple[float, int]:
+                return _torque_peak(loaded, q, qd, qdd, u) / float(allowance[0]), 0
+        else:
+            loaded = arm.with_payload(limits.payload) if limits.payload is not None else arm
+
+            def effort_ratio(u: float) -> tuple[float, int]:
+                return _arm_effort_ratio(loaded, q, qd, qdd, u, allowance)
+        at_rest, joint = effort_ratio(0.0)
+        if at_rest > 1.0:
+            where = '' if arm is None else f' at {arm.joint_names[joint]}'
+            raise ValueError(f'holding this path against gravity alone needs more than {allowance[joint]:.1f} N m'
+                             f'{where} ({limits.utilisation:g} x effort_limit)')
+        if effort_ratio(1.0)[0] > 1.0:
             low, high = 0.0, 1.0
             for _ in range(60):
                 middle = 0.5 * (low + high)
-                low, high = (middle, high) if _torque_peak(loaded, q, qd, qdd, middle) <= allowance else (low, middle)
-            candidates.append((low, f'effort limit ({limits.utilisation:g} x {limits.effort_limit:g} N m)'))
+                low, high = (middle, high) if effort_ratio(middle)[0] <= 1.0 else (low, middle)
+            joint = effort_ratio(high)[1]
+            candidates.append((low, f'effort limit{of(joint)} ({limits.utilisation:g} x {effort[joint]:g} N m)'))
     u, binding = min(candidates, key=lambda c: c[0])
     return TimeScaling(1.0 / math.sqrt(u), binding)
