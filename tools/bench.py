@@ -5,7 +5,8 @@
    time, next to the middleware floor: a bare ping-pong of the same messages.
 3. Identification of a 100 s, 1 kHz bag end to end (read, regression, theta1, theta2, bounded LS,
    verification) against the floor of reading that bag plus one numpy least-squares solve on its regressor.
-4. Closed-loop latency of pbrc_node at 1 kHz in real time over DDS (tools/latency.py plays the robot).
+4. Closed-loop latency of pbrc_node at 1 kHz in real time over DDS (tools/latency.py plays the robot): joint 6
+   and the IRB 140's six-joint controller, side by side.
 5. The whole arm (issue 9): the IRB 140 plant alone (RK4, every effect on), lockstep sim_node + pd_node's
    six-joint PD + gravity composed in one process, and microseconds per call of the model's inverse dynamics
    and regressor beside bare Pinocchio calls on the same model.
@@ -42,6 +43,8 @@ ARM_PLANT_TARGET = 50.0
 ARM_LOCKSTEP_TARGET = 10.0
 LOCKSTEP_TARGET = 10.0
 IDENTIFICATION_TARGET = 3.0
+LATENCY_P99_TARGET = 1.0  # ms (issue target)
+LATENCY_LOST_TARGET = 0.1  # % of cycles without an answer inside the period (issue target)
 
 
 def bench_plant(steps: int) -> list[tuple[str, float]]:
@@ -237,17 +240,35 @@ def bench_arm_identification(duration: float, repeats: int = 2) -> tuple[float, 
     return min(end_to_end), min(floor), min(end_to_end) / min(floor)
 
 
-def bench_latency(duration: float, domain_id: int) -> str:
+def bench_latency(duration: float, domain_id: int, robot: str = '') -> dict[str, float]:
+    """pbrc_node (joint 6, or with `robot` the whole arm: robot:=NAME, the defaults of
+    config/pbrc_node_irb140.yaml) and tools/latency.py playing the robot, two processes: p50 / p99 / max [ms],
+    lost cycles, cycles, lost [%], all-zero (fault) answers."""
     log = Path(tempfile.mkdtemp(prefix='irb-bench-'))
-    controller = NodeProcess('pbrc_node', {}, domain_id=domain_id, log_path=log / 'pbrc.log')
+    probe = [sys.executable, str(Path(__file__).with_name('latency.py')), '--duration', str(duration)]
+    probe += ['--robot', robot] if robot else []
+    controller = NodeProcess('pbrc_node', {'robot': robot} if robot else {}, domain_id=domain_id,
+                             log_path=log / 'pbrc.log')
     try:
-        result = subprocess.run([sys.executable, str(Path(__file__).with_name('latency.py')), str(duration)],
-                                env=_env(domain_id), capture_output=True, text=True, timeout=duration + 120)
+        result = subprocess.run(probe, env=_env(domain_id), capture_output=True, text=True, timeout=duration + 150)
     finally:
         controller.stop()
-    if result.returncode != 0:
-        raise RuntimeError(f'latency probe failed:\n{result.stdout}{result.stderr}')
-    return result.stdout.strip()
+    match = re.search(r'latency p50 ([\d.]+) ms  p99 ([\d.]+) ms  max ([\d.]+) ms  lost cycles (\d+) of (\d+) '
+                      r'\(([\d.]+) %\)', result.stdout)
+    if result.returncode != 0 or not match:
+        raise RuntimeError(f'latency probe failed:\n{result.stdout}{result.stderr}\npbrc_node:\n{controller.output()}')
+    p50, p99, peak, lost, cycles, share = (float(g) for g in match.groups())
+    return {'p50': p50, 'p99': p99, 'max': peak, 'lost': lost, 'cycles': cycles, 'lost_percent': share,
+            'zero_answers': float(re.search(r'all zero (\d+)', result.stdout).group(1))}
+
+
+def latency_line(label: str, figures: dict[str, float]) -> str:
+    ok = ('ok' if figures['p99'] <= LATENCY_P99_TARGET else 'MISSED',
+          'ok' if figures['lost_percent'] <= LATENCY_LOST_TARGET else 'MISSED')
+    lost = f'{figures["lost"]:.0f}/{figures["cycles"]:.0f} ({figures["lost_percent"]:.2f} %)'
+    zero = f'; {figures["zero_answers"]:.0f} all-zero (fault) answers' if figures['zero_answers'] else ''
+    return (f'{label:<28}{figures["p50"]:>8.3f}{figures["p99"]:>8.3f}{figures["max"]:>9.2f}  {lost:<20}'
+            f'p99 {ok[0]}, lost {ok[1]}{zero}')
 
 
 def _env(domain_id: int) -> dict[str, str]:
@@ -310,9 +331,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f'{"identification, 100 s at 1 kHz, end to end":<52}{total:>20.3f}')
     print(f'{"floor: read the bag + one lstsq on its regressor":<52}{floor_time:>20.3f}')
     print(f'{"ratio end to end / floor":<52}{ratio:>20.2f}{IDENTIFICATION_TARGET:>9.0f}x  {ok}')
-    print(f'  running pbrc_node latency at 1 kHz for {args.latency_duration:g} s ...', file=sys.stderr, flush=True)
-    print('\npbrc_node closed-loop latency at 1 kHz, real time, 2 processes (target p99 <= 1 ms, no lost cycles):')
-    print('  ' + bench_latency(args.latency_duration, args.domain_id).replace('\n', '\n  '))
+    latency = {}
+    for label, robot in (('joint 6', ''), ('IRB 140, six joints', 'irb140')):
+        print(f'  running pbrc_node latency ({label}) at 1 kHz for {args.latency_duration:g} s ...', file=sys.stderr,
+              flush=True)
+        latency[label] = bench_latency(args.latency_duration, args.domain_id, robot)
+    print(f'\npbrc_node closed-loop latency at 1 kHz, real time, 2 processes, {args.latency_duration:g} s each '
+          f'(targets p99 <= {LATENCY_P99_TARGET:g} ms, lost <= {LATENCY_LOST_TARGET:g} %):')
+    print(f'{"  controller":<28}{"p50 ms":>8}{"p99 ms":>8}{"max ms":>9}  {"lost cycles":<20}target')
+    for label, figures in latency.items():
+        print(latency_line(f'  {label}', figures))
     print(f'\nlockstep / ping-pong with /clock on: {lockstep[False, True] / floor:.2f} (2 processes), '
           f'{lockstep[True, True] / floor_one:.2f} (1 process). Each lockstep step is one state/command round '
           'trip over the middleware, so the ping-pong rate bounds it.')
