@@ -38,7 +38,7 @@ def test_y_theta_is_m_a_plus_c_v_plus_g_plus_drives(robot) -> None:
         assert np.allclose(y @ model.theta0, expected, rtol=0, atol=1e-10 * max(1.0, np.abs(expected).max()))
     # with v = q' and a = q'' it is the inverse dynamics (W of irb_model.regressor)
     y = model.regressor(q[0], qd[0], a[0], qd[0])
-    assert np.allclose(y, StandardModel(arm).regressor(q[0], qd[0], a[0]), rtol=0, atol=1e-10)
+    assert np.allclose(y, model.standard.regressor(q[0], qd[0], a[0]), rtol=0, atol=1e-10)
 
 
 def test_the_joint6_law_is_the_one_joint_case() -> None:
@@ -152,3 +152,18 @@ def test_adaptation_lowers_the_error_cycle_after_cycle(irb140) -> None:
     before, after = (np.linalg.norm(w @ (base.values(theta) - truth)) for theta in (start, controller.theta_hat))
     assert after < before, (before, after)
     assert realisability(standard, controller.theta_hat) == []
+
+
+@pytest.mark.parametrize('robot', ['irb140', TX40])
+def test_the_law_without_adaptation_computes_y_theta_by_rnea(robot) -> None:
+    """The fast path of the law (no robust term, no adaptation): ArmPbrcModel.model_torque, three rnea calls by the
+    same polarisation, equals Y theta_0 on random states (to rounding), with and without friction compensation."""
+    arm = load_robot(robot).with_drives(offset=np.linspace(-0.2, 0.2, 6))
+    q, qd, a = random_states(arm, 10, seed=3)
+    v = np.random.default_rng(4).uniform(-2, 2, q.shape)
+    for compensation in (True, False):
+        model = ArmPbrcModel(arm, compensation)
+        for k in range(len(q)):
+            expected = model.regressor(q[k], qd[k], a[k], v[k]) @ model.theta0
+            assert np.allclose(model.model_torque(q[k], qd[k], a[k], v[k]), expected, rtol=0,
+                               atol=1e-10 * max(1.0, np.abs(expected).max()))

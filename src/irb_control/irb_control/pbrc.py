@@ -143,22 +143,27 @@ class Joint6Model:
 
 class ArmPbrcModel:
     """A whole arm for the law: Y by polarisation (module docstring), theta_0 = the arm's standard parameters
-    (the controller's model: nominal, identified or with load data), friction dropped when not compensated."""
+    (the controller's model: nominal, identified or with load data), friction dropped when not compensated;
+    the Stribeck excess is in Y where the model has one (a description's nominal drives; fits have none)."""
 
     def __init__(self, arm: ArmModel, friction_compensation: bool = True) -> None:
         import pinocchio
 
         from irb_model.regressor import StandardModel, projected
 
-        self._torque_regressor, self._projected = pinocchio.computeJointTorqueRegressor, projected
+        self._torque_regressor, self._projected, self._rnea = (pinocchio.computeJointTorqueRegressor, projected,
+                                                               pinocchio.rnea)
         self.arm = arm
-        self.standard = StandardModel(arm)
+        self.friction_compensation = friction_compensation
+        drives = arm.drives
+        self.standard = StandardModel(arm, stribeck=bool(np.any(drives.stribeck_static > drives.coulomb)))
         self.n = arm.n
         theta = self.standard.values()
         if not friction_compensation:
             block = theta[10 * self.n:].reshape(self.n, -1)
-            for name in ('fv', 'fc', 'offset'):
-                block[:, self.standard.drive_parameters.index(name)] = 0.0
+            for index, name in enumerate(self.standard.drive_parameters):
+                if name != 'Ia':  # every friction term (and the offset) out
+                    block[:, index] = 0.0
         self.theta0 = theta
         self.inertia = np.diag(arm.mass_matrix(np.zeros(arm.n))).copy()
         self._zero = np.zeros(arm.n)
@@ -177,6 +182,20 @@ class ArmPbrcModel:
         rigid += 0.25 * regressor(model, data, q, qd + v, zero)
         rigid -= 0.25 * regressor(model, data, q, qd - v, zero)
         return np.concatenate([rigid, self.standard.drive_columns(v, a)[0]], axis=1)  # + A a + f(v)
+
+    def model_torque(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Y(q, q', a, v) theta_0 without forming Y: the same polarisation on Pinocchio's rnea (three calls of a
+        few microseconds instead of three 6 x 60 regressors), rnea(q, 0, a) = M a + g (with a diagonal armature),
+        [rnea(q, q' + v, 0) - rnea(q, q' - v, 0)] / 4 = C(q, q') v, plus A a (coupled) and f(v)."""
+        model, data, zero = self.arm.model, self.arm.data, self._zero
+        tau = self._rnea(model, data, q, zero, a).copy()
+        tau += 0.25 * self._rnea(model, data, q, qd + v, zero)
+        tau -= 0.25 * self._rnea(model, data, q, qd - v, zero)
+        if not self.arm.has_diagonal_armature:
+            tau += self.arm.drives.armature @ a
+        if self.friction_compensation:
+            tau += self.arm.drives.friction(v)
+        return tau
 
     @staticmethod
     def product(y: np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -207,7 +226,11 @@ class PbrcOutput:
 
 
 def _finite(*values: Any) -> bool:
-    return all(math.isfinite(x) if isinstance(x, float) else bool(np.all(np.isfinite(x))) for x in values)
+    """All finite: a float each, or arrays (their sum is finite only if every element is, barring overflow of
+    values near 1e308, which are refused too)."""
+    if not isinstance(values[0], np.ndarray):
+        return all(math.isfinite(x) for x in values)
+    return math.isfinite(float(np.concatenate(values).sum()))
 
 
 class PassivityBasedController:
@@ -235,6 +258,14 @@ class PassivityBasedController:
         self.k_torque = k * model.inertia
         self.theta = getattr(model, 'theta', None)
 
+    def with_model(self, model: PbrcModel) -> PassivityBasedController:
+        """The same law and gains (K' unchanged) on another model of the same arm, e.g. the load data changed at a
+        pick: the adaptive estimate keeps what it has learnt, theta_hat + (theta_0' - theta_0)."""
+        other = PassivityBasedController(model, self.gains, self.effort_limit)
+        other.k_torque = self.k_torque
+        other.theta_hat = model.theta0 + (np.asarray(self.theta_hat) - np.asarray(self.theta0))
+        return other
+
     def torque(self, q: Any, qd: Any, q_d: Any, qd_d: Any, qdd_d: Any, lookahead: float = 0.0,
                dt: float = 0.0) -> PbrcOutput:
         """u for the measured q, q' and the reference q_d, q_d', q_d'' sampled at t + lookahead [s]; floats for
@@ -253,6 +284,11 @@ class PassivityBasedController:
         v = qd_d - self.lambda1 * q_err  # eq. 2.66 / 4.4
         a = qdd_d - self.lambda2 * qd_err  # eq. 2.67 / 4.5
         r = qd - v  # eq. 2.68 / 4.6
+        if g.rho == 0 and g.adaptation == 0 and hasattr(model, 'model_torque'):  # Y theta_0 without Y (n joints)
+            u = np.asarray(model.model_torque(q, qd, a, v)) - self.k_torque * r
+            if not math.isfinite(float(u.sum())):
+                u = np.where(np.isfinite(u), u, 0.0)
+            return PbrcOutput(np.minimum(np.maximum(u, -self.effort_limit), self.effort_limit), u, q_err, r, 0.0)
         y = model.regressor(q, qd, a, v)
         theta_hat = self.theta_hat
         robust_norm = 0.0
