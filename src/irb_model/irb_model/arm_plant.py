@@ -4,6 +4,11 @@ reduction of the arm to the thesis's one-joint model (eq. 3.11).
 End stops: beyond a working-range limit, joint i gets tau_stop = -k_i (q_i - limit_i) - c_i qd_i with
 k_i = (2 pi f_s)^2 M_ii(0) and c_i = 2 (2 pi f_s) M_ii(0), a critically damped stop at f_s = 50 Hz (so RK4
 at 1 kHz stays stable: omega dt = 0.31). A joint never passes its stop by more than its kinetic energy allows.
+
+Process loads (the scenarios of irb_control.arm_scenarios): `tool_force` [N], a force in base_link axes at the
+origin of `tool_frame`, enters as tau_ext = J_v(q)^T F (virtual work; J_v the linear rows of the frame Jacobian,
+recomputed at every RK4 stage while the force is non-zero); `attach(load)` puts a rigid payload at the flange
+from the next step on (the plant's model becomes arm.with_payload(load)), `attach(None)` releases it.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from irb_model.arm import ArmModel
+from irb_model.arm import ArmModel, LoadData
 from irb_model.params import STANDARD_GRAVITY, Joint6Params
 
 END_STOP_FREQUENCY = 50.0  # Hz
@@ -22,8 +27,11 @@ END_STOP_FREQUENCY = 50.0  # Hz
 class ArmPlant:
     """q'' = forward_dynamics(q, q', tau + tau_stop(q, q')) for every joint of `arm`."""
 
-    def __init__(self, arm: ArmModel, end_stops: bool = True) -> None:
-        self.arm = arm
+    def __init__(self, arm: ArmModel, end_stops: bool = True, tool_frame: str = 'tool0') -> None:
+        self.arm = self.empty_arm = arm
+        self.load: LoadData | None = None
+        self.tool_force = np.zeros(3)
+        self.tool_frame = arm.model.getFrameId(tool_frame)
         self.joint_names = arm.joint_names
         omega = 2.0 * math.pi * END_STOP_FREQUENCY
         inertia = np.diag(arm.mass_matrix(np.zeros(arm.n)))
@@ -46,7 +54,21 @@ class ArmPlant:
         return [name for name, a, low, high in zip(self.joint_names, q, self.lower, self.upper, strict=True)
                 if not low <= a <= high]
 
+    def attach(self, load: LoadData | None) -> None:
+        """Carry `load` rigidly at its frame from now on (None: release what is carried)."""
+        self.load = load
+        self.arm = self.empty_arm.with_payload(load)
+        self._fast = self.arm.has_diagonal_armature
+
+    def external_torque(self, q: np.ndarray) -> np.ndarray:
+        """tau_ext = J_v(q)^T tool_force [N m]."""
+        jacobian = pin.computeFrameJacobian(self.arm.model, self.arm.data, q, self.tool_frame,
+                                            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return jacobian[:3].T @ self.tool_force
+
     def acceleration(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        if self.tool_force.any():
+            tau = tau + self.external_torque(q)
         if self.end_stops and (np.abs(q - self._middle) > self._half_range).any():
             tau = tau + self.stop_torque(q, qd)
         if not self._fast:

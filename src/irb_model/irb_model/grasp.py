@@ -25,6 +25,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
 
 from irb_model.joint6 import CableTubeDisturbance, Joint6Plant, StribeckFriction
 from irb_model.params import Joint6Params
@@ -53,6 +56,36 @@ class GraspOptions:
 def axial_load(payload: Payload, q: float, qd: float, qdd: float, g: float) -> float:
     """D = m (g cos q + x_c q'^2 + y_c q'') [N]: the axial force the grasp must cancel to hold `payload`."""
     return (payload.mass * g * math.cos(q) + payload.moment_x * qd * qd + payload.moment_y * qdd)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two 3-vectors (np.cross costs 40 us a call)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def flange_load_force(arm: Any, load: Any, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """F = m (a_c - g) [N] in base_link axes, per sample (q, qd, qdd: (N, n)): the force a whole arm's gripper
+    must exert on the payload `load` (irb_model.arm.LoadData) to carry it along, a_c the acceleration of its
+    centre of mass, a_c = a_o + alpha x r + omega x (omega x r) from the frame's classical acceleration a_o, its
+    angular velocity omega and acceleration alpha, r = R c. A grasp holding by friction keeps it while |F| stays
+    within its static capacity (the moment is taken by the fingers' shape, as for joint 6 above)."""
+    import pinocchio as pin
+
+    model, data = arm.model, arm.data
+    frame = model.getFrameId(load.frame)
+    frames = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    gravity = model.gravity.linear
+    q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
+    force = np.empty((len(q), 3))
+    for k in range(len(q)):
+        pin.forwardKinematics(model, data, q[k], qd[k], qdd[k])
+        pose = pin.updateFramePlacement(model, data, frame)
+        velocity = pin.getFrameVelocity(model, data, frame, frames)
+        acceleration = pin.getFrameClassicalAcceleration(model, data, frame, frames)
+        r, omega = pose.rotation @ np.asarray(load.com, dtype=float), velocity.angular
+        a_c = acceleration.linear + _cross(acceleration.angular, r) + _cross(omega, _cross(omega, r))
+        force[k] = load.mass * (a_c - gravity)
+    return force
 
 
 HELD, SLIPPING, LOST = 'held', 'slipping', 'lost'

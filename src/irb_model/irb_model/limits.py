@@ -11,8 +11,9 @@ q_c'' = q_d''/c^2 (a sine a sin(w t) becomes a sin((w/c) t)). With u = 1/c^2 in 
   <= utilisation * effort_limit, by bisection on u (the required torque grows with u for these paths).
 
 For an arm (`model` an irb_model.arm.ArmModel; the reference's samples (N, n)) velocity, acceleration and effort
-limits are per joint (numbers or arrays of n) and the torque is the arm's inverse dynamics (with the payload of
-`arm_payload`) at q, q_d' sqrt(u), q_d'' u: the binding joint is named.
+limits are per joint (numbers or arrays of n) and the torque is the arm's inverse dynamics (with the load data
+`payload`, an irb_model.arm.LoadData) at q, q_d' sqrt(u), q_d'' u: the binding joint is named. The grasp then
+holds the payload's whole force, |m (a_c u - g)| <= utilisation * static_force (irb_model.grasp.flange_load_force).
 
 The limits are checked on samples of the reference (dense enough to resolve it); a path that no slowing down
 makes feasible (the payload's weight alone above the grasp's allowance, gravity above the effort allowance)
@@ -28,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from irb_model.grasp import GraspOptions
+from irb_model.grasp import GraspOptions, flange_load_force
 from irb_model.params import STANDARD_GRAVITY, Joint6Params
 from irb_model.payload import Payload, apply_payload
 from irb_model.trajectories import Samples
@@ -41,15 +42,16 @@ class MotionLimitSet:
     """What the commanded motion must respect. velocity [rad/s], acceleration [rad/s^2]: inf = no limit.
 
     effort_limit [N m] with `model` (theta of the joint, empty gripper) and `payload`: the torque eq. 3.11
-    needs. grasp with `payload`: the axial force the grasp can hold. utilisation: the fraction of the effort and
-    grasp capacities the planned motion may use (the rest is margin for tracking error and model error).
+    needs (an arm: its ArmModel and LoadData). grasp with `payload`: the force the grasp can hold. utilisation:
+    the fraction of the effort and grasp capacities the planned motion may use (the rest is margin for tracking
+    error and model error).
     """
 
     velocity: Any = math.inf
     acceleration: Any = math.inf
     effort_limit: Any = math.inf
     model: Any = None  # Joint6Params (eq. 3.11) or an ArmModel
-    payload: Payload | None = None
+    payload: Payload | Any = None  # Payload (joint 6) or irb_model.arm.LoadData (an arm)
     grasp: GraspOptions | None = None
     utilisation: float = 0.97
 
@@ -81,25 +83,41 @@ class TimeScaling:
 
 
 def _grasp_interval(limits: MotionLimitSet, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, g: float
-                    ) -> tuple[float, float]:
-    """[u_low, u_high] with |A + B u| <= F at every sample (A = m g cos q, B = m (x_c q'^2 + y_c q''))."""
-    payload, allowance = limits.payload, limits.utilisation * limits.grasp.static_force
-    a = payload.mass * g * np.cos(q)
-    b = payload.moment_x * qd * qd + payload.moment_y * qdd
-    worst = float(np.max(np.abs(a)))
+                    ) -> tuple[float, float, str]:
+    """[u_low, u_high] with |A + B u| <= F at every sample, and what is held. Joint 6: the axial load, A = m g cos q,
+    B = m (x_c q'^2 + y_c q''); an arm: the force on the payload, A = -m g_vec, B = m a_c (irb_model.grasp:
+    a_c is linear in q'' and quadratic in q', so it scales with u)."""
+    allowance = limits.utilisation * limits.grasp.static_force
+    if limits.for_arm:
+        payload = limits.payload
+        what = f'{payload.mass:g} kg payload'
+        b = flange_load_force(limits.model, payload, q, qd, qdd)
+        a = np.broadcast_to(-payload.mass * np.asarray(limits.model.model.gravity.linear), b.shape)
+        b = b - a
+    else:
+        payload = limits.payload
+        what = payload.name
+        a = (payload.mass * g * np.cos(q))[:, None]
+        b = (payload.moment_x * qd * qd + payload.moment_y * qdd)[:, None]
+    worst = float(np.max(np.linalg.norm(a, axis=1)))
     if worst > allowance:
-        raise ValueError(f'the grasp cannot hold the {payload.name} even at rest: its weight needs {worst:.2f} N '
+        raise ValueError(f'the grasp cannot hold the {what} even at rest: its weight needs {worst:.2f} N '
                          f'of the {allowance:.2f} N allowed ({limits.utilisation:g} x static_force '
                          f'{limits.grasp.static_force:g} N); grip harder or hold it elsewhere')
+    # |A + B u|^2 <= F^2: bb u^2 + 2 ab u + aa - F^2 <= 0, an interval of u for every moving sample
+    aa, ab, bb = (np.sum(x * y, axis=1) for x, y in ((a, a), (a, b), (b, b)))
     low, high = 0.0, math.inf
-    moving = np.abs(b) > 1e-12
+    moving = bb > 1e-24
     if np.any(moving):
-        bounds = np.stack([(allowance - a[moving]) / b[moving], (-allowance - a[moving]) / b[moving]])
-        low = max(low, float(np.max(np.min(bounds, axis=0))))
-        high = min(high, float(np.min(np.max(bounds, axis=0))))
+        discriminant = ab[moving] ** 2 - bb[moving] * (aa[moving] - allowance**2)
+        if np.any(discriminant < 0.0):
+            raise ValueError(f'no time scaling keeps the grasp load of the {what} within {allowance:.2f} N')
+        root = np.sqrt(discriminant)
+        low = max(low, float(np.max((-ab[moving] - root) / bb[moving])))
+        high = min(high, float(np.min((-ab[moving] + root) / bb[moving])))
     if low > high:
-        raise ValueError(f'no time scaling keeps the grasp load of the {payload.name} within {allowance:.2f} N')
-    return low, high
+        raise ValueError(f'no time scaling keeps the grasp load of the {what} within {allowance:.2f} N')
+    return low, high, what
 
 
 def _torque_peak(model: Joint6Params, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, u: float) -> float:
@@ -141,12 +159,12 @@ def time_scaling(sample: Sampler, times: np.ndarray, limits: MotionLimitSet) -> 
             limit = float(np.broadcast_to(np.asarray(bound, dtype=float), (n,))[joint])
             candidates.append((ratio[joint] ** -power, f'{kind} limit {limit:g} {unit}{of(joint)}'))
     model = limits.model
-    if limits.grasp is not None and getattr(limits.payload, 'parts', None):
-        g = model.g if model is not None else STANDARD_GRAVITY
-        low, high = _grasp_interval(limits, q, qd, qdd, g)
+    if limits.grasp is not None and (getattr(limits.payload, 'parts', None) or (limits.for_arm and limits.payload)):
+        g = model.g if isinstance(model, Joint6Params) else STANDARD_GRAVITY
+        low, high, what = _grasp_interval(limits, q, qd, qdd, g)
         if high < 1.0:
             candidates.append((high, f'grasp ({limits.utilisation:g} x {limits.grasp.static_force:g} N holding '
-                                     f'the {limits.payload.name})'))
+                                     f'the {what})'))
         if low > 0.0:
             raise ValueError('the grasp needs this path faster than it is, which the limiter does not do')
     effort = np.broadcast_to(np.asarray(limits.effort_limit, dtype=float), (n,))

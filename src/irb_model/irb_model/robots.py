@@ -40,6 +40,13 @@ def robot_description(name: str) -> RobotDescription:
     raise ValueError(f'unknown robot {name!r}; known: {", ".join(list_robots()) or "none"} (or a .urdf path)')
 
 
+def description_payloads(description: RobotDescription) -> dict[str, LoadData]:
+    """The description's payloads as load data at the flange (irb-robot show NAME lists them)."""
+    return {key: LoadData(body.mass, body.com, (body.inertia[0, 0], body.inertia[1, 1], body.inertia[2, 2],
+                                                body.inertia[0, 1], body.inertia[0, 2], body.inertia[1, 2]))
+            for key, body in description.payloads.items()}
+
+
 def load_robot(name_or_urdf_path: str | Path, payload: LoadData | str | None = None,
                gravity: Sequence[float] = STANDARD_GRAVITY_VECTOR) -> ArmModel:
     """The arm model of a named robot or a URDF file, carrying `payload` (a LoadData, or a payload name of the
@@ -56,9 +63,7 @@ def load_robot(name_or_urdf_path: str | Path, payload: LoadData | str | None = N
     else:
         description = robot_description(text)
         arm = load_urdf(description_urdf(description), description.name, gravity)
-        payloads = {key: LoadData(body.mass, body.com, (body.inertia[0, 0], body.inertia[1, 1], body.inertia[2, 2],
-                                                       body.inertia[0, 1], body.inertia[0, 2], body.inertia[1, 2]))
-                    for key, body in description.payloads.items()}
+        payloads = description_payloads(description)
     if isinstance(payload, str):
         if payload not in payloads:
             raise ValueError(f'{arm.name}: no payload {payload!r}; known: {", ".join(payloads) or "none"}')

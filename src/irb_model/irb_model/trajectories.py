@@ -124,3 +124,38 @@ class TimeScaled:
         c = self.factor
         q, qd, qdd = self.reference.sample(np.asarray(times, dtype=float) / c)
         return q, qd / c, qdd / (c * c)
+
+
+class SampledReference:
+    """Joint positions on a time grid (times (N,), positions (N,) or (N, n)) interpolated by a C2 cubic spline
+    with zero velocity at both ends (scipy's CubicSpline, 'clamped'); before the first and after the last time
+    the end poses are held. What irb_model.cartesian's plans are, and any recorded path can be."""
+
+    def __init__(self, times: np.ndarray, positions: np.ndarray) -> None:
+        from scipy.interpolate import CubicSpline
+
+        times, positions = np.asarray(times, dtype=float), np.asarray(positions, dtype=float)
+        if times.ndim != 1 or len(times) < 2 or len(positions) != len(times):
+            raise ValueError('a sampled reference needs at least two times and one position row per time')
+        if not (np.all(np.isfinite(times)) and np.all(np.isfinite(positions)) and np.all(np.diff(times) > 0)):
+            raise ValueError('a sampled reference needs finite positions at finite, increasing times')
+        self.times, self.positions = times, positions
+        self._spline = CubicSpline(times, positions, bc_type='clamped')
+        self._rate, self._curvature = self._spline.derivative(1), self._spline.derivative(2)
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+    def sample(self, times: np.ndarray) -> Samples:
+        t = np.clip(np.asarray(times, dtype=float), self.times[0], self.times[-1])
+        inside = ((np.asarray(times) >= self.times[0]) & (np.asarray(times) <= self.times[-1]))
+        if self.positions.ndim == 2:
+            inside = inside[..., None]
+        return self._spline(t), np.where(inside, self._rate(t), 0.0), np.where(inside, self._curvature(t), 0.0)
+
+    def __call__(self, t: float) -> tuple:
+        q, qd, qdd = self.sample(np.array([t]))
+        if q.ndim == 2:
+            return q[0], qd[0], qdd[0]
+        return float(q[0]), float(qd[0]), float(qdd[0])
