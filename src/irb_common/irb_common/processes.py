@@ -42,6 +42,15 @@ def find_executable(name: str) -> str:
     return found
 
 
+def run_commands(commands: Sequence[Sequence[str]], timeout: float = 600.0) -> None:
+    """Run the command lines one after the other (the suite's own tools, found by find_executable); RuntimeError
+    with the failing command and its output when one fails."""
+    for command in commands:
+        result = subprocess.run(list(command), capture_output=True, text=True, timeout=timeout)
+        if result.returncode != 0:
+            raise RuntimeError(f'{" ".join(command)} failed:\n{result.stdout}{result.stderr}')
+
+
 class NodeProcess:
     """One node in its own process group, its stdout+stderr in `log_path`."""
 

@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from irb_common.processes import NodeProcess, find_executable
+from irb_common.processes import NodeProcess, find_executable, run_commands
+from irb_control.arm_scenarios import CONTROLLERS, CYCLE_KINDS, CYCLES
 from irb_control.experiments import (
     AMPLITUDE,
     CASE_SETS,
@@ -97,12 +98,10 @@ def identify_arm(out: Path) -> Path:
     steps = [[find_executable('irb-excite'), '--excitation', 'fourier', '--duration', '20', '--seed', '1',
               '--position-noise', '1e-5', '--velocity-noise', '1e-3', '--torque-noise', '0.05', '--out', str(bag)],
              [find_executable('irb-identify'), str(bag), '--out', str(params)]]
-    if bag.exists():
-        steps = steps[1:]
-    for command in steps:
-        result = subprocess.run(command, capture_output=True, text=True, timeout=300)
-        if result.returncode != 0:
-            raise SystemExit(f'irb-experiments: {" ".join(command)} failed:\n{result.stdout}{result.stderr}')
+    try:
+        run_commands(steps[1:] if bag.exists() else steps, timeout=300)
+    except RuntimeError as error:
+        raise SystemExit(f'irb-experiments: {error}') from None
     return params
 
 
@@ -196,16 +195,35 @@ def main(argv: list[str] | None = None) -> int:
                         help='identified arm parameters (irb-identify --out); default: identify them here from a '
                              '20 s simulated Fourier excitation')
     parser.add_argument('--only', default='', help='run only the cases whose name matches this regular expression')
-    parser.add_argument('--out', type=Path, default=Path('out/experiments'), help='output folder')
+    parser.add_argument('--out', type=Path, help='output folder (default out/experiments, with --arm '
+                                                 'out/arm-experiments)')
     parser.add_argument('--jobs', type=int, default=2, help='cases run at once (default 2, one per core)')
     parser.add_argument('--domain-id', type=int, default=90, help='first ROS_DOMAIN_ID (default 90)')
     parser.add_argument('--seed', type=int, default=2, help='simulator seed of every case (noise)')
     parser.add_argument('--no-plots', action='store_true', help='skip the figures')
+    arm = parser.add_argument_group('the whole arm (--arm): pick and place and grinding, irb_control/arm_scenarios.py')
+    arm.add_argument('--arm', action='store_true', help='run the whole-arm cycles instead of chapter 4')
+    arm.add_argument('--robots', default=','.join(CYCLES), help=f'comma-separated (default {",".join(CYCLES)})')
+    arm.add_argument('--cycles', default=','.join(CYCLE_KINDS), help=f'comma-separated (default '
+                                                                     f'{",".join(CYCLE_KINDS)})')
+    arm.add_argument('--controllers', default=','.join(CONTROLLERS),
+                     help='comma-separated (default all: ' + ', '.join(CONTROLLERS).replace('%', '%%') + ')')
+    arm.add_argument('--identified-arm', action='append', metavar='ROBOT=URDF',
+                     help='an identified model (irb-identify --model arm --out); default: identified here from '
+                          'config/excitations/<robot>.yaml')
+    arm.add_argument('--sweep', action='store_true', help='also run PD + gravity at every bandwidth of the sweep')
     args = parser.parse_args(argv)
     if not 1 <= args.jobs <= 8:
         parser.error('--jobs must be in [1, 8]')
     if not 0 <= args.domain_id <= 232 - args.jobs:
         parser.error('--domain-id must leave room for --jobs domains within [0, 232]')
+    if args.arm:
+        args.out = args.out or Path('out/arm-experiments')
+        if not args.cycles or any(k not in CYCLE_KINDS for k in args.cycles.split(',')):
+            parser.error(f'--cycles takes {", ".join(CYCLE_KINDS)}, got {args.cycles!r}')
+        from irb_control.arm_experiments import arm_main
+        return arm_main(args)
+    args.out = args.out or Path('out/experiments')
     try:
         pattern = re.compile(args.only)
     except re.error as error:
