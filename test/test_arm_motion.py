@@ -155,3 +155,28 @@ def test_attaching_a_payload_changes_the_plant_to_the_loaded_arm(irb140) -> None
     assert np.abs(plant.acceleration(BENT, zero, irb140.gravity(BENT))).max() > 0.1
     plant.attach(None)
     assert np.abs(plant.acceleration(BENT, zero, irb140.gravity(BENT))).max() < 1e-9
+
+
+def test_reference_node_lines_are_straight_and_the_grasp_limits_them(irb140) -> None:
+    """reference_node's 'lines' (robot): from the first waypoint the tool moves along each displacement in turn
+    (on the line to the interpolation error, test above) and rests after; with a payload and arm.grasp_force the
+    limiter slows the plan for the grasp, and refuses a grip weaker than the payload's weight."""
+    from irb_control.reference_node import SPECS, limit_reference, make_reference
+
+    p = {spec.name: spec.default for spec in SPECS}
+    p.update({'robot': 'irb140', 'trajectory': 'lines', 'arm.waypoints': BENT.tolist(), 'move_time': 0.5,
+              'dwell': 0.2, 'arm.lines': [0.0, 0.0, -0.1, 0.1, 0.0, 0.0], 'duration': 2.0})
+    reference = make_reference(p, irb140)
+    start = irb140.forward_kinematics(BENT)[:3, 3]
+    corner = start + [0.0, 0.0, -0.1]
+    for t, expected in ((0.5, corner), (0.7, corner), (1.2, corner + [0.1, 0, 0]), (2.0, corner + [0.1, 0, 0])):
+        assert np.linalg.norm(irb140.forward_kinematics(reference(t)[0])[:3, 3] - expected) < 1e-9
+    q, _, _ = reference.sample(np.linspace(0.7, 1.2, 50))
+    positions = np.array([irb140.forward_kinematics(x)[:3, 3] for x in q])
+    assert np.abs(positions[:, 1:] - corner[1:]).max() < 1e-9  # the second line runs along x only
+    p.update({'payload.mass': 5.0, 'payload.com': [0.1, 0.0, 0.0], 'arm.grasp_force': 60.0, 'move_time': 0.2})
+    _, scaling = limit_reference(make_reference(p, irb140), p, irb140)
+    assert scaling.factor > 1.0 and 'grasp' in scaling.binding
+    p['arm.grasp_force'] = 40.0  # below 5 kg x 9.81 m/s^2
+    with pytest.raises(ValueError, match='even at rest'):
+        limit_reference(make_reference(p, irb140), p, irb140)

@@ -14,6 +14,7 @@ from irb_control.arm_scenarios import (
     NOISE,
     build_cycle,
     controller_factory,
+    lyapunov_bound,
     run_cycle,
 )
 from irb_control.pbrc import ArmPbrcModel
@@ -58,36 +59,30 @@ def test_pick_and_place_meets_the_targets_with_the_true_model(runs, pick) -> Non
     assert pick.payload.mass == 5.0 and 0 < grip < release < pick.duration
 
 
-def _lyapunov_bound(result, cycle, true_arm, model_arm) -> np.ndarray:
-    """|q~_i| <= sqrt(n_max / n_min) D / (sqrt(K'_i) lambda) for M r' + C r + K' r = d, d = Y (theta - theta_hat):
-    V = 1/2 r^T M r has V' = -r^T K' r + r^T d (dM/dt - 2C skew), so with rho = K'^(1/2) r, N = K'^(-1/2) M
-    K'^(-1/2) (eigenvalues in [n_min, n_max] along the path) and D = max |K'^(-1/2) d|, V falls whenever
-    |rho| > D: |rho| <= sqrt(n_max / n_min) D from r(0) = 0; then q~' + lambda q~ = r gives |q~_i| <= max|r_i| /
-    lambda. d and M are taken on the reference (the errors are 1e-4 rad), with the load carried at each time."""
+def _model_error_bound(result, cycle, true_arm, model_arm) -> np.ndarray:
+    """arm_scenarios.lyapunov_bound with d = Y (theta - theta_hat) and M taken on the reference (the errors are
+    1e-4 rad), the load carried at each time in both the plant and the model."""
     omega = 2 * math.pi * CYCLES[cycle.robot].bandwidth
     k_torque = omega * ArmPbrcModel(model_arm).inertia  # K' = K diag(M(0)) of the controller's model, K = omega
-    weight = 1.0 / np.sqrt(k_torque)
     grip, release = cycle.events[0][0], cycle.events[1][0]
     times = result.run.t[::5]
-    worst, n_min, n_max = 0.0, math.inf, 0.0
+    disturbances, masses = [], []
     for t, (q, qd, qdd) in zip(times, zip(*cycle.reference.sample(times), strict=True), strict=True):
         load = cycle.payload if grip <= t < release else None
         plant, model = ArmPbrcModel(true_arm.with_payload(load)), ArmPbrcModel(model_arm.with_payload(load))
-        d = plant.model_torque(q, qd, qdd, qd) - model.model_torque(q, qd, qdd, qd)
-        worst = max(worst, float(np.linalg.norm(weight * d)))
-        eigenvalues = np.linalg.eigvalsh(weight[:, None] * plant.arm.mass_matrix(q) * weight[None, :])
-        n_min, n_max = min(n_min, eigenvalues[0]), max(n_max, eigenvalues[-1])
-    return math.sqrt(n_max / n_min) * worst / (np.sqrt(k_torque) * omega)
+        disturbances.append(plant.model_torque(q, qd, qdd, qd) - model.model_torque(q, qd, qdd, qd))
+        masses.append(plant.arm.mass_matrix(q))
+    return lyapunov_bound(k_torque, omega, np.array(disturbances), np.array(masses))
 
 
 @pytest.mark.parametrize('name, factor', [('pbrc-20%', 0.8), ('pbrc+20%', 1.2)])
 def test_the_error_under_model_error_stays_within_the_lyapunov_bound(runs, pick, irb140, name, factor) -> None:
     """Every standard parameter 20 % off: each joint's error over the whole cycle (pick and release included)
-    within the bound of _lyapunov_bound; the bound is no decoration: the error reaches at least a tenth of it on
-    the joint with the largest error."""
+    within the bound of arm_scenarios.lyapunov_bound; the bound is no decoration: the error reaches at least a
+    tenth of it on the joint with the largest error."""
     result = runs(name)
     model = controller_factory(name, pick, irb140, irb140).model
-    bound = _lyapunov_bound(result, pick, irb140, model)
+    bound = _model_error_bound(result, pick, irb140, model)
     error = np.abs(result.run.error).max(axis=0)
     assert np.all(error <= bound), (error, bound)
     worst = int(np.argmax(error))

@@ -174,3 +174,114 @@ def test_reference_node_drives_the_arm_through_waypoints(launch, tmp_path) -> No
         deadline -= 0.2
     assert 'slowed down by' in fast.output() and 'of joint_' in fast.output(), fast.output()
     assert fast.stop() == 0
+
+
+CYCLE_WAYPOINTS = ([0.0, 0.3, -0.3, 0.0, 0.5, 0.0], [0.6, 0.6, 0.0, 0.5, 0.9, 0.8])
+CYCLE_TIME = 2.5  # s: two 1 s moves and two 0.25 s dwells
+
+
+def _cycle_run(launch, tmp_path, name: str, duration: float, pbrc: dict) -> tuple[np.ndarray, np.ndarray,
+                                                                                    np.ndarray, str]:
+    """sim_node + reference_node (the two waypoints, cycled) + pbrc_node, composed, lockstep: (t, q, q_d of the
+    reference, the process output)."""
+    from irb_model.trajectories import PointToPoint
+
+    log, params = tmp_path / f'{name}.npz', tmp_path / f'{name}.yaml'
+    first, second = CYCLE_WAYPOINTS
+    params.write_text(yaml.safe_dump({
+        'sim_node': {'ros__parameters': {'robot': 'irb140', 'mode': 'lockstep', 'duration': duration,
+                                         'trajectory_log': str(log), 'initial_positions': first}},
+        'reference_node': {'ros__parameters': {'robot': 'irb140', 'trajectory': 'point_to_point',
+                                               'arm.waypoints': first + second, 'move_time': 1.0, 'dwell': 0.25,
+                                               'duration': duration + 2.0}},
+        'pbrc_node': {'ros__parameters': {'robot': 'irb140', **pbrc}}}))
+    run = launch('irb_compose', None, extra_args=['sim_node', 'reference_node', 'pbrc_node', '--ros-args',
+                                                 '--params-file', str(params)])
+    assert run.wait(timeout=180) == 0, run.output()
+    assert 'within all limits' in run.output(), run.output()  # the limiter left the cycle as it is
+    with np.load(log) as data:
+        t, q = data['t'], data['q']
+    reference = PointToPoint((tuple(first), tuple(second)), 1.0, 0.25)
+    return t, q, reference.sample(t)[0], run.output()
+
+
+def test_adaptation_lowers_the_error_cycle_after_cycle(launch, tmp_path) -> None:
+    """pbrc_node arm.adaptation = 1 with every standard parameter 20 % low (a model_file written from the
+    description): over four 2.5 s cycles of the same motion the largest joint error of each cycle falls below the
+    one before, and the last cycle's is below the non-adaptive controller's (same model, same run)."""
+    from irb_control.arm_scenarios import scaled
+    from irb_model.urdf import with_dynamics
+
+    arm = load_robot('irb140')
+    low = tmp_path / 'low.urdf'
+    low.write_text(with_dynamics(arm.urdf(), scaled(arm, 0.8)))
+    per_cycle = {}
+    for gamma in (1.0, 0.0):
+        t, q, q_d, _ = _cycle_run(launch, tmp_path, f'adapt{gamma:g}', 4 * CYCLE_TIME,
+                                  {'model_file': str(low), 'arm.adaptation': gamma})
+        error = np.abs(q - q_d).max(axis=1)
+        per_cycle[gamma] = [float(error[(t >= k * CYCLE_TIME) & (t < (k + 1) * CYCLE_TIME)].max()) for k in range(4)]
+    adaptive, fixed = per_cycle[1.0], per_cycle[0.0]
+    assert all(b < a for a, b in zip(adaptive, adaptive[1:], strict=False)), adaptive
+    assert adaptive[-1] < fixed[-1], (adaptive, fixed)
+
+
+def test_a_payload_attached_in_motion_stays_within_the_lyapunov_bound(launch, observer, tmp_path) -> None:
+    """While the arm moves, the simulated arm picks up its 6 kg rated payload (sim_node payload:=rated at run
+    time) and then pbrc_node gets the load data (payload.*): between the two the law lacks the payload's torque
+    d = ID_loaded - ID_empty, so by arm_scenarios.lyapunov_bound (lambda2 = lambda1 = 10, K' = 20 M_ii(0)) every
+    joint's error stays within sqrt(n_max/n_min) max|K'^(-1/2) d| / (sqrt(K'_i) lambda1), d and M over the
+    reference; and once both know the load the arm tracks within 1e-3 rad again."""
+    from irb_control.arm_scenarios import lyapunov_bound
+    from irb_control.pbrc import ArmPbrcModel
+    from irb_model.robots import payload_data
+
+    log, params = tmp_path / 'pick.npz', tmp_path / 'pick.yaml'
+    first, second = CYCLE_WAYPOINTS
+    duration = 4 * CYCLE_TIME
+    params.write_text(yaml.safe_dump({
+        'sim_node': {'ros__parameters': {'robot': 'irb140', 'mode': 'lockstep', 'duration': duration,
+                                         'trajectory_log': str(log), 'initial_positions': first}},
+        'reference_node': {'ros__parameters': {'robot': 'irb140', 'trajectory': 'point_to_point',
+                                               'arm.waypoints': first + second, 'move_time': 1.0, 'dwell': 0.25,
+                                               'duration': duration + 2.0}},
+        'pbrc_node': {'ros__parameters': {'robot': 'irb140'}}}))
+    run = launch('irb_compose', None, extra_args=['sim_node', 'reference_node', 'pbrc_node', '--ros-args',
+                                                 '--params-file', str(params)])
+    assert observer.spin_until(lambda: observer.states and observer.states[-1].stamp_ns > 0.6e9, 60.0), run.output()
+    load = payload_data('irb140', 'rated')
+
+    def set_parameters(node: str, values: dict) -> None:
+        client = observer.node.create_client(SetParameters, f'/{node}/set_parameters')
+        assert client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(SetParameters.Request(parameters=[Parameter(name=k, value=v)
+                                                                     for k, v in values.items()]))
+        assert observer.spin_until(future.done, 10.0) and all(r.successful for r in future.result().results)
+
+    def doubles(values) -> ParameterValue:
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=list(values))
+
+    set_parameters('sim_node', {'payload': ParameterValue(type=ParameterType.PARAMETER_STRING, string_value='rated')})
+    set_parameters('pbrc_node', {'payload.mass': ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                                double_value=load.mass),
+                                 'payload.com': doubles(load.com), 'payload.inertia': doubles(load.inertia)})
+    assert run.wait(timeout=180) == 0, run.output()
+    attached = [float(x) for x in __import__('re').findall(r'payload now rated at t = ([\d.]+) s', run.output())]
+    assert attached and attached[0] < duration - CYCLE_TIME, run.output()  # before the last cycle
+    from irb_model.trajectories import PointToPoint
+
+    with np.load(log) as data:
+        t, q = data['t'], data['q']
+    q_d = PointToPoint((tuple(first), tuple(second)), 1.0, 0.25).sample(t)
+    arm = load_robot('irb140')
+    loaded = arm.with_payload(load)
+    empty_law, loaded_law = ArmPbrcModel(arm), ArmPbrcModel(loaded)
+    states = list(zip(*(x[::10] for x in q_d), strict=True))
+    disturbances = np.array([loaded_law.model_torque(a, b, c, b) - empty_law.model_torque(a, b, c, b)
+                             for a, b, c in states])
+    masses = np.array([m for a, _, _ in states for m in (arm.mass_matrix(a), loaded.mass_matrix(a))])
+    bound = lyapunov_bound(20.0 * empty_law.inertia, 10.0, disturbances, masses)
+    error = np.abs(q - q_d[0])
+    assert np.all(error.max(axis=0) <= bound), (error.max(axis=0), bound)
+    settled = t > duration - CYCLE_TIME  # the last cycle: both know the payload
+    assert error[settled].max() < 1e-3, error[settled].max(axis=0)

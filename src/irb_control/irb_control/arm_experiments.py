@@ -72,20 +72,26 @@ def run_arm_experiments(robots: list[str], kinds: list[str], identified: dict[st
                         jobs: int, sweep: bool = False, seed: int = 1) -> tuple[list[CycleResult], dict]:
     """Every (robot, cycle) task, `jobs` at a time, with a progress line per task."""
     started = time.monotonic()
-    tasks = [(robot, kind) for robot in robots for kind in kinds]
+    pairs = [(robot, kind) for robot in robots for kind in kinds]
+    split = max(1, min(len(controllers), jobs // len(pairs)))  # fewer cycles than jobs: share out the controllers
+    tasks = [(robot, kind, controllers[part::split], sweep and part == 0) for robot, kind in pairs
+             for part in range(split)]
     results: list[CycleResult] = []
     sweeps: dict[tuple[str, str], list] = {}
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = {task: pool.submit(run_task, *task, str(identified[task[0]]), controllers, sweep, seed)
-                   for task in tasks}
-        for done, (task, future) in enumerate(futures.items(), start=1):
+        futures = [(task, pool.submit(run_task, task[0], task[1], str(identified[task[0]]), task[2], task[3], seed))
+                   for task in tasks]
+        for done, (task, future) in enumerate(futures, start=1):
             found, swept = future.result()
             results += found
-            sweeps[task] = swept
+            if task[3]:
+                sweeps[task[:2]] = swept
             best = min(found, key=lambda r: r.rms_path_error)
-            print(f'    [{done}/{len(tasks)}] {task[0]} {task[1]}: {len(found)} controllers, least path error RMS '
+            print(f'    [{done}/{len(tasks)}] {task[0]} {task[1]}: {", ".join(task[2])}; least path error RMS '
                   f'{best.rms_path_error * 1e3:.4f} mm ({best.controller}) ({time.monotonic() - started:.0f} s)',
                   flush=True)
+    order = {name: k for k, name in enumerate(controllers)}
+    results.sort(key=lambda r: (pairs.index((r.robot, r.kind)), order[r.controller]))
     return results, sweeps
 
 

@@ -337,6 +337,20 @@ def controller_factory(name: str, cycle: Cycle, true_arm: ArmModel, identified_a
                              identified_arm, note)
 
 
+def lyapunov_bound(k_torque: np.ndarray, lambda1: float, disturbances: np.ndarray, mass_matrices: np.ndarray
+                   ) -> np.ndarray:
+    """The bound on |q~_i| of the PBRC loop with lambda2 = lambda1 under a torque disturbance d(t) (the model's
+    error Y (theta - theta_hat), a load it does not know): M r' + C r + K' r = d, so V = 1/2 r^T M r has
+    V' = -r^T K' r + r^T d (dM/dt - 2C skew). With rho = K'^(1/2) r, N = K'^(-1/2) M K'^(-1/2) (eigenvalues in
+    [n_min, n_max] along the path) and D = max |K'^(-1/2) d|, V falls whenever |rho| > D, so from r(0) = 0
+    |rho| <= sqrt(n_max / n_min) D, and q~' + lambda1 q~ = r gives |q~_i| <= sqrt(n_max / n_min) D / (sqrt(K'_i)
+    lambda1). disturbances (N, n) [N m] and mass_matrices (N, n, n) [kg m^2] at samples of the motion."""
+    weight = 1.0 / np.sqrt(k_torque)
+    worst = float(np.max(np.linalg.norm(disturbances * weight, axis=1)))
+    eigenvalues = np.linalg.eigvalsh(weight[None, :, None] * mass_matrices * weight[None, None, :])
+    return math.sqrt(eigenvalues[:, -1].max() / eigenvalues[:, 0].min()) * worst / (np.sqrt(k_torque) * lambda1)
+
+
 # -- running and measuring ---------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class CycleResult:

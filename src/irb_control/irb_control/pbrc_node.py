@@ -71,6 +71,9 @@ ARM_SPECS = [
               read_only=False),
     ParamSpec('arm.K', [20.0] * 6, 'robot: K per joint (acceleration gain; torque gain K M_ii(0))', '1/s', 1e-3,
               1e4, length=6, read_only=False),
+    ParamSpec('arm.adaptation', 0.0, 'robot: gamma of the Slotine-Li update of theta_hat (irb_control/pbrc.py; '
+              'projected onto physically consistent parameters); 0 = theta_hat stays the model', '1/(N m rad)', 0.0,
+              1e3, read_only=False),
     ParamSpec('arm.effort_scale', 1.0, 'robot: output clamp as a share of the description\'s effort limits', '',
               1e-3, 1.0, read_only=False),
     ParamSpec('payload.mass', 0.0, 'robot: load data at the flange: mass', 'kg', 0.0, 1e3, read_only=False),
@@ -193,15 +196,18 @@ class PbrcNode(StoppableNode):
                         (ixx, iyy, izz, ixy, ixz, iyz))
         return arm.with_payload(load if load.mass > 0 else None)
 
-    def _build_controller(self, p: dict[str, Any]) -> None:
+    def _build_controller(self, p: dict[str, Any], load_only: bool = False) -> None:
         if self.robot:
             gains = PbrcGains(p['arm.lambda1'], p['arm.lambda2'], p['arm.K'], p['rho'], p['epsilon'],
-                              p['friction_compensation'])
-            arm = self._controller_arm(p)
+                              p['friction_compensation'], p['arm.adaptation'])
+            model = ArmPbrcModel(self._controller_arm(p), p['friction_compensation'])
             self.effort_limits = self.arm.limits['effort'] * p['arm.effort_scale']
             self.velocity_limits = self.arm.limits['velocity']
-            self.controller = PassivityBasedController(ArmPbrcModel(arm, p['friction_compensation']), gains,
-                                                       self.effort_limits)
+            previous = getattr(self, 'controller', None)
+            if load_only and previous is not None:  # new load data: what the adaptation learnt is kept
+                self.controller = previous.with_model(model)
+                return
+            self.controller = PassivityBasedController(model, gains, self.effort_limits)
             return
         gains = PbrcGains(p['lambda1'], p['lambda2'], p['K'], p['rho'], p['epsilon'], p['friction_compensation'])
         theta = Joint6Params(*(float(p[n]) for n in PARAMETER_NAMES))
@@ -213,7 +219,8 @@ class PbrcNode(StoppableNode):
         if 'model_file' in changes and not self.robot:
             raise ValueError('model_file is read at start-up for joint 6 (set k1..ku at run time)')
         candidate = {**self.p, **changes}
-        self._build_controller(candidate)  # raises ValueError for an inconsistent set; rclpy then refuses it
+        load_only = bool(self.robot) and all(name.startswith('payload.') for name in changes)
+        self._build_controller(candidate, load_only)  # raises ValueError for an inconsistent set: rclpy refuses it
         self.p = candidate
         if 'model_file' in changes or any(name.startswith('payload.') for name in changes):
             self.get_logger().info(f'controller model now {candidate["model_file"] or "the description"} with '
@@ -277,8 +284,11 @@ class PbrcNode(StoppableNode):
             self._reject('state with NaN/inf')
             return self._send_zero()
         self.last_state_wall = time.monotonic()
+        previous_ns = self.last_state_ns
         self.last_state_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         p = self.p
+        period = (self.last_state_ns - previous_ns) * 1e-9  # the adaptation's step: the states' own period
+        period = period if 0.0 < period < p['state_timeout'] else 0.0
         if self.controller.scalar:
             if abs(qd) > p['velocity_limit']:
                 return self._fail(f'|q dot| = {abs(qd):.4g} rad/s above velocity_limit {p["velocity_limit"]:g}')
@@ -293,7 +303,7 @@ class PbrcNode(StoppableNode):
             return self._fail('reference is stale (ended more than reference_timeout ago)')
         lookahead = p['lookahead']
         q_d, qd_d, qdd_d = reference.sample(self.last_state_ns + round(lookahead * 1e9))
-        output = self.controller.torque(q, qd, q_d, qd_d, qdd_d, lookahead)
+        output = self.controller.torque(q, qd, q_d, qd_d, qdd_d, lookahead, period)
         self.fault = ''
         error = q - reference.sample(self.last_state_ns)[0]
         if self.controller.scalar:
@@ -339,7 +349,10 @@ class PbrcNode(StoppableNode):
                   'rms_error': f'{math.sqrt(sum(e * e for e in errors) / len(errors)):.3e}' if errors else 'nan'}
         if self.robot:
             values.update({n: str(self.p[n]) for n in ('arm.lambda1', 'arm.K', 'rho', 'model_file',
-                                                       'payload.mass')})
+                                                       'payload.mass', 'arm.adaptation')})
+            theta0, theta_hat = self.controller.theta0, np.asarray(self.controller.theta_hat)
+            change = np.linalg.norm(theta_hat - theta0) / np.linalg.norm(theta0)
+            values['adapted_change'] = f'{change:.3e}'  # |theta_hat - theta_0| / |theta_0|
         else:
             values.update({n: self.p[n] for n in ('lambda1', 'lambda2', 'K', 'rho', *PARAMETER_NAMES)})
         level = ERROR if self.fault else (WARN if self.rejected else OK)

@@ -52,22 +52,32 @@ and the effective omega are logged and reported in /diagnostics.
 
 With `robot` (a robot name or URDF, as pbrc_node's), the reference is for every joint of that arm:
 'point_to_point' minimum-jerk moves through arm.waypoints (n values per waypoint, joint_1..joint_n, all joints
-arriving together) or 'hold' at the first waypoint, slowed by the limiter for n joints: each joint's speed limit
+arriving together), 'lines': straight Cartesian moves of the tool (arm.lines, orientation held, minimum jerk along
+each line, inverse kinematics by damped least squares: irb_model.cartesian) from the first waypoint, or 'hold' at
+the first waypoint, slowed by the limiter for n joints: each joint's speed limit
 (the description's), arm.acceleration, and the torque the arm's inverse dynamics needs with the load data
-payload.mass / payload.com against limits.utilisation x the description's effort limits; the binding joint is
-named."""
+payload.mass / payload.com against limits.utilisation x the description's effort limits, and with
+arm.grasp_force the force on the payload (|m (a_c - g)|, its weight and inertia) against limits.utilisation x
+that grip; the binding joint is named."""
 
 SPECS = [
     ParamSpec('robot', '', "'' = one joint (`joint`); a robot name or .urdf path = every joint of that arm"),
     ParamSpec('arm.waypoints', [0.0] * 6, "robot: waypoints of 'point_to_point', n values each (joint_1..joint_n)",
               'rad', -4 * math.pi, 4 * math.pi),
+    ParamSpec('arm.lines', [0.0, 0.0, 0.1, 0.0, 0.0, -0.1], "robot: 'lines': straight tool moves from the first "
+              'waypoint, 3 values each (the displacement of tool0 in base_link, orientation held), move_time s '
+              'each, dwell s after each', 'm', -5.0, 5.0),
     ParamSpec('arm.acceleration', [10.0] * 6, 'robot: acceleration limit per joint', 'rad/s^2', 1e-3, 1e4,
               length=6),
     ParamSpec('payload.mass', 0.0, 'robot: load data at the flange for the torque limit: mass', 'kg', 0.0, 1e3),
+    ParamSpec('arm.grasp_force', 0.0, 'robot: the force the gripper holds the payload with (friction grip); the '
+              'limiter keeps |m (a_c - g)| within limits.utilisation of it (irb_model.grasp); 0 = no grasp limit',
+              'N', 0.0, 1e6),
     ParamSpec('payload.com', [0.0, 0.0, 0.0], 'robot: load data: centre of mass in the flange frame', 'm', -5.0,
               5.0, length=3),
     ParamSpec('joint', 'joint_6', 'joint the reference is for', choices=JOINT_NAMES),
-    ParamSpec('trajectory', 'sine', 'reference type', choices=('sine', 'point_to_point', 'hold')),
+    ParamSpec('trajectory', 'sine', "reference type ('lines' with robot only)",
+              choices=('sine', 'point_to_point', 'hold', 'lines')),
     ParamSpec('amplitude', math.pi / 2, "a of 'sine'", 'rad', 0.0, 2 * math.pi),
     ParamSpec('omega', 0.1, "omega of 'sine' (thesis Table 4.2: 0.1, 0.5, 1.5, 2.3)", 'rad/s', 1e-4, 100.0),
     ParamSpec('offset', 0.0, "centre of 'sine', position of 'hold'", 'rad', -2 * math.pi, 2 * math.pi),
@@ -102,12 +112,30 @@ def arm_waypoints(p: dict, arm: ArmModel) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(values[i:i + arm.n]) for i in range(0, len(values), arm.n))
 
 
+def tool_lines(p: dict, arm: ArmModel, start: tuple[float, ...]) -> Reference:
+    """'lines': straight tool moves from the joint pose `start` (irb_model.cartesian: IK on a 2 ms grid, one C2
+    spline), each move_time s and followed by dwell s; the last pose is held after them."""
+    from irb_model.cartesian import Dwell, LinearMove, plan_motion
+
+    values = list(p['arm.lines'])
+    if not values or len(values) % 3:
+        raise ValueError(f'arm.lines needs 3 values (x, y, z in m) per line, got {len(values)}')
+    segments = []
+    for i in range(0, len(values), 3):
+        segments.append(LinearMove(tuple(values[i:i + 3]), p['move_time'], f'line {i // 3 + 1}'))
+        if p['dwell'] > 0:
+            segments.append(Dwell(p['dwell']))
+    return plan_motion(arm, start, segments).reference
+
+
 def make_reference(p: dict, arm: ArmModel | None = None) -> Reference:
     """The unlimited reference the parameters describe (for every joint of `arm` when given)."""
     if arm is not None:
         waypoints = arm_waypoints(p, arm)
         if p['trajectory'] == 'sine':
-            raise ValueError("trajectory 'sine' is for one joint; with robot use point_to_point or hold")
+            raise ValueError("trajectory 'sine' is for one joint; with robot use point_to_point, lines or hold")
+        if p['trajectory'] == 'lines':
+            return tool_lines(p, arm, waypoints[0])
         if p['trajectory'] == 'point_to_point' and len(waypoints) >= 2:
             return PointToPoint(waypoints, p['move_time'], p['dwell'])
         return PointToPoint((waypoints[0], waypoints[0]), p['move_time'])  # hold: a move that does not move
@@ -126,8 +154,9 @@ def limit_reference(reference: Reference, p: dict, arm: ArmModel | None = None) 
         from irb_model.arm import LoadData
 
         load = LoadData(p['payload.mass'], tuple(p['payload.com'])) if p['payload.mass'] > 0 else None
+        grasp = GraspOptions(p['arm.grasp_force'], 0.0, 0.0) if p['arm.grasp_force'] > 0 and load else None
         limits = MotionLimitSet(arm.limits['velocity'], np.asarray(p['arm.acceleration'][:arm.n]),
-                                arm.limits['effort'], arm, load, None, p['limits.utilisation'])
+                                arm.limits['effort'], arm, load, grasp, p['limits.utilisation'])
         times = np.arange(0.0, p['duration'] + 0.5 * p['point_period'], max(p['point_period'], 0.01))
         scaling = time_scaling(reference.sample, times, limits)
         return (TimeScaled(reference, scaling.factor) if scaling.factor > 1.0 else reference), scaling

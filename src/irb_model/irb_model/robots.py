@@ -47,6 +47,15 @@ def description_payloads(description: RobotDescription) -> dict[str, LoadData]:
             for key, body in description.payloads.items()}
 
 
+def payload_data(robot: str | Path, name: str) -> LoadData:
+    """The load data of the payload `name` of robot `robot`'s description (ValueError naming the known ones)."""
+    text = str(robot)
+    payloads = {} if text.endswith('.urdf') or os.sep in text else description_payloads(robot_description(text))
+    if name not in payloads:
+        raise ValueError(f'{Path(text).stem}: no payload {name!r}; known: {", ".join(payloads) or "none"}')
+    return payloads[name]
+
+
 def load_robot(name_or_urdf_path: str | Path, payload: LoadData | str | None = None,
                gravity: Sequence[float] = STANDARD_GRAVITY_VECTOR) -> ArmModel:
     """The arm model of a named robot or a URDF file, carrying `payload` (a LoadData, or a payload name of the
@@ -59,13 +68,7 @@ def load_robot(name_or_urdf_path: str | Path, payload: LoadData | str | None = N
         except OSError as error:
             raise ValueError(f'{path}: {error.strerror}') from None
         arm = load_urdf(urdf, path.stem, gravity)
-        payloads: dict[str, LoadData] = {}
     else:
         description = robot_description(text)
         arm = load_urdf(description_urdf(description), description.name, gravity)
-        payloads = description_payloads(description)
-    if isinstance(payload, str):
-        if payload not in payloads:
-            raise ValueError(f'{arm.name}: no payload {payload!r}; known: {", ".join(payloads) or "none"}')
-        payload = payloads[payload]
-    return arm.with_payload(payload)
+    return arm.with_payload(payload_data(text, payload) if isinstance(payload, str) else payload)

@@ -23,7 +23,7 @@ import numpy as np
 from irb_model import JOINT_NAMES
 from irb_model.arm import ArmModel
 from irb_model.arm_plant import ArmPlant
-from irb_model.robots import load_robot
+from irb_model.robots import load_robot, payload_data
 from irb_model.simulator import MeasurementOptions, PlantSimulator
 
 HOLD_FREQUENCY = 50.0  # Hz, the holding controller of joints that take no command
@@ -70,7 +70,8 @@ class ArmRobot:
     def __init__(self, robot: str | ArmModel, joints: Sequence[str], dt: float, payload: str = '',
                  initial_positions: Sequence[float] = (0.0,) * 6, measurement: MeasurementOptions | None = None,
                  seed: int | None = None) -> None:
-        arm = robot if isinstance(robot, ArmModel) else load_robot(robot, payload=payload or None)
+        arm = robot if isinstance(robot, ArmModel) else load_robot(robot)
+        self.robot = robot
         if arm.joint_names != JOINT_NAMES:
             raise ValueError(f'{robot}: sim_node needs the joints {", ".join(JOINT_NAMES)}, got {arm.joint_names}')
         unknown = [j for j in joints if j not in JOINT_NAMES]
@@ -83,6 +84,7 @@ class ArmRobot:
             raise ValueError(f'initial_positions outside the working range of {", ".join(outside)}')
         self.arm = arm
         self.plant = ArmPlant(arm)
+        self.attach(payload)
         self.sim = PlantSimulator(self.plant, dt, arm.limits['effort'], measurement, seed, initial, 0.0)
         self.joints = tuple(joints)
         self.commanded = np.array([JOINT_NAMES.index(j) for j in joints])
@@ -93,6 +95,12 @@ class ArmRobot:
         self.hold_kp, self.hold_kd = omega**2 * inertia, 2.0 * omega * inertia
         self.measured = self.sim.measure()
 
+    def attach(self, payload: str) -> None:
+        """Carry the description's payload `payload` at the flange from the next step on ('' = none)."""
+        if payload and isinstance(self.robot, ArmModel):
+            raise ValueError('payload names come from a robot description; this arm was given as a model')
+        self.plant.attach(payload_data(self.robot, payload) if payload else None)
+
     def torque(self, efforts: Sequence[float] | None) -> np.ndarray:
         """The six joint torques: the commands (zero when None) and the holding controller's."""
         tau = np.zeros(6)
@@ -101,7 +109,7 @@ class ArmRobot:
         if self.held.size:
             q, qd = self.sim.position, self.sim.velocity
             h = self.held
-            tau[h] = (self.arm.gravity(q)[h] + self.hold_kp[h] * (self.hold_target[h] - q[h])
+            tau[h] = (self.plant.arm.gravity(q)[h] + self.hold_kp[h] * (self.hold_target[h] - q[h])
                       - self.hold_kd[h] * qd[h])
         return tau
 

@@ -112,8 +112,9 @@ def parameter_specs(theta: Joint6Params, arm: bool = False) -> list[ParamSpec]:
         ParamSpec('ku', theta.ku, 'input gain 1/J, eq. 3.11', 'rad/(N m s^2)', 1e-6, 1e3),
         ParamSpec('g', theta.g, 'gravitational acceleration', 'm/s^2', 0.0, 100.0),
         ParamSpec('payload', 'empty', 'payload: thesis Table 4.1 for joint 6 (docs/model.md), or one of the '
-                  "robot description's payloads (irb-robot show NAME); 'empty' = none",
-                  choices=() if arm else tuple(PAYLOADS)),
+                  "robot description's payloads (irb-robot show NAME; changeable at run time: attached at the "
+                  "next step, as at a pick); 'empty' = none",
+                  choices=() if arm else tuple(PAYLOADS), read_only=False),
         ParamSpec('grasp.enabled', True, 'the payload is held by friction and can slip and be lost (irb_model.grasp); '
                   'false = rigidly attached'),
         ParamSpec('grasp.static_force', 10.6, 'axial force the grasp holds without slipping', 'N', 0.0, 1e4),
@@ -306,7 +307,13 @@ class SimNode(StoppableNode):
 
     # -- parameters ---------------------------------------------------------------------------------------------
     def _on_parameter_change(self, changes: dict[str, Any]) -> None:
-        if 'effort_limit' in changes:
+        if 'payload' in changes:
+            if not self.arm_mode:
+                raise ValueError('payload is set at start-up for joint 6 (its grasp model); with robot it can change')
+            name = str(changes['payload'])
+            self.robot.attach('' if name == 'empty' else name)  # ValueError for an unknown payload
+            self.payload = name
+            self.get_logger().info(f'payload now {name} at t = {self.sim.time:.3f} s')
             if self.arm_mode:
                 raise ValueError("effort_limit applies to the joint-6 model; a robot's limits are its description's")
             self.sim.effort_limit = float(changes['effort_limit'])
