@@ -256,7 +256,8 @@ def test_a_payload_attached_in_motion_stays_within_the_lyapunov_bound(launch, ob
         assert client.wait_for_service(timeout_sec=10.0)
         future = client.call_async(SetParameters.Request(parameters=[Parameter(name=k, value=v)
                                                                      for k, v in values.items()]))
-        assert observer.spin_until(future.done, 10.0) and all(r.successful for r in future.result().results)
+        assert observer.spin_until(future.done, 10.0)
+        assert all(r.successful for r in future.result().results), [r.reason for r in future.result().results]
 
     def doubles(values) -> ParameterValue:
         return ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=list(values))

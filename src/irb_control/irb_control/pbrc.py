@@ -49,6 +49,9 @@ if TYPE_CHECKING:  # Pinocchio is imported by the arm's path only: the joint-6 n
     from irb_model.arm import ArmModel
 
 
+PROJECTION_PERIOD = 0.01  # s: the adaptive estimate is projected onto the consistent set this often
+
+
 def _positive(name: str, value: Any) -> None:
     values = np.atleast_1d(np.asarray(value, dtype=float))
     if not (np.all(np.isfinite(values)) and np.all(values > 0)):
@@ -255,6 +258,7 @@ class PassivityBasedController:
                                                                                      gains.K, effort_limit))
         self.theta0 = model.theta0
         self.theta_hat = model.theta0  # the adaptive estimate (theta_0 while adaptation is 0)
+        self._unprojected = 0.0  # s of adaptation since the last projection
         self.k_torque = k * model.inertia
         self.theta = getattr(model, 'theta', None)
 
@@ -271,7 +275,9 @@ class PassivityBasedController:
         """u for the measured q, q' and the reference q_d, q_d', q_d'' sampled at t + lookahead [s]; floats for
         the one-joint model, arrays of n otherwise. With gains.adaptation > 0 and the control period dt [s], the
         estimate then moves by the Slotine-Li law, theta_hat' = -gamma diag(s^2) Y^T r (s: each parameter's typical
-        size), projected onto the physically consistent parameters."""
+        size), projected onto the physically consistent parameters every PROJECTION_PERIOD (in between, what ten
+        steps of the update move it may leave that set; the torque Y theta_hat is linear in theta_hat and needs
+        no realisability, the projection keeps the estimate from drifting into impossible values)."""
         if not self.scalar:
             q, qd, q_d, qd_d, qdd_d = (np.asarray(x, dtype=float) for x in (q, qd, q_d, qd_d, qdd_d))
         if not _finite(q, qd, q_d, qd_d, qdd_d):  # a non-finite input never becomes a torque
@@ -301,7 +307,10 @@ class PassivityBasedController:
         u = model.product(y, theta_hat) - self.k_torque * r  # eq. 2.71 / 4.3
         if g.adaptation > 0 and dt > 0:
             step = -g.adaptation * dt * model.scale**2 * np.asarray(model.transposed(y, r), dtype=float)
-            self.theta_hat = model.project(np.asarray(self.theta_hat, dtype=float) + step)
+            self.theta_hat = np.asarray(self.theta_hat, dtype=float) + step
+            self._unprojected += dt
+            if self._unprojected >= PROJECTION_PERIOD:  # 0.2 ms a projection: every 10 ms, not every step
+                self.theta_hat, self._unprojected = model.project(self.theta_hat), 0.0
         if self.scalar:
             u = u if math.isfinite(u) else 0.0
             return PbrcOutput(clamp(u, self.effort_limit), u, q_err, r, robust_norm)

@@ -6,6 +6,7 @@ import bisect
 import math
 import sys
 import time
+from array import array
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -126,7 +127,8 @@ class Reference:
         i = max(0, bisect.bisect_right(self.times_ns, t_ns) - 1)
         q, qd, qdd = self.points[i]
         dt = max(0.0, (t_ns - self.times_ns[i]) * 1e-9)
-        return q + qd * dt + 0.5 * qdd * dt * dt, qd + qdd * dt, qdd
+        rate = qd + qdd * dt
+        return q + (qd + rate) * (0.5 * dt), rate, qdd  # q + qd dt + qdd dt^2 / 2
 
 
 class PbrcNode(StoppableNode):
@@ -159,6 +161,7 @@ class PbrcNode(StoppableNode):
         self.create_timer(self.p['diagnostics_period'], self._publish_diagnostics)
         self.reference: Reference | None = None
         self.order: list[int] | None = None
+        self._columns, self._columns_of = np.zeros(0, dtype=int), None  # order as an index array, and its list
         self.last_state_wall = -math.inf
         self.last_watchdog = time.monotonic()
         self.last_state_ns = 0
@@ -276,10 +279,14 @@ class PbrcNode(StoppableNode):
         if self.controller.scalar:  # one joint in floats (the thesis's 1 kHz loop: no numpy per state)
             q, qd = msg.position[order[0]], msg.velocity[order[0]]
             finite = math.isfinite(q) and math.isfinite(qd)
-        else:
-            q = np.array([msg.position[i] for i in order])
-            qd = np.array([msg.velocity[i] for i in order])
-            finite = bool(np.all(np.isfinite(q)) and np.all(np.isfinite(qd)))
+        else:  # the message's arrays as numpy without a copy, then the controlled joints
+            columns = self._columns if self._columns_of is order else np.array(order)
+            self._columns, self._columns_of = columns, order
+            q = np.frombuffer(msg.position, dtype=float)[columns] if isinstance(msg.position, array) else np.array(
+                msg.position, dtype=float)[columns]
+            qd = np.frombuffer(msg.velocity, dtype=float)[columns] if isinstance(msg.velocity, array) else np.array(
+                msg.velocity, dtype=float)[columns]
+            finite = math.isfinite(float(q.sum() + qd.sum()))
         if not finite:
             self._reject('state with NaN/inf')
             return self._send_zero()
@@ -292,7 +299,7 @@ class PbrcNode(StoppableNode):
         if self.controller.scalar:
             if abs(qd) > p['velocity_limit']:
                 return self._fail(f'|q dot| = {abs(qd):.4g} rad/s above velocity_limit {p["velocity_limit"]:g}')
-        elif np.any(np.abs(qd) > self.velocity_limits):
+        elif float((np.abs(qd) - self.velocity_limits).max()) > 0.0:
             worst = int(np.argmax(np.abs(qd) - self.velocity_limits))
             return self._fail(f'|q dot| of {self.joints[worst]} = {abs(qd[worst]):.4g} rad/s above its velocity '
                               f'limit {self.velocity_limits[worst]:g} (the description\'s)')
@@ -310,7 +317,7 @@ class PbrcNode(StoppableNode):
             self.errors.append(error)
             self._send([output.torque])
         else:
-            self.errors.append(float(np.max(np.abs(error))))
+            self.errors.append(float(np.abs(error).max()))
             self._send(output.torque.tolist())
 
     def _fail(self, reason: str, solicited: bool = True) -> None:

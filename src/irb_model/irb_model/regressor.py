@@ -209,11 +209,28 @@ def realisable_block(block: np.ndarray, floor: float) -> np.ndarray:
     return pin.Inertia(mass, com, rotational).toDynamicParameters()
 
 
+_INERTIA_MATRIX = [4, 5, 7, 5, 6, 8, 7, 8, 9]  # (Ixx, Ixy, Iyy, Ixz, Iyz, Izz) at 4..9 as a 3 x 3 matrix
+
+
+def _unrealisable_links(blocks: np.ndarray, floor: float) -> np.ndarray:
+    """The links (rows of (n, 10) inertial blocks) to pass through realisable_block: mass below `floor` or a
+    second moment about the centre of mass below half of floor x (1 mm)^2 (realisable_block lifts it to the whole:
+    a link it has put on that boundary is left alone until it drifts well below, not projected at every step of
+    the adaptive law), all links in one batched eigenvalue call (realisable_block costs 0.4 ms a link)."""
+    mass, h = blocks[:, 0], blocks[:, 1:4]
+    inertia = blocks[:, _INERTIA_MATRIX].reshape(-1, 3, 3)  # about the joint frame
+    # second moments about the origin, then about the centre of mass: Sigma_c = Sigma_o - h h^T / m
+    second = 0.5 * np.trace(inertia, axis1=1, axis2=2)[:, None, None] * np.eye(3) - inertia
+    second -= h[:, :, None] * h[:, None, :] / np.where(mass > 0, mass, 1.0)[:, None, None]
+    smallest = np.linalg.eigvalsh(second)[:, 0]
+    return np.flatnonzero((mass < floor) | (smallest < 0.5 * floor * 1e-6))
+
+
 def projected(standard: StandardModel, theta: np.ndarray, mass_floor: float) -> np.ndarray:
     """theta made physically consistent: every link through realisable_block, rotor inertia, viscous and
     Coulomb friction (and Stribeck excess) at least 0; offsets and coupling paths as they are."""
     theta = np.array(theta, dtype=float)
-    for link in range(standard.n):
+    for link in _unrealisable_links(theta[:10 * standard.n].reshape(standard.n, 10), mass_floor):
         theta[10 * link:10 * link + 10] = realisable_block(standard.link_block(theta, link), mass_floor)
     k = len(standard.drive_parameters)
     drives = theta[10 * standard.n:10 * standard.n + k * standard.n].reshape(standard.n, k)

@@ -307,15 +307,16 @@ class SimNode(StoppableNode):
 
     # -- parameters ---------------------------------------------------------------------------------------------
     def _on_parameter_change(self, changes: dict[str, Any]) -> None:
+        if 'effort_limit' in changes and self.arm_mode:  # every check before anything changes
+            raise ValueError("effort_limit applies to the joint-6 model; a robot's limits are its description's")
+        if 'payload' in changes and not self.arm_mode:
+            raise ValueError('payload is set at start-up for joint 6 (its grasp model); with robot it can change')
         if 'payload' in changes:
-            if not self.arm_mode:
-                raise ValueError('payload is set at start-up for joint 6 (its grasp model); with robot it can change')
             name = str(changes['payload'])
             self.robot.attach('' if name == 'empty' else name)  # ValueError for an unknown payload
             self.payload = name
             self.get_logger().info(f'payload now {name} at t = {self.sim.time:.3f} s')
-            if self.arm_mode:
-                raise ValueError("effort_limit applies to the joint-6 model; a robot's limits are its description's")
+        if 'effort_limit' in changes:
             self.sim.effort_limit = float(changes['effort_limit'])
         if 'watchdog_timeout' in changes:
             self.watchdog_timeout = float(changes['watchdog_timeout'])
