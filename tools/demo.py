@@ -8,7 +8,12 @@
    the e/m/t/b scenarios, eNFC and el5k5, against a PD + gravity baseline; the broom at 0.8 rad/s is lost
    without reference_node's limiter and held with it. Every case is sim_node + reference_node + pbrc_node
    (or pd_node) composed in one process over DDS, lockstep.
-Writes out/demo/{bags/, experiments/ (table.txt, results.csv, figures, runs/)} and the node logs.
+4. The whole arm (`--no-arm` skips it): the simulated IRB 140 excited along config/excitations/irb140.yaml
+   (irb-excite, sensor and torque noise, 30 s), identified from that bag (irb-identify --model arm), then its
+   pick-and-place cycle (5 kg part, irb_control/arm_scenarios.py) under PBRC with the identified model against
+   computed torque and PD + gravity (equal gains, and stiff) with the same model (irb-experiments --arm).
+Writes out/demo/{bags/, experiments/ (table.txt, results.csv, figures, runs/), arm/ (excitation bag,
+identified URDF, table.txt, results.csv, figures)} and the node logs.
 """
 
 from __future__ import annotations
@@ -46,6 +51,37 @@ def record_excitation(out: Path, domain_id: int, duration: float, true_plant: di
     return bags[-1]
 
 
+ARM_CONTROLLERS = ('pbrc-identified', 'computed-torque', 'pd-equal', 'pd-stiff')
+
+
+def whole_arm(out: Path, jobs: int) -> None:
+    """Part 4 of the module docstring."""
+    from irb_control.arm_experiments import (
+        format_arm_table,
+        identify_robot,
+        plot_arm,
+        run_arm_experiments,
+        verdicts,
+        write_arm_csv,
+    )
+
+    out.mkdir(parents=True, exist_ok=True)
+    print('4/4 the whole IRB 140: irb-excite --trajectory config/excitations/irb140.yaml (30 s), irb-identify '
+          '--model arm, then its pick-and-place cycle', flush=True)
+    try:
+        identified = identify_robot('irb140', out)
+    except RuntimeError as error:
+        raise SystemExit(f'demo: {error}') from None
+    print(f'    identified {identified}', flush=True)
+    results, _ = run_arm_experiments(['irb140'], ['pick_and_place'], {'irb140': identified}, ARM_CONTROLLERS, jobs)
+    text = '\n'.join([format_arm_table(results), '', *verdicts(results)])
+    print('\n' + text, flush=True)
+    (out / 'table.txt').write_text(text + '\n')
+    write_arm_csv(results, out / 'results.csv')
+    for path in plot_arm(results, out):
+        print(f'    wrote {path}', flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--out', type=Path, default=Path('out/demo'), help='output folder (default out/demo)')
@@ -54,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
                         help='ROS_DOMAIN_ID (default 95; the experiments use it and the next one)')
     parser.add_argument('--jobs', type=int, default=2, help='experiment cases run at once (default 2)')
     parser.add_argument('--cable', action='store_true', help='add the cable-tube disturbance to the true plant')
+    parser.add_argument('--no-arm', action='store_true', help='skip part 4 (the whole IRB 140)')
     args = parser.parse_args(argv)
     true_plant = {**TRUE_PLANT, 'cable.enabled': True} if args.cable else dict(TRUE_PLANT)
     out = args.out
@@ -62,11 +99,11 @@ def main(argv: list[str] | None = None) -> int:
     started = time.monotonic()
 
     effects = 'sensor and torque noise' + (', cable tube' if args.cable else '')
-    print(f'1/3 excitation: Fourier series, {args.excitation_duration:g} s, true plant with {effects}', flush=True)
+    print(f'1/4 excitation: Fourier series, {args.excitation_duration:g} s, true plant with {effects}', flush=True)
     bag = record_excitation(out, args.domain_id, args.excitation_duration, true_plant)
     print(f'    recorded {bag}', flush=True)
 
-    print('2/3 identification: ident_node ~/estimate, applied to pbrc_node', flush=True)
+    print('2/4 identification: ident_node ~/estimate, applied to pbrc_node', flush=True)
     controller = NodeProcess('pbrc_node', None, domain_id=args.domain_id, log_path=out / 'pbrc.log')
     ident = NodeProcess('ident_node', {'bag_path': str(bag), 'apply_to': 'pbrc_node'}, domain_id=args.domain_id,
                         log_path=out / 'ident.log')
@@ -94,12 +131,15 @@ def main(argv: list[str] | None = None) -> int:
     save_joint6_params(identified, experiments / 'identified.yaml', f'identified by ident_node from {bag}')
 
     cases = thesis_cases()
-    print(f'3/3 chapter 4: {len(cases)} cases over DDS (sim_node + reference_node + pbrc_node or pd_node, '
+    print(f'3/4 chapter 4: {len(cases)} cases over DDS (sim_node + reference_node + pbrc_node or pd_node, '
           f'lockstep), {args.jobs} at a time', flush=True)
     results = run_experiments(cases, identified, experiments, args.jobs, args.domain_id, true_plant=true_plant)
     report(results, experiments)
+    if not args.no_arm:
+        whole_arm(out / 'arm', args.jobs)
     print(f'Demo finished in {time.monotonic() - started:.0f} s. Files: {experiments}/ (table.txt, results.csv, '
-          f'fig4_*.png, summary_pbrc_vs_pd.png), {bag}')
+          f'fig4_*.png, summary_pbrc_vs_pd.png), {bag}' + ('' if args.no_arm else f', {out / "arm"}/ (table.txt, '
+          'results.csv, arm_*.png)'))
     return 0
 
 

@@ -3,6 +3,10 @@
 Every case is one process, `irb_compose sim_node reference_node pbrc_node` (or `sim_node pd_node` for the
 baseline), lockstep, on its own ROS_DOMAIN_ID; `--jobs` of them run at once. The simulator's trajectory log
 gives the true q; the reference is pi/2 sin(omega_eff t) with omega_eff what reference_node's limiter logged.
+
+--arm runs the whole-arm cycles instead (pick and place, grinding; irb_control/arm_experiments.py and
+docs/arm_control.md): ROS-free, robots x cycles x controllers, each robot identified first unless
+--identified-arm gives its model.
 """
 
 from __future__ import annotations
