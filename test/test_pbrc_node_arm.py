@@ -5,6 +5,7 @@ model_file, and the six-joint safety answers."""
 from __future__ import annotations
 
 import math
+import re
 import time
 
 import numpy as np
@@ -22,6 +23,7 @@ from irb_control.reference_node import REFERENCE_TOPIC
 from irb_model import JOINT_NAMES
 from irb_model.arm import LoadData
 from irb_model.robots import load_robot
+from irb_model.trajectories import PointToPoint
 
 START = np.array([0.0, 0.3, -0.3, 0.0, 0.5, 0.0])
 FREQUENCIES = 2 * math.pi * np.array([0.2, 0.25, 0.3, 0.22, 0.27, 0.24])
@@ -180,12 +182,9 @@ CYCLE_WAYPOINTS = ([0.0, 0.3, -0.3, 0.0, 0.5, 0.0], [0.6, 0.6, 0.0, 0.5, 0.9, 0.
 CYCLE_TIME = 2.5  # s: two 1 s moves and two 0.25 s dwells
 
 
-def _cycle_run(launch, tmp_path, name: str, duration: float, pbrc: dict) -> tuple[np.ndarray, np.ndarray,
-                                                                                    np.ndarray, str]:
-    """sim_node + reference_node (the two waypoints, cycled) + pbrc_node, composed, lockstep: (t, q, q_d of the
-    reference, the process output)."""
-    from irb_model.trajectories import PointToPoint
-
+def _cycle_launch(launch, tmp_path, name: str, duration: float, pbrc: dict):
+    """sim_node + reference_node (the two waypoints, cycled) + pbrc_node, composed, lockstep, started: (the
+    process, its trajectory log path)."""
     log, params = tmp_path / f'{name}.npz', tmp_path / f'{name}.yaml'
     first, second = CYCLE_WAYPOINTS
     params.write_text(yaml.safe_dump({
@@ -195,14 +194,17 @@ def _cycle_run(launch, tmp_path, name: str, duration: float, pbrc: dict) -> tupl
                                                'arm.waypoints': first + second, 'move_time': 1.0, 'dwell': 0.25,
                                                'duration': duration + 2.0}},
         'pbrc_node': {'ros__parameters': {'robot': 'irb140', **pbrc}}}))
-    run = launch('irb_compose', None, extra_args=['sim_node', 'reference_node', 'pbrc_node', '--ros-args',
-                                                 '--params-file', str(params)])
+    return launch('irb_compose', None, extra_args=['sim_node', 'reference_node', 'pbrc_node', '--ros-args',
+                                                  '--params-file', str(params)]), log
+
+
+def _cycle_result(run, log) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+    """Wait for the run: (t, q, q_d of the reference, the process output)."""
     assert run.wait(timeout=180) == 0, run.output()
     assert 'within all limits' in run.output(), run.output()  # the limiter left the cycle as it is
     with np.load(log) as data:
         t, q = data['t'], data['q']
-    reference = PointToPoint((tuple(first), tuple(second)), 1.0, 0.25)
-    return t, q, reference.sample(t)[0], run.output()
+    return t, q, PointToPoint(tuple(map(tuple, CYCLE_WAYPOINTS)), 1.0, 0.25).sample(t)[0], run.output()
 
 
 def test_adaptation_lowers_the_error_cycle_after_cycle(launch, tmp_path) -> None:
@@ -217,8 +219,8 @@ def test_adaptation_lowers_the_error_cycle_after_cycle(launch, tmp_path) -> None
     low.write_text(with_dynamics(arm.urdf(), scaled(arm, 0.8)))
     per_cycle = {}
     for gamma in (1.0, 0.0):
-        t, q, q_d, _ = _cycle_run(launch, tmp_path, f'adapt{gamma:g}', 4 * CYCLE_TIME,
-                                  {'model_file': str(low), 'arm.adaptation': gamma})
+        t, q, q_d, _ = _cycle_result(*_cycle_launch(launch, tmp_path, f'adapt{gamma:g}', 4 * CYCLE_TIME,
+                                                    {'model_file': str(low), 'arm.adaptation': gamma}))
         error = np.abs(q - q_d).max(axis=1)
         per_cycle[gamma] = [float(error[(t >= k * CYCLE_TIME) & (t < (k + 1) * CYCLE_TIME)].max()) for k in range(4)]
     adaptive, fixed = per_cycle[1.0], per_cycle[0.0]
@@ -236,18 +238,8 @@ def test_a_payload_attached_in_motion_stays_within_the_lyapunov_bound(launch, ob
     from irb_control.pbrc import ArmPbrcModel
     from irb_model.robots import payload_data
 
-    log, params = tmp_path / 'pick.npz', tmp_path / 'pick.yaml'
-    first, second = CYCLE_WAYPOINTS
     duration = 4 * CYCLE_TIME
-    params.write_text(yaml.safe_dump({
-        'sim_node': {'ros__parameters': {'robot': 'irb140', 'mode': 'lockstep', 'duration': duration,
-                                         'trajectory_log': str(log), 'initial_positions': first}},
-        'reference_node': {'ros__parameters': {'robot': 'irb140', 'trajectory': 'point_to_point',
-                                               'arm.waypoints': first + second, 'move_time': 1.0, 'dwell': 0.25,
-                                               'duration': duration + 2.0}},
-        'pbrc_node': {'ros__parameters': {'robot': 'irb140'}}}))
-    run = launch('irb_compose', None, extra_args=['sim_node', 'reference_node', 'pbrc_node', '--ros-args',
-                                                 '--params-file', str(params)])
+    run, log = _cycle_launch(launch, tmp_path, 'pick', duration, {})
     assert observer.spin_until(lambda: observer.states and observer.states[-1].stamp_ns > 0.6e9, 60.0), run.output()
     load = payload_data('irb140', 'rated')
 
@@ -266,23 +258,19 @@ def test_a_payload_attached_in_motion_stays_within_the_lyapunov_bound(launch, ob
     set_parameters('pbrc_node', {'payload.mass': ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
                                                                 double_value=load.mass),
                                  'payload.com': doubles(load.com), 'payload.inertia': doubles(load.inertia)})
-    assert run.wait(timeout=180) == 0, run.output()
-    attached = [float(x) for x in __import__('re').findall(r'payload now rated at t = ([\d.]+) s', run.output())]
-    assert attached and attached[0] < duration - CYCLE_TIME, run.output()  # before the last cycle
-    from irb_model.trajectories import PointToPoint
-
-    with np.load(log) as data:
-        t, q = data['t'], data['q']
-    q_d = PointToPoint((tuple(first), tuple(second)), 1.0, 0.25).sample(t)
+    t, q, q_d, output = _cycle_result(run, log)
+    attached = [float(x) for x in re.findall(r'payload now rated at t = ([\d.]+) s', output)]
+    assert attached and attached[0] < duration - CYCLE_TIME, output  # before the last cycle
     arm = load_robot('irb140')
     loaded = arm.with_payload(load)
     empty_law, loaded_law = ArmPbrcModel(arm), ArmPbrcModel(loaded)
-    states = list(zip(*(x[::10] for x in q_d), strict=True))
+    states = list(zip(*(x[::10] for x in PointToPoint(tuple(map(tuple, CYCLE_WAYPOINTS)), 1.0, 0.25).sample(t)),
+                      strict=True))
     disturbances = np.array([loaded_law.model_torque(a, b, c, b) - empty_law.model_torque(a, b, c, b)
                              for a, b, c in states])
     masses = np.array([m for a, _, _ in states for m in (arm.mass_matrix(a), loaded.mass_matrix(a))])
     bound = lyapunov_bound(20.0 * empty_law.inertia, 10.0, disturbances, masses)
-    error = np.abs(q - q_d[0])
+    error = np.abs(q - q_d)
     assert np.all(error.max(axis=0) <= bound), (error.max(axis=0), bound)
     settled = t > duration - CYCLE_TIME  # the last cycle: both know the payload
     assert error[settled].max() < 1e-3, error[settled].max(axis=0)
