@@ -79,7 +79,8 @@ def test_every_executable_resolves_like_ros2_run_and_answers_help(install: Path)
                      'irb_compose': 'irb_common',
                      'irb_trigger': 'irb_common', 'irb-bag': 'irb_ident', 'recorder_node': 'irb_ident',
                      'ident_node': 'irb_ident', 'excitation_node': 'irb_ident', 'irb-excite': 'irb_ident',
-                     'irb-identify': 'irb_ident', 'irb-robot': 'irb_model'}
+                     'irb-identify': 'irb_ident', 'irb-robot': 'irb_model', 'egm_driver_node': 'irb_driver',
+                     'irb-fake-egm': 'irb_driver'}
     # Parameter files travel with the packages.
     assert (install / 'irb_model' / 'share' / 'irb_model' / 'config' / 'irb140_joint6_table3_2.yaml').is_file()
     robots = install / 'irb_model' / 'share' / 'irb_model' / 'config' / 'robots'

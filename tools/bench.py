@@ -10,6 +10,9 @@
 5. The whole arm (issue 9): the IRB 140 plant alone (RK4, every effect on), lockstep sim_node + pd_node's
    six-joint PD + gravity composed in one process, and microseconds per call of the model's inverse dynamics
    and regressor beside bare Pinocchio calls on the same model.
+6. The EGM driver (issue 12): egm_driver_node answering irb-fake-egm at 250 Hz over UDP for the latency run's
+   duration: the driver's answer time (EgmRobot received -> EgmSensor sent) p50 / p99 and the answers the
+   controller got later than one cycle.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from irb_common.processes import NodeProcess
+from irb_common.processes import NodeProcess, find_executable
 from irb_model import (
     JOINT_NAMES,
     CableTubeOptions,
@@ -271,6 +274,38 @@ def latency_line(label: str, figures: dict[str, float]) -> str:
             f'p99 {ok[0]}, lost {ok[1]}{zero}')
 
 
+EGM_P99_TARGET = 1.0  # ms, EgmRobot received -> EgmSensor sent (issue 12)
+
+
+def bench_egm(duration: float, domain_id: int) -> str:
+    """egm_driver_node answering irb-fake-egm at 250 Hz over UDP for `duration` s: the driver's answer time
+    (received -> sent) p50 / p99 / max and the fake's round trips later than one cycle."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(('127.0.0.1', 0))
+        port = sock.getsockname()[1]
+    log = Path(tempfile.mkdtemp(prefix='irb-bench-'))
+    driver = NodeProcess('egm_driver_node', {'port': port}, domain_id=domain_id, log_path=log / 'egm.log')
+    try:
+        if not driver.wait_for_output('EGM driver for', timeout=60):
+            raise RuntimeError(f'egm_driver_node did not start:\n{driver.output()}')
+        fake = subprocess.run([find_executable('irb-fake-egm'), '--port', str(port), '--duration', str(duration)],
+                              capture_output=True, text=True, timeout=duration + 60)
+    finally:
+        driver.stop()
+    answer = re.search(r'answer time .*? p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms over (\d+) answers; '
+                       r'(\d+) above 1 ms', driver.output())
+    trip = re.search(r'round trip p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms; (\d+) of (\d+)', fake.stdout)
+    if fake.returncode != 0 or not answer or not trip:
+        raise RuntimeError(f'EGM benchmark failed:\n{fake.stdout}{fake.stderr}\n{driver.output()}')
+    p50, p99, peak, count, above = answer.groups()
+    ok = 'ok' if float(p99) <= EGM_P99_TARGET else 'MISSED'
+    return (f'driver answer time p50 {p50} ms, p99 {p99} ms (target <= {EGM_P99_TARGET:g} ms: {ok}), max {peak} ms '
+            f'over {count} answers, {above} above 1 ms;\nround trip at the controller p50 {trip.group(1)} ms, p99 '
+            f'{trip.group(2)} ms; {trip.group(4)} of {trip.group(5)} answers later than the 4 ms cycle')
+
+
 def _env(domain_id: int) -> dict[str, str]:
     return {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
 
@@ -341,6 +376,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f'{"  controller":<28}{"p50 ms":>8}{"p99 ms":>8}{"max ms":>9}  {"lost cycles":<20}target')
     for label, figures in latency.items():
         print(latency_line(f'  {label}', figures))
+    print(f'  running egm_driver_node against irb-fake-egm for {args.latency_duration:g} s ...', file=sys.stderr,
+          flush=True)
+    print(f'\nEGM driver at 250 Hz over UDP ({args.latency_duration:g} s):\n  '
+          + bench_egm(args.latency_duration, args.domain_id).replace('\n', '\n  '))
     print(f'\nlockstep / ping-pong with /clock on: {lockstep[False, True] / floor:.2f} (2 processes), '
           f'{lockstep[True, True] / floor_one:.2f} (1 process). Each lockstep step is one state/command round '
           'trip over the middleware, so the ping-pong rate bounds it.')

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import bisect
 import math
 import sys
 import time
@@ -19,6 +18,7 @@ from irb_common.effort import COMMAND_TOPIC, send_final_zero, unsolicited_zero
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
+from irb_common.trajectory import ReceivedTrajectory
 from irb_control.pbrc import ArmPbrcModel, PassivityBasedController, PbrcGains
 from irb_model import JOINT_NAMES, PARAMETER_NAMES, Joint6Params, load_joint6_params
 
@@ -111,26 +111,6 @@ def model_specs(theta: Joint6Params) -> list[ParamSpec]:
                       low=ranges[n][0], high=ranges[n][1], read_only=False) for n in PARAMETER_NAMES]
 
 
-class Reference:
-    """The current trajectory of the controlled joints: point times [ns] and (q, q', q'') per point (floats for
-    one joint, arrays of n: sample() is the same arithmetic on both)."""
-
-    def __init__(self, times_ns: list[int], points: list) -> None:
-        self.times_ns, self.points = times_ns, points
-
-    @property
-    def end_ns(self) -> int:
-        return self.times_ns[-1]
-
-    def sample(self, t_ns: int) -> tuple:
-        """(q, q', q'') at t [ns], extended from the last point before t with its q' and q''."""
-        i = max(0, bisect.bisect_right(self.times_ns, t_ns) - 1)
-        q, qd, qdd = self.points[i]
-        dt = max(0.0, (t_ns - self.times_ns[i]) * 1e-9)
-        rate = qd + qdd * dt
-        return q + (qd + rate) * (0.5 * dt), rate, qdd  # q + qd dt + qdd dt^2 / 2
-
-
 class PbrcNode(StoppableNode):
     def __init__(self) -> None:
         super().__init__('pbrc_node')
@@ -159,7 +139,7 @@ class PbrcNode(StoppableNode):
         self.diag_pub = diagnostics_publisher(self)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog)
         self.create_timer(self.p['diagnostics_period'], self._publish_diagnostics)
-        self.reference: Reference | None = None
+        self.reference: ReceivedTrajectory | None = None
         self.order: list[int] | None = None
         self._columns, self._columns_of = np.zeros(0, dtype=int), None  # order as an index array, and its list
         self.last_state_wall = -math.inf
@@ -235,32 +215,10 @@ class PbrcNode(StoppableNode):
         self.get_logger().warn(f'rejected {what}', throttle_duration_sec=1.0)
 
     def _on_reference(self, msg: JointTrajectory) -> None:
-        names = list(msg.joint_names)
-        missing = [j for j in self.joints if j not in names]
-        if missing:
-            return self._reject(f'reference without {", ".join(missing)}')
-        columns, n = [names.index(j) for j in self.joints], len(names)
-        start = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec or self.last_state_ns
-        times, points = [], []
-        for point in msg.points:
-            if len(point.positions) != n or len(point.velocities) not in (0, n) or len(point.accelerations) not in (
-                    0, n):
-                return self._reject('reference point with wrong sizes')
-            values = np.zeros((3, len(columns)))
-            values[0] = [point.positions[c] for c in columns]
-            if point.velocities:
-                values[1] = [point.velocities[c] for c in columns]
-            if point.accelerations:
-                values[2] = [point.accelerations[c] for c in columns]
-            if not np.all(np.isfinite(values)):
-                return self._reject('reference point with NaN/inf')
-            times.append(start + point.time_from_start.sec * 1_000_000_000 + point.time_from_start.nanosec)
-            points.append(values)
-        if not points or any(b < a for a, b in zip(times, times[1:], strict=False)):
-            return self._reject('empty reference or points out of time order')
-        if len(self.joints) == 1:  # floats: the one-joint controller's fast path
-            points = [(float(v[0, 0]), float(v[1, 0]), float(v[2, 0])) for v in points]
-        self.reference = Reference(times, points)
+        try:
+            self.reference = ReceivedTrajectory.of(msg, self.joints, self.last_state_ns)
+        except ValueError as rejection:
+            self._reject(str(rejection))
 
     def _state_columns(self, msg: JointState) -> list[int] | None:
         names = msg.name

@@ -1,0 +1,258 @@
+"""egm_driver_node: an ABB robot controller over Externally Guided Motion (EGM, joint session) as ROS 2 topics."""
+
+from __future__ import annotations
+
+import socket
+import sys
+import threading
+import time
+from typing import Any
+
+import numpy as np
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory
+
+from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
+from irb_common.effort import COMMAND_TOPIC
+from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
+from irb_common.runner import StoppableNode, run_node
+from irb_common.trajectory import ReceivedTrajectory
+from irb_driver.egm import EgmError, encode_sensor, parse_robot
+from irb_driver.session import NOMINAL_CYCLE, EgmSession, SessionLimits
+
+SUMMARY = """\
+Talks EGM (ABB's UDP protocol, proto/egm.proto) with a robot controller running a joint EGM session
+(config/rapid/: EGMSetupUC, EGMActJoint, EGMRunJoint), or with irb-fake-egm. It listens on UDP `port`; every
+EgmRobot the controller sends is answered at once with one EgmSensor (joint position and speed references) and
+published as /joint_states (positions in rad from the feedback; velocities estimated by a filtered difference,
+first-order low-pass at velocity_cutoff Hz; effort empty: EGM reports no torque).
+
+References: trajectory_msgs/JointTrajectory on `reference_topic` (a whole trajectory sampled in time, or streamed
+points, read as pbrc_node reads them: sampled at every EGM cycle), or sensor_msgs/JointState on /robot_joint_command
+(position, optional velocity: the topic-based ros2_control convention). Effort commands on
+/effort_controller/commands are refused with an ERROR: EGM executes positions and speeds, never torques.
+
+Safety (irb_driver/session.py): nothing is sent until the controller reports motors on, RAPID running and EGM
+running; the first reference sent is the current feedback at zero speed; references outside the robot's working
+range, above its speed limits or non-finite are rejected (the previous one kept); a reference older than
+reference_timeout holds the current position at zero speed; what is sent moves at most the speed limit x dt from
+what was sent before and its speed changes by at most speed_step per cycle; a controller silent for
+silence_cycles cycles is reported (ERROR); at shutdown the robot is held at zero speed for a few cycles before the
+driver stops answering (the controller then ends the session after its \\CommTimeout).
+
+Diagnostics: session state (waiting, not ready, active, holding, silent), cycle time p50/p99 and the answer time
+(EgmRobot received -> EgmSensor sent), lost messages (seqno gaps), seqno resets, rejected references."""
+
+SPECS = [
+    ParamSpec('port', 6511, 'UDP port the controller sends EgmRobot to (RAPID: the UdpUc device\'s remote port)', '',
+              1, 65535),
+    ParamSpec('robot', 'irb140', 'robot description for the working range and speed limits (irb-robot list)'),
+    ParamSpec('reference_topic', '/reference_node/reference', 'JointTrajectory references'),
+    ParamSpec('reference_timeout', 0.1, 'a reference older than this (or a trajectory ended this long ago) holds '
+              'the position at zero speed', 's', 1e-3, 10.0),
+    ParamSpec('speed_step', 0.05, 'largest change of the speed reference per EGM cycle', 'rad/s', 1e-4, 10.0),
+    ParamSpec('velocity_cutoff', 20.0, 'low-pass cutoff of the velocity estimate', 'Hz', 0.1, 125.0),
+    ParamSpec('silence_cycles', 3, 'the controller is silent after this many 4 ms cycles without a message', '', 1,
+              1000),
+    ParamSpec('hold_cycles', 5, 'answers at zero speed sent at shutdown before the driver stops answering', '', 0,
+              1000),
+    ParamSpec('diagnostics_period', 1.0, 'period of /diagnostics', 's', 0.05, 60.0),
+]
+
+
+class EgmDriverNode(StoppableNode):
+    def __init__(self) -> None:
+        super().__init__('egm_driver_node')
+        p = declare_parameters(self, SPECS)
+        from irb_model.robots import load_robot  # Pinocchio: the limits come from the description
+
+        try:
+            arm = load_robot(p['robot'])
+        except (ValueError, OSError) as error:
+            raise ValueError(f'robot {p["robot"]}: {error}') from None
+        self.joints = tuple(arm.joint_names)
+        limits = SessionLimits(arm.limits['lower'], arm.limits['upper'], arm.limits['velocity'], p['speed_step'],
+                               p['reference_timeout'], p['velocity_cutoff'], p['silence_cycles'])
+        self.session = EgmSession(limits)
+        self.p = p
+        self.lock = threading.Lock()
+        self.trajectory: ReceivedTrajectory | None = None
+        self.effort_refused = 0
+        self.answer_times: list[float] = []  # s, EgmRobot received -> EgmSensor sent (this diagnostics period)
+        self.all_answer_times: list[float] = []  # the same over the whole run, summarised at shutdown
+        self.cycle_times: list[float] = []
+        self.silent_reported = False
+        self.stopping = threading.Event()
+        self.hold_left = p['hold_cycles']
+        self.state_pub = self.create_publisher(JointState, '/joint_states', STREAM_QOS)
+        self.state = JointState(name=list(self.joints))
+        self.create_subscription(JointTrajectory, p['reference_topic'], self._on_trajectory, REFERENCE_QOS)
+        self.create_subscription(JointState, '/robot_joint_command', self._on_joint_command, CONTROL_QOS)
+        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_effort, CONTROL_QOS)
+        self.diag_pub = diagnostics_publisher(self)
+        self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
+        self.create_timer(NOMINAL_CYCLE, self._watch_silence)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind(('0.0.0.0', p['port']))
+        except OSError as error:
+            self.sock.close()
+            raise ValueError(f'port {p["port"]}: {error.strerror}') from None
+        self.sock.settimeout(0.05)
+        # The EGM thread answers while the executor's thread runs callbacks: both need the GIL, which Python hands
+        # over every 5 ms by default, longer than a whole EGM cycle. 0.2 ms keeps the answer's wait for it short.
+        sys.setswitchinterval(2e-4)
+        self.thread = threading.Thread(target=self._serve, name='egm', daemon=True)
+        self.thread.start()
+        self.get_logger().info(f'EGM driver for {arm.name} on UDP port {p["port"]}; references on '
+                               f'{p["reference_topic"]} and /robot_joint_command')
+
+    # -- the EGM loop (its own thread: an answer must not wait for the executor) ------------------------------
+    def _serve(self) -> None:
+        previous = None
+        while not self.stopping.is_set() or self.hold_left > 0:
+            try:
+                data, address = self.sock.recvfrom(65536)
+            except TimeoutError:
+                if self.stopping.is_set():
+                    break
+                continue
+            except OSError:
+                break
+            received = time.monotonic()
+            try:
+                frame = parse_robot(data)
+            except EgmError as error:
+                self.get_logger().warn(f'ignored a datagram from {address[0]}:{address[1]}: {error}',
+                                       throttle_duration_sec=1.0)
+                continue
+            with self.lock:
+                if self.stopping.is_set():  # shutdown: hold at zero speed, then stop answering
+                    self.session.hold_position()
+                    self.hold_left -= 1
+                else:
+                    self._sample_trajectory(received)
+                try:
+                    answer = self.session.answer(frame, received)
+                except ValueError as error:
+                    self.get_logger().error(str(error), throttle_duration_sec=1.0)
+                    continue
+                velocities = self.session.velocities.copy()
+            if answer is not None:
+                self.sock.sendto(encode_sensor(frame.seqno, frame.controller_time, *answer), address)
+                elapsed = time.monotonic() - received
+                self.answer_times.append(elapsed)
+                self.all_answer_times.append(elapsed)
+            if previous is not None:
+                self.cycle_times.append(received - previous)
+            previous = received
+            self.state.header.stamp = self.get_clock().now().to_msg()
+            self.state.position = list(frame.positions)
+            self.state.velocity = velocities.tolist()
+            self.state_pub.publish(self.state)
+
+    def _sample_trajectory(self, now: float) -> None:
+        """At each cycle, the trajectory's sample becomes the session's reference (until it has ended)."""
+        trajectory = self.trajectory
+        if trajectory is None:
+            return
+        now_ns = self.get_clock().now().nanoseconds
+        if now_ns > trajectory.end_ns + self.p['reference_timeout'] * 1e9:
+            self.trajectory = None  # ended: the session's reference goes stale and holds
+            return
+        q, qd, _ = trajectory.sample(now_ns)
+        reason = self.session.set_reference(np.atleast_1d(q), np.atleast_1d(qd), now)
+        if reason:
+            self.trajectory = None
+            self.get_logger().error(f'rejected the trajectory: {reason}; holding')
+
+    # -- ROS inputs -------------------------------------------------------------------------------------------
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        try:
+            trajectory = ReceivedTrajectory.of(msg, self.joints, self.get_clock().now().nanoseconds)
+        except ValueError as rejection:
+            self.session.stats.rejected_references += 1
+            self.get_logger().warn(f'rejected trajectory: {rejection}', throttle_duration_sec=1.0)
+            return
+        with self.lock:
+            self.trajectory = trajectory
+
+    def _on_joint_command(self, msg: JointState) -> None:
+        names = list(msg.name)
+        if names and any(j not in names for j in self.joints):
+            reason = f'command without {", ".join(j for j in self.joints if j not in names)}'
+        else:
+            order = [names.index(j) for j in self.joints] if names else list(range(len(self.joints)))
+            positions = [msg.position[i] for i in order] if len(msg.position) > max(order) else []
+            speeds = [msg.velocity[i] for i in order] if len(msg.velocity) > max(order) else None
+            with self.lock:
+                self.trajectory = None
+                reason = self.session.set_reference(np.array(positions), speeds, time.monotonic())
+        if reason:
+            self.get_logger().warn(f'rejected /robot_joint_command: {reason}', throttle_duration_sec=1.0)
+
+    def _on_effort(self, msg: Float64MultiArray) -> None:
+        self.effort_refused += 1
+        self.get_logger().error('refused an effort command: EGM executes position and speed references, never '
+                                'torque (use /robot_joint_command or a JointTrajectory)', throttle_duration_sec=1.0)
+
+    # -- monitoring -------------------------------------------------------------------------------------------
+    def _watch_silence(self) -> None:
+        session = self.session
+        if session.stats.received and session.silent(time.monotonic()):
+            if not self.silent_reported:
+                self.silent_reported = True
+                self.get_logger().error(f'the controller is silent: no EgmRobot for more than '
+                                        f'{self.p["silence_cycles"]} cycles')
+        elif self.silent_reported and not session.silent(time.monotonic()):
+            self.silent_reported = False
+            self.get_logger().info('the controller is sending again')
+
+    def _publish_diagnostics(self) -> None:
+        session, stats = self.session, self.session.stats
+        answers, self.answer_times = self.answer_times, []
+        cycles, self.cycle_times = self.cycle_times, []
+        if not stats.received:
+            state = 'waiting for the controller'
+        elif self.silent_reported:
+            state = 'silent'
+        elif not session.active:
+            frame = session.frame
+            state = f'not ready (motors {frame.motors}, RAPID {frame.rapid}, EGM {frame.mci})'
+        else:
+            state = 'holding' if session.stale or session.reference is None else 'following'
+        values: dict[str, Any] = {
+            'session': state, 'received': stats.received, 'answered': stats.answered, 'lost': stats.lost,
+            'seqno_resets': stats.resets, 'rejected_references': stats.rejected_references,
+            'last_rejection': stats.last_rejection or 'none', 'effort_commands_refused': self.effort_refused}
+        for name, samples in (('cycle', cycles), ('answer', answers)):
+            if samples:
+                values[f'{name}_p50_ms'] = f'{np.percentile(samples, 50) * 1e3:.3f}'
+                values[f'{name}_p99_ms'] = f'{np.percentile(samples, 99) * 1e3:.3f}'
+        level = ERROR if self.silent_reported or self.effort_refused else (
+            WARN if stats.lost or stats.rejected_references or not session.active else OK)
+        publish_status(self, self.diag_pub, 'egm_driver_node', self.p['robot'], level, state, values)
+
+    def close(self) -> None:
+        """Hold at zero speed for hold_cycles answers (or 0.5 s), then stop answering and close the socket."""
+        self.stopping.set()
+        self.thread.join(timeout=max(0.5, self.p['hold_cycles'] * NOMINAL_CYCLE * 4))
+        self.sock.close()
+        times = np.array(self.all_answer_times) * 1e3
+        if times.size:
+            stats = self.session.stats
+            self.get_logger().info(
+                f'answer time (EgmRobot received -> EgmSensor sent) p50 {np.percentile(times, 50):.3f} ms, p99 '
+                f'{np.percentile(times, 99):.3f} ms, max {times.max():.3f} ms over {times.size} answers; '
+                f'{np.count_nonzero(times > 1.0)} above 1 ms; lost {stats.lost}, seqno resets {stats.resets}')
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(EgmDriverNode, 'irb_driver', 'egm_driver_node', SUMMARY, SPECS, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
+

@@ -1,0 +1,176 @@
+"""The EGM codec and the sensor-side session (issue 12, items 1-3), ROS-free: units at the boundary, messages
+built from ABB's .proto, and every safety rule of irb_driver.session, with the fake controller in the loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from irb_driver import egm_pb2
+from irb_driver.egm import DEGREE, EgmError, encode_robot, encode_sensor, parse_robot, parse_sensor
+from irb_driver.fake_controller import UNKNOWN_FIELD, FakeController, ServoOptions
+from irb_driver.session import NOMINAL_CYCLE, EgmSession, SessionLimits
+
+N = 6
+LIMITS = SessionLimits(np.full(N, -2.0), np.full(N, 2.0), np.full(N, 1.0), speed_step=0.05, reference_timeout=0.1)
+START = np.array([0.1, -0.2, 0.3, 0.0, 0.5, -1.0])
+
+
+def _frame(positions, seqno: int = 1, t: float = 0.0, **states):
+    return parse_robot(encode_robot(seqno, t, positions, **states))
+
+
+def test_robot_messages_from_the_proto_come_out_in_si_units() -> None:
+    """An EgmRobot built with ABB's message classes (degrees, ms) parses to rad and s; states map to names."""
+    message = egm_pb2.EgmRobot()
+    message.header.seqno, message.header.tm = 42, 1234
+    message.header.mtype = egm_pb2.EgmHeader.MSGTYPE_DATA
+    message.feedBack.joints.joints.extend([90.0, -45.0, 0.0, 180.0, 30.0, -1.5])
+    message.feedBack.cartesian.pos.x, message.feedBack.cartesian.pos.y, message.feedBack.cartesian.pos.z = 515, 0, 630
+    message.motorState.state = egm_pb2.EgmMotorState.MOTORS_ON
+    message.mciState.state = egm_pb2.EgmMCIState.MCI_RUNNING
+    message.rapidExecState.state = egm_pb2.EgmRapidCtrlExecState.RAPID_RUNNING
+    frame = parse_robot(message.SerializeToString())
+    assert frame.seqno == 42 and frame.controller_time == pytest.approx(1.234)
+    assert np.allclose(frame.positions, np.radians([90.0, -45.0, 0.0, 180.0, 30.0, -1.5]), rtol=0, atol=1e-15)
+    assert frame.tool_position == pytest.approx((0.515, 0.0, 0.63)) and frame.ready
+    message.motorState.state = egm_pb2.EgmMotorState.MOTORS_OFF
+    assert not parse_robot(message.SerializeToString()).ready
+
+
+def test_sensor_messages_carry_degrees_and_round_trip() -> None:
+    """encode_sensor writes degrees and deg/s (read back with ABB's classes); parse_sensor returns rad."""
+    positions, speeds = START, np.linspace(-0.5, 0.5, N)
+    data = encode_sensor(7, 1.5, positions, speeds)
+    message = egm_pb2.EgmSensor()
+    message.ParseFromString(data)
+    assert message.header.mtype == egm_pb2.EgmHeader.MSGTYPE_CORRECTION and message.header.tm == 1500
+    assert np.allclose(message.planned.joints.joints, np.degrees(positions), rtol=0, atol=1e-12)
+    assert np.allclose(message.speedRef.joints.joints, np.degrees(speeds), rtol=0, atol=1e-12)
+    back = parse_sensor(data)
+    assert np.allclose(back.positions, positions, atol=1e-15) and np.allclose(back.speeds, speeds, atol=1e-15)
+    with pytest.raises(EgmError, match='finite'):
+        encode_sensor(1, 0.0, [math.nan] * N, [0.0] * N)
+
+
+def test_unknown_fields_are_skipped_and_garbage_is_refused() -> None:
+    """A newer controller's extra field does not stop the parse; bytes that are no EgmRobot, or one without joint
+    feedback, give EgmError with one line."""
+    data = encode_robot(3, 0.0, START) + UNKNOWN_FIELD
+    assert np.allclose(parse_robot(data).positions, START, atol=1e-15)
+    for bad in (b'\xff\xff\xff\xff', b'', egm_pb2.EgmSensor().SerializeToString()):
+        with pytest.raises(EgmError):
+            parse_robot(bad)
+    assert math.pi / 180 == DEGREE
+
+
+def test_nothing_is_sent_until_the_robot_is_ready_and_the_first_answer_is_where_it_is() -> None:
+    session = EgmSession(LIMITS)
+    for states in ({'motors': 'off'}, {'rapid': 'stopped'}, {'mci': 'stopped'}):
+        assert session.answer(_frame(START, **states), 0.0) is None
+    assert session.stats.not_ready == 3
+    positions, speeds = session.answer(_frame(START, seqno=4, t=0.004), 0.004)
+    assert np.array_equal(positions, START) and not np.any(speeds)
+
+
+def test_references_are_checked_and_what_goes_out_never_jumps() -> None:
+    """Rule 3: NaN, out of range, too fast, wrong size refused (the previous reference kept); rule 5: a target
+    1 rad away is approached at most velocity x dt per answer, the speed reference by at most speed_step."""
+    session = EgmSession(LIMITS)
+    session.answer(_frame(START), 0.0)
+    for bad, why in ((np.full(N, np.nan), 'NaN'), (START + [2.5, 0, 0, 0, 0, 0], 'working range'),
+                     (START[:5], 'positions')):
+        assert why in session.set_reference(bad, None, 0.0)
+    assert 'above its limit' in session.set_reference(START, np.full(N, 1.5), 0.0)
+    assert session.stats.rejected_references == 4 and session.reference is None
+    target = START + 1.0 * np.array([1, -1, 0, 0, 0, 0])
+    assert session.set_reference(target, np.full(N, 0.5), 0.0) == ''
+    previous_positions, previous_speeds = START, np.zeros(N)
+    for k in range(1, 20):
+        t = k * NOMINAL_CYCLE
+        positions, speeds = session.answer(_frame(START, seqno=k + 1, t=t), t)
+        assert np.all(np.abs(positions - previous_positions) <= LIMITS.velocity * NOMINAL_CYCLE + 1e-12)
+        assert np.all(np.abs(speeds - previous_speeds) <= LIMITS.speed_step + 1e-12)
+        previous_positions, previous_speeds = positions, speeds
+    assert np.allclose(previous_speeds[:2], 0.5)  # ramped up to the reference's speed in 10 steps of 0.05
+
+
+def test_a_stale_reference_holds_at_zero_speed() -> None:
+    """Rule 4: reference_timeout after the last reference the target is the last answer's position and the speed
+    ramps down by speed_step per answer to zero."""
+    session = EgmSession(LIMITS)
+    session.answer(_frame(START), 0.0)
+    session.set_reference(START + 0.01, np.full(N, 0.2), 0.0)
+    t, k = 0.0, 1
+    while t < 0.1:  # fresh
+        t, k = t + NOMINAL_CYCLE, k + 1
+        session.answer(_frame(START, seqno=k, t=t), t)
+    held = None
+    for _ in range(10):
+        t, k = t + NOMINAL_CYCLE, k + 1
+        positions, speeds = session.answer(_frame(START, seqno=k, t=t), t)
+        held = positions if held is None else held
+        assert np.array_equal(positions, held)
+    assert session.stale and not np.any(speeds)
+
+
+def test_seqno_gaps_resets_velocity_estimate_and_silence() -> None:
+    """Lost messages are the seqno gaps; a jump back is a reset; the filtered difference converges to the true
+    speed as (1 - alpha)^k (alpha = 1 - exp(-2 pi f_c dt)); silence after silence_cycles nominal cycles."""
+    session = EgmSession(LIMITS)
+    speed = np.linspace(-0.3, 0.3, N)
+    seqnos = [1, 2, 3, 5, 6, 10, 11, 0, 1]  # 1 + 3 lost, then a reset
+    for k, seqno in enumerate(seqnos):
+        t = k * NOMINAL_CYCLE
+        session.answer(_frame(START + speed * t, seqno=seqno, t=t), t)
+    assert session.stats.lost == 4 and session.stats.resets == 1
+    fresh = EgmSession(LIMITS)
+    steps = 60
+    for k in range(steps):
+        t = k * NOMINAL_CYCLE
+        fresh.answer(_frame(START + speed * t, seqno=k + 1, t=t), t)
+    alpha = 1 - math.exp(-2 * math.pi * LIMITS.velocity_cutoff * NOMINAL_CYCLE)
+    assert np.allclose(fresh.velocities, speed, rtol=0, atol=np.abs(speed).max() * (1 - alpha) ** (steps - 1) + 1e-9)
+    last = (steps - 1) * NOMINAL_CYCLE
+    assert not fresh.silent(last + 2.9 * NOMINAL_CYCLE) and fresh.silent(last + 3.1 * NOMINAL_CYCLE)
+
+
+def test_the_fake_controller_follows_the_session_without_a_jump() -> None:
+    """The fake controller (the irb140 model under its servo) and the session in one loop, no UDP: before a
+    reference the arm stays where it started (to rounding); then it reaches a target 0.2 rad away within 1e-3 rad,
+    never faster than the session's limit; its torque log is the model's inverse dynamics along the motion."""
+    from irb_model.robots import load_robot
+
+    arm = load_robot('irb140')
+    start = np.array([0.0, 0.2, -0.1, 0.0, 0.6, 0.0])
+    limits = SessionLimits(arm.limits['lower'], arm.limits['upper'], np.full(6, 0.5))
+    fake = FakeController(arm, start, servo=ServoOptions(pos_corr_gain=20.0, max_speed_deviation=20.0))
+    session = EgmSession(limits)
+    target = start + [0.2, -0.2, 0.0, 0.0, 0.0, 0.0]
+    for k in range(400):
+        t = k * fake.cycle
+        if k == 50:
+            assert np.abs(fake.q - start).max() < 1e-12  # 0.2 s of answers and not a move
+            session.set_reference(target, None, t)
+        for data in fake.tick(t):
+            answer = session.answer(parse_robot(data), t)
+            if answer is not None:
+                fake.receive(encode_sensor(k, t, *answer), t)
+        if k >= 50:
+            session.set_reference(target, None, t)  # streamed
+        assert np.abs(fake.qd).max() <= 0.5 + 20.0 * fake.cycle + 1e-9
+    assert np.abs(fake.q - target).max() < 1e-3
+    t, torque = fake.torque_log[-1]
+    assert np.allclose(torque, arm.inverse_dynamics(fake.q, fake.qd, np.zeros(6)), atol=1e-6)
+
+
+def test_the_codec_session_and_fake_controller_do_not_import_ros() -> None:
+    import subprocess
+    import sys
+
+    code = ('import sys, irb_driver.egm, irb_driver.session, irb_driver.fake_controller; '
+            'print(any(m.startswith("rclpy") for m in sys.modules))')
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == 'False'

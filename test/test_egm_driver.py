@@ -1,0 +1,95 @@
+"""egm_driver_node against irb-fake-egm over UDP, with the ROS side over DDS (issue 12, item 6): joint states at
+the EGM rate in rad, no jump at activation, a reference followed, torque refused, a silent controller detected,
+10 % packet loss counted, a seqno reset and unknown fields survived, and the torque log written."""
+
+from __future__ import annotations
+
+import csv
+import socket
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from irb_common.observer import Observer
+from irb_common.processes import find_executable
+from irb_common.qos import CONTROL_QOS
+
+START = [0.0, 0.2, -0.1, 0.0, 0.6, 0.0]
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture
+def observer(ros_context):
+    obs = Observer(ros_context)
+    yield obs
+    obs.close()
+
+
+def _fake(port: int, duration: float, *options: str, log=None) -> subprocess.Popen:
+    command = [find_executable('irb-fake-egm'), '--port', str(port), '--duration', str(duration), '--start',
+               *map(str, START), *options]
+    if log is not None:
+        command += ['--torque-log', str(log)]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> None:
+    port = _free_port()
+    driver = launch('egm_driver_node', {'port': port, 'robot': 'irb140', 'diagnostics_period': 0.2})
+    assert driver.wait_for_output('EGM driver for irb140', timeout=30), driver.output()
+    torque_log = tmp_path / 'torque.csv'
+    fake = _fake(port, 6.0, log=torque_log)
+    assert observer.spin_until(lambda: len(observer.states) > 50, 20.0), driver.output()
+    # 250 Hz in rad, and no jump: without a reference the arm stays at START
+    observer.states.clear()
+    observer.spin_for(1.0)
+    states = list(observer.states)
+    stamps = np.array([s.stamp_ns for s in states]) * 1e-9
+    rate = (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    assert 200 < rate < 300, rate
+    assert np.abs(np.array([s.position for s in states]) - START).max() < 1e-9
+    # a streamed reference on /robot_joint_command: joint_1 to +0.1 rad
+    commands = observer.node.create_publisher(JointState, '/robot_joint_command', CONTROL_QOS)
+    efforts = observer.node.create_publisher(Float64MultiArray, '/effort_controller/commands', CONTROL_QOS)
+    target = np.array(START) + [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        commands.publish(JointState(name=[f'joint_{i}' for i in range(1, 7)], position=target.tolist()))
+        observer.spin_for(0.02)
+    assert np.abs(np.array(observer.states[-1].position) - target).max() < 1e-3, observer.states[-1].position
+    efforts.publish(Float64MultiArray(data=[1.0] * 6))
+    assert observer.spin_until(lambda: 'refused an effort command' in driver.output(), 5.0), driver.output()
+    # the fake stops after 6 s: the driver reports the silence
+    assert fake.wait(timeout=30) == 0, fake.stdout.read()
+    assert observer.spin_until(lambda: 'the controller is silent' in driver.output(), 5.0), driver.output()
+    with open(torque_log) as handle:
+        rows = list(csv.DictReader(handle))
+    assert rows[0].keys() == {'time', 'joint', 'torque'} and len(rows) == 6 * (round(6.0 / 0.004) + 1)
+    # faults: 10 % loss counted, a seqno reset at 3 s, unknown fields: the driver goes on answering
+    observer.spin_for(0.5)
+    before = _diagnostic(observer)
+    faulty = _fake(port, 6.0, '--drop', '0.1', '--seqno-reset-at', '3.0', '--unknown-fields', '--seed', '3')
+    assert faulty.wait(timeout=30) == 0, faulty.stdout.read()
+    observer.spin_for(0.5)
+    after = _diagnostic(observer)
+    # 1501 messages, each dropped with p = 0.1: 150 lost, binomial sd 11.6; +-5 sd. (A dropped message only shows
+    # as a gap when a later one arrives, and the reset hides at most the gap it lands in.)
+    assert 150 - 58 <= after['lost'] - before['lost'] <= 150 + 58, (before, after)
+    assert after['seqno_resets'] - before['seqno_resets'] >= 2  # the new run's seqno 1, then the reset at 3 s
+    assert after['answered'] - before['answered'] > 0.85 * 1500
+
+
+def _diagnostic(observer: Observer) -> dict[str, int]:
+    """The driver's latest counters from /diagnostics."""
+    status = [s for s in observer.diagnostics if s.name == 'egm_driver_node'][-1]
+    values = {kv.key: kv.value for kv in status.values}
+    return {key: int(values[key]) for key in ('lost', 'seqno_resets', 'answered', 'received')}
