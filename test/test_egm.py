@@ -174,3 +174,73 @@ def test_the_codec_session_and_fake_controller_do_not_import_ros() -> None:
             'print(any(m.startswith("rclpy") for m in sys.modules))')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == 'False'
+
+
+def test_the_real_robot_workflow_identifies_the_arm_from_the_torque_log(tmp_path) -> None:
+    """The fake controller runs the IRB 140's designed excitation (config/excitations/irb140.yaml) through the
+    session; the joint log is stamped on another clock (12.345 s apart) and written as a bag; merge_torque finds
+    the offset (to a tenth of the 4 ms step: the parabola through the correlation peak) and puts the torque log in;
+    irb-identify's arm identification on the merged bag then explains the torque to 5 % RMS on every joint of
+    the held-out last 30 % (the log is the model's own torque plus 0.05 N m noise: what remains is that noise,
+    the 250 Hz sampling and the velocity estimate)."""
+    from irb_ident.arm_cli import identify_arm_bag
+    from irb_ident.bags import write_arm_bag
+    from irb_ident.excitation_file import load_trajectory
+    from irb_ident.torque_merge import merge_torque
+    from irb_model.resources import config_path
+    from irb_model.robots import load_robot
+
+    arm = load_robot('irb140')
+    trajectory = load_trajectory(config_path('irb_ident', 'excitations/irb140.yaml'), arm)
+    fake = FakeController(arm, trajectory.start, servo=ServoOptions(pos_corr_gain=50.0, max_speed_deviation=200.0,
+                                                                    torque_noise=0.05), seed=4)
+    session = EgmSession(SessionLimits(arm.limits['lower'], arm.limits['upper'], arm.limits['velocity'],
+                                       speed_step=1.0))
+    offset, times, positions, velocities = 12.345, [], [], []
+    steps = round(2 * trajectory.period / fake.cycle)
+    for k in range(steps + 1):
+        t = k * fake.cycle
+        q_d, qd_d, _ = trajectory.sample(np.array([t]))
+        if k:
+            session.set_reference(q_d[0], qd_d[0], t)
+        for data in fake.tick(t):
+            frame = parse_robot(data)
+            answer = session.answer(frame, t)
+            if answer is not None:
+                fake.receive(encode_sensor(k, t, *answer), t)
+            times.append(t + offset)
+            positions.append(frame.positions)
+            velocities.append(session.velocities.copy())
+    joints = arm.joint_names
+    bag = write_arm_bag(tmp_path / 'joints', np.array(times), np.array(positions), np.array(velocities),
+                        np.zeros((len(times), 6)), joints)
+    torque_csv = tmp_path / 'torque.csv'
+    fake.write_torque_log(torque_csv, joints)
+    report = merge_torque(bag, torque_csv, tmp_path / 'merged', arm)
+    assert abs(report.offset - offset) < 0.1 * fake.cycle and report.correlation > 0.9, report
+    result, _, _ = identify_arm_bag(tmp_path / 'merged', arm, holdout=0.3)
+    assert max(result.validation_metrics.rel_rmse) < 0.05, result.validation_metrics
+
+
+def test_merge_torque_refuses_a_torque_log_of_another_run(tmp_path) -> None:
+    """A torque log that is noise against this joint log (no alignment explains it) is refused in one line, and a
+    log missing a joint is named."""
+    from irb_ident.bags import BagError, write_arm_bag
+    from irb_ident.torque_merge import merge_torque
+    from irb_model.robots import load_robot
+
+    arm = load_robot('irb140')
+    t = np.arange(0.0, 8.0, 0.004)
+    q = START + 0.3 * np.sin(np.outer(t, np.linspace(0.5, 1.5, N)))
+    qd = 0.3 * np.linspace(0.5, 1.5, N) * np.cos(np.outer(t, np.linspace(0.5, 1.5, N)))
+    bag = write_arm_bag(tmp_path / 'joints', t, q, qd, np.zeros_like(q), arm.joint_names)
+    noise = np.random.default_rng(0).standard_normal((len(t), N))
+    log = tmp_path / 'other.csv'
+    log.write_text('time,joint,torque\n' + ''.join(f'{a:.3f},{j},{noise[k, i]:.5f}\n' for k, a in enumerate(t)
+                                                   for i, j in enumerate(arm.joint_names)))
+    with pytest.raises(BagError, match='does not match'):
+        merge_torque(bag, log, tmp_path / 'merged', arm)
+    partial = tmp_path / 'partial.csv'
+    partial.write_text('time,joint,torque\n0.0,joint_1,1.0\n0.004,joint_1,1.0\n')
+    with pytest.raises(BagError, match='no torque of joint_2'):
+        merge_torque(bag, partial, tmp_path / 'merged2', arm)

@@ -93,3 +93,44 @@ def _diagnostic(observer: Observer) -> dict[str, int]:
     status = [s for s in observer.diagnostics if s.name == 'egm_driver_node'][-1]
     values = {kv.key: kv.value for kv in status.values}
     return {key: int(values[key]) for key in ('lost', 'seqno_resets', 'answered', 'received')}
+
+
+def test_the_real_robot_workflow_end_to_end(launch, tmp_path) -> None:
+    """docs/egm_driver.md's workflow against the fake controller: excitation_node streams the IRB 140's designed
+    excitation (two 10 s periods) to egm_driver_node, recorder_node records /joint_states (no efforts: EGM has
+    none), irb-fake-egm writes the controller's torque log; `irb-bag merge-torque` aligns and merges them and
+    `irb-identify --model arm` on the merged bag explains the held-out last 30 % of the torque to 10 % RMS on
+    every joint (the ROS-free run of the same chain, test_egm.py, reaches 5 %; one period here left joint 1, whose
+    torque has no gravity in it, at 17 %)."""
+    import json
+
+    from irb_ident.excitation_file import load_trajectory
+    from irb_model.resources import config_path
+
+    design = config_path('irb_ident', 'excitations/irb140.yaml')
+    start = load_trajectory(design).start.tolist()
+    port = _free_port()
+    driver = launch('egm_driver_node', {'port': port, 'robot': 'irb140', 'reference_topic': '/excitation/reference'})
+    assert driver.wait_for_output('EGM driver for irb140', timeout=30), driver.output()
+    recorder = launch('recorder_node', {'root': str(tmp_path / 'bags'), 'autostart': True,
+                                        'topics': ['/joint_states']})
+    assert recorder.wait_for_output('recording', timeout=30), recorder.output()
+    torque_log = tmp_path / 'torque.csv'
+    fake = subprocess.Popen([find_executable('irb-fake-egm'), '--port', str(port), '--duration', '23', '--start',
+                             *map(str, start), '--torque-log', str(torque_log), '--torque-noise', '0.05'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(0.5)  # the session starts at rest on the file's start pose; the excitation follows
+    excitation = launch('excitation_node', {'trajectory': str(design), 'close_loop': False, 'autostart': True,
+                                            'periods': 2})
+    assert fake.wait(timeout=60) == 0, fake.stdout.read()
+    assert recorder.stop() == 0 and excitation.stop() == 0, recorder.output()
+    bags = sorted((tmp_path / 'bags').iterdir())
+    merged = tmp_path / 'merged'
+    merge = subprocess.run([find_executable('irb-bag'), 'merge-torque', str(bags[-1]), str(torque_log), '--robot',
+                            'irb140', '--out', str(merged)], capture_output=True, text=True, timeout=300)
+    assert merge.returncode == 0 and 'correlation' in merge.stdout, merge.stdout + merge.stderr
+    identify = subprocess.run([find_executable('irb-identify'), '--model', 'arm', '--robot', 'irb140', str(merged),
+                               '--holdout', '0.3', '--json'], capture_output=True, text=True, timeout=300)
+    assert identify.returncode == 0, identify.stdout + identify.stderr
+    held_out = json.loads(identify.stdout)['validation']['rel_rmse']
+    assert max(held_out) < 0.10, held_out

@@ -9,6 +9,7 @@ import time
 from typing import Any
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
@@ -27,7 +28,8 @@ Talks EGM (ABB's UDP protocol, proto/egm.proto) with a robot controller running 
 (config/rapid/: EGMSetupUC, EGMActJoint, EGMRunJoint), or with irb-fake-egm. It listens on UDP `port`; every
 EgmRobot the controller sends is answered at once with one EgmSensor (joint position and speed references) and
 published as /joint_states (positions in rad from the feedback; velocities estimated by a filtered difference,
-first-order low-pass at velocity_cutoff Hz; effort empty: EGM reports no torque).
+first-order low-pass at velocity_cutoff Hz; effort empty: EGM reports no torque), stamped with the controller's
+own time mapped onto the PC's clock (uniform 4 ms steps however the messages arrive; `lag` says how late).
 
 References: trajectory_msgs/JointTrajectory on `reference_topic` (a whole trajectory sampled in time, or streamed
 points, read as pbrc_node reads them: sampled at every EGM cycle), or sensor_msgs/JointState on /robot_joint_command
@@ -83,6 +85,9 @@ class EgmDriverNode(StoppableNode):
         self.answer_times: list[float] = []  # s, EgmRobot received -> EgmSensor sent (this diagnostics period)
         self.all_answer_times: list[float] = []  # the same over the whole run, summarised at shutdown
         self.cycle_times: list[float] = []
+        self.lags: list[float] = []  # s, arrival later than the controller's clock says (this period)
+        self.clock_offset: int | None = None  # ns, PC clock - controller clock (lower envelope)
+        self.last_controller_ns: int | None = None
         self.silent_reported = False
         self.stopping = threading.Event()
         self.hold_left = p['hold_cycles']
@@ -148,10 +153,27 @@ class EgmDriverNode(StoppableNode):
             if previous is not None:
                 self.cycle_times.append(received - previous)
             previous = received
-            self.state.header.stamp = self.get_clock().now().to_msg()
+            self.state.header.stamp = self._stamp(frame)
             self.state.position = list(frame.positions)
             self.state.velocity = velocities.tolist()
             self.state_pub.publish(self.state)
+
+    def _stamp(self, frame) -> Time:  # noqa: ANN001 - an irb_driver.egm.RobotFrame
+        """The feedback's time on the PC's clock: the controller's own time stamp (its feedback clock in us, else
+        the header's ms) plus the smallest offset seen between the two clocks (the lower envelope of arrival -
+        controller time, which network and scheduling delays only raise). Stamps then step by the controller's
+        4 ms however the messages arrive (identification needs uniform samples); `lag` in /diagnostics is how
+        much later than that each message came. A controller clock going back (a restart) resets the offset."""
+        controller_ns = round((frame.feedback_time or frame.controller_time) * 1e9)
+        arrival_ns = self.get_clock().now().nanoseconds
+        delta = arrival_ns - controller_ns
+        restarted = self.last_controller_ns is not None and controller_ns < self.last_controller_ns - 1_000_000_000
+        if self.clock_offset is None or delta < self.clock_offset or restarted:
+            self.clock_offset = delta
+        self.last_controller_ns = controller_ns
+        self.lags.append((delta - self.clock_offset) * 1e-9)
+        sec, nanosec = divmod(controller_ns + self.clock_offset, 1_000_000_000)
+        return Time(sec=sec, nanosec=nanosec)
 
     def _sample_trajectory(self, now: float) -> None:
         """At each cycle, the trajectory's sample becomes the session's reference (until it has ended)."""
@@ -214,6 +236,7 @@ class EgmDriverNode(StoppableNode):
         session, stats = self.session, self.session.stats
         answers, self.answer_times = self.answer_times, []
         cycles, self.cycle_times = self.cycle_times, []
+        lags, self.lags = self.lags, []
         if not stats.received:
             state = 'waiting for the controller'
         elif self.silent_reported:
@@ -227,7 +250,7 @@ class EgmDriverNode(StoppableNode):
             'session': state, 'received': stats.received, 'answered': stats.answered, 'lost': stats.lost,
             'seqno_resets': stats.resets, 'rejected_references': stats.rejected_references,
             'last_rejection': stats.last_rejection or 'none', 'effort_commands_refused': self.effort_refused}
-        for name, samples in (('cycle', cycles), ('answer', answers)):
+        for name, samples in (('cycle', cycles), ('answer', answers), ('lag', lags)):
             if samples:
                 values[f'{name}_p50_ms'] = f'{np.percentile(samples, 50) * 1e3:.3f}'
                 values[f'{name}_p99_ms'] = f'{np.percentile(samples, 99) * 1e3:.3f}'

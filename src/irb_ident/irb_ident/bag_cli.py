@@ -1,4 +1,5 @@
-"""irb-bag: look into run bags, rebuild those cut short by a crash, import CSV logs (no ROS graph needed)."""
+"""irb-bag: look into run bags, rebuild those cut short by a crash, import CSV logs, merge a controller's torque
+log (no ROS graph needed)."""
 
 from __future__ import annotations
 
@@ -40,6 +41,13 @@ commands:
                             tau = T^T taum. Offsets [rad] may be multiples of pi (0,-pi/2,pi/2,0,0,0; write
                             --offsets=-pi/2,... when the first is negative). Velocities are left empty.
 
+  merge-torque BAG TORQUE.csv --robot NAME|URDF --out BAG2
+                            the real-robot workflow (docs/egm_driver.md): a joint log recorded from
+                            egm_driver_node (no efforts) and the controller's motor-torque log (CSV time,
+                            joint, torque: config/rapid/TorqueLog.mod, irb-fake-egm --torque-log) aligned in
+                            time by cross-correlating the logged torque with the robot model's torque along
+                            the joint log, written as one run bag for irb-identify --model arm.
+
 Errors (missing, empty, corrupt bags, nothing left to recover; for import a bad CSV file, named with the data
 row and column of a bad cell) print one line on stderr and exit with code 2; they suggest recover only when it
 has intact data to work with."""
@@ -76,6 +84,11 @@ def _parser() -> argparse.ArgumentParser:
     imports.add_argument('--offsets', metavar='V1,...', default=None,
                          help='motor-side form: added to the joint angles [rad] after the conversion')
     imports.set_defaults(import_parser=imports)
+    merge = commands.add_parser('merge-torque', help='the controller\'s torque log into a joint log')
+    merge.add_argument('bag', metavar='BAG', help='the joint log (recorder_node of egm_driver_node\'s /joint_states)')
+    merge.add_argument('torque', metavar='TORQUE.csv', help='the torque log: time, joint, torque')
+    merge.add_argument('--robot', metavar='NAME|URDF', required=True, help='the robot model for the alignment')
+    merge.add_argument('--out', metavar='BAG2', required=True, help='the merged bag to write (must not exist)')
     return parser
 
 
@@ -112,6 +125,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == 'info':
             sys.stdout.write(format_bag_info(bag_info(args.bag)))
+        elif args.command == 'merge-torque':
+            from irb_ident.torque_merge import merge_torque
+            from irb_model.robots import load_robot
+            try:
+                arm = load_robot(args.robot)
+            except ValueError as error:
+                raise BagError(str(error)) from None
+            report = merge_torque(args.bag, args.torque, args.out, arm)
+            sys.stdout.write(f'wrote {report.out}: {report.samples} samples with efforts (the torque log is '
+                             f'{report.offset:+.4f} s behind the joint log\'s clock, correlation '
+                             f'{report.correlation:.3f}); {report.dropped} joint samples outside the torque log\n')
         elif args.command == 'import':
             samples = _import_samples(args)
             samples.write(args.out)

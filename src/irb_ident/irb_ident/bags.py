@@ -967,7 +967,7 @@ class ArmRun(_StampedRun):
     t: np.ndarray
     q: np.ndarray
     qd: np.ndarray | None
-    effort: np.ndarray
+    effort: np.ndarray | None  # None: the bag has no efforts and read_arm_run was told not to require them
     joints: tuple[str, ...]
     rate: float
     source: Path
@@ -1002,7 +1002,8 @@ def _joint_columns(names: Sequence[str], joints: Sequence[str] | None, source: P
 
 
 def _decode_joints(raws: list[bytes], joints: Sequence[str] | None, source: Path,
-                   require_velocity: bool) -> tuple[tuple[str, ...], tuple[str, ...], np.ndarray, np.ndarray]:
+                   require_velocity: bool, require_effort: bool = True
+                   ) -> tuple[tuple[str, ...], tuple[str, ...], np.ndarray, np.ndarray]:
     """The joints read, the fields read (position, velocity unless absent and not required, effort), the stamps
     [ns] (N) and the values (N x fields x joints) of JointState CDR messages.
 
@@ -1014,7 +1015,8 @@ def _decode_joints(raws: list[bytes], joints: Sequence[str] | None, source: Path
     names = tuple(first.name)
     wanted = _joint_columns(names, joints, source)
     sizes = (len(first.position), len(first.velocity), len(first.effort))
-    fields = _STATE_FIELDS if require_velocity or sizes[1] else ('position', 'effort')
+    fields = tuple(name for name, size, required in zip(_STATE_FIELDS, sizes, (True, require_velocity, require_effort),
+                                                         strict=True) if required or size)
     index = [names.index(joint) for joint in wanted]
     for name in fields:
         lacking = [joint for joint, i in zip(wanted, index, strict=True) if i >= sizes[_STATE_FIELDS.index(name)]]
@@ -1048,7 +1050,7 @@ def _decode_joints(raws: list[bytes], joints: Sequence[str] | None, source: Path
 
 
 def read_arm_run(path: str | Path, joints: Sequence[str] | None = None, run: int | None = None,
-                 require_velocity: bool = True) -> ArmRun:
+                 require_velocity: bool = True, require_effort: bool = True) -> ArmRun:
     """Read the samples of `joints` (default every joint of the first message, in its order) from a bag's
     /joint_states, all at once: t (N), q, qd, effort (N x n).
 
@@ -1056,14 +1058,15 @@ def read_arm_run(path: str | Path, joints: Sequence[str] | None = None, run: int
     (one line) for a joint not in /joint_states, a field (position, velocity, effort) without a value for every
     joint read, a non-finite value in the run read (the first one is named: sample, stamp, field, joint) and a
     run of fewer than 2 samples. A bag written without velocities (an empty velocity field: write_arm_bag with
-    qd None) reads with `require_velocity=False`, giving qd None.
+    qd None) reads with `require_velocity=False`, giving qd None; one without efforts (a position-controlled
+    robot's driver: egm_driver_node) with `require_effort=False`, giving effort None.
     """
     directory = _bag_directory(path)
     raws = read_topic(directory, JOINT_STATES)
     if len(raws) < 2:
         raise BagError(f'{directory}: {len(raws)} messages on {JOINT_STATES}, a run needs at least 2')
     with _bag_errors(directory):
-        wanted, fields, stamps, values = _decode_joints(raws, joints, directory, require_velocity)
+        wanted, fields, stamps, values = _decode_joints(raws, joints, directory, require_velocity, require_effort)
     keep = _distinct(stamps)
     stamps, values = stamps[keep], values[keep]
     runs = _run_spans(stamps)
@@ -1097,7 +1100,8 @@ def read_arm_run(path: str | Path, joints: Sequence[str] | None = None, run: int
     for array in arrays:
         array.setflags(write=False)
     t, q, *rest = arrays
-    qd, effort = (rest if len(rest) == 2 else (None, rest[0]))
+    by_field = dict(zip(fields[1:], rest, strict=True))
+    qd, effort = by_field.get('velocity'), by_field.get('effort')
     return ArmRun(t, q, qd, effort, wanted, rate=float(_NS / np.median(np.diff(stamps))), source=directory,
                   repeated_stamps=int(np.count_nonzero(~keep)), run=run or 0, runs=tuple(runs), gaps=tuple(gaps),
                   warnings=tuple(warnings))
