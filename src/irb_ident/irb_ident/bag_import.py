@@ -60,18 +60,23 @@ def _cell_error(path: Path, row: int, header: Sequence[str], column: int, what: 
     return CsvError(f'{path}: data row {row + 1} (line {row + 2}), column {header[column]}: {what}')
 
 
+def csv_rows(path: Path) -> list[list[str]]:
+    """The rows of a CSV file (CsvError, one line, when it is missing or unreadable)."""
+    try:
+        with path.open(newline='', encoding='utf-8-sig') as stream:
+            return list(csv.reader(stream))
+    except FileNotFoundError:
+        raise CsvError(f'{path}: no such file') from None
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
+        raise CsvError(f'{path}: cannot be read as CSV ({" ".join(str(error).split())})') from None
+
+
 def read_table(path: str | Path) -> Table:
     """A CSV file with a header row and numeric data rows; CsvError (file, data row, column) for a missing or
     empty file, a repeated or empty column name, a row with another number of cells than the header, an empty
     row, a cell that is not a number or not finite, and fewer than 2 data rows."""
     path = Path(path)
-    try:
-        with path.open(newline='', encoding='utf-8-sig') as stream:
-            rows = list(csv.reader(stream))
-    except FileNotFoundError:
-        raise CsvError(f'{path}: no such file') from None
-    except (OSError, UnicodeDecodeError, csv.Error) as error:
-        raise CsvError(f'{path}: cannot be read as CSV ({" ".join(str(error).split())})') from None
+    rows = csv_rows(path)
     while rows and not any(cell.strip() for cell in rows[-1]):
         rows.pop()  # trailing empty lines
     if not rows:

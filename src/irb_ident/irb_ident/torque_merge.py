@@ -20,14 +20,13 @@ the true one (gravity and inertia move with the path), which is all the correlat
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from irb_ident.bag_import import CsvError
+from irb_ident.bag_import import CsvError, csv_rows
 from irb_ident.bags import BagError, read_arm_run, write_arm_bag
 
 
@@ -44,13 +43,7 @@ def read_torque_log(path: str | Path, joints: tuple[str, ...]) -> TorqueLog:
     """The long CSV `time, joint, torque` of `joints` (CsvError, one line, for a missing file or column, a bad
     cell, a joint missing at some time, or fewer than 2 times)."""
     path = Path(path)
-    try:
-        with path.open(newline='', encoding='utf-8-sig') as stream:
-            rows = list(csv.reader(stream))
-    except FileNotFoundError:
-        raise CsvError(f'{path}: no such file') from None
-    except (OSError, UnicodeDecodeError, csv.Error) as error:
-        raise CsvError(f'{path}: cannot be read as CSV ({error})') from None
+    rows = csv_rows(path)
     header = [cell.strip().lower() for cell in rows[0]] if rows else []
     if header[:3] != ['time', 'joint', 'torque']:
         raise CsvError(f'{path}: expected the columns time, joint, torque, got {", ".join(header) or "nothing"}')
