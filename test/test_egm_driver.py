@@ -1,5 +1,6 @@
 """egm_driver_node against irb-fake-egm over UDP, with the ROS side over DDS (issue 12, item 6): joint states at
-the EGM rate in rad, no jump at activation, a reference followed, torque refused, a silent controller detected,
+the EGM rate in rad, no jump at activation, a reference followed, an out-of-range one refused, a stale one held
+without drift, torque refused, a silent controller detected,
 10 % packet loss counted, a seqno reset and unknown fields survived, and the torque log written."""
 
 from __future__ import annotations
@@ -66,6 +67,17 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> N
         commands.publish(JointState(name=[f'joint_{i}' for i in range(1, 7)], position=target.tolist()))
         observer.spin_for(0.02)
     assert np.abs(np.array(observer.states[-1].position) - target).max() < 1e-3, observer.states[-1].position
+    # a reference outside the working range (joint_1 at 4 rad: its range is +-pi) is refused and the arm stays;
+    # a stream that stops (stale after reference_timeout, 0.1 s) holds: no drift
+    outside = target + [4.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    for _ in range(10):
+        commands.publish(JointState(name=[f'joint_{i}' for i in range(1, 7)], position=outside.tolist()))
+        observer.spin_for(0.02)
+    assert observer.spin_until(lambda: 'outside the working range' in driver.output(), 5.0), driver.output()
+    observer.states.clear()
+    observer.spin_for(1.0)
+    held = np.array([s.position for s in observer.states])
+    assert np.abs(held - target).max() < 1e-3 and np.ptp(held, axis=0).max() < 1e-6, np.ptp(held, axis=0)
     efforts.publish(Float64MultiArray(data=[1.0] * 6))
     assert observer.spin_until(lambda: 'refused an effort command' in driver.output(), 5.0), driver.output()
     # the fake stops after 6 s: the driver reports the silence
