@@ -261,6 +261,8 @@ class PassivityBasedController:
         self._unprojected = 0.0  # s of adaptation since the last projection
         self.k_torque = k * model.inertia
         self.theta = getattr(model, 'theta', None)
+        # Y theta_0 without forming Y (n joints): decided once here, not on every call of the 1 kHz loop
+        self._direct = gains.rho == 0 and gains.adaptation == 0 and hasattr(model, 'model_torque')
 
     def with_model(self, model: PbrcModel) -> PassivityBasedController:
         """The same law and gains (K' unchanged) on another model of the same arm, e.g. the load data changed at a
@@ -290,7 +292,7 @@ class PassivityBasedController:
         v = qd_d - self.lambda1 * q_err  # eq. 2.66 / 4.4
         a = qdd_d - self.lambda2 * qd_err  # eq. 2.67 / 4.5
         r = qd - v  # eq. 2.68 / 4.6
-        if g.rho == 0 and g.adaptation == 0 and hasattr(model, 'model_torque'):  # Y theta_0 without Y (n joints)
+        if self._direct:
             u = np.asarray(model.model_torque(q, qd, a, v)) - self.k_torque * r
             if not math.isfinite(float(u.sum())):
                 u = np.where(np.isfinite(u), u, 0.0)
