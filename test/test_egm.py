@@ -80,11 +80,11 @@ def test_references_are_checked_and_what_goes_out_never_jumps() -> None:
     1 rad away is approached at most velocity x dt per answer, the speed reference by at most speed_step."""
     session = EgmSession(LIMITS)
     session.answer(_frame(START), 0.0)
-    for bad, why in ((np.full(N, np.nan), 'NaN'), (START + [2.5, 0, 0, 0, 0, 0], 'working range'),
-                     (START[:5], 'positions')):
+    for bad, why in ((np.full(N, np.nan), 'nan'), (START + [2.5, 0, 0, 0, 0, 0], 'working range'),
+                     (START[:5], 'expected 6 position values')):
         assert why in session.set_reference(bad, None, 0.0)
     assert 'above its limit' in session.set_reference(START, np.full(N, 1.5), 0.0)
-    assert session.stats.rejected_references == 4 and session.reference is None
+    assert session.guard.stats.rejected == 4 and session.stale
     target = START + 1.0 * np.array([1, -1, 0, 0, 0, 0])
     assert session.set_reference(target, np.full(N, 0.5), 0.0) == ''
     previous_positions, previous_speeds = START, np.zeros(N)

@@ -1,21 +1,11 @@
-"""Unit tests of the ROS-free checks the nodes rely on: command validation, parameter specs, -p formatting."""
+"""Unit tests of the ROS-free checks the nodes rely on: parameter specs, -p formatting (commands: test_hardware)."""
 
 from __future__ import annotations
 
 import math
 
-import pytest
-
 from irb_common.parameters import ParamSpec, format_help
 from irb_common.processes import ros_argument
-from irb_sim.commands import CommandRejectedError, parse_effort_command
-
-
-def test_effort_commands() -> None:
-    assert parse_effort_command([1.5], ['joint_6']) == [1.5]
-    for data, message in (([], 'expected 1'), ([1.0, 2.0], 'got 2'), ([math.nan], 'nan'), ([math.inf], 'inf')):
-        with pytest.raises(CommandRejectedError, match=message):
-            parse_effort_command(data, ['joint_6'])
 
 
 def test_param_spec_checks() -> None:

@@ -16,6 +16,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
 from irb_common.effort import COMMAND_TOPIC
+from irb_common.hardware import CommandMode, CommandRejectedError
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
@@ -36,13 +37,14 @@ points, read as pbrc_node reads them: sampled at every EGM cycle), or sensor_msg
 (position, optional velocity: the topic-based ros2_control convention). Effort commands on
 /effort_controller/commands are refused with an ERROR: EGM executes positions and speeds, never torques.
 
-Safety (irb_driver/session.py): nothing is sent until the controller reports motors on, RAPID running and EGM
-running; the first reference sent is the current feedback at zero speed; references outside the robot's working
-range, above its speed limits or non-finite are rejected (the previous one kept); a reference older than
-reference_timeout holds the current position at zero speed; what is sent moves at most the speed limit x dt from
-what was sent before and its speed changes by at most speed_step per cycle; a controller silent for
-silence_cycles cycles is reported (ERROR); at shutdown the robot is held at zero speed for a few cycles before the
-driver stops answering (the controller then ends the session after its \\CommTimeout).
+Safety (irb_driver/session.py; the reference checks, the stale hold and the final hold are
+irb_common.hardware.CommandGuard, which sim_node runs its effort commands through too): nothing is sent until the
+controller reports motors on, RAPID running and EGM running; the first reference sent is the current feedback at
+zero speed; references outside the robot's working range, above its speed limits or non-finite are rejected (the
+previous one kept); a reference older than reference_timeout holds the current position at zero speed; what is sent
+moves at most the speed limit x dt from what was sent before and its speed changes by at most speed_step per cycle;
+a controller silent for silence_cycles cycles is reported (ERROR); at shutdown the robot is held at zero speed for a
+few cycles before the driver stops answering (the controller then ends the session after its \\CommTimeout).
 
 Diagnostics: session state (waiting, not ready, active, holding, silent), cycle time p50/p99 and the answer time
 (EgmRobot received -> EgmSensor sent), lost messages (seqno gaps), seqno resets, rejected references."""
@@ -77,11 +79,12 @@ class EgmDriverNode(StoppableNode):
         self.joints = tuple(arm.joint_names)
         limits = SessionLimits(arm.limits['lower'], arm.limits['upper'], arm.limits['velocity'], p['speed_step'],
                                p['reference_timeout'], p['velocity_cutoff'], p['silence_cycles'])
-        self.session = EgmSession(limits)
+        self.session = EgmSession(limits, self.joints)
         self.p = p
         self.lock = threading.Lock()
         self.trajectory: ReceivedTrajectory | None = None
         self.effort_refused = 0
+        self.trajectories_rejected = 0  # malformed JointTrajectory messages (the guard counts bad samples)
         self.answer_times: list[float] = []  # s, EgmRobot received -> EgmSensor sent (this diagnostics period)
         self.all_answer_times: list[float] = []  # the same over the whole run, summarised at shutdown
         self.cycle_times: list[float] = []
@@ -195,7 +198,7 @@ class EgmDriverNode(StoppableNode):
         try:
             trajectory = ReceivedTrajectory.of(msg, self.joints, self.get_clock().now().nanoseconds)
         except ValueError as rejection:
-            self.session.stats.rejected_references += 1
+            self.trajectories_rejected += 1
             self.get_logger().warn(f'rejected trajectory: {rejection}', throttle_duration_sec=1.0)
             return
         with self.lock:
@@ -216,9 +219,14 @@ class EgmDriverNode(StoppableNode):
             self.get_logger().warn(f'rejected /robot_joint_command: {reason}', throttle_duration_sec=1.0)
 
     def _on_effort(self, msg: Float64MultiArray) -> None:
-        self.effort_refused += 1
-        self.get_logger().error('refused an effort command: EGM executes position and speed references, never '
-                                'torque (use /robot_joint_command or a JointTrajectory)', throttle_duration_sec=1.0)
+        """The session's declared command modes refuse it (never reaches the robot); say so with an ERROR."""
+        try:
+            with self.lock:
+                self.session.guard.submit({CommandMode.EFFORT: msg.data or [0.0]}, time.monotonic())
+        except CommandRejectedError as rejection:
+            self.effort_refused += 1
+            self.get_logger().error(f'refused an effort command: {rejection}: EGM never executes torque (use '
+                                    '/robot_joint_command or a JointTrajectory)', throttle_duration_sec=1.0)
 
     # -- monitoring -------------------------------------------------------------------------------------------
     def _watch_silence(self) -> None:
@@ -245,17 +253,19 @@ class EgmDriverNode(StoppableNode):
             frame = session.frame
             state = f'not ready (motors {frame.motors}, RAPID {frame.rapid}, EGM {frame.mci})'
         else:
-            state = 'holding' if session.stale or session.reference is None else 'following'
+            state = 'holding' if session.stale else 'following'
+        guard = session.guard.stats
+        rejected = guard.rejected - self.effort_refused + self.trajectories_rejected
         values: dict[str, Any] = {
             'session': state, 'received': stats.received, 'answered': stats.answered, 'lost': stats.lost,
-            'seqno_resets': stats.resets, 'rejected_references': stats.rejected_references,
-            'last_rejection': stats.last_rejection or 'none', 'effort_commands_refused': self.effort_refused}
+            'seqno_resets': stats.resets, 'rejected_references': rejected,
+            'last_rejection': guard.last_rejection or 'none', 'effort_commands_refused': self.effort_refused}
         for name, samples in (('cycle', cycles), ('answer', answers), ('lag', lags)):
             if samples:
                 values[f'{name}_p50_ms'] = f'{np.percentile(samples, 50) * 1e3:.3f}'
                 values[f'{name}_p99_ms'] = f'{np.percentile(samples, 99) * 1e3:.3f}'
         level = ERROR if self.silent_reported or self.effort_refused else (
-            WARN if stats.lost or stats.rejected_references or not session.active else OK)
+            WARN if stats.lost or rejected or not session.active else OK)
         publish_status(self, self.diag_pub, 'egm_driver_node', self.p['robot'], level, state, values)
 
     def close(self) -> None:

@@ -1,14 +1,18 @@
 """The EGM session on the sensor side (ROS-free): what the driver answers to each EgmRobot, safe by construction.
 
-Rules, in the order they apply to every answer (each tested in test/test_egm.py):
+The session is an irb_common.hardware.Hardware with command modes (POSITION, VELOCITY): the robot takes joint
+positions with a speed reference, never torque. Rules, in the order they apply to every answer (each tested in
+test/test_egm.py); 3 and 4 are the CommandGuard every robot interface shares (the simulator's too):
 
 1. Nothing is sent unless the controller says motors on, RAPID running and EGM (MCI) running (`RobotFrame.ready`).
 2. The first answer of a session (after every start, or after the robot was not ready) is the current feedback
    with zero speed: activating the driver never moves the robot.
 3. A user reference (positions [rad] and speeds [rad/s] per joint) is accepted only if finite, within the
    working range and within the speed limits; otherwise it is rejected with the reason and the previous one kept.
+   An effort command is refused: EGM cannot execute torque.
 4. A reference older than `reference_timeout` is stale: the driver holds the position it had when the reference
-   went stale, at zero speed (the robot would otherwise keep moving at the last speed in speed mode).
+   went stale, at zero speed (the robot would otherwise keep moving at the last speed in speed mode). After
+   `hold_position()` (shutdown) it holds for good.
 5. What goes out moves at most `velocity` x dt from what went out before (no position jumps whatever the user
    sends) and its speed changes by at most `speed_step` per answer.
 
@@ -25,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from irb_common.hardware import CommandGuard, CommandMode, CommandRejectedError, JointLimits
 from irb_driver.egm import RobotFrame
 
 NOMINAL_CYCLE = 0.004  # s, EGM's fastest cycle
@@ -43,11 +48,14 @@ class SessionLimits:
     velocity_cutoff: float = 20.0
     silence_cycles: int = 3
 
+    @property
+    def joint_limits(self) -> JointLimits:
+        return JointLimits(self.lower, self.upper, self.velocity)
+
     def __post_init__(self) -> None:
-        if not (len(self.lower) == len(self.upper) == len(self.velocity)) or np.any(self.lower >= self.upper):
-            raise ValueError('lower < upper and one velocity limit per joint')
-        if not np.all(self.velocity > 0) or not self.speed_step > 0 or not self.reference_timeout > 0:
-            raise ValueError('velocity limits, speed_step and reference_timeout must be > 0')
+        self.joint_limits  # noqa: B018 - its checks
+        if not self.speed_step > 0 or not self.reference_timeout > 0:
+            raise ValueError('speed_step and reference_timeout must be > 0')
         if not (self.velocity_cutoff > 0 and self.silence_cycles >= 1):
             raise ValueError('velocity_cutoff must be > 0 Hz and silence_cycles >= 1')
 
@@ -58,17 +66,20 @@ class SessionStats:
     answered: int = 0
     lost: int = 0  # seqno gaps
     resets: int = 0  # seqno counter resets
-    rejected_references: int = 0
-    last_rejection: str = ''
     not_ready: int = 0  # messages left unanswered because the robot was not ready
 
 
 class EgmSession:
     """One controller's session: feed it every EgmRobot (`answer`) and the user's references (`set_reference`)."""
 
-    def __init__(self, limits: SessionLimits) -> None:
-        self.limits = limits
-        self.n = len(limits.lower)
+    command_modes = (CommandMode.POSITION, CommandMode.VELOCITY)
+
+    def __init__(self, settings: SessionLimits, joints: tuple[str, ...] | None = None) -> None:
+        self.settings = settings
+        self.limits = settings.joint_limits
+        self.n = len(settings.lower)
+        self.joints = joints or tuple(f'joint_{k + 1}' for k in range(self.n))
+        self.guard = CommandGuard(self, settings.reference_timeout)
         self.stats = SessionStats()
         self.frame: RobotFrame | None = None
         self.positions = np.zeros(self.n)  # feedback [rad]
@@ -76,8 +87,6 @@ class EgmSession:
         self.active = False  # answering: the robot is ready and the first answer went out
         self.sent_positions = np.zeros(self.n)
         self.sent_speeds = np.zeros(self.n)
-        self.reference: tuple[np.ndarray, np.ndarray, float] | None = None  # positions, speeds, received at [s]
-        self.hold: np.ndarray | None = None  # the position held while the reference is stale
         self.last_received = -math.inf  # s (the caller's clock)
         self._previous_time = 0.0
         self._dt = NOMINAL_CYCLE
@@ -85,26 +94,10 @@ class EgmSession:
     # -- inputs ----------------------------------------------------------------------------------------------
     def set_reference(self, positions: np.ndarray, speeds: np.ndarray | None, now: float) -> str:
         """Take a reference (rule 3); '' when accepted, else why it was rejected."""
-        positions = np.asarray(positions, dtype=float)
-        speeds = np.zeros(self.n) if speeds is None or len(speeds) == 0 else np.asarray(speeds, dtype=float)
-        reason = ''
-        if positions.shape != (self.n,) or speeds.shape != (self.n,):
-            reason = f'a reference needs {self.n} positions and {self.n} (or no) speeds'
-        elif not (np.all(np.isfinite(positions)) and np.all(np.isfinite(speeds))):
-            reason = 'a reference with NaN/inf'
-        else:
-            outside = np.flatnonzero((positions < self.limits.lower) | (positions > self.limits.upper))
-            fast = np.flatnonzero(np.abs(speeds) > self.limits.velocity)
-            if outside.size:
-                reason = f'joint {outside[0] + 1} at {positions[outside[0]]:.4g} rad outside the working range'
-            elif fast.size:
-                reason = (f'joint {fast[0] + 1} speed {speeds[fast[0]]:.4g} rad/s above its limit '
-                          f'{self.limits.velocity[fast[0]]:.4g}')
-        if reason:
-            self.stats.rejected_references += 1
-            self.stats.last_rejection = reason
-            return reason
-        self.reference, self.hold = (positions, speeds, now), None
+        try:
+            self.guard.submit({CommandMode.POSITION: positions, CommandMode.VELOCITY: speeds}, now)
+        except CommandRejectedError as rejection:
+            return str(rejection)
         return ''
 
     def answer(self, frame: RobotFrame, now: float) -> tuple[np.ndarray, np.ndarray] | None:
@@ -113,48 +106,39 @@ class EgmSession:
             raise ValueError(f'the controller sent {len(frame.positions)} joints, the session has {self.n}')
         self._track(frame, now)
         if not frame.ready:
-            self.active, self.reference, self.hold = False, None, None
+            self.active = False
+            self.guard.reset()
             self.stats.not_ready += 1
             return None
         if not self.active:  # rule 2: the first answer is where the robot is, at rest
             self.active = True
             self.sent_positions, self.sent_speeds = self.positions.copy(), np.zeros(self.n)
-            self.reference, self.hold = None, None
+            self.guard.reset()
             self.stats.answered += 1
             return self.sent_positions.copy(), self.sent_speeds.copy()
-        target, speed = self._target(now)
-        dt = self._dt
-        step = self.limits.velocity * dt  # rule 5: no jump
-        positions = self.sent_positions + np.clip(target - self.sent_positions, -step, step)
-        speeds = self.sent_speeds + np.clip(speed - self.sent_speeds, -self.limits.speed_step, self.limits.speed_step)
+        command = self.guard.command(now, self.sent_positions)  # rules 3-4
+        step = self.settings.velocity * self._dt  # rule 5: no jump
+        positions = self.sent_positions + np.clip(command.position - self.sent_positions, -step, step)
+        speed_step = self.settings.speed_step
+        speeds = self.sent_speeds + np.clip(command.velocity - self.sent_speeds, -speed_step, speed_step)
         self.sent_positions, self.sent_speeds = positions, speeds
         self.stats.answered += 1
         return positions.copy(), speeds.copy()
 
     def hold_position(self) -> None:
-        """Drop the reference and hold where the last answer was (zero speed from now on, rule 5's ramp)."""
-        if self.hold is None:
-            self.hold = self.sent_positions.copy() if self.active else self.positions.copy()
-        self.reference = None
+        """Hold where the last answer was, for good (zero speed from now on, rule 5's ramp): the final command."""
+        self.guard.stop()
 
     def silent(self, now: float) -> bool:
         """No EgmRobot for silence_cycles nominal cycles (or never)."""
-        return now - self.last_received > self.limits.silence_cycles * NOMINAL_CYCLE
+        return now - self.last_received > self.settings.silence_cycles * NOMINAL_CYCLE
 
     @property
     def stale(self) -> bool:
-        return self.hold is not None
+        """Holding: no fresh reference (none yet, a stale one, or stopped)."""
+        return self.guard.holding
 
     # -- internals -------------------------------------------------------------------------------------------
-    def _target(self, now: float) -> tuple[np.ndarray, np.ndarray]:
-        """Rule 4: the fresh reference, or the hold position at zero speed."""
-        if self.reference is not None and now - self.reference[2] <= self.limits.reference_timeout:
-            return self.reference[0], self.reference[1]
-        if self.hold is None:  # no reference yet: where the robot is; a stale one: where the last answer was
-            self.hold = self.positions.copy() if self.reference is None else self.sent_positions.copy()
-            self.reference = None
-        return self.hold, np.zeros(self.n)
-
     def _track(self, frame: RobotFrame, now: float) -> None:
         stats = self.stats
         previous = self.frame
@@ -169,7 +153,7 @@ class EgmSession:
         positions = np.asarray(frame.positions, dtype=float)
         if previous is not None and 0.0 < dt < 0.1:
             raw = (positions - self.positions) / dt
-            alpha = 1.0 - math.exp(-2.0 * math.pi * self.limits.velocity_cutoff * dt)
+            alpha = 1.0 - math.exp(-2.0 * math.pi * self.settings.velocity_cutoff * dt)
             self.velocities = self.velocities + alpha * (raw - self.velocities)
             self._dt = dt
         else:  # first message, a reset clock or a long gap: no difference to take

@@ -1,7 +1,8 @@
 """What sim_node simulates, behind one small interface: the joint-6 thesis plant, or a whole arm.
 
-`SimulatedRobot` is the driver-side view the node needs (ROS-free): take the commanded efforts of the `joints`
-(None when the watchdog says the controller is gone), step, and report the six joints of /joint_states. The
+`SimulatedRobot` is the driver-side view the node needs (ROS-free): an irb_common.hardware.Hardware that executes
+effort commands for its `joints` (the EGM driver is the other implementation), steps with the efforts (None when
+the guard's watchdog says the controller is gone: zero torque), and reports the six joints of /joint_states. The
 joint-6 case wraps today's PlantSimulator of eq. 3.11 unchanged (joints 1-5 published at their hold positions);
 the arm case wraps PlantSimulator over irb_model.arm_plant.ArmPlant.
 
@@ -20,6 +21,7 @@ from typing import Protocol
 
 import numpy as np
 
+from irb_common.hardware import CommandMode, JointLimits
 from irb_model import JOINT_NAMES
 from irb_model.arm import ArmModel
 from irb_model.arm_plant import ArmPlant
@@ -32,6 +34,8 @@ HOLD_FREQUENCY = 50.0  # Hz, the holding controller of joints that take no comma
 class SimulatedRobot(Protocol):
     sim: PlantSimulator
     joints: tuple[str, ...]          # the commanded joints, in command order
+    command_modes: tuple[CommandMode, ...]  # (EFFORT,): torque saturates in the plant at its effort limits
+    limits: JointLimits              # of the commanded joints
 
     def step(self, efforts: Sequence[float] | None) -> None: ...
     def published(self) -> tuple[list[float], list[float], list[float]]: ...
@@ -45,6 +49,8 @@ class Joint6Robot:
     def __init__(self, sim: PlantSimulator, hold_positions: Sequence[float]) -> None:
         self.sim = sim
         self.joints = ('joint_6',)
+        self.command_modes = (CommandMode.EFFORT,)
+        self.limits = JointLimits.unbounded(1)  # eq. 3.11 has no end stops; the torque saturates in `sim`
         self.hold_positions = [float(x) for x in hold_positions]
         self.zeros = [0.0] * len(self.hold_positions)
         self.measured = sim.measure()
@@ -88,6 +94,9 @@ class ArmRobot:
         self.sim = PlantSimulator(self.plant, dt, arm.limits['effort'], measurement, seed, initial, 0.0)
         self.joints = tuple(joints)
         self.commanded = np.array([JOINT_NAMES.index(j) for j in joints])
+        self.command_modes = (CommandMode.EFFORT,)
+        self.limits = JointLimits(arm.limits['lower'], arm.limits['upper'], arm.limits['velocity']).select(
+            self.commanded)
         self.held = np.array([i for i in range(6) if JOINT_NAMES[i] not in joints], dtype=int)
         self.hold_target = initial.copy()
         omega = 2.0 * math.pi * HOLD_FREQUENCY

@@ -1,0 +1,205 @@
+"""The command side every robot interface shares (ROS-free): declared command modes, the checks, the watchdog and
+the safe command, written once.
+
+ros2_control keeps a controller apart from the hardware it drives: the hardware declares the command interfaces
+it executes, and the controller never knows whether it talks to a simulator or to a robot. Here the simulator
+(sim_node: effort) and the ABB EGM driver (egm_driver_node: position with a speed reference) are the two
+implementations of `Hardware`, and both pass every command through one `CommandGuard`:
+
+1. A command carries the hardware's required mode and only modes it declares: an effort command sent to EGM is
+   refused, with what the hardware executes in the reason.
+2. One finite value per joint; positions within the working range and speeds within the speed limits, else the
+   command is rejected with the reason and the previous one stays in force. Efforts are not limited here: a drive
+   saturates its torque (in the simulator, PlantSimulator.saturate at the description's limits).
+3. A command older than `timeout` (the watchdog) is stale: the safe command applies, latched until a fresh command
+   arrives. Effort: zero torque. Position: hold where the joints were when the command went stale, at zero speed.
+4. After `stop()` only the safe command is given: the final command at shutdown, the same for every hardware.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from enum import Enum
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+class CommandMode(Enum):
+    """ros2_control's standard command interfaces."""
+
+    EFFORT = 'effort'  # N m
+    POSITION = 'position'  # rad
+    VELOCITY = 'velocity'  # rad/s
+
+
+class CommandRejectedError(ValueError):
+    """A command that must not reach the hardware; the message says why."""
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Working range lower/upper [rad] and speed limit [rad/s] of each commanded joint (inf where none)."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+
+    def __post_init__(self) -> None:
+        if not len(self.lower) == len(self.upper) == len(self.velocity):
+            raise ValueError('one lower, upper and velocity limit per joint')
+        if np.any(np.asarray(self.lower) >= np.asarray(self.upper)) or not np.all(np.asarray(self.velocity) > 0):
+            raise ValueError('limits need lower < upper and velocity > 0')
+
+    @classmethod
+    def unbounded(cls, n: int) -> JointLimits:
+        return cls(np.full(n, -math.inf), np.full(n, math.inf), np.full(n, math.inf))
+
+    def select(self, indices: Sequence[int]) -> JointLimits:
+        """The limits of the joints at `indices` (the commanded ones of a description's six)."""
+        index = np.asarray(indices, dtype=int)
+        return JointLimits(np.asarray(self.lower)[index], np.asarray(self.upper)[index],
+                           np.asarray(self.velocity)[index])
+
+
+@runtime_checkable
+class Hardware(Protocol):
+    """What a robot interface declares: the joints it takes commands for (in command order), the modes it
+    executes (the first is required in every command), and the limits the guard enforces."""
+
+    joints: tuple[str, ...]
+    command_modes: tuple[CommandMode, ...]
+    limits: JointLimits
+
+
+@dataclass(frozen=True)
+class Command:
+    """What the hardware executes now, in `joints` order: the modes it declared (None for modes not declared);
+    `fresh` is False for the safe command (stale, none yet, or stopped)."""
+
+    effort: np.ndarray | None
+    position: np.ndarray | None
+    velocity: np.ndarray | None
+    fresh: bool
+
+
+@dataclass
+class GuardStats:
+    accepted: int = 0
+    rejected: int = 0
+    last_rejection: str = ''
+    safe_cycles: int = 0  # calls of `command` that gave the safe command (the watchdog's count)
+
+
+class CommandGuard:
+    """Rules 1-4 of this module for one `Hardware`; `now` is the caller's clock in seconds (the simulator's time,
+    or the PC's monotonic clock for a robot)."""
+
+    def __init__(self, hardware: Hardware, timeout: float) -> None:
+        if not hardware.command_modes:
+            raise ValueError('a hardware declares at least one command mode')
+        if not timeout > 0:
+            raise ValueError(f'the command timeout must be > 0 s, got {timeout!r}')
+        self.joints = tuple(hardware.joints)
+        self.modes = tuple(hardware.command_modes)
+        self.limits = hardware.limits
+        self.timeout = float(timeout)
+        self.n = len(self.joints)
+        if len(self.limits.lower) != self.n:
+            raise ValueError(f'{len(self.limits.lower)} joint limits for {self.n} joints')
+        self.stats = GuardStats()
+        self.stopped = False
+        self._values: dict[CommandMode, np.ndarray] | None = None
+        self._time = -math.inf
+        self._hold: np.ndarray | None = None  # the position held while the command is stale
+        self._zeros = np.zeros(self.n)
+
+    def submit(self, values: Mapping[CommandMode, Sequence[float] | np.ndarray | None], now: float) -> None:
+        """Take a command (rules 1-2), or raise CommandRejectedError and keep the previous one."""
+        try:
+            checked = self._check(values)
+        except CommandRejectedError as rejection:
+            self.stats.rejected += 1
+            self.stats.last_rejection = str(rejection)
+            raise
+        self._values, self._time, self._hold = checked, now, None
+        self.stats.accepted += 1
+
+    def command(self, now: float, positions: Sequence[float] | np.ndarray | None = None) -> Command:
+        """The fresh command, or the safe one (rules 3-4); `positions` [rad] are where the joints are, needed by
+        position hardware at the moment a command goes stale (the hold is latched then)."""
+        values = self._values
+        if not self.stopped and values is not None and now - self._time <= self.timeout:
+            return Command(values.get(CommandMode.EFFORT), values.get(CommandMode.POSITION),
+                           values.get(CommandMode.VELOCITY), True)
+        self.stats.safe_cycles += 1
+        return self.safe(positions)
+
+    def safe(self, positions: Sequence[float] | np.ndarray | None = None) -> Command:
+        """Zero effort; hold position (latched at the first call after the command went stale) at zero speed."""
+        self._values = None
+        position = None
+        if CommandMode.POSITION in self.modes:
+            if self._hold is None:
+                if positions is None:
+                    raise ValueError('a position hardware needs the joint positions to hold')
+                self._hold = np.array(positions, dtype=float)
+            position = self._hold
+        return Command(self._zeros if CommandMode.EFFORT in self.modes else None, position,
+                       self._zeros if CommandMode.VELOCITY in self.modes else None, False)
+
+    def reset(self) -> None:
+        """Forget the command and the hold (the hardware restarted, or a robot session ended)."""
+        self._values, self._hold, self._time = None, None, -math.inf
+
+    def stop(self) -> None:
+        """From now on the safe command only (rule 4)."""
+        self.stopped = True
+
+    @property
+    def holding(self) -> bool:
+        """The safe command is in force (a stale command, none yet, or stopped)."""
+        return self._values is None
+
+    def _check(self, values: Mapping[CommandMode, Sequence[float] | np.ndarray | None]) -> dict[CommandMode,
+                                                                                              np.ndarray]:
+        given = {mode: v for mode, v in values.items() if v is not None and len(v) > 0}
+        foreign = [mode for mode in given if mode not in self.modes]
+        if foreign:
+            raise CommandRejectedError(
+                f'{foreign[0].value} commands cannot be executed here: this hardware executes '
+                f'{" and ".join(m.value for m in self.modes)}')
+        required = self.modes[0]
+        if required not in given:
+            raise CommandRejectedError(f'expected {self.n} {required.value} values for {list(self.joints)}, got 0')
+        checked: dict[CommandMode, np.ndarray] = {}
+        for mode in self.modes:
+            if mode not in given:  # an optional mode not given: zero (a position without its speed reference)
+                checked[mode] = self._zeros.copy()
+                continue
+            array = np.array(given[mode], dtype=float)
+            if array.shape != (self.n,):
+                raise CommandRejectedError(
+                    f'expected {self.n} {mode.value} values for {list(self.joints)}, got {len(given[mode])}')
+            bad = np.flatnonzero(~np.isfinite(array))
+            if bad.size:
+                raise CommandRejectedError(f'{mode.value} for {self.joints[bad[0]]} is {float(array[bad[0]])!r}')
+            checked[mode] = array
+        limits = self.limits
+        if CommandMode.POSITION in checked:
+            q = checked[CommandMode.POSITION]
+            outside = np.flatnonzero((q < limits.lower) | (q > limits.upper))
+            if outside.size:
+                k = outside[0]
+                raise CommandRejectedError(f'{self.joints[k]} at {q[k]:.4g} rad outside the working range '
+                                           f'[{limits.lower[k]:.4g}, {limits.upper[k]:.4g}]')
+        if CommandMode.VELOCITY in checked:
+            qd = checked[CommandMode.VELOCITY]
+            fast = np.flatnonzero(np.abs(qd) > limits.velocity)
+            if fast.size:
+                k = fast[0]
+                raise CommandRejectedError(f'{self.joints[k]} speed {qd[k]:.4g} rad/s above its limit '
+                                           f'{limits.velocity[k]:.4g}')
+        return checked
