@@ -12,7 +12,7 @@ import pytest
 
 from irb_common.hardware import CommandGuard, CommandMode, CommandRejectedError, Hardware, JointLimits
 from irb_driver.session import EgmSession, SessionLimits
-from irb_model import TABLE_3_2, Joint6SimConfig, build_joint6_simulator
+from irb_model import Joint6SimConfig, build_joint6_simulator, load_joint6_params
 from irb_model.robots import load_robot
 from irb_sim.robots import ArmRobot, Joint6Robot
 
@@ -43,7 +43,8 @@ def test_effort_commands_checked_and_zeroed_by_the_watchdog() -> None:
     assert not stale.fresh and not np.any(stale.effort) and guard.holding
     assert not guard.command(0.0).fresh, 'a stale command does not come back'
     assert guard.stats.safe_cycles == 4
-    with pytest.raises(CommandRejectedError, match='effort and'):  # unknown to this hardware
+    with pytest.raises(CommandRejectedError, match='position commands cannot be executed here: this hardware '
+                                                   'executes effort$'):
         guard.submit({POSITION: [0.0, 0.0], EFFORT: [0.0, 0.0]}, 0.2)
     guard.submit({EFFORT: [3.0, 4.0]}, 0.2)
     assert guard.command(0.25).fresh
@@ -101,7 +102,7 @@ def test_the_simulator_and_the_egm_session_are_the_two_implementations() -> None
     robot = ArmRobot(arm, ('joint_2', 'joint_6'), 1e-3)
     session = EgmSession(SessionLimits(arm.limits['lower'], arm.limits['upper'], arm.limits['velocity']),
                          arm.joint_names)
-    joint6 = Joint6Robot(build_joint6_simulator(Joint6SimConfig(params=TABLE_3_2)), [0.0] * 5)
+    joint6 = Joint6Robot(build_joint6_simulator(Joint6SimConfig(params=load_joint6_params())), [0.0] * 5)
     for hardware in (robot, session, joint6):
         assert isinstance(hardware, Hardware)
     assert robot.command_modes == joint6.command_modes == (EFFORT,)
