@@ -10,8 +10,8 @@ import pytest
 
 from irb_driver import egm_pb2
 from irb_driver.egm import DEGREE, EgmError, encode_robot, encode_sensor, parse_robot, parse_sensor
-from irb_driver.fake_controller import UNKNOWN_FIELD, FakeController, ServoOptions
-from irb_driver.session import NOMINAL_CYCLE, EgmSession, SessionLimits
+from irb_driver.fake_controller import UNKNOWN_FIELD, FakeController, Faults, ServoOptions
+from irb_driver.session import LATE_WINDOW, NOMINAL_CYCLE, EgmSession, SessionLimits
 
 N = 6
 LIMITS = SessionLimits(np.full(N, -2.0), np.full(N, 2.0), np.full(N, 1.0), speed_step=0.05, reference_timeout=0.1)
@@ -68,8 +68,8 @@ def test_unknown_fields_are_skipped_and_garbage_is_refused() -> None:
 
 def test_nothing_is_sent_until_the_robot_is_ready_and_the_first_answer_is_where_it_is() -> None:
     session = EgmSession(LIMITS)
-    for states in ({'motors': 'off'}, {'rapid': 'stopped'}, {'mci': 'stopped'}):
-        assert session.answer(_frame(START, **states), 0.0) is None
+    for seqno, states in enumerate(({'motors': 'off'}, {'rapid': 'stopped'}, {'mci': 'stopped'}), start=1):
+        assert session.answer(_frame(START, seqno=seqno, **states), 0.0) is None
     assert session.stats.not_ready == 3
     positions, speeds = session.answer(_frame(START, seqno=4, t=0.004), 0.004)
     assert np.array_equal(positions, START) and not np.any(speeds)
@@ -137,6 +137,53 @@ def test_seqno_gaps_resets_velocity_estimate_and_silence() -> None:
     assert not fresh.silent(last + 2.9 * NOMINAL_CYCLE) and fresh.silent(last + 3.1 * NOMINAL_CYCLE)
 
 
+def test_late_messages_are_ignored_and_their_gap_is_not_counted_lost() -> None:
+    """A seqno up to LATE_WINDOW behind the newest is a reordered or duplicated message: no answer, no feedback
+    update (the newer one's position stays), and the gap it fills is no longer lost; further back is a reset."""
+    session = EgmSession(LIMITS)
+    answers = []
+    for k, seqno in enumerate([1, 2, 4, 3, 5, 5, 6, 9, 7, 8, 10]):
+        t = k * NOMINAL_CYCLE
+        answers.append(session.answer(_frame(START + 1e-3 * seqno, seqno=seqno, t=1e-3 * seqno), t))
+        if seqno == 3:
+            assert np.allclose(session.positions, START + 4e-3, atol=1e-15), 'the newer feedback stays'
+    assert [a is None for a in answers] == [False, False, False, True, False, True, False, False, True, True, False]
+    assert session.stats.late == 4 and session.stats.lost == 0 and session.stats.resets == 0
+    assert session.stats.received == 7
+    session.answer(_frame(START, seqno=10 - LATE_WINDOW - 1, t=0.1), 0.1)
+    assert session.stats.resets == 1 and session.stats.late == 4
+
+
+def test_delayed_and_reordered_messages_neither_lose_nor_jump() -> None:
+    """The fake controller delaying 10 % and reordering 10 % of its messages (seeded): every message that
+    arrives after a newer one is counted late and none lost, none is a reset, and the arm still reaches its target
+    without exceeding the session's speed limit (what goes out never jumps, whatever order the feedback comes in)."""
+    from irb_model.robots import load_robot
+
+    arm = load_robot('irb140')
+    start = np.array([0.0, 0.2, -0.1, 0.0, 0.6, 0.0])
+    fake = FakeController(arm, start, faults=Faults(delay=0.1, reorder=0.1), seed=7)
+    session = EgmSession(SessionLimits(arm.limits['lower'], arm.limits['upper'], np.full(6, 0.5)))
+    target = start + [0.2, -0.2, 0.0, 0.0, 0.0, 0.0]
+    previous, newest, out_of_order = None, 0, 0
+    for k in range(500):
+        t = k * fake.cycle
+        if k >= 10:
+            session.set_reference(target, None, t)
+        for seqno, data in fake.tick(t):
+            out_of_order += seqno < newest
+            newest = max(newest, seqno)
+            answer = session.answer(parse_robot(data), t)
+            if answer is not None:
+                fake.receive(encode_sensor(k, t, *answer), t)
+                if previous is not None:
+                    assert np.all(np.abs(answer[0] - previous) <= 0.5 * 2 * fake.cycle + 1e-12)
+                previous = answer[0]
+    assert fake.reordered > 20 and fake.delayed > 20, (fake.reordered, fake.delayed)
+    assert session.stats.late == out_of_order > 20 and session.stats.lost == 0 and session.stats.resets == 0
+    assert np.abs(fake.q - target).max() < 1e-3
+
+
 def test_the_fake_controller_follows_the_session_without_a_jump() -> None:
     """The fake controller (the irb140 model under its servo) and the session in one loop, no UDP: before a
     reference the arm stays where it started (to rounding); then it reaches a target 0.2 rad away within 1e-3 rad,
@@ -154,7 +201,7 @@ def test_the_fake_controller_follows_the_session_without_a_jump() -> None:
         if k == 50:
             assert np.abs(fake.q - start).max() < 1e-12  # 0.2 s of answers and not a move
             session.set_reference(target, None, t)
-        for data in fake.tick(t):
+        for _, data in fake.tick(t):
             answer = session.answer(parse_robot(data), t)
             if answer is not None:
                 fake.receive(encode_sensor(k, t, *answer), t)
@@ -203,7 +250,7 @@ def test_the_real_robot_workflow_identifies_the_arm_from_the_torque_log(tmp_path
         q_d, qd_d, _ = trajectory.sample(np.array([t]))
         if k:
             session.set_reference(q_d[0], qd_d[0], t)
-        for data in fake.tick(t):
+        for _, data in fake.tick(t):
             frame = parse_robot(data)
             answer = session.answer(frame, t)
             if answer is not None:

@@ -47,7 +47,8 @@ a controller silent for silence_cycles cycles is reported (ERROR); at shutdown t
 few cycles before the driver stops answering (the controller then ends the session after its \\CommTimeout).
 
 Diagnostics: session state (waiting, not ready, active, holding, silent), cycle time p50/p99 and the answer time
-(EgmRobot received -> EgmSensor sent), lost messages (seqno gaps), seqno resets, rejected references."""
+(EgmRobot received -> EgmSensor sent), lost messages (seqno gaps), late ones (reordered, ignored), seqno resets,
+rejected references."""
 
 SPECS = [
     ParamSpec('port', 6511, 'UDP port the controller sends EgmRobot to (RAPID: the UdpUc device\'s remote port)', '',
@@ -148,6 +149,9 @@ class EgmDriverNode(StoppableNode):
                     self.get_logger().error(str(error), throttle_duration_sec=1.0)
                     continue
                 velocities = self.session.velocities.copy()
+                late = self.session.frame is not frame
+            if late:  # reordered or duplicated on the way: its successor is answered and published already
+                continue
             if answer is not None:
                 self.sock.sendto(encode_sensor(frame.seqno, frame.controller_time, *answer), address)
                 elapsed = time.monotonic() - received
@@ -258,7 +262,7 @@ class EgmDriverNode(StoppableNode):
         rejected = guard.rejected - self.effort_refused + self.trajectories_rejected
         values: dict[str, Any] = {
             'session': state, 'received': stats.received, 'answered': stats.answered, 'lost': stats.lost,
-            'seqno_resets': stats.resets, 'rejected_references': rejected,
+            'seqno_resets': stats.resets, 'late': stats.late, 'rejected_references': rejected,
             'last_rejection': guard.last_rejection or 'none', 'effort_commands_refused': self.effort_refused}
         for name, samples in (('cycle', cycles), ('answer', answers), ('lag', lags)):
             if samples:

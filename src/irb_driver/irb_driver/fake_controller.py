@@ -80,7 +80,8 @@ class FakeController:
         self.torque_log: list[tuple[float, np.ndarray]] = []
         self.answers = 0
         self.rejected = 0
-        self._held: list[bytes] = []
+        self._held: list[tuple[int, bytes]] = []
+        self.dropped = self.delayed = self.reordered = 0  # faults injected
         self._swap = False
         self.sent_at: dict[int, float] = {}  # seqno -> when its EgmRobot went out (serve's clock) [s]
         self.round_trips: list[float] = []  # s, EgmRobot sent -> its EgmSensor back
@@ -103,8 +104,8 @@ class FakeController:
         self.last_answer = t
         self.answers += 1
 
-    def tick(self, t: float) -> list[bytes]:
-        """Advance the arm one cycle to time t and return the datagrams to send now (0, 1 or 2: faults)."""
+    def tick(self, t: float) -> list[tuple[int, bytes]]:
+        """Advance the arm one cycle to time t and return the (seqno, datagram)s to send now (0, 1 or 2: faults)."""
         dt = self.cycle
         velocity = self.qd
         if self.running and self.reference is not None and t - self.last_answer <= self.servo.comm_timeout:
@@ -132,17 +133,19 @@ class FakeController:
                             feedback_time=t)
         if self.faults.unknown_fields:
             data += UNKNOWN_FIELD
+        message = (self.seqno, data)
         held, swap = self._held, self._swap
         self._held, self._swap = [], False
         if self.rng.random() < self.faults.drop:
+            self.dropped += 1
             return held
         if self.rng.random() < self.faults.delay:  # one cycle late, still in order
-            self._held = [data]
+            self._held, self.delayed = [message], self.delayed + 1
             return held
         if self.rng.random() < self.faults.reorder:  # sent after the next one
-            self._held, self._swap = [data], True
+            self._held, self._swap, self.reordered = [message], True, self.reordered + 1
             return held
-        return [data, *held] if swap else [*held, data]
+        return [message, *held] if swap else [*held, message]
 
     def write_torque_log(self, path: Path, joint_names: Sequence[str]) -> None:
         """CSV: time [s], joint, torque [N m], one row per joint and cycle (the RAPID task's TestSignRead log)."""
@@ -166,9 +169,9 @@ def serve(controller: FakeController, host: str, port: int, duration: float) -> 
             t = k * controller.cycle
             if t > duration:
                 break
-            for data in controller.tick(t):
+            for seqno, data in controller.tick(t):
                 sock.sendto(data, (host, port))
-                controller.sent_at[controller.seqno] = time.monotonic() - start
+                controller.sent_at[seqno] = time.monotonic() - start
             deadline = start + (k + 1) * controller.cycle
             while (remaining := deadline - time.monotonic()) > 0:
                 try:
@@ -228,7 +231,13 @@ def main(argv: list[str] | None = None) -> int:
     with contextlib.suppress(KeyboardInterrupt):
         serve(controller, args.host, args.port, args.duration)
     print(f'irb-fake-egm: {len(controller.torque_log)} cycles, {controller.answers} answers, '
-          f'{controller.rejected} rejected; session {"running" if controller.running else "stopped"}', flush=True)
+          f'{controller.rejected} rejected; session {"running" if controller.running else "stopped"}; faults: '
+          f'{controller.dropped} dropped, {controller.delayed} delayed, {controller.reordered} reordered', flush=True)
+    if controller.reference is not None:
+        positions, speeds = controller.reference
+        print(f'irb-fake-egm: last reference speed max {np.abs(speeds).max():.6f} rad/s, |reference - position| max '
+              f'{np.abs(positions - controller.q).max():.6f} rad; arm speed at the end max '
+              f'{np.abs(controller.qd).max():.6f} rad/s', flush=True)
     if controller.round_trips:
         trips = np.array(controller.round_trips) * 1e3
         late = int(np.count_nonzero(trips > args.cycle * 1e3))

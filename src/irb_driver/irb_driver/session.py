@@ -16,10 +16,14 @@ test/test_egm.py); 3 and 4 are the CommandGuard every robot interface shares (th
 5. What goes out moves at most `velocity` x dt from what went out before (no position jumps whatever the user
    sends) and its speed changes by at most `speed_step` per answer.
 
-The session also counts lost messages from seqno gaps (a seqno going back, or jumping by more than 1000, is a
-reset of the controller's counter: counted apart), estimates the joint speeds from the feedback by a filtered
-difference (first-order low-pass at `velocity_cutoff` Hz on (q_k - q_{k-1}) / dt, dt from the controller's
-time stamps), and knows when the controller has gone silent (no EgmRobot for `silence_cycles` nominal cycles).
+The session also counts lost messages from seqno gaps (a seqno jumping ahead by more than 1000, or back by more than
+`LATE_WINDOW`, is a reset of the controller's counter: counted apart). A message whose seqno is at most LATE_WINDOW
+behind the newest one (reordered or duplicated on the network) is late: counted, its gap no longer counted as lost,
+and otherwise ignored (no answer, no feedback update: the newer feedback is already in use; a controller restarting
+its counter within its first LATE_WINDOW messages loses that many answers), estimates the joint speeds from the
+feedback by a filtered difference (first-order low-pass at `velocity_cutoff` Hz on (q_k - q_{k-1}) / dt, dt from the
+controller's time stamps), and knows when the controller has gone silent (no EgmRobot for `silence_cycles` nominal
+cycles).
 """
 
 from __future__ import annotations
@@ -33,7 +37,8 @@ from irb_common.hardware import CommandGuard, CommandMode, CommandRejectedError,
 from irb_driver.egm import RobotFrame
 
 NOMINAL_CYCLE = 0.004  # s, EGM's fastest cycle
-SEQNO_RESET = 1000  # a jump larger than this (or backwards) is a reset, not loss
+SEQNO_RESET = 1000  # a jump larger than this is a reset, not loss
+LATE_WINDOW = 3  # a seqno up to this far behind the newest is a late message (reordered, duplicated), not a reset
 
 
 @dataclass(frozen=True)
@@ -66,6 +71,7 @@ class SessionStats:
     answered: int = 0
     lost: int = 0  # seqno gaps
     resets: int = 0  # seqno counter resets
+    late: int = 0  # messages behind the newest (reordered or duplicated), ignored
     not_ready: int = 0  # messages left unanswered because the robot was not ready
 
 
@@ -88,6 +94,7 @@ class EgmSession:
         self.sent_positions = np.zeros(self.n)
         self.sent_speeds = np.zeros(self.n)
         self.last_received = -math.inf  # s (the caller's clock)
+        self._missing: dict[int, None] = {}  # seqnos counted lost that may still arrive late (insertion order)
         self._previous_time = 0.0
         self._dt = NOMINAL_CYCLE
 
@@ -104,7 +111,8 @@ class EgmSession:
         """The (positions, speeds) to send for `frame` received at `now` [s], or None: send nothing (rule 1)."""
         if len(frame.positions) != self.n:
             raise ValueError(f'the controller sent {len(frame.positions)} joints, the session has {self.n}')
-        self._track(frame, now)
+        if not self._track(frame, now):
+            return None  # late: the newer message was answered already
         if not frame.ready:
             self.active = False
             self.guard.reset()
@@ -139,15 +147,28 @@ class EgmSession:
         return self.guard.holding
 
     # -- internals -------------------------------------------------------------------------------------------
-    def _track(self, frame: RobotFrame, now: float) -> None:
+    def _track(self, frame: RobotFrame, now: float) -> bool:
+        """Take the frame's feedback (False: a late frame, ignored)."""
         stats = self.stats
         previous = self.frame
         if previous is not None:
             gap = (frame.seqno - previous.seqno) & 0xFFFFFFFF
-            if gap == 0 or gap > SEQNO_RESET:
+            behind = (previous.seqno - frame.seqno) & 0xFFFFFFFF
+            if behind <= LATE_WINDOW:  # late (or a duplicate: behind = 0)
+                stats.late += 1
+                if behind > 0 and frame.seqno in self._missing:
+                    del self._missing[frame.seqno]
+                    stats.lost -= 1  # it had been counted lost when its successor came first
+                return False
+            if gap > SEQNO_RESET:
                 stats.resets += 1
+                self._missing.clear()
             elif gap > 1:
                 stats.lost += gap - 1
+                for missing in range(previous.seqno + 1, previous.seqno + min(gap, LATE_WINDOW + 1)):
+                    self._missing[missing & 0xFFFFFFFF] = None
+                while len(self._missing) > LATE_WINDOW:  # only the last few can still arrive late
+                    self._missing.pop(next(iter(self._missing)))
         stamp = frame.controller_time
         dt = stamp - self._previous_time if previous is not None else 0.0
         positions = np.asarray(frame.positions, dtype=float)
@@ -162,3 +183,4 @@ class EgmSession:
         self.positions, self._previous_time, self.frame = positions, stamp, frame
         self.last_received = now
         stats.received += 1
+        return True
