@@ -1,11 +1,13 @@
 """egm_driver_node against irb-fake-egm over UDP, with the ROS side over DDS (issue 12, item 6): joint states at
 the EGM rate in rad, no jump at activation, a reference followed, an out-of-range one refused, a stale one held
-without drift, torque refused, a silent controller detected,
-10 % packet loss counted, a seqno reset and unknown fields survived, and the torque log written."""
+without drift, torque refused, a silent controller detected, 10 % packet loss counted, delayed and reordered
+messages neither lost nor published, a seqno reset and unknown fields survived, the torque log written, and a clean
+stop at shutdown (zero speed, held, the controller's session timing out at rest)."""
 
 from __future__ import annotations
 
 import csv
+import re
 import socket
 import subprocess
 import time
@@ -86,25 +88,54 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> N
     with open(torque_log) as handle:
         rows = list(csv.DictReader(handle))
     assert rows[0].keys() == {'time', 'joint', 'torque'} and len(rows) == 6 * (round(6.0 / 0.004) + 1)
-    # faults: 10 % loss counted, a seqno reset at 3 s, unknown fields: the driver goes on answering
+    # faults: 10 % loss counted, 5 % delayed and 5 % reordered, a seqno reset at 3 s, unknown fields: the driver
+    # goes on answering, publishes no late message (its stamps only go forward) and counts as lost exactly what the
+    # fake dropped (the reset hides at most the gap it lands in; localhost UDP may lose one more under load)
     observer.spin_for(0.5)
     before = _diagnostic(observer)
-    faulty = _fake(port, 6.0, '--drop', '0.1', '--seqno-reset-at', '3.0', '--unknown-fields', '--seed', '3')
+    observer.states.clear()
+    faulty = _fake(port, 6.0, '--drop', '0.1', '--delay', '0.05', '--reorder', '0.05', '--seqno-reset-at', '3.0',
+                   '--unknown-fields', '--seed', '3')
     assert faulty.wait(timeout=30) == 0, faulty.stdout.read()
+    report = faulty.stdout.read()
+    dropped, delayed, reordered = (int(re.search(rf'(\d+) {word}', report).group(1))
+                                   for word in ('dropped', 'delayed', 'reordered'))
     observer.spin_for(0.5)
     after = _diagnostic(observer)
-    # 1501 messages, each dropped with p = 0.1: 150 lost, binomial sd 11.6; +-5 sd. (A dropped message only shows
-    # as a gap when a later one arrives, and the reset hides at most the gap it lands in.)
-    assert 150 - 58 <= after['lost'] - before['lost'] <= 150 + 58, (before, after)
+    # 1501 messages: about 150 dropped, 68 delayed and 61 reordered (p = 0.1, then 0.05 of the rest each)
+    assert dropped > 100 and delayed > 30 and reordered > 30, report
+    assert dropped - 2 <= after['lost'] - before['lost'] <= dropped + 2, (dropped, before, after)
+    assert 0 < after['late'] - before['late'] <= reordered, (reordered, before, after)
     assert after['seqno_resets'] - before['seqno_resets'] >= 2  # the new run's seqno 1, then the reset at 3 s
     assert after['answered'] - before['answered'] > 0.85 * 1500
+    stamps = np.array([s.stamp_ns for s in observer.states])
+    assert stamps.size >= 900 and np.all(np.diff(stamps) > 0), 'no late message published (of the last 1000)'
+    # a clean stop: stopped while following a moving reference (joint_1 at 0.2 rad/s), the driver's last answers
+    # ramp the speed reference to zero (0.2 rad/s in 4 steps of speed_step 0.05, within hold_cycles = 5) and hold
+    # where the arm is; the controller then times out (1 s) with the arm at rest there
+    last = _fake(port, 8.0)
+    assert observer.spin_until(lambda: _diagnostic(observer)['received'] > after['received'] + 100, 10.0)
+    begin, position = time.monotonic(), np.array(observer.states[-1].position)
+    while time.monotonic() - begin < 1.0:
+        position[0] = observer.states[-1].position[0] + 0.2 * 0.02
+        commands.publish(JointState(name=[f'joint_{i}' for i in range(1, 7)], position=position.tolist(),
+                                    velocity=[0.2, 0.0, 0.0, 0.0, 0.0, 0.0]))
+        observer.spin_for(0.02)
+    assert driver.stop() == 0, driver.output()
+    assert last.wait(timeout=30) == 0
+    report = last.stdout.read()
+    assert 'session stopped' in report, report
+    speed, offset, arm_speed = (float(x) for x in re.search(
+        r'speed max ([\d.]+) rad/s, \|reference - position\| max ([\d.]+) rad; arm speed at the end max ([\d.]+)',
+        report).groups())
+    assert speed == 0.0 and arm_speed == 0.0 and offset < 1e-3, report
 
 
 def _diagnostic(observer: Observer) -> dict[str, int]:
     """The driver's latest counters from /diagnostics."""
     status = [s for s in observer.diagnostics if s.name == 'egm_driver_node'][-1]
     values = {kv.key: kv.value for kv in status.values}
-    return {key: int(values[key]) for key in ('lost', 'seqno_resets', 'answered', 'received')}
+    return {key: int(values[key]) for key in ('lost', 'late', 'seqno_resets', 'answered', 'received')}
 
 
 def test_the_real_robot_workflow_end_to_end(launch, tmp_path) -> None:

@@ -84,26 +84,29 @@ def test_pausing_and_killing_the_controller_and_the_simulator(launch, observer) 
            'gap-free stamps')
 
     # Fast DDS may hold a reliable writer back for a while after one of its readers died without a goodbye
-    # (kill -9 leaves its shared-memory port behind; the states catch up afterwards): wait for the states
-    # rather than for a fixed second of wall time, and report how long they took.
+    # (kill -9 leaves its shared-memory port behind; the states catch up afterwards), and the first states heard
+    # may be older than the kill (the backlog), so where the torque turns zero is not known from here (the
+    # paused-controller case above times the watchdog). What the kill must give is zero torque from the first zero
+    # on, for good: wait for 800 steps after the first zero (reported; bounded by Fast DDS's participant lease, 20 s
+    # by default, after which a writer drops a dead reader), then check every one.
     controller.process.send_signal(signal.SIGKILL)
     controller.process.wait(timeout=10)
     killed = time.monotonic()
     observer.states.clear()
-    wanted = round((WATCHDOG + 0.05) * RATE) + 800
-    assert observer.spin_until(lambda: len(observer.states) >= wanted, 20.0), \
-        f'{len(observer.states)} states in 20 s after kill -9 of the controller'
+
+    def steps_since_first_zero() -> int:
+        zeros = [s.stamp_ns for s in observer.states if s.effort[5] == 0.0]
+        first = min(zeros, default=None)
+        return 0 if first is None else len({s.stamp_ns for s in observer.states if s.stamp_ns >= first})
+
+    assert observer.spin_until(lambda: steps_since_first_zero() >= 800, 35.0), \
+        f'{steps_since_first_zero()} steps from the first zero torque in 35 s after kill -9 of the controller'
     waited = time.monotonic() - killed
     _, efforts = _by_stamp(observer)
-    # The first states heard may be older than the kill (the held-back writer delivers its backlog), so where the
-    # torque turns zero is not known from here (the paused-controller case above times the watchdog); what the
-    # kill must give is zero torque from the first zero on, for good, and enough of it to see.
     zero = np.flatnonzero(efforts == 0.0)
-    assert zero.size, 'the watchdog zeroed the dead controller\'s torque'
     assert np.all(efforts[zero[0]:] == 0.0), 'zero torque for good once the dead controller\'s command is stale'
-    assert efforts.size - zero[0] >= 800, (efforts.size, zero[0])
     record('nodes', 'kill -9 pd_node', 1, f'zero torque for good ({efforts.size - zero[0]} zero steps heard, '
-           f'{wanted} states in {waited:.1f} s)', '-', 'zero from the first zero on')
+           f'{efforts.size} states in {waited:.1f} s)', '-', 'zero from the first zero on')
     assert sim.stop() == 0 and 'Traceback' not in sim.output()
 
 
