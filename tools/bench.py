@@ -319,7 +319,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--identification-duration', type=float, default=100.0,
                         help='length of the identified bag [s] (default 100)')
     parser.add_argument('--arm-only', action='store_true', help='only the whole-arm benchmarks (5.)')
+    parser.add_argument('--egm-only', action='store_true', help='only the EGM driver benchmark (6.)')
     args = parser.parse_args(argv)
+    if args.egm_only:
+        print(f'EGM driver at 250 Hz over UDP ({args.latency_duration:g} s):\n  '
+              + bench_egm(args.latency_duration, args.domain_id).replace('\n', '\n  '))
+        return 0
 
     print('Benchmark (2-core machine; ratios measured side by side in this run)\n')
     print(f'{"whole arm (IRB 140)":<52}{"x real time @1 kHz":>20}{"target":>10}')

@@ -22,9 +22,11 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import Enum
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
+
+_all = np.logical_and.reduce  # ndarray.all() goes through a Python wrapper: 2 us a call, 4 calls a command
 
 
 class CommandMode(Enum):
@@ -33,6 +35,8 @@ class CommandMode(Enum):
     EFFORT = 'effort'  # N m
     POSITION = 'position'  # rad
     VELOCITY = 'velocity'  # rad/s
+
+    __hash__ = object.__hash__  # members are singletons; Enum's own hash is Python code, on every command's path
 
 
 class CommandRejectedError(ValueError):
@@ -74,8 +78,7 @@ class Hardware(Protocol):
     limits: JointLimits
 
 
-@dataclass(frozen=True)
-class Command:
+class Command(NamedTuple):
     """What the hardware executes now, in `joints` order: the modes it declared (None for modes not declared);
     `fresh` is False for the safe command (stale, none yet, or stopped)."""
 
@@ -165,41 +168,38 @@ class CommandGuard:
 
     def _check(self, values: Mapping[CommandMode, Sequence[float] | np.ndarray | None]) -> dict[CommandMode,
                                                                                               np.ndarray]:
-        given = {mode: v for mode, v in values.items() if v is not None and len(v) > 0}
-        foreign = [mode for mode in given if mode not in self.modes]
-        if foreign:
-            raise CommandRejectedError(
-                f'{foreign[0].value} commands cannot be executed here: this hardware executes '
-                f'{" and ".join(m.value for m in self.modes)}')
-        required = self.modes[0]
-        if required not in given:
-            raise CommandRejectedError(f'expected {self.n} {required.value} values for {list(self.joints)}, got 0')
+        """Rules 1-2 (on every command of a 1 kHz or 250 Hz stream: the failure's details only on failure)."""
+        for mode, value in values.items():
+            if mode not in self.modes and value is not None and len(value) > 0:
+                raise CommandRejectedError(
+                    f'{mode.value} commands cannot be executed here: this hardware executes '
+                    f'{" and ".join(m.value for m in self.modes)}')
         checked: dict[CommandMode, np.ndarray] = {}
         for mode in self.modes:
-            if mode not in given:  # an optional mode not given: zero (a position without its speed reference)
-                checked[mode] = self._zeros.copy()
+            value = values.get(mode)
+            if value is None or len(value) == 0:
+                if mode is self.modes[0]:
+                    raise CommandRejectedError(
+                        f'expected {self.n} {mode.value} values for {list(self.joints)}, got 0')
+                checked[mode] = self._zeros.copy()  # an optional mode not given: a position without its speed
                 continue
-            array = np.array(given[mode], dtype=float)
+            array = np.array(value, dtype=float)
             if array.shape != (self.n,):
                 raise CommandRejectedError(
-                    f'expected {self.n} {mode.value} values for {list(self.joints)}, got {len(given[mode])}')
-            bad = np.flatnonzero(~np.isfinite(array))
-            if bad.size:
-                raise CommandRejectedError(f'{mode.value} for {self.joints[bad[0]]} is {float(array[bad[0]])!r}')
+                    f'expected {self.n} {mode.value} values for {list(self.joints)}, got {len(value)}')
+            if not _all(np.isfinite(array)):
+                k = int(np.flatnonzero(~np.isfinite(array))[0])
+                raise CommandRejectedError(f'{mode.value} for {self.joints[k]} is {float(array[k])!r}')
             checked[mode] = array
         limits = self.limits
-        if CommandMode.POSITION in checked:
-            q = checked[CommandMode.POSITION]
-            outside = np.flatnonzero((q < limits.lower) | (q > limits.upper))
-            if outside.size:
-                k = outside[0]
-                raise CommandRejectedError(f'{self.joints[k]} at {q[k]:.4g} rad outside the working range '
-                                           f'[{limits.lower[k]:.4g}, {limits.upper[k]:.4g}]')
-        if CommandMode.VELOCITY in checked:
-            qd = checked[CommandMode.VELOCITY]
-            fast = np.flatnonzero(np.abs(qd) > limits.velocity)
-            if fast.size:
-                k = fast[0]
-                raise CommandRejectedError(f'{self.joints[k]} speed {qd[k]:.4g} rad/s above its limit '
-                                           f'{limits.velocity[k]:.4g}')
+        q = checked.get(CommandMode.POSITION)
+        if q is not None and not (_all(q >= limits.lower) and _all(q <= limits.upper)):
+            k = int(np.flatnonzero((q < limits.lower) | (q > limits.upper))[0])
+            raise CommandRejectedError(f'{self.joints[k]} at {q[k]:.4g} rad outside the working range '
+                                       f'[{limits.lower[k]:.4g}, {limits.upper[k]:.4g}]')
+        qd = checked.get(CommandMode.VELOCITY)
+        if qd is not None and not _all(np.abs(qd) <= limits.velocity):
+            k = int(np.flatnonzero(np.abs(qd) > limits.velocity)[0])
+            raise CommandRejectedError(f'{self.joints[k]} speed {qd[k]:.4g} rad/s above its limit '
+                                       f'{limits.velocity[k]:.4g}')
         return checked

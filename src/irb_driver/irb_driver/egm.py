@@ -13,13 +13,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
+import numpy as np
 from google.protobuf.message import DecodeError
 
 from irb_driver import egm_pb2
 
 DEGREE = math.pi / 180.0
 MILLIMETRE = 1e-3
+MSGTYPE_DATA, MSGTYPE_CORRECTION = egm_pb2.EgmHeader.MSGTYPE_DATA, egm_pb2.EgmHeader.MSGTYPE_CORRECTION
 
 MOTORS = {egm_pb2.EgmMotorState.MOTORS_UNDEFINED: 'undefined', egm_pb2.EgmMotorState.MOTORS_ON: 'on',
           egm_pb2.EgmMotorState.MOTORS_OFF: 'off'}
@@ -34,8 +37,7 @@ class EgmError(ValueError):
     """A datagram that is not a usable EGM message (one line saying why)."""
 
 
-@dataclass(frozen=True)
-class RobotFrame:
+class RobotFrame(NamedTuple):
     """One EgmRobot in SI units: joint feedback [rad] (and the planned joints, when sent), the controller's
     send time [s] and clock (feedback time, s since 1970, 0 when absent), and its states."""
 
@@ -58,46 +60,52 @@ class RobotFrame:
 
 
 def parse_robot(data: bytes) -> RobotFrame:
-    """The EgmRobot in `data` (EgmError when it is not one, or carries no joint feedback)."""
+    """The EgmRobot in `data` (EgmError when it is not one, or carries no joint feedback). On the answer's path:
+    every field is read once."""
     message = egm_pb2.EgmRobot()
     try:
         message.ParseFromString(data)
     except (DecodeError, RuntimeWarning) as error:
         raise EgmError(f'not an EgmRobot message ({len(data)} bytes): {error}') from None
-    if not message.HasField('header') or message.header.mtype != egm_pb2.EgmHeader.MSGTYPE_DATA:
+    header, feedback = message.header, message.feedBack
+    if not message.HasField('header') or header.mtype != MSGTYPE_DATA:
         raise EgmError('an EgmRobot message must have a header of type MSGTYPE_DATA')
-    if not message.HasField('feedBack') or not message.feedBack.HasField('joints'):
+    if not message.HasField('feedBack') or not feedback.HasField('joints'):
         raise EgmError('EgmRobot without joint feedback (is the EGM session a joint session, EGMActJoint?)')
-    joints = tuple(x * DEGREE for x in message.feedBack.joints.joints)
-    if not joints or not all(math.isfinite(x) for x in joints):
-        raise EgmError(f'joint feedback must be finite values, got {list(message.feedBack.joints.joints)}')
-    clock = message.feedBack.time if message.feedBack.HasField('time') else None
+    degrees = feedback.joints.joints
+    joints = tuple(x * DEGREE for x in degrees)
+    if not joints or not all(map(math.isfinite, joints)):
+        raise EgmError(f'joint feedback must be finite values, got {list(degrees)}')
+    clock = feedback.time if feedback.HasField('time') else None
     tool = None
-    if message.feedBack.HasField('cartesian') and message.feedBack.cartesian.HasField('pos'):
-        pos = message.feedBack.cartesian.pos
+    if feedback.HasField('cartesian') and feedback.cartesian.HasField('pos'):
+        pos = feedback.cartesian.pos
         tool = (pos.x * MILLIMETRE, pos.y * MILLIMETRE, pos.z * MILLIMETRE)
+    has = message.HasField
     return RobotFrame(
-        seqno=message.header.seqno, controller_time=message.header.tm * 1e-3, positions=joints,
-        planned=tuple(x * DEGREE for x in message.planned.joints.joints) if message.HasField('planned') else (),
-        feedback_time=clock.sec + clock.usec * 1e-6 if clock is not None else 0.0,
-        motors=MOTORS.get(message.motorState.state, 'undefined') if message.HasField('motorState') else 'undefined',
-        mci=MCI.get(message.mciState.state, 'undefined') if message.HasField('mciState') else 'undefined',
-        rapid=RAPID.get(message.rapidExecState.state, 'undefined') if message.HasField('rapidExecState')
-        else 'undefined',
-        convergence_met=message.mciConvergenceMet, test_signals=tuple(message.testSignals.signals), tool_position=tool)
+        header.seqno, header.tm * 1e-3, joints,
+        tuple(x * DEGREE for x in message.planned.joints.joints) if has('planned') else (),
+        clock.sec + clock.usec * 1e-6 if clock is not None else 0.0,
+        MOTORS.get(message.motorState.state, 'undefined') if has('motorState') else 'undefined',
+        MCI.get(message.mciState.state, 'undefined') if has('mciState') else 'undefined',
+        RAPID.get(message.rapidExecState.state, 'undefined') if has('rapidExecState') else 'undefined',
+        message.mciConvergenceMet, tuple(message.testSignals.signals) if has('testSignals') else (), tool)
 
 
 def encode_sensor(seqno: int, controller_time: float, positions: Sequence[float], speeds: Sequence[float]) -> bytes:
     """An EgmSensor (MSGTYPE_CORRECTION) with joint position references [rad] and speed references [rad/s]."""
-    values = [float(x) for x in (*positions, *speeds)]
-    if len(positions) != len(speeds) or not values or not all(math.isfinite(x) for x in values):
+    position_degrees = (np.asarray(positions, dtype=float) / DEGREE).tolist()
+    speed_degrees = (np.asarray(speeds, dtype=float) / DEGREE).tolist()
+    if len(position_degrees) != len(speed_degrees) or not position_degrees or not all(
+            map(math.isfinite, position_degrees + speed_degrees)):
         raise EgmError('references must be finite, one speed per position')
     message = egm_pb2.EgmSensor()
-    message.header.seqno = seqno & 0xFFFFFFFF
-    message.header.tm = round(controller_time * 1e3) & 0xFFFFFFFF
-    message.header.mtype = egm_pb2.EgmHeader.MSGTYPE_CORRECTION
-    message.planned.joints.joints.extend(x / DEGREE for x in positions)
-    message.speedRef.joints.joints.extend(x / DEGREE for x in speeds)
+    header = message.header
+    header.seqno = seqno & 0xFFFFFFFF
+    header.tm = round(controller_time * 1e3) & 0xFFFFFFFF
+    header.mtype = MSGTYPE_CORRECTION
+    message.planned.joints.joints.extend(position_degrees)
+    message.speedRef.joints.joints.extend(speed_degrees)
     return message.SerializeToString()
 
 

@@ -102,14 +102,15 @@ class EgmDriverNode(StoppableNode):
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_effort, CONTROL_QOS)
         self.diag_pub = diagnostics_publisher(self)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
-        self.create_timer(NOMINAL_CYCLE, self._watch_silence)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind(('0.0.0.0', p['port']))
         except OSError as error:
             self.sock.close()
             raise ValueError(f'port {p["port"]}: {error.strerror}') from None
-        self.sock.settimeout(0.05)
+        # The EGM thread also watches for silence: it wakes every nominal cycle without a message (a timer in the
+        # executor would take the GIL 250 times a second from the thread that answers).
+        self.sock.settimeout(NOMINAL_CYCLE)
         # The EGM thread answers while the executor's thread runs callbacks: both need the GIL, which Python hands
         # over every 5 ms by default, longer than a whole EGM cycle. 0.2 ms keeps the answer's wait for it short.
         sys.setswitchinterval(2e-4)
@@ -127,6 +128,7 @@ class EgmDriverNode(StoppableNode):
             except TimeoutError:
                 if self.stopping.is_set():
                     break
+                self._watch_silence()
                 continue
             except OSError:
                 break
@@ -152,6 +154,8 @@ class EgmDriverNode(StoppableNode):
                 late = self.session.frame is not frame
             if late:  # reordered or duplicated on the way: its successor is answered and published already
                 continue
+            if self.silent_reported:
+                self._watch_silence()  # sending again
             if answer is not None:
                 self.sock.sendto(encode_sensor(frame.seqno, frame.controller_time, *answer), address)
                 elapsed = time.monotonic() - received

@@ -125,10 +125,11 @@ class EgmSession:
             self.stats.answered += 1
             return self.sent_positions.copy(), self.sent_speeds.copy()
         command = self.guard.command(now, self.sent_positions)  # rules 3-4
-        step = self.settings.velocity * self._dt  # rule 5: no jump
-        positions = self.sent_positions + np.clip(command.position - self.sent_positions, -step, step)
+        step = self.settings.velocity * self._dt  # rule 5: no jump (np.clip's wrapper costs 10 us a call here)
+        positions = self.sent_positions + np.minimum(np.maximum(command.position - self.sent_positions, -step), step)
         speed_step = self.settings.speed_step
-        speeds = self.sent_speeds + np.clip(command.velocity - self.sent_speeds, -speed_step, speed_step)
+        speeds = self.sent_speeds + np.minimum(np.maximum(command.velocity - self.sent_speeds, -speed_step),
+                                               speed_step)
         self.sent_positions, self.sent_speeds = positions, speeds
         self.stats.answered += 1
         return positions.copy(), speeds.copy()
