@@ -716,6 +716,7 @@ def test_kill_9_loses_at_most_the_flush_period(launch, observer, tmp_path) -> No
     assert observer.spin_until(lambda: len(observer.states) > 0, 30.0), sim.output()
     observer.spin_for(1.5)
     seen_stamp, received = observer.states[-1].stamp_ns, recorder_count(observer)
+    received_commands = recorder_count(observer, COMMANDS)
     assert recorder.stop(signal.SIGKILL) == -signal.SIGKILL
     (bag,) = root.iterdir()
     assert not (bag / 'metadata.yaml').exists()
@@ -741,9 +742,11 @@ def test_kill_9_loses_at_most_the_flush_period(launch, observer, tmp_path) -> No
     assert lost_received <= DEFAULT_FLUSH_PERIOD + 0.05, (lost_received, lost_seen)
     assert lost_seen <= DEFAULT_FLUSH_PERIOD + 0.3, (lost_received, lost_seen)
     counts = assert_readers_agree(recovered)
-    # Both streams were confirmed flowing, then 1.5 s passed before the kill, of which at most the flush period
-    # (+ a tick) is lost: at least 1.2 s of 1 kHz commands survive (10 % allowance for delivery under load).
-    assert counts[COMMANDS] >= 0.9 * (1.5 - DEFAULT_FLUSH_PERIOD - 0.05) * RATE, counts
+    # The commands too: of those the recorder had received, at most a flush period (+ a tick) of commands at the
+    # controller's rate (at most one per 1 kHz state) is lost. (How many the controller sent is its own business:
+    # on a loaded CI machine pd_node answered 68 % of the states.)
+    assert counts[COMMANDS] > 500, counts  # a third of the 1.5 s at 1 kHz: the stream was recorded, not a trickle
+    assert received_commands - counts[COMMANDS] <= (DEFAULT_FLUSH_PERIOD + 0.05) * RATE, (received_commands, counts)
     reference = bag_info(recovered)['topics'][REFERENCE]
     assert (reference['type'], reference['count']) == (TOPICS[REFERENCE], 0), 'topics kept'
     record('bags', 'kill -9 recorder_node at 1 kHz, then irb-bag recover', 1, 'recovered, readers agree',
