@@ -9,7 +9,6 @@ import math
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -162,11 +161,8 @@ def test_offsets_take_multiples_of_pi() -> None:
 
 # -- the real TX40 run -----------------------------------------------------------------------------------------
 def test_the_real_tx40_run_imports(tmp_path, capsys) -> None:
-    start = time.perf_counter()
-    code, out, err = tx40_import(tmp_path / 'tx40', capsys)
-    elapsed = time.perf_counter() - start
+    code, out, err = tx40_import(tmp_path / 'tx40', capsys)  # its speed: `make bench`, section 7
     assert code == 0 and err == '', err
-    assert elapsed < 10.0, f'import took {elapsed:.1f} s'  # about 1 s measured
     assert out.splitlines()[-1].startswith('imported 45000 samples of 6 joints (joint_1 .. joint_6), 8.9998 s at '
                                            '5000 Hz, no velocities')
     run = read_arm_run(tmp_path / 'tx40', require_velocity=False)

@@ -245,17 +245,13 @@ def test_latest_bag_is_the_last_completed_one(tmp_path) -> None:
     assert latest_bag(tmp_path) == second and first != second
 
 
-def test_offline_speed_100k_samples(tmp_path) -> None:
+def test_100k_samples_round_trip(tmp_path) -> None:
+    """100 s at 1 kHz with its reference: every value back (the speed: `make bench`, sections 3 and 7)."""
     run = synthetic_run(100_000)
-    start = time.perf_counter()
     bag = write_run_bag(tmp_path / 'long', run['t'], run['q'], run['qd'], run['u'],
                         reference=(run['q'], run['qd'], run['u']))
-    written = time.perf_counter()
     back = read_joint_run(bag)
-    done = time.perf_counter()
-    assert np.array_equal(back.u, run['u'])
-    # Typically 1.3 s and 0.5 s on the 2-core machine; generous limits for a loaded one.
-    assert written - start < 8.0 and done - written < 4.0, (written - start, done - written)
+    assert np.array_equal(back.u, run['u']) and np.array_equal(back.q, run['q']) and len(back) == 100_000
 
 
 def truncated_copy(bag: Path, target: Path, keep_bytes: int) -> Path:
@@ -425,13 +421,10 @@ def test_gap_tracker_finds_what_stamp_gaps_finds() -> None:
     kept = np.r_[[0, 0, 0], np.delete(stamps, np.r_[3, 4, 5, drop])]  # a hand-shake, and a gap within MIN_STEPS
     offline = stamp_gaps(kept)
     tracker = GapTracker()
-    started = time.perf_counter()
-    online = [gap for stamp in kept.tolist() for gap in tracker.add(stamp)]
-    per_stamp = (time.perf_counter() - started) / len(kept)
+    online = [gap for stamp in kept.tolist() for gap in tracker.add(stamp)]  # its cost: `make bench`, section 7
     assert online == offline and offline[0] == Gap(2 * STEP_NS, 6 * STEP_NS, 3)
     assert tracker.gaps == len(offline) and tracker.missing == sum(g.missing for g in offline) == len(drop) + 3
     assert tracker.largest == max(offline, key=lambda g: g.duration) and tracker.restarts == 0
-    assert per_stamp < 20e-6, f'{per_stamp * 1e6:.1f} us a stamp: a recorder at 1 kHz has 1000 us for everything'
     assert tracker.add(0) == [] and tracker.restarts == 1, 'a restart is counted, not a gap'
     assert MIN_STEPS > 2
 

@@ -3,7 +3,6 @@ exact round trips, messages of other shapes, runs, read_joint_run as the one-joi
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -195,11 +194,10 @@ def test_write_refuses_bad_input(change, message, tmp_path) -> None:
     assert not (tmp_path / 'bad').exists()
 
 
-def test_45000_samples_of_six_joints_read_fast(tmp_path) -> None:
+def test_45000_samples_of_six_joints_read_back(tmp_path) -> None:
+    """The size of the real TX40 run: every value back (its speed is `make bench`'s, section 7)."""
     data = arm_samples(45_000, seed=4)
     bag = write_arm_bag(tmp_path / 'big', **data, joint_names=NAMES)
-    start = time.perf_counter()
     run = read_arm_run(bag)
-    elapsed = time.perf_counter() - start
     assert np.array_equal(run.effort, data['effort']) and len(run) == 45_000
-    assert elapsed < 1.0, f'read_arm_run took {elapsed:.2f} s for 45000 messages'  # 0.16 s measured
+    assert np.array_equal(run.q, data['q']) and np.array_equal(run.qd, data['qd'])

@@ -13,6 +13,10 @@
 6. The EGM driver (issue 12): egm_driver_node answering irb-fake-egm at 250 Hz over UDP for the latency run's
    duration: the driver's answer time (EgmRobot received -> EgmSensor sent) p50 / p99 and the answers the
    controller got later than one cycle.
+7. Bags: read_arm_run of 45000 six-joint messages against mcap's own reader iterating the same file's records
+   without decoding them (read_arm_run decodes from byte templates: below 1 means faster than that), and
+   `irb-bag import` of the real TX40 run (data/tx40, 45000 samples) against numpy reading its two CSV files;
+   recorder_node's per-message gap check against the 1 ms it has at 1 kHz.
 """
 
 from __future__ import annotations
@@ -306,6 +310,72 @@ def bench_egm(duration: float, domain_id: int) -> str:
             f'{trip.group(2)} ms; {trip.group(4)} of {trip.group(5)} answers later than the 4 ms cycle')
 
 
+def bench_bags(repeats: int = 3) -> list[tuple[str, float, float]]:
+    """(label, seconds, floor seconds) for reading a 45000-message six-joint bag and importing the TX40 CSVs."""
+    from mcap.reader import make_reader
+
+    from irb_ident.bag_cli import main as bag_main
+    from irb_ident.bags import read_arm_run, write_arm_bag
+
+    rng = np.random.default_rng(4)
+    n = 45_000
+    names = [f'joint_{k}' for k in range(1, 7)]
+    folder = Path(tempfile.mkdtemp(prefix='irb-bench-'))
+    bag = write_arm_bag(folder / 'big', np.arange(n) * 2e-4, rng.normal(size=(n, 6)), rng.normal(size=(n, 6)),
+                        rng.normal(size=(n, 6)), names)
+    (mcap_file,) = bag.glob('*.mcap')
+
+    def raw() -> None:
+        with open(mcap_file, 'rb') as stream:
+            for _ in make_reader(stream).iter_messages():
+                pass
+
+    def best(function) -> float:  # noqa: ANN001
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            function()
+            times.append(time.perf_counter() - start)
+        return min(times)
+
+    rows = [("read_arm_run, 45000 msgs x 6 / mcap's reader, records only", best(lambda: read_arm_run(bag)), best(raw))]
+    tx40 = Path(__file__).resolve().parents[1] / 'data' / 'tx40'
+    if (tx40 / 'pos_read_data.csv').is_file():
+        out = folder / 'tx40'
+
+        def import_tx40() -> None:
+            import contextlib
+            import io
+            import shutil
+            shutil.rmtree(out, ignore_errors=True)
+            with contextlib.redirect_stdout(io.StringIO()):
+                code = bag_main(['import', '--positions', str(tx40 / 'pos_read_data.csv'), '--torques',
+                                str(tx40 / 'curr_data.csv'), '--motor-side', '--robot', str(tx40 / 'tx40.urdf'),
+                                '--rate', '5000', '--offsets=0,-pi/2,pi/2,0,0,0', '--out', str(out)])
+            if code != 0:
+                raise RuntimeError(f'irb-bag import exited {code}')
+
+        def csv_floor() -> None:
+            for name in ('pos_read_data.csv', 'curr_data.csv'):
+                np.loadtxt(tx40 / name, delimiter=',', skiprows=1)
+
+        rows.append(('irb-bag import, TX40 run (45000 x 6) / np.loadtxt', best(import_tx40), best(csv_floor)))
+    return rows
+
+
+def bench_gap_tracking(stamps: int = 100_000) -> float:
+    """recorder_node's per-message gap check (irb_ident.bags.GapTracker.add) in us a stamp, 1 % of them lost."""
+    from irb_ident.bags import GapTracker
+
+    rng = np.random.default_rng(11)
+    kept = np.delete(np.arange(stamps) * 1_000_000, rng.choice(stamps, stamps // 100, replace=False)).tolist()
+    tracker = GapTracker()
+    start = time.perf_counter()
+    for stamp in kept:
+        tracker.add(stamp)
+    return (time.perf_counter() - start) / len(kept) * 1e6
+
+
 def _env(domain_id: int) -> dict[str, str]:
     return {**os.environ, 'ROS_DOMAIN_ID': str(domain_id)}
 
@@ -318,7 +388,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--latency-duration', type=float, default=60.0, help='latency run [s] (default 60)')
     parser.add_argument('--identification-duration', type=float, default=100.0,
                         help='length of the identified bag [s] (default 100)')
-    parser.add_argument('--arm-only', action='store_true', help='only the whole-arm benchmarks (5.)')
+    parser.add_argument('--arm-only', action='store_true', help='only the whole-arm benchmarks (5.) and the bags (7.)')
     parser.add_argument('--egm-only', action='store_true', help='only the EGM driver benchmark (6.)')
     args = parser.parse_args(argv)
     if args.egm_only:
@@ -344,6 +414,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f'\n{"arm identification, 60 s at 1 kHz, 6 joints":<52}{"end to end / floor":>20}{"target":>10}')
     print(f'{f"  {total:.2f} s / {floor_s:.2f} s (read + regressor + lstsq)":<52}{ratio:>20.2f}'
           f'{ARM_IDENTIFICATION_TARGET:>9.0f}x  {ok}')
+    print(f'\n{"bags":<52}{"s / floor s":>20}{"ratio":>10}')
+    for label, seconds, floor_s in bench_bags():
+        print(f'{label:<52}{f"{seconds:.3f} / {floor_s:.3f}":>20}{seconds / floor_s:>10.2f}')
+    gap_us = bench_gap_tracking()
+    print(f'{"recorder_node gap check, us a message / 1 kHz budget":<52}{f"{gap_us:.2f} / 1000":>20}'
+          f'{gap_us / 1000:>10.4f}')
     if args.arm_only:
         return 0
     print()
