@@ -88,14 +88,15 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> N
     with open(torque_log) as handle:
         rows = list(csv.DictReader(handle))
     assert rows[0].keys() == {'time', 'joint', 'torque'} and len(rows) == 6 * (round(6.0 / 0.004) + 1)
-    # faults: 10 % loss counted, 5 % delayed and 5 % reordered, a seqno reset at 3 s, unknown fields: the driver
-    # goes on answering, publishes no late message (its stamps only go forward) and counts as lost exactly what the
-    # fake dropped (the reset hides at most the gap it lands in; localhost UDP may lose one more under load)
+    # faults: 10 % loss counted, 5 % delayed and 5 % reordered, a seqno reset at 3 s, unknown fields, motors off
+    # for the last second: the driver goes on answering until the motors go off and not after, publishes no late
+    # message (its stamps only go forward) and counts as lost exactly what the fake dropped (the reset hides at
+    # most the gap it lands in; localhost UDP may lose one more under load)
     observer.spin_for(0.5)
     before = _diagnostic(observer)
     observer.states.clear()
     faulty = _fake(port, 6.0, '--drop', '0.1', '--delay', '0.05', '--reorder', '0.05', '--seqno-reset-at', '3.0',
-                   '--unknown-fields', '--seed', '3')
+                   '--unknown-fields', '--motors-off-at', '5.0', '--seed', '3')
     assert faulty.wait(timeout=30) == 0, faulty.stdout.read()
     report = faulty.stdout.read()
     dropped, delayed, reordered = (int(re.search(rf'(\d+) {word}', report).group(1))
@@ -107,7 +108,9 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> N
     assert dropped - 2 <= after['lost'] - before['lost'] <= dropped + 2, (dropped, before, after)
     assert 0 < after['late'] - before['late'] <= reordered, (reordered, before, after)
     assert after['seqno_resets'] - before['seqno_resets'] >= 2  # the new run's seqno 1, then the reset at 3 s
-    assert after['answered'] - before['answered'] > 0.85 * 1500
+    # 1250 messages with the motors on, 251 with them off, of each about 90 % arrive in order
+    assert 0.85 * 1250 < after['answered'] - before['answered'] <= 1250, (before, after)
+    assert 0.8 * 251 < after['not_ready'] - before['not_ready'] <= 251, (before, after)
     stamps = np.array([s.stamp_ns for s in observer.states])
     assert stamps.size >= 900 and np.all(np.diff(stamps) > 0), 'no late message published (of the last 1000)'
     # a clean stop: stopped while following a moving reference (joint_1 at 0.2 rad/s), the driver's last answers
@@ -135,7 +138,7 @@ def _diagnostic(observer: Observer) -> dict[str, int]:
     """The driver's latest counters from /diagnostics."""
     status = [s for s in observer.diagnostics if s.name == 'egm_driver_node'][-1]
     values = {kv.key: kv.value for kv in status.values}
-    return {key: int(values[key]) for key in ('lost', 'late', 'seqno_resets', 'answered', 'received')}
+    return {key: int(values[key]) for key in ('lost', 'late', 'seqno_resets', 'answered', 'received', 'not_ready')}
 
 
 def test_the_real_robot_workflow_end_to_end(launch, tmp_path) -> None:

@@ -266,7 +266,8 @@ class EgmDriverNode(StoppableNode):
         rejected = guard.rejected - self.effort_refused + self.trajectories_rejected
         values: dict[str, Any] = {
             'session': state, 'received': stats.received, 'answered': stats.answered, 'lost': stats.lost,
-            'seqno_resets': stats.resets, 'late': stats.late, 'rejected_references': rejected,
+            'seqno_resets': stats.resets, 'late': stats.late, 'not_ready': stats.not_ready,
+            'rejected_references': rejected,
             'last_rejection': guard.last_rejection or 'none', 'effort_commands_refused': self.effort_refused}
         for name, samples in (('cycle', cycles), ('answer', answers), ('lag', lags)):
             if samples:
