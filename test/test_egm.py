@@ -154,6 +154,33 @@ def test_late_messages_are_ignored_and_their_gap_is_not_counted_lost() -> None:
     assert session.stats.resets == 1 and session.stats.late == 4
 
 
+def test_late_messages_across_a_wrap_a_long_gap_and_a_seqno_reset() -> None:
+    """The 32-bit seqno wraps without a reset or a loss; after a gap of 6 the last LATE_WINDOW missing ones can
+    still come late (and are taken off `lost`); an old message arriving after the counter was reset is late by
+    the controller's clock, not a second reset, and its gap is not counted lost."""
+    top = 0xFFFFFFFF
+    session = EgmSession(LIMITS)
+    t = 0.0
+    for seqno in (top - 1, top, 0, 1):  # wrap
+        t += NOMINAL_CYCLE
+        session.answer(_frame(START, seqno=seqno, t=t), t)
+    assert (session.stats.lost, session.stats.resets, session.stats.late) == (0, 0, 0)
+    t += NOMINAL_CYCLE
+    session.answer(_frame(START, seqno=8, t=t), t)  # 2..7 lost
+    assert session.stats.lost == 6
+    for seqno in (7, 6, 5):  # the last LATE_WINDOW of them arrive late
+        assert session.answer(_frame(START, seqno=seqno, t=t - (8 - seqno) * NOMINAL_CYCLE), t) is None
+    assert session.stats.lost == 6 - LATE_WINDOW and session.stats.late == LATE_WINDOW
+    t += NOMINAL_CYCLE
+    session.answer(_frame(START, seqno=0, t=t), t)  # the controller resets its counter
+    assert session.stats.resets == 1
+    assert session.answer(_frame(START, seqno=9, t=t - NOMINAL_CYCLE), t) is None  # sent before the reset
+    t += NOMINAL_CYCLE
+    session.answer(_frame(START, seqno=1, t=t), t)
+    assert session.stats.resets == 1 and session.stats.late == LATE_WINDOW + 1
+    assert session.stats.lost == 6 - LATE_WINDOW
+
+
 def test_delayed_and_reordered_messages_neither_lose_nor_jump() -> None:
     """The fake controller delaying 10 % and reordering 10 % of its messages (seeded): every message that
     arrives after a newer one is counted late and none lost, none is a reset, and the arm still reaches its target

@@ -231,10 +231,13 @@ def test_a_command_flood_does_not_stop_the_simulator(launch, observer) -> None:
     assert sim.running() and 'Traceback' not in sim.output()
     assert np.all(np.diff(stamps) == 1_000_000), 'no state lost during the flood'
     assert np.diff(arrivals).max() < 0.5, f'the simulator stalled for {np.diff(arrivals).max():.2f} s'
-    # Over the last second, the stamps advance at least at real time (faster while it catches up), less 10 %
-    # for the arrival jitter of a one-second window.
-    recovered = (after[-1, 1] - after[0, 1]) * 1e-9 / (after[-1, 0] - after[0, 0])
-    assert recovered >= 0.9, recovered
+    # Over the last second, the stamps advance at least at real time (faster while it catches up). What the
+    # observer sees is that rate blurred by delivery: the first and last arrivals of the window may each be late by
+    # up to the largest arrival gap in it, so the measured rate is at least 1 - 2 gap / window.
+    window = after[-1, 0] - after[0, 0]
+    recovered = (after[-1, 1] - after[0, 1]) * 1e-9 / window
+    jitter = np.diff(after[:, 0]).max()
+    assert recovered >= 1.0 - 2.0 * jitter / window, (recovered, jitter, window)
     flood = ended - started
     simulated, wall = (stamps[-1] - stamps[0]) * 1e-9, arrivals.max() - started
     record('nodes', f'command flood: 20000 commands in {flood:.2f} s', 20_000,

@@ -82,6 +82,26 @@ def test_position_commands_refuse_effort_check_limits_and_hold_where_they_went_s
     assert np.array_equal(guard.command(0.35, positions=[0.7, 0.8]).position, [0.7, 0.8])
 
 
+def test_after_stop_only_the_safe_command_whatever_arrives() -> None:
+    """Rule 4 on position hardware: stop() holds where the joints were at that moment for good; a command
+    submitted after it is checked and counted but never takes effect; require_mode checks a mode alone."""
+    guard = CommandGuard(_Interface((POSITION, VELOCITY)), TIMEOUT)
+    guard.submit({POSITION: [0.1, 0.2], VELOCITY: [0.3, 0.4]}, 0.0)
+    guard.stop()
+    assert guard.holding
+    held = guard.command(0.01, positions=[0.5, 0.6])
+    assert not held.fresh and np.array_equal(held.position, [0.5, 0.6]) and not np.any(held.velocity)
+    guard.submit({POSITION: [0.0, 0.0]}, 0.02)
+    assert guard.stats.accepted == 2 and guard.holding
+    assert np.array_equal(guard.command(0.02, positions=[0.9, 0.9]).position, [0.5, 0.6])
+    with pytest.raises(CommandRejectedError):
+        guard.submit({POSITION: [math.nan, 0.0]}, 0.03)
+    guard.require_mode(POSITION)
+    with pytest.raises(CommandRejectedError, match='effort commands cannot be executed here'):
+        guard.require_mode(EFFORT)
+    assert guard.stats.rejected == 1, 'require_mode counts nothing'
+
+
 def test_bad_guards_and_limits_are_refused() -> None:
     with pytest.raises(ValueError, match='lower < upper'):
         JointLimits(np.array([1.0]), np.array([1.0]), np.array([1.0]))

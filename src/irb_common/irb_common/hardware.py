@@ -12,8 +12,10 @@ implementations of `Hardware`, and both pass every command through one `CommandG
    command is rejected with the reason and the previous one stays in force. Efforts are not limited here: a drive
    saturates its torque (in the simulator, PlantSimulator.saturate at the description's limits).
 3. A command older than `timeout` (the watchdog) is stale: the safe command applies, latched until a fresh command
-   arrives. Effort: zero torque. Position: hold where the joints were when the command went stale, at zero speed.
-4. After `stop()` only the safe command is given: the final command at shutdown, the same for every hardware.
+   arrives. Effort: zero torque. Position: hold, at zero speed, the positions the caller gave at the moment the
+   command went stale (the EGM session gives its last answer).
+4. After `stop()` only the safe command is given, whatever arrives: the final command at shutdown (the EGM driver
+   holds the robot with it; the simulator has nothing to leave in a state when it stops: it stops stepping).
 """
 
 from __future__ import annotations
@@ -120,15 +122,23 @@ class CommandGuard:
         self._zeros = np.zeros(self.n)
 
     def submit(self, values: Mapping[CommandMode, Sequence[float] | np.ndarray | None], now: float) -> None:
-        """Take a command (rules 1-2), or raise CommandRejectedError and keep the previous one."""
+        """Take a command (rules 1-2), or raise CommandRejectedError and keep the previous one. After `stop()` a
+        command is still checked (and counted) but never takes effect."""
         try:
             checked = self._check(values)
         except CommandRejectedError as rejection:
             self.stats.rejected += 1
             self.stats.last_rejection = str(rejection)
             raise
-        self._values, self._time, self._hold = checked, now, None
         self.stats.accepted += 1
+        if not self.stopped:
+            self._values, self._time, self._hold = checked, now, None
+
+    def require_mode(self, mode: CommandMode) -> None:
+        """CommandRejectedError unless the hardware executes `mode` (rule 1 alone: nothing counted or kept)."""
+        if mode not in self.modes:
+            raise CommandRejectedError(f'{mode.value} commands cannot be executed here: this hardware executes '
+                                       f'{" and ".join(m.value for m in self.modes)}')
 
     def command(self, now: float, positions: Sequence[float] | np.ndarray | None = None) -> Command:
         """The fresh command, or the safe one (rules 3-4); `positions` [rad] are where the joints are, needed by
@@ -138,11 +148,11 @@ class CommandGuard:
             return Command(values.get(CommandMode.EFFORT), values.get(CommandMode.POSITION),
                            values.get(CommandMode.VELOCITY), True)
         self.stats.safe_cycles += 1
-        return self.safe(positions)
+        self._values = None  # a stale command never comes back
+        return self._safe(positions)
 
-    def safe(self, positions: Sequence[float] | np.ndarray | None = None) -> Command:
+    def _safe(self, positions: Sequence[float] | np.ndarray | None) -> Command:
         """Zero effort; hold position (latched at the first call after the command went stale) at zero speed."""
-        self._values = None
         position = None
         if CommandMode.POSITION in self.modes:
             if self._hold is None:
@@ -160,6 +170,7 @@ class CommandGuard:
     def stop(self) -> None:
         """From now on the safe command only (rule 4)."""
         self.stopped = True
+        self._values = None
 
     @property
     def holding(self) -> bool:
@@ -170,10 +181,8 @@ class CommandGuard:
                                                                                               np.ndarray]:
         """Rules 1-2 (on every command of a 1 kHz or 250 Hz stream: the failure's details only on failure)."""
         for mode, value in values.items():
-            if mode not in self.modes and value is not None and len(value) > 0:
-                raise CommandRejectedError(
-                    f'{mode.value} commands cannot be executed here: this hardware executes '
-                    f'{" and ".join(m.value for m in self.modes)}')
+            if value is not None and len(value) > 0:
+                self.require_mode(mode)
         checked: dict[CommandMode, np.ndarray] = {}
         for mode in self.modes:
             value = values.get(mode)

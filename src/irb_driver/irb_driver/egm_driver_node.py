@@ -61,8 +61,8 @@ SPECS = [
     ParamSpec('velocity_cutoff', 20.0, 'low-pass cutoff of the velocity estimate', 'Hz', 0.1, 125.0),
     ParamSpec('silence_cycles', 3, 'the controller is silent after this many 4 ms cycles without a message', '', 1,
               1000),
-    ParamSpec('hold_cycles', 5, 'answers at zero speed sent at shutdown before the driver stops answering', '', 0,
-              1000),
+    ParamSpec('hold_cycles', 5, 'answers sent at shutdown holding the last position (the speed reference ramping to '
+              'zero by speed_step per answer) before the driver stops answering', '', 0, 1000),
     ParamSpec('diagnostics_period', 1.0, 'period of /diagnostics', 's', 0.05, 60.0),
 ]
 
@@ -123,12 +123,12 @@ class EgmDriverNode(StoppableNode):
     def _serve(self) -> None:
         previous = None
         while not self.stopping.is_set() or self.hold_left > 0:
+            self._watch_silence()  # every pass: a stream of unusable datagrams is silence too
             try:
                 data, address = self.sock.recvfrom(65536)
             except TimeoutError:
-                if self.stopping.is_set():
-                    break
-                self._watch_silence()
+                if self.stopping.is_set() and self.session.silent(time.monotonic()):
+                    break  # stopping, and the controller has gone quiet: nobody left to hold
                 continue
             except OSError:
                 break
@@ -140,9 +140,8 @@ class EgmDriverNode(StoppableNode):
                                        throttle_duration_sec=1.0)
                 continue
             with self.lock:
-                if self.stopping.is_set():  # shutdown: hold at zero speed, then stop answering
+                if self.stopping.is_set():  # shutdown: hold (the speed ramping to zero), then stop answering
                     self.session.hold_position()
-                    self.hold_left -= 1
                 else:
                     self._sample_trajectory(received)
                 try:
@@ -154,13 +153,13 @@ class EgmDriverNode(StoppableNode):
                 late = self.session.frame is not frame
             if late:  # reordered or duplicated on the way: its successor is answered and published already
                 continue
-            if self.silent_reported:
-                self._watch_silence()  # sending again
             if answer is not None:
                 self.sock.sendto(encode_sensor(frame.seqno, frame.controller_time, *answer), address)
                 elapsed = time.monotonic() - received
                 self.answer_times.append(elapsed)
                 self.all_answer_times.append(elapsed)
+                if self.stopping.is_set():
+                    self.hold_left -= 1  # only answers sent count toward the hold
             if previous is not None:
                 self.cycle_times.append(received - previous)
             previous = received
@@ -229,8 +228,7 @@ class EgmDriverNode(StoppableNode):
     def _on_effort(self, msg: Float64MultiArray) -> None:
         """The session's declared command modes refuse it (never reaches the robot); say so with an ERROR."""
         try:
-            with self.lock:
-                self.session.guard.submit({CommandMode.EFFORT: msg.data or [0.0]}, time.monotonic())
+            self.session.guard.require_mode(CommandMode.EFFORT)
         except CommandRejectedError as rejection:
             self.effort_refused += 1
             self.get_logger().error(f'refused an effort command: {rejection}: EGM never executes torque (use '
@@ -239,12 +237,12 @@ class EgmDriverNode(StoppableNode):
     # -- monitoring -------------------------------------------------------------------------------------------
     def _watch_silence(self) -> None:
         session = self.session
-        if session.stats.received and session.silent(time.monotonic()):
-            if not self.silent_reported:
-                self.silent_reported = True
-                self.get_logger().error(f'the controller is silent: no EgmRobot for more than '
-                                        f'{self.p["silence_cycles"]} cycles')
-        elif self.silent_reported and not session.silent(time.monotonic()):
+        silent = session.stats.received > 0 and session.silent(time.monotonic())
+        if silent and not self.silent_reported:
+            self.silent_reported = True
+            self.get_logger().error(f'the controller is silent: no EgmRobot for more than '
+                                    f'{self.p["silence_cycles"]} cycles')
+        elif self.silent_reported and not silent:
             self.silent_reported = False
             self.get_logger().info('the controller is sending again')
 
@@ -263,7 +261,7 @@ class EgmDriverNode(StoppableNode):
         else:
             state = 'holding' if session.stale else 'following'
         guard = session.guard.stats
-        rejected = guard.rejected - self.effort_refused + self.trajectories_rejected
+        rejected = guard.rejected + self.trajectories_rejected
         values: dict[str, Any] = {
             'session': state, 'received': stats.received, 'answered': stats.answered, 'lost': stats.lost,
             'seqno_resets': stats.resets, 'late': stats.late, 'not_ready': stats.not_ready,

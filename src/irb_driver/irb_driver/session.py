@@ -18,7 +18,8 @@ test/test_egm.py); 3 and 4 are the CommandGuard every robot interface shares (th
 
 The session also counts lost messages from seqno gaps (a seqno jumping ahead by more than 1000, or back by more than
 `LATE_WINDOW`, is a reset of the controller's counter: counted apart). A message whose seqno is at most LATE_WINDOW
-behind the newest one (reordered or duplicated on the network) is late: counted, its gap no longer counted as lost,
+behind the newest one, or sent at most LATE_WINDOW + 1 cycles before it by the controller's clock (reordered
+across a seqno reset), is late (reordered or duplicated on the network): counted, its gap no longer counted as lost,
 and otherwise ignored (no answer, no feedback update: the newer feedback is already in use; a controller restarting
 its counter within its first LATE_WINDOW messages loses that many answers), estimates the joint speeds from the
 feedback by a filtered difference (first-order low-pass at `velocity_cutoff` Hz on (q_k - q_{k-1}) / dt, dt from the
@@ -155,7 +156,9 @@ class EgmSession:
         if previous is not None:
             gap = (frame.seqno - previous.seqno) & 0xFFFFFFFF
             behind = (previous.seqno - frame.seqno) & 0xFFFFFFFF
-            if behind <= LATE_WINDOW:  # late (or a duplicate: behind = 0)
+            older = previous.controller_time - frame.controller_time  # s; > 0 only for a message sent earlier
+            if behind <= LATE_WINDOW or 0.0 < older <= (LATE_WINDOW + 1) * self._dt:
+                # late (or a duplicate: behind = 0); the time test catches one from before a seqno reset
                 stats.late += 1
                 if behind > 0 and frame.seqno in self._missing:
                     del self._missing[frame.seqno]
@@ -166,8 +169,8 @@ class EgmSession:
                 self._missing.clear()
             elif gap > 1:
                 stats.lost += gap - 1
-                for missing in range(previous.seqno + 1, previous.seqno + min(gap, LATE_WINDOW + 1)):
-                    self._missing[missing & 0xFFFFFFFF] = None
+                for back in range(1, min(gap, LATE_WINDOW + 1)):  # the missing ones that may still come late
+                    self._missing[(frame.seqno - back) & 0xFFFFFFFF] = None
                 while len(self._missing) > LATE_WINDOW:  # only the last few can still arrive late
                     self._missing.pop(next(iter(self._missing)))
         stamp = frame.controller_time

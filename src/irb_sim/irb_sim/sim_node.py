@@ -246,7 +246,7 @@ class SimNode(StoppableNode):
         # A deep queue: every command is seen (and counted when rejected) even after the process pauses.
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, STREAM_QOS)
 
-        # Every command goes through the guard every robot interface shares: checks, watchdog, final zero.
+        # Every command goes through the guard every robot interface shares: its checks and its watchdog.
         self.guard = CommandGuard(self.robot, p['watchdog_timeout'])
         self.overruns = 0
         self.stalls = 0
@@ -358,7 +358,7 @@ class SimNode(StoppableNode):
         self.command_publishers = names
 
     def _torque(self) -> np.ndarray | None:
-        """The guard's fresh command, else None = zero torque (the watchdog, shutdown, or two controllers)."""
+        """The guard's fresh command, else None = zero torque (the watchdog, or two controllers)."""
         if len(self.command_publishers) > 1:
             self.conflict_steps += 1
             return None
