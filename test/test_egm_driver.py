@@ -7,6 +7,7 @@ stop at shutdown (zero speed, held, the controller's session timing out at rest)
 from __future__ import annotations
 
 import csv
+import os
 import re
 import socket
 import subprocess
@@ -47,8 +48,12 @@ def _fake(port: int, duration: float, *options: str, log=None) -> subprocess.Pop
 
 def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> None:
     port = _free_port()
-    driver = launch('egm_driver_node', {'port': port, 'robot': 'irb140', 'diagnostics_period': 0.2})
+    driver = launch('egm_driver_node', {'port': port, 'robot': 'irb140', 'diagnostics_period': 0.2,
+                                        'realtime_priority': 10})
     assert driver.wait_for_output('EGM driver for irb140', timeout=30), driver.output()
+    # realtime_priority: the EGM thread alone runs under SCHED_FIFO, or, where that is not allowed, a warning
+    policies = {os.sched_getscheduler(int(tid)) for tid in os.listdir(f'/proc/{driver.process.pid}/task')}
+    assert (os.SCHED_FIFO in policies and os.SCHED_OTHER in policies) or 'not granted' in driver.output(), policies
     torque_log = tmp_path / 'torque.csv'
     fake = _fake(port, 6.0, log=torque_log)
     assert observer.spin_until(lambda: len(observer.states) > 50, 20.0), driver.output()

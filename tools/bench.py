@@ -281,7 +281,7 @@ def latency_line(label: str, figures: dict[str, float]) -> str:
 EGM_P99_TARGET = 1.0  # ms, EgmRobot received -> EgmSensor sent (issue 12)
 
 
-def bench_egm(duration: float, domain_id: int) -> str:
+def bench_egm(duration: float, domain_id: int, priority: int = 0) -> str:
     """egm_driver_node answering irb-fake-egm at 250 Hz over UDP for `duration` s: the driver's answer time
     (received -> sent) p50 / p99 / max and the fake's round trips later than one cycle."""
     import socket
@@ -290,7 +290,8 @@ def bench_egm(duration: float, domain_id: int) -> str:
         sock.bind(('127.0.0.1', 0))
         port = sock.getsockname()[1]
     log = Path(tempfile.mkdtemp(prefix='irb-bench-'))
-    driver = NodeProcess('egm_driver_node', {'port': port}, domain_id=domain_id, log_path=log / 'egm.log')
+    driver = NodeProcess('egm_driver_node', {'port': port, 'realtime_priority': priority}, domain_id=domain_id,
+                         log_path=log / 'egm.log')
     try:
         if not driver.wait_for_output('EGM driver for', timeout=60):
             raise RuntimeError(f'egm_driver_node did not start:\n{driver.output()}')

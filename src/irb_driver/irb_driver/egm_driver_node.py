@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 import sys
 import threading
@@ -63,6 +64,8 @@ SPECS = [
               1000),
     ParamSpec('hold_cycles', 5, 'answers sent at shutdown holding the last position (the speed reference ramping to '
               'zero by speed_step per answer) before the driver stops answering', '', 0, 1000),
+    ParamSpec('realtime_priority', 0, 'SCHED_FIFO priority of the EGM thread (0: the default scheduler; needs '
+              'CAP_SYS_NICE or an rtprio limit, else a warning and the default)', '', 0, 99),
     ParamSpec('diagnostics_period', 1.0, 'period of /diagnostics', 's', 0.05, 60.0),
 ]
 
@@ -121,6 +124,13 @@ class EgmDriverNode(StoppableNode):
 
     # -- the EGM loop (its own thread: an answer must not wait for the executor) ------------------------------
     def _serve(self) -> None:
+        priority = self.p['realtime_priority']
+        if priority > 0:
+            try:  # this thread only (Linux: pid 0 is the calling thread)
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            except (PermissionError, OSError) as error:
+                self.get_logger().warn(f'realtime_priority {priority} not granted ({error.strerror or error}); '
+                                       'the EGM thread runs under the default scheduler')
         previous = None
         while not self.stopping.is_set() or self.hold_left > 0:
             self._watch_silence()  # every pass: a stream of unusable datagrams is silence too
