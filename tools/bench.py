@@ -22,9 +22,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import math
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -345,9 +348,6 @@ def bench_bags(repeats: int = 3) -> list[tuple[str, float, float]]:
         out = folder / 'tx40'
 
         def import_tx40() -> None:
-            import contextlib
-            import io
-            import shutil
             shutil.rmtree(out, ignore_errors=True)
             with contextlib.redirect_stdout(io.StringIO()):
                 code = bag_main(['import', '--positions', str(tx40 / 'pos_read_data.csv'), '--torques',

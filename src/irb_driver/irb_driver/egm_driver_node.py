@@ -42,7 +42,7 @@ Safety (irb_driver/session.py; the reference checks, the stale hold and the fina
 irb_common.hardware.CommandGuard, which sim_node runs its effort commands through too): nothing is sent until the
 controller reports motors on, RAPID running and EGM running; the first reference sent is the current feedback at
 zero speed; references outside the robot's working range, above its speed limits or non-finite are rejected (the
-previous one kept); a reference older than reference_timeout holds the current position at zero speed; what is sent
+previous one kept); a reference older than reference_timeout holds the last position sent at zero speed; what is sent
 moves at most the speed limit x dt from what was sent before and its speed changes by at most speed_step per cycle;
 a controller silent for silence_cycles cycles is reported (ERROR); at shutdown the robot is held at zero speed for a
 few cycles before the driver stops answering (the controller then ends the session after its \\CommTimeout).
