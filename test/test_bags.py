@@ -685,14 +685,17 @@ def test_live_recording_matches_the_simulator(launch, observer, tmp_path, capsys
     assert np.array_equal(run.q, q[rows]) and np.array_equal(run.qd, qd[rows]) and np.array_equal(run.u, effort[rows])
     assert run.rate == pytest.approx(RATE)
     counts = assert_readers_agree(bag)
-    # Once both streams reach the recorder, commands are logged continuously. Not one per state: in real time
-    # pd_node's depth-10 queues lose some states in the simulator's catch-up bursts, and a recorder that lags
-    # more than 10 commands behind loses commands in pd_node's depth-10 publisher history (about 2 % here).
+    # Once both streams reach the recorder, commands are logged continuously: no stall of the stream, and a
+    # stream, not a trickle. Not one per state, and no fixed share of them: in real time pd_node's depth-10
+    # queues lose states in the simulator's catch-up bursts, and how many it answers is the machine's share (a
+    # loaded CI machine: 70 %). The stall bound is the fault suite's (no stall >= 0.5 s under a command flood).
     with AnyReader([bag], default_typestore=TYPESTORE) as reader:
         logged = [(c.topic, t) for c, t, _ in reader.messages()]
     both_from = max(min(t for topic, t in logged if topic == name) for name in (JOINT_STATES, COMMANDS))
-    window = Counter(topic for topic, t in logged if t >= both_from)
-    assert window[COMMANDS] > 0.75 * window[JOINT_STATES], window
+    command_times = np.array([t for topic, t in logged if topic == COMMANDS and t >= both_from]) / NS
+    assert len(command_times) > 500, counts  # a quarter of the 2 s at 1 kHz
+    assert np.diff(command_times).max() < 0.5, 'a stall in the recorded commands'
+    assert f'{COMMANDS} {counts[COMMANDS]}' in stopped.message, 'the recorder wrote every command it counted'
     assert f'{JOINT_STATES} {counts[JOINT_STATES]}' in stopped.message
     code, out, _ = run_cli('info', str(bag), capsys=capsys)
     assert code == 0 and f'{counts[JOINT_STATES]:>9} msgs' in out
