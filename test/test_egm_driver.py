@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import os
 import re
+import signal
 import socket
 import subprocess
 import time
@@ -69,11 +70,17 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> N
     commands = observer.node.create_publisher(JointState, '/robot_joint_command', CONTROL_QOS)
     efforts = observer.node.create_publisher(Float64MultiArray, '/effort_controller/commands', CONTROL_QOS)
     target = np.array(START) + [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline:
+    def error() -> float:
+        return float(np.abs(np.array(observer.states[-1].position) - target).max())
+
+    deadline = time.monotonic() + 10.0  # 0.1 rad under the fake's servo: about 1 s (the fake's time is its cycles)
+    while time.monotonic() < deadline and error() >= 1e-3:
         commands.publish(JointState(name=[f'joint_{i}' for i in range(1, 7)], position=target.tolist()))
         observer.spin_for(0.02)
-    assert np.abs(np.array(observer.states[-1].position) - target).max() < 1e-3, observer.states[-1].position
+    for _ in range(25):  # streamed on for 0.5 s at the target
+        commands.publish(JointState(name=[f'joint_{i}' for i in range(1, 7)], position=target.tolist()))
+        observer.spin_for(0.02)
+    assert error() < 1e-3, observer.states[-1].position
     # a reference outside the working range (joint_1 at 4 rad: its range is +-pi) is refused and the arm stays;
     # a stream that stops (stale after reference_timeout, 0.1 s) holds: no drift
     outside = target + [4.0, 0.0, 0.0, 0.0, 0.0, 0.0]
@@ -102,22 +109,26 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> N
     observer.states.clear()
     faulty = _fake(port, 6.0, '--drop', '0.1', '--delay', '0.05', '--reorder', '0.05', '--seqno-reset-at', '3.0',
                    '--unknown-fields', '--motors-off-at', '5.0', '--seed', '3')
-    assert faulty.wait(timeout=30) == 0, faulty.stdout.read()
+    assert observer.spin_until(lambda: faulty.poll() is not None, 30.0)  # taking the states meanwhile
+    assert faulty.wait() == 0, faulty.stdout.read()
     report = faulty.stdout.read()
     dropped, delayed, reordered = (int(re.search(rf'(\d+) {word}', report).group(1))
                                    for word in ('dropped', 'delayed', 'reordered'))
-    observer.spin_for(0.5)
-    after = _diagnostic(observer)
+    after = _settled_diagnostic(observer)
     # 1501 messages: about 150 dropped, 68 delayed and 61 reordered (p = 0.1, then 0.05 of the rest each)
     assert dropped > 100 and delayed > 30 and reordered > 30, report
     assert dropped - 2 <= after['lost'] - before['lost'] <= dropped + 2, (dropped, before, after)
     assert 0 < after['late'] - before['late'] <= reordered, (reordered, before, after)
     assert after['seqno_resets'] - before['seqno_resets'] >= 2  # the new run's seqno 1, then the reset at 3 s
-    # 1250 messages with the motors on, 251 with them off, of each about 90 % arrive in order
-    assert 0.85 * 1250 < after['answered'] - before['answered'] <= 1250, (before, after)
-    assert 0.8 * 251 < after['not_ready'] - before['not_ready'] <= 251, (before, after)
+    # 1250 messages with the motors on, 251 with them off: each answered, or counted not ready, unless it was
+    # dropped or came late (the split of the drops between the two phases is the fake's; localhost UDP may lose
+    # one or two more under load)
+    missing = dropped + after['late'] - before['late'] + 2
+    assert 1250 - missing <= after['answered'] - before['answered'] <= 1250, (dropped, before, after)
+    assert 251 - missing <= after['not_ready'] - before['not_ready'] <= 251, (dropped, before, after)
+    assert after['answered'] + after['not_ready'] - before['answered'] - before['not_ready'] >= 1501 - missing
     stamps = np.array([s.stamp_ns for s in observer.states])
-    assert stamps.size >= 900 and np.all(np.diff(stamps) > 0), 'no late message published (of the last 1000)'
+    assert stamps.size >= 900 and np.all(np.diff(stamps) > 0), 'no late message published'
     # a clean stop: stopped while following a moving reference (joint_1 at 0.2 rad/s), the driver's last answers
     # ramp the speed reference to zero (0.2 rad/s in 4 steps of speed_step 0.05, within hold_cycles = 5) and hold
     # where the arm is; the controller then times out (1 s) with the arm at rest there
@@ -137,6 +148,18 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> N
         r'speed max ([\d.]+) rad/s, \|reference - position\| max ([\d.]+) rad; arm speed at the end max ([\d.]+)',
         report).groups())
     assert speed == 0.0 and arm_speed == 0.0 and offset < 1e-3, report
+
+
+def _settled_diagnostic(observer: Observer, timeout: float = 10.0) -> dict[str, int]:
+    """The driver's counters once the controller has gone quiet: two reports in a row with the same count of
+    messages received (the driver has taken everything that arrived)."""
+    def received() -> list[int]:
+        return [int({kv.key: kv.value for kv in s.values}['received']) for s in observer.diagnostics
+                if s.name == 'egm_driver_node']
+
+    heard = len(received())
+    assert observer.spin_until(lambda: len(received()) >= heard + 2 and received()[-1] == received()[-2], timeout)
+    return _diagnostic(observer)
 
 
 def _diagnostic(observer: Observer) -> dict[str, int]:
@@ -167,12 +190,17 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path) -> None:
                                         'topics': ['/joint_states']})
     assert recorder.wait_for_output('recording', timeout=30), recorder.output()
     torque_log = tmp_path / 'torque.csv'
-    fake = subprocess.Popen([find_executable('irb-fake-egm'), '--port', str(port), '--duration', '23', '--start',
+    # The fake runs until the excitation has finished (SIGINT then, as a user stops it): both periods are recorded
+    # however long excitation_node takes to start.
+    fake = subprocess.Popen([find_executable('irb-fake-egm'), '--port', str(port), '--duration', '300', '--start',
                              *map(str, start), '--torque-log', str(torque_log), '--torque-noise', '0.05'],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     time.sleep(0.5)  # the session starts at rest on the file's start pose; the excitation follows
     excitation = launch('excitation_node', {'trajectory': str(design), 'close_loop': False, 'autostart': True,
                                             'periods': 2})
+    assert excitation.wait_for_output('excitation finished after 20 s', timeout=120), excitation.output()
+    time.sleep(0.5)  # the recorder's last states, the fake's last cycles of torque
+    fake.send_signal(signal.SIGINT)
     assert fake.wait(timeout=60) == 0, fake.stdout.read()
     assert recorder.stop() == 0 and excitation.stop() == 0, recorder.output()
     bags = sorted((tmp_path / 'bags').iterdir())

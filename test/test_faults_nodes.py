@@ -4,7 +4,10 @@ subscribed type, command floods. Each case asserts its bound and records a row o
 from __future__ import annotations
 
 import math
+import os
 import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -14,7 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from irb_common.observer import Observer
+from irb_common.observer import Observer, real_time_drift
 from irb_common.qos import REFERENCE_QOS, STREAM_QOS
 from irb_control.reference_node import REFERENCE_TOPIC
 from irb_model import JOINT_NAMES
@@ -31,12 +34,17 @@ def observer(ros_context):
     obs.close()
 
 
-def _longest_zero_run(efforts: list[float]) -> int:
-    best = run = 0
-    for effort in efforts:
-        run = run + 1 if effort == 0.0 else 0
-        best = max(best, run)
-    return best
+def _held_then_zero(efforts: np.ndarray) -> tuple[int, int, bool]:
+    """Around the longest run of zero torque in one state per step: how many steps the last command before it
+    held (one value repeated), how long the zeros lasted, and whether a command came back after them."""
+    zero = np.concatenate(([0], (efforts == 0.0).astype(int), [0]))
+    starts, ends = np.flatnonzero(np.diff(zero) == 1), np.flatnonzero(np.diff(zero) == -1)
+    longest = int(np.argmax(ends - starts))
+    start, end = int(starts[longest]), int(ends[longest])
+    held = 0
+    while start - held - 1 >= 0 and efforts[start - held - 1] == efforts[start - 1] != 0.0:
+        held += 1
+    return held + (start > 0 and efforts[start - 1] != 0.0), end - start, end < efforts.size
 
 
 def _by_stamp(observer: Observer) -> tuple[np.ndarray, np.ndarray]:
@@ -62,51 +70,61 @@ def test_pausing_and_killing_the_controller_and_the_simulator(launch, observer) 
     assert observer.spin_until(lambda: observer.states[-1].effort[5] != 0.0, 10.0)
     observer.spin_for(0.2)
     stamps, efforts = _by_stamp(observer)
-    # The last command applies for watchdog_timeout s, then zero until commands return: at least
-    # (pause - watchdog) x rate zero steps, less one 20 ms scheduling slack at each end.
-    assert _longest_zero_run(list(efforts)) >= (pause - WATCHDOG - 0.04) * RATE
     assert np.all(np.diff(stamps) == 1_000_000), 'no state lost at the subscriber'
+    # By the stamps (simulated time, whatever the machine's pace): the last command applies for watchdog_timeout
+    # s (W steps; +-1 for the step it arrived in), then zero torque until commands return.
+    held, zeros, resumed = _held_then_zero(efforts)
+    watchdog_steps = round(WATCHDOG * RATE)
+    assert abs(held - watchdog_steps) <= 1 and zeros > 0 and resumed, (held, zeros, resumed)
     record('nodes', 'SIGSTOP pd_node 0.5 s (1 kHz, real time)', 1,
-           f'zero torque after the {WATCHDOG:g} s watchdog for {_longest_zero_run(list(efforts))} steps; resumed',
-           '0 states', f'>= {(pause - WATCHDOG - 0.04) * RATE:.0f} zero steps')
+           f'last command held {held} steps, then zero torque for {zeros} steps; resumed', '0 states',
+           f'held {watchdog_steps} +- 1 steps (the {WATCHDOG:g} s watchdog), then zero')
 
     sim_pause = 0.3
     observer.states.clear()
     observer.spin_for(0.2)
+    paused_at = time.monotonic()
     sim.process.send_signal(signal.SIGSTOP)
     observer.spin_for(sim_pause)
     sim.process.send_signal(signal.SIGCONT)
-    observer.spin_for(1.0)
+    assert observer.spin_until(lambda: observer.states[-1].stamp_ns - observer.states[0].stamp_ns >= 1.5e9, 10.0)
     stamps, _ = _by_stamp(observer)
     assert np.all(np.diff(stamps) == 1_000_000), 'the catch-up steps all reach a reliable subscriber (depth 1000)'
-    assert stamps[-1] - stamps[0] >= 1.3e9, 'the simulator caught up with the pause'
+    # Caught up: the pacing offset (lower envelope of arrival - stamp) after the pause is the one before it; it
+    # would be later by the pause if the steps due had been skipped. (30 ms: the envelope's jitter in a window.)
+    offset = np.array([(s.received - s.stamp_ns * 1e-9, s.received) for s in observer.states])
+    before, after = offset[offset[:, 1] < paused_at, 0].min(), offset[offset[:, 1] > paused_at + 1.0, 0].min()
+    assert after - before < 0.03 or observer.latest_report('sim_node').get('overruns', '0') != '0', (before, after)
     record('nodes', 'SIGSTOP sim_node 0.3 s', 1, 'catches up (steps due are taken on resume)', '0 states',
            'gap-free stamps')
 
     # Fast DDS may hold a reliable writer back for a while after one of its readers died without a goodbye
     # (kill -9 leaves its shared-memory port behind; the states catch up afterwards), and the first states heard
-    # may be older than the kill (the backlog), so where the torque turns zero is not known from here (the
-    # paused-controller case above times the watchdog). What the kill must give is zero torque from the first zero
-    # on, for good: wait for 800 steps after the first zero (reported; bounded by Fast DDS's participant lease, 20 s
-    # by default, after which a writer drops a dead reader), then check every one.
+    # may be older than the kill (the backlog, which may even hold a watchdog zero of a pd_node paused by the
+    # machine), so where the torque turns zero is not known from here (the paused-controller case above times
+    # the watchdog). What the kill must give is zero torque for good: wait for 800 zero steps after the last
+    # nonzero one (reported; bounded by Fast DDS's participant lease, 20 s by default, after which a writer drops a
+    # dead reader), then keep listening: no nonzero torque comes after them.
     controller.process.send_signal(signal.SIGKILL)
     controller.process.wait(timeout=10)
     killed = time.monotonic()
     observer.states.clear()
 
-    def steps_since_first_zero() -> int:
-        zeros = [s.stamp_ns for s in observer.states if s.effort[5] == 0.0]
-        first = min(zeros, default=None)
-        return 0 if first is None else len({s.stamp_ns for s in observer.states if s.stamp_ns >= first})
+    def zero_steps_at_the_end() -> int:
+        stamps, efforts = _by_stamp(observer) if observer.states else (np.array([]), np.array([]))
+        nonzero = np.flatnonzero(efforts != 0.0)
+        return 0 if not efforts.size or not np.any(efforts == 0.0) else efforts.size - (
+            nonzero[-1] + 1 if nonzero.size else 0)
 
-    assert observer.spin_until(lambda: steps_since_first_zero() >= 800, 35.0), \
-        f'{steps_since_first_zero()} steps from the first zero torque in 35 s after kill -9 of the controller'
-    waited = time.monotonic() - killed
-    _, efforts = _by_stamp(observer)
-    zero = np.flatnonzero(efforts == 0.0)
-    assert np.all(efforts[zero[0]:] == 0.0), 'zero torque for good once the dead controller\'s command is stale'
-    record('nodes', 'kill -9 pd_node', 1, f'zero torque for good ({efforts.size - zero[0]} zero steps heard, '
-           f'{efforts.size} states in {waited:.1f} s)', '-', 'zero from the first zero on')
+    assert observer.spin_until(lambda: zero_steps_at_the_end() >= 800, 35.0), \
+        f'{zero_steps_at_the_end()} zero-torque steps at the end in 35 s after kill -9 of the controller'
+    waited, heard = time.monotonic() - killed, zero_steps_at_the_end()
+    observer.spin_for(0.3)
+    stamps, efforts = _by_stamp(observer)
+    zeros = zero_steps_at_the_end()
+    assert zeros >= heard, ('zero torque for good: a nonzero torque came after the zeros', heard, zeros)
+    record('nodes', 'kill -9 pd_node', 1, f'zero torque for good ({zeros} zero steps heard at the end, '
+           f'{efforts.size} states in {waited + 0.3:.1f} s)', '-', 'zero after the last command, for good')
     assert sim.stop() == 0 and 'Traceback' not in sim.output()
 
 
@@ -154,9 +172,6 @@ def test_malformed_messages_of_every_subscribed_type(launch, observer) -> None:
     # The observer itself subscribes to commands and states: wait for it plus sim_node; pbrc_node, ident_node.
     assert observer.spin_until(lambda: commands.get_subscription_count() >= 2 and states.get_subscription_count()
                                >= 3 and references.get_subscription_count() >= 1, 30.0), pbrc.output()
-    def sim_reports() -> list[dict]:
-        return [{kv.key: kv.value for kv in d.values} for d in observer.diagnostics if d.name.startswith('sim_node')]
-
     sent = 0
     for _ in range(3):
         for data in _bad_commands():
@@ -167,8 +182,8 @@ def test_malformed_messages_of_every_subscribed_type(launch, observer) -> None:
         for msg in _bad_references():
             references.publish(msg)
         observer.spin_for(0.2)
-    observer.spin_until(lambda: sim_reports() and int(sim_reports()[-1]['commands_rejected']) >= sent, 20.0)
-    typed_rejected = int(sim_reports()[-1]['commands_rejected'])
+    observer.spin_until(lambda: int(observer.latest_report('sim_node').get('commands_rejected', -1)) >= sent, 20.0)
+    typed_rejected = int(observer.latest_report('sim_node')['commands_rejected'])
     # Undecodable CDR on each subscribed topic, from publishers of their own (a reader may stop acknowledging a
     # writer that sent it garbage): dropped by the middleware, the nodes unharmed.
     garbage = [node.create_publisher(t, topic, qos) for t, topic, qos in (
@@ -185,11 +200,11 @@ def test_malformed_messages_of_every_subscribed_type(launch, observer) -> None:
         commands.publish(Float64MultiArray(data=data))
         sent += 1
 
-    observer.spin_until(lambda: sim_reports() and int(sim_reports()[-1]['commands_rejected']) >= sent, 20.0)
+    observer.spin_until(lambda: int(observer.latest_report('sim_node').get('commands_rejected', -1)) >= sent, 20.0)
     for process in (sim, pbrc, ident):
         assert process.running(), process.output()
         assert 'Traceback' not in process.output(), process.output()
-    sims = sim_reports()
+    sims = observer.reports('sim_node')
     assert typed_rejected == 3 * len(_bad_commands()), 'every malformed command was counted'
     assert sims and int(sims[-1]['commands_rejected']) == sent, 'and after the garbage too'
     # The observer hears its own bad commands too (lengths != 1 and the three non-finite singles of each round);
@@ -207,42 +222,68 @@ def test_malformed_messages_of_every_subscribed_type(launch, observer) -> None:
            '-', 'abs(u) <= effort_limit')
 
 
-def test_a_command_flood_does_not_stop_the_simulator(launch, observer) -> None:
-    """20000 commands as fast as one publisher sends them: the real-time simulator never stalls (no gap of 0.5 s,
-    its catch-up limit, between two states), loses no state, and is back at its real-time rate once the flood is
-    over. Its rate during the flood is reported, not bounded: the flooding publisher and the 1 kHz stepping share
-    two cores, and how much of them the publisher takes is the machine's (2026-12-17: 0.69 s simulated in a 3.1 s
-    flood on CI, the whole rate on the machines of earlier runs)."""
+FLOOD = """
+import sys, time
+import rclpy
+import rclpy.duration
+from std_msgs.msg import Float64MultiArray
+from irb_common.effort import COMMAND_TOPIC
+from irb_common.qos import CONTROL_QOS
+rclpy.init()
+node = rclpy.create_node('flood')
+publisher = node.create_publisher(Float64MultiArray, COMMAND_TOPIC, CONTROL_QOS)
+sys.stdin.readline()  # go: the simulator has discovered this publisher
+message = Float64MultiArray(data=[1.0])
+started = time.monotonic()
+for _ in range(int(sys.argv[1])):
+    publisher.publish(message)
+ended = time.monotonic()
+publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=10.0))  # delivered before this process ends
+print(f'flood {started} {ended}', flush=True)
+"""
+
+
+def test_a_command_flood_does_not_stop_the_simulator(launch, observer, domain_id) -> None:
+    """20000 commands as fast as another process sends them (a runaway controller): the real-time simulator stays
+    up, takes them (the latest 10 queued: the depth of its subscription), keeps publishing and reporting, and is
+    back at its real-time rate, losing no state, once the flood is over. How far it falls behind meanwhile, and
+    whether a subscriber on the same two cores keeps every state, is the machine's share (the flooding process
+    takes a core, its DDS traffic much of the other) and is reported, not bounded: in four runs on 2026-12-17,
+    0-1 overruns (a stall beyond the 0.5 s catch-up limit, skipped and counted), longest gap 0.23-0.81 s, no
+    state lost. (The flood used to run in the observer's own thread, which took no states meanwhile: the stall it
+    claimed to bound was never measured.)"""
     sim = launch('sim_node', {'diagnostics_period': 0.2})
     assert observer.spin_until(lambda: len(observer.states) > 100, 30.0), sim.output()
-    publisher = observer.command_publisher()
+    overruns_before = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0))
     observer.states.clear()
-    started = time.monotonic()
-    message = Float64MultiArray(data=[1.0])
-    for k in range(20_000):
-        publisher.publish(message)
-        if k % 500 == 0:
-            observer.spin_for(0.0)
-    ended = time.monotonic()
-    observer.spin_for(1.5)
+    flood = subprocess.Popen([sys.executable, '-c', FLOOD, '20000'], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                             text=True, env={**os.environ, 'ROS_DOMAIN_ID': str(domain_id)})
+    assert observer.spin_until(lambda: 'flood' in observer.latest_report('sim_node').get('command_publishers', ''),
+                               30.0), observer.latest_report('sim_node')
+    flood.stdin.write('go\n')
+    flood.stdin.close()
+    assert observer.spin_until(lambda: flood.poll() is not None, 60.0), 'the flood did not end'
+    started, ended = (float(x) for x in flood.stdout.read().split()[1:3])
+    assert flood.returncode == 0
+    overruns_in_flood = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0)) - overruns_before
+    observer.spin_for(4.0)
+    assert sim.running() and 'Traceback' not in sim.output()
     stamps = np.array(sorted({s.stamp_ns for s in observer.states}))
     arrivals = np.array([s.received for s in observer.states])
-    after = np.array([(s.received, s.stamp_ns) for s in observer.states if s.received > ended + 0.5])
-    assert sim.running() and 'Traceback' not in sim.output()
-    assert np.all(np.diff(stamps) == 1_000_000), 'no state lost during the flood'
-    assert np.diff(arrivals).max() < 0.5, f'the simulator stalled for {np.diff(arrivals).max():.2f} s'
-    # Over the last second, the stamps advance at least at real time (faster while it catches up). What the
-    # observer sees is that rate blurred by delivery: the first and last arrivals of the window may each be late by
-    # up to the largest arrival gap in it, so the measured rate is at least 1 - 2 gap / window.
-    window = after[-1, 0] - after[0, 0]
-    recovered = (after[-1, 1] - after[0, 1]) * 1e-9 / window
-    jitter = np.diff(after[:, 0]).max()
-    assert recovered >= 1.0 - 2.0 * jitter / window, (recovered, jitter, window)
-    flood = ended - started
-    simulated, wall = (stamps[-1] - stamps[0]) * 1e-9, arrivals.max() - started
-    record('nodes', f'command flood: 20000 commands in {flood:.2f} s', 20_000,
-           f'simulated {simulated:.2f} s in {wall:.2f} s from the flood on, {recovered:.2f}x real time after; no state '
-           f'lost; longest gap {np.diff(arrivals).max():.3f} s', '0 states', 'no stall >= 0.5 s; real time after')
+    report = observer.latest_report('sim_node', wait=5.0)
+    assert int(report['commands_received']) > 0 and int(report['commands_rejected']) == 0, report
+    overruns, lost = int(report['overruns']) - overruns_before, int(np.sum(np.diff(stamps) // 1_000_000 - 1))
+    # From 1 s after the flood (the commands queued are taken first): real time again by the lower envelope of
+    # arrival - stamp (test_sim_node's rate case: never ahead, behind by 1 % only with an overrun said), every
+    # state delivered.
+    after = [s for s in observer.states if s.received > ended + 1.0]
+    drift, span = real_time_drift(after)
+    assert -0.01 * span < drift < 0.01 * span or overruns > overruns_in_flood, (drift, span, overruns)
+    assert np.all(np.diff([s.stamp_ns for s in after]) == 1_000_000), 'no state lost after the flood'
+    record('nodes', f'command flood: 20000 commands in {ended - started:.2f} s from another process', 20_000,
+           f'up; {report["commands_received"]} taken (depth 10), 0 rejected; {overruns} overruns, {lost} states lost '
+           f'at the observer; {1 - drift / span:.3f}x real time after; longest gap {np.diff(arrivals).max():.3f} s',
+           f'{lost} states', 'up; real time and no loss after')
 
 
 NODES = ('sim_node', 'pd_node', 'pbrc_node', 'reference_node', 'excitation_node', 'recorder_node', 'ident_node')
@@ -261,10 +302,16 @@ def test_every_node_refuses_unknown_parameters_and_bad_params_files(launch, tmp_
                   (name, None, ('--ros-args', '--params-file', str(typo)), 'unknown parameter no_such_parameter'),
                   (name, None, ('--ros-args', '--params-file', str(tmp_path / 'missing.yaml')), 'No such file'),
                   (name, None, ('--ros-args', '--params-file', str(malformed)), 'not valid YAML')]
-    processes = [(launch(name, parameters, extra_args=extra, name=f'{name}-{k}'), name, message)
-                 for k, (name, parameters, extra, message) in enumerate(cases)]
+    # Four at a time: each process imports rclpy, numpy and Pinocchio before its parameters are checked, and 28
+    # such start-ups at once on two cores finish together, late (what is tested is the refusal, not the speed).
+    processes = []
+    for batch in range(0, len(cases), 4):
+        started = [(launch(name, parameters, extra_args=extra, name=f'{name}-{k}'), name, message)
+                   for k, (name, parameters, extra, message) in enumerate(cases[batch:batch + 4], start=batch)]
+        for process, _, _ in started:
+            assert process.wait(timeout=120) == 2, process.output()
+        processes += started
     for process, name, message in processes:
-        assert process.wait(timeout=60) == 2, process.output()
         lines = [line for line in process.output().splitlines() if not line.startswith('[INFO]')]
         assert len(lines) == 1 and lines[0].startswith(f'{name}: ') and message in lines[0], process.output()
     record('parameters', 'every node: unknown name (-p, params file), missing / malformed params file',

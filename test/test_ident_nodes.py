@@ -160,8 +160,10 @@ def _set_parameters(node, executor, target: str, values: dict) -> None:
     assert client.wait_for_service(timeout_sec=10.0)
     request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
     future = client.call_async(request)
-    while not future.done():
+    deadline = time.monotonic() + 30.0
+    while not future.done() and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
+    assert future.done(), f'/{target}/set_parameters did not answer in 30 s'
     assert all(r.successful for r in future.result().results), future.result()
 
 
@@ -171,8 +173,10 @@ def _get_parameters(node, executor, target: str, names: list[str]) -> list[float
     client = node.create_client(GetParameters, f'/{target}/get_parameters')
     assert client.wait_for_service(timeout_sec=10.0)
     future = client.call_async(GetParameters.Request(names=names))
-    while not future.done():
+    deadline = time.monotonic() + 30.0
+    while not future.done() and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
+    assert future.done(), f'/{target}/get_parameters did not answer in 30 s'
     return [value.double_value for value in future.result().values]
 
 
@@ -191,10 +195,13 @@ def test_online_rls_over_dds_converges_to_the_offline_estimate(launch, ros_conte
         assert _call(node, executor, '/ident_node/start').success
         excitation = launch('excitation_node', {'excitation': 'fourier', 'autostart': True})
         assert sim.wait(timeout=180) == 0, sim.output()
-        deadline = time.monotonic() + 5
+        # ident_node has taken every state once two estimates in a row count the same samples (it may still be
+        # working through its queue when the simulator ends)
+        deadline = time.monotonic() + 30
         count = len(online)
-        while time.monotonic() < deadline and len(online) < count + 3:
+        while time.monotonic() < deadline and not (len(online) >= count + 2 and online[-1][6] == online[-2][6]):
             executor.spin_once(timeout_sec=0.05)
+        assert len(online) >= count + 2 and online[-1][6] == online[-2][6], online[-3:]
         stopped = _call(node, executor, '/ident_node/stop')
         assert stopped.success
     finally:

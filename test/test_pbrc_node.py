@@ -98,8 +98,8 @@ def test_safety_rejections_stale_inputs_ranges_and_shutdown(launch, ros_context)
         send_state(0.1, 0.0, 42)
         assert observer.spin_until(lambda: observer.commands[-1][0] != 0.0, 2.0)
         count = len(observer.commands)
-        observer.spin_for(0.6)  # no states: after state_timeout = 0.2 s the watchdog sends zero
-        assert len(observer.commands) > count and observer.commands[-1] == [0.0]
+        # no states: after state_timeout = 0.2 s the watchdog sends zero
+        assert observer.spin_until(lambda: len(observer.commands) > count and observer.commands[-1] == [0.0], 5.0)
         send_state(0.1, 1e300, 43)  # above velocity_limit (6 rad/s), and absurd: the message stays short
         assert observer.spin_until(lambda: observer.commands[-1] == [0.0], 2.0)
 
@@ -112,9 +112,10 @@ def test_safety_rejections_stale_inputs_ranges_and_shutdown(launch, ros_context)
 
         send_state(0.1, 0.0, 44)
         assert observer.spin_until(lambda: observer.commands[-1][0] != 0.0, 2.0)
+        count = len(observer.commands)
         assert controller.stop(signal.SIGINT) == 0
-        observer.spin_for(0.5)
-        assert observer.commands[-1] == [0.0], 'explicit zero command at shutdown'
+        assert observer.spin_until(lambda: len(observer.commands) > count and observer.commands[-1] == [0.0], 5.0), \
+            'explicit zero command at shutdown'
         text = controller.output()
         assert 'rejected reference point with wrong sizes' in text  # (the NaN one falls in the 1 s log throttle)
         assert '|q dot| = 1e+300 rad/s above velocity_limit 6' in text, text

@@ -105,8 +105,11 @@ def test_arm_safety_load_data_and_model_file(launch, observer, tmp_path) -> None
         commands.clear()
         msg = JointState(name=names, position=position, velocity=velocity)
         msg.header.stamp.sec = 1
-        states.publish(msg)
-        assert observer.spin_until(lambda: len(commands) > 0, 10.0), controller.output()
+        for _ in range(100):  # again every 0.1 s until answered (the same state: the same answer)
+            states.publish(msg)
+            if observer.spin_until(lambda: len(commands) > 0, 0.1):
+                break
+        assert commands, controller.output()
         return list(commands[-1])
 
     arm = load_robot('irb140')
@@ -240,27 +243,33 @@ def test_a_payload_attached_in_motion_stays_within_the_lyapunov_bound(launch, ob
 
     duration = 4 * CYCLE_TIME
     run, log = _cycle_launch(launch, tmp_path, 'pick', duration, {})
-    assert observer.spin_until(lambda: observer.states and observer.states[-1].stamp_ns > 0.6e9, 60.0), run.output()
     load = payload_data('irb140', 'rated')
-
-    def set_parameters(node: str, values: dict) -> None:
-        client = observer.node.create_client(SetParameters, f'/{node}/set_parameters')
-        assert client.wait_for_service(timeout_sec=10.0)
-        future = client.call_async(SetParameters.Request(parameters=[Parameter(name=k, value=v)
-                                                                     for k, v in values.items()]))
-        assert observer.spin_until(future.done, 10.0)
-        assert all(r.successful for r in future.result().results), [r.reason for r in future.result().results]
+    # The clients are matched before the arm moves: the lockstep run goes as fast as the CPU allows, so only
+    # the requests' round trips, not discovery, fall between 0.6 s and the changes.
+    clients = {node: observer.node.create_client(SetParameters, f'/{node}/set_parameters')
+               for node in ('sim_node', 'pbrc_node')}
+    assert all(client.wait_for_service(timeout_sec=30.0) for client in clients.values()), run.output()
 
     def doubles(values) -> ParameterValue:
         return ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=list(values))
 
-    set_parameters('sim_node', {'payload': ParameterValue(type=ParameterType.PARAMETER_STRING, string_value='rated')})
-    set_parameters('pbrc_node', {'payload.mass': ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
-                                                                double_value=load.mass),
-                                 'payload.com': doubles(load.com), 'payload.inertia': doubles(load.inertia)})
+    changes = {'sim_node': {'payload': ParameterValue(type=ParameterType.PARAMETER_STRING, string_value='rated')},
+               'pbrc_node': {'payload.mass': ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                            double_value=load.mass),
+                             'payload.com': doubles(load.com), 'payload.inertia': doubles(load.inertia)}}
+    assert observer.spin_until(lambda: observer.states and observer.states[-1].stamp_ns > 0.6e9, 60.0), run.output()
+    futures = [clients[node].call_async(SetParameters.Request(parameters=[Parameter(name=k, value=v)
+                                                                          for k, v in values.items()]))
+               for node, values in changes.items()]
+    assert observer.spin_until(lambda: all(f.done() for f in futures), 10.0)
+    for future in futures:
+        assert all(r.successful for r in future.result().results), [r.reason for r in future.result().results]
     t, q, q_d, output = _cycle_result(run, log)
     attached = [float(x) for x in re.findall(r'payload now rated at t = ([\d.]+) s', output)]
-    assert attached and attached[0] < duration - CYCLE_TIME, output  # before the last cycle
+    known = [float(x) for x in re.findall(rf'with {load.mass:g} kg load data at t = ([\d.]+) s', output)]
+    assert attached and known, output
+    both = max(attached[0], known[0])
+    assert both < duration - CYCLE_TIME, output  # a whole cycle after both know the payload (the run's last)
     arm = load_robot('irb140')
     loaded = arm.with_payload(load)
     empty_law, loaded_law = ArmPbrcModel(arm), ArmPbrcModel(loaded)
@@ -272,5 +281,5 @@ def test_a_payload_attached_in_motion_stays_within_the_lyapunov_bound(launch, ob
     bound = lyapunov_bound(20.0 * empty_law.inertia, 10.0, disturbances, masses)
     error = np.abs(q - q_d)
     assert np.all(error.max(axis=0) <= bound), (error.max(axis=0), bound)
-    settled = t > duration - CYCLE_TIME  # the last cycle: both know the payload
+    settled = t > duration - CYCLE_TIME  # the last cycle: both know the payload (asserted above)
     assert error[settled].max() < 1e-3, error[settled].max(axis=0)

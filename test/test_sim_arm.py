@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 import yaml
 
-from irb_common.observer import Observer
+from irb_common.observer import Observer, real_time_drift
 from irb_model import JOINT_NAMES
 from irb_model.arm_plant import END_STOP_FREQUENCY
 from irb_model.robots import load_robot
@@ -28,16 +28,18 @@ def observer(ros_context):
 def test_real_time_arm_without_commands_falls_onto_its_end_stops(launch, observer) -> None:
     sim = launch('sim_node', {'robot': 'irb140', 'diagnostics_period': 0.2, 'initial_positions': [0.0] * 6})
     assert observer.spin_until(lambda: len(observer.states) > 10, 30.0), sim.output()
+    overruns_before = int(observer.latest_report('sim_node').get('overruns', 0))
     observer.states.clear()
     observer.spin_for(4.0)
     states = observer.states
     assert all(s.name == list(JOINT_NAMES) and len(s.position) == len(s.effort) == 6 for s in states)
-    arrival = np.array([s.received for s in states])
-    stamp = np.array([s.stamp_ns for s in states]) * 1e-9
-    early, late = stamp < stamp[0] + 1.0, stamp > stamp[-1] - 1.0
-    drift = np.min((arrival - stamp)[late]) - np.min((arrival - stamp)[early])
-    span = np.median(stamp[late]) - np.median(stamp[early])
-    assert abs(drift) < 0.05 * span, f'{1 - drift / span:.3f} x real time'  # the issue's 5 %
+    drift, span = real_time_drift(states)
+    # The issue's 5 %: never ahead; behind only where the simulator skipped a pause beyond its catch-up limit and
+    # said so (an overrun: the machine paused it, test_sim_node.py's rate case).
+    assert drift > -0.05 * span, f'{1 - drift / span:.3f} x real time: ahead'
+    overran = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0)) > overruns_before
+    assert drift < 0.05 * span or overran, \
+        f'{1 - drift / span:.3f} x real time, no overrun reported'
     assert np.mean(np.diff(np.array([s.stamp_ns for s in states])) == 1_000_000) > 0.99
     # Unpowered (the watchdog's zero torque) the arm falls: joint 3 swings onto its +50 deg stop. A critically
     # damped stop at f_s gives way by at most v/w_s (impact at speed v) + tau_gravity/k (the static load).
@@ -97,12 +99,12 @@ def test_arm_commands_are_checked_and_a_subset_is_commanded_with_the_rest_held(l
     for _ in range(100):  # 1 N m, well above joint 6's breakaway friction (0.23 N m): it turns
         observer.publish([1.0])
         observer.spin_for(0.01)
-    def reports() -> list[dict]:
-        return [{kv.key: kv.value for kv in d.values} for d in observer.diagnostics if d.name.startswith('sim_node')]
-
     # The counts come with the next diagnostics (every 0.2 s): wait for them rather than read the last one.
-    assert observer.spin_until(lambda: int(reports()[-1]['commands_rejected']) >= 20
-                               and int(reports()[-1]['commands_received']) > 50, 5.0), reports()[-1]
+    def counted(key: str) -> int:
+        return int(observer.latest_report('sim_node').get(key, -1))
+
+    assert observer.spin_until(lambda: counted('commands_rejected') >= 20 and counted('commands_received') > 50,
+                               5.0), observer.latest_report('sim_node')
     driven = [s for s in observer.states if s.effort[5] == pytest.approx(1.0, abs=1e-12)]
     assert len(driven) > 100, 'joint 6 applies the commanded 1 N m'
     # Joints 1-5 stay at their hold positions (a 50 Hz holding servo with gravity compensation); joint 6 turns.

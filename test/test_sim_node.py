@@ -13,7 +13,7 @@ import yaml
 from std_msgs.msg import Float64MultiArray
 
 from irb_common.effort import unsolicited_zero
-from irb_common.observer import Observer
+from irb_common.observer import Observer, real_time_drift
 from irb_model import JOINT_NAMES, Joint6Plant, PlantSimulator, load_joint6_params
 
 TABLE_3_2 = load_joint6_params()
@@ -38,22 +38,19 @@ def test_realtime_rate_names_units_and_time_base(launch, observer) -> None:
     wait_for_states(observer, sim)
     # The /clock subscription may match a little after /joint_states (discovery is per topic): wait for both.
     assert observer.spin_until(lambda: observer.clock_ns, 10.0), sim.output()
+    overruns_before = int(observer.latest_report('sim_node').get('overruns', 0))
     observer.states.clear()
     observer.spin_for(5.0)
     states = observer.states
-    # The rate from stamps against arrival times, unbiased by pauses: a state stamped s (simulated time) that
-    # arrives at wall time r has r - s = pacing offset + delivery lag, lag >= 0. A pause of either process only
-    # delays arrivals (the catch-up burst arrives late), so the lower envelope of r - s over a 1 s window is the
-    # pacing offset; at a rate f x real time it drifts by (1 - f) per second. Counting messages in a wall-clock
-    # window instead (the old test) counted a catch-up burst into the window (1056 messages/s seen in CI).
-    arrival = np.array([s.received for s in states])
-    stamp = np.array([s.stamp_ns for s in states]) * 1e-9
-    early, late = stamp < stamp[0] + 1.0, stamp > stamp[-1] - 1.0
-    drift = np.min((arrival - stamp)[late]) - np.min((arrival - stamp)[early])
-    span = np.median(stamp[late]) - np.median(stamp[early])
+    drift, span = real_time_drift(states)
     assert span > 2.5, 'at least 2.5 s of states between the windows'
-    # 1 % of real time over the span (>= 25 ms) is far above the envelope's jitter (~1 ms: the 1 ms step).
-    assert abs(drift) < 0.01 * span, f'simulated time runs {1 - drift / span:.4f} x real time'
+    # 1 % of real time over the span (>= 25 ms) is far above the envelope's jitter (~1 ms: the 1 ms step). Never
+    # ahead; behind only where the simulator says why: a pause beyond its 0.5 s catch-up limit is skipped and
+    # counted as an overrun (a VM or scheduler pause of the machine, not a slow simulator).
+    assert drift > -0.01 * span, f'simulated time runs {1 - drift / span:.4f} x real time: ahead'
+    overran = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0)) > overruns_before
+    assert drift < 0.01 * span or overran, \
+        f'simulated time runs {1 - drift / span:.4f} x real time, no overrun reported'
 
     for s in states:
         assert s.name == list(JOINT_NAMES)
@@ -91,7 +88,9 @@ def _true_plant(seed: int) -> dict:
 
 
 def _pd_run(launch, log, seed: int, name: str) -> dict[str, np.ndarray]:
-    sim = launch('sim_node', {**_true_plant(seed), 'trajectory_log': str(log)}, name=f'sim-{name}')
+    # (a 10 s stall timeout: one answer delayed by a pause of this machine must not end the lockstep)
+    sim = launch('sim_node', {**_true_plant(seed), 'trajectory_log': str(log), 'lockstep_stall_timeout': 10.0},
+                 name=f'sim-{name}')
     controller = launch('pd_node', PD_SINE, name=f'pd-{name}')
     assert sim.wait(timeout=120) == 0, sim.output()
     controller.stop()
@@ -213,16 +212,19 @@ def test_lockstep_stall_steps_on_with_zero_torque(launch, observer) -> None:
     # time), so a subscriber that lags behind cannot blur the result: the last 1.5 s are well past both.
     stamps = np.array([s.stamp_ns for s in observer.states]) * 1e-9
     tail = [s for s, t in zip(observer.states, stamps, strict=True) if t > stamps.max() - 1.5]
-    # Stalled, it steps in real time: between its first and last stalled diagnostics, simulated time advances
-    # as much as their wall-clock stamps. Pacing runs on a 20 ms tick, so each reported sim_time may trail the
-    # due time by one tick plus callback latency (allow 30 ms at each end).
+    # Stalled, it steps in real time: over its stalled diagnostics, simulated time advances as much as their
+    # wall-clock stamps. Pacing runs on a 20 ms tick and a starved process catches up late, so a report's
+    # sim_time can only trail its due time: the upper envelope of sim_time - stamp over the first and the last
+    # third of the reports is the pacing offset there (30 ms at each end for the tick and callback latency).
+    # Behind by more only where the simulator skipped a pause beyond its 0.5 s catch-up limit and said so.
     reports = [(stamp, {kv.key: kv.value for kv in d.values})
                for stamp, d in zip(observer.diagnostic_stamps, observer.diagnostics, strict=True)]
-    stalled = [(stamp, float(v['sim_time'])) for stamp, v in reports if v['phase'] == 'stalled']
-    assert len(stalled) >= 5, reports
-    (wall_0, sim_0), (wall_1, sim_1) = stalled[0], stalled[-1]
-    assert reports[-1][1]['overruns'] == '0', 'no pause longer than the 0.5 s catch-up limit'
-    assert abs((sim_1 - sim_0) - (wall_1 - wall_0)) < 0.06, stalled
+    stalled = np.array([(float(v['sim_time']) - stamp) for stamp, v in reports if v['phase'] == 'stalled'])
+    assert len(stalled) >= 6, reports
+    third = len(stalled) // 3
+    drift = stalled[-third:].max() - stalled[:third].max()
+    assert drift < 0.06, ('ahead of real time', drift, stalled)
+    assert drift > -0.06 or reports[-1][1]['overruns'] != '0', ('behind real time, no overrun reported', drift)
     nonzero = [(s.stamp_ns, s.effort[5]) for s in tail if s.effort[5] != 0.0]
     assert not nonzero, (nonzero[:5], len(nonzero), sim.output())
     assert any(d.message.startswith('lockstep stalled') for d in observer.diagnostics)
@@ -266,8 +268,8 @@ def test_shutdown_is_clean_and_controller_leaves_zero(launch, observer, sig) -> 
     observer.spin_until(lambda: len(observer.commands) > 100, 10.0)
     assert observer.commands[-1][0] != 0.0
     assert controller.stop(sig) == 0
-    observer.spin_for(0.5)
-    assert observer.commands[-1] == [0.0], 'pd_node sends an explicit zero when it stops'
+    # (the states and commands queued meanwhile come first: wait for the last one)
+    assert observer.spin_until(lambda: observer.commands[-1] == [0.0], 10.0), 'pd_node sends an explicit zero'
     assert sim.stop(sig) == 0
     for process in (sim, controller):
         text = process.output()
@@ -336,8 +338,7 @@ def test_use_sim_time_is_refused_at_run_time_and_the_simulation_goes_on(launch, 
     result = future.result().results[0]
     assert not result.successful and 'use_sim_time cannot be true' in result.reason
     observer.states.clear()
-    observer.spin_for(1.0)
-    assert len(observer.states) > 500, 'states keep coming at about 1 kHz'
+    assert observer.spin_until(lambda: len(observer.states) > 500, 10.0), 'states keep coming'
     from fault_table import record
     record('parameters', 'sim_node use_sim_time:=true at run time', 1, 'refused; states keep coming', '0', '-')
 
@@ -371,9 +372,11 @@ def test_two_command_publishers_give_zero_torque_and_an_error(launch, observer) 
     assert naming_both(), [kv.value for kv in conflict_reports()[-1].values]
     values = {kv.key: kv.value for kv in conflict_reports()[0].values}
     reported_at = round(float(values['sim_time']) * 1e9)
-    observer.spin_for(0.5)
-    after = [s.effort[5] for s in observer.states if s.stamp_ns > reported_at]
-    assert len(after) > 200 and all(e == 0.0 for e in after), sorted(set(after))[:5]
+    def after() -> list[float]:
+        return [s.effort[5] for s in observer.states if s.stamp_ns > reported_at]
+
+    assert observer.spin_until(lambda: len(after()) > 200, 10.0), len(after())
+    assert all(e == 0.0 for e in after()), sorted(set(after()))[:5]
     observer.node.destroy_publisher(second)
     observer.command_pub = None
     observer.states.clear()

@@ -6,6 +6,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.context import Context
@@ -61,6 +62,18 @@ class Observer:
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=min(0.01, max(0.0, deadline - time.monotonic())))
 
+    def reports(self, node: str) -> list[dict[str, str]]:
+        """The key/values of every diagnostics status heard from `node` (its name's prefix), oldest first."""
+        return [{kv.key: kv.value for kv in d.values} for d in self.diagnostics if d.name.startswith(node)]
+
+    def latest_report(self, node: str, wait: float = 0.0) -> dict[str, str]:
+        """The latest diagnostics key/values of `node` ({} before any); with `wait` [s], the next one to come."""
+        heard = len(self.reports(node))
+        if wait:
+            self.spin_until(lambda: len(self.reports(node)) > heard, wait)
+        reports = self.reports(node)
+        return reports[-1] if reports else {}
+
     def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
@@ -85,3 +98,16 @@ class Observer:
     def close(self) -> None:
         self.executor.remove_node(self.node)
         self.node.destroy_node()
+
+
+def real_time_drift(states: list[StateSample]) -> tuple[float, float]:
+    """How far the stamps (simulated time) fell behind wall time over a run of states, unbiased by pauses, and
+    the span it was measured over [s]. A state stamped s arriving at wall time r has r - s = pacing offset +
+    delivery lag, lag >= 0; a pause of either process only delays arrivals (the catch-up burst arrives late), so
+    the lower envelope of r - s over the first and the last second is the pacing offset there. Positive: behind.
+    (Counting messages in a wall-clock window instead counts a catch-up burst into it: 1056 a second seen in CI.)"""
+    arrival = np.array([s.received for s in states])
+    stamp = np.array([s.stamp_ns for s in states]) * 1e-9
+    early, late = stamp < stamp[0] + 1.0, stamp > stamp[-1] - 1.0
+    drift = float(np.min((arrival - stamp)[late]) - np.min((arrival - stamp)[early]))
+    return drift, float(np.median(stamp[late]) - np.median(stamp[early]))

@@ -207,7 +207,8 @@ class PbrcNode(StoppableNode):
         self.p = candidate
         if 'model_file' in changes or any(name.startswith('payload.') for name in changes):
             self.get_logger().info(f'controller model now {candidate["model_file"] or "the description"} with '
-                                   f'{candidate["payload.mass"]:g} kg load data')
+                                   f'{candidate["payload.mass"]:g} kg load data at t = '
+                                   f'{max(self.last_state_ns, 0) * 1e-9:.3f} s')
 
     # -- inputs -------------------------------------------------------------------------------------------------
     def _reject(self, what: str) -> None:
@@ -263,7 +264,9 @@ class PbrcNode(StoppableNode):
                               f'limit {self.velocity_limits[worst]:g} (the description\'s)')
         reference = self.reference
         if reference is None:
-            return self._fail('no reference yet')
+            # not ready: the zero is no answer, so a lockstep simulator stays in its handshake (does not step the
+            # arm under zero torque) until the reference has arrived
+            return self._fail('no reference yet', solicited=False)
         if self.last_state_ns > reference.end_ns + p['reference_timeout'] * 1e9:
             return self._fail('reference is stale (ended more than reference_timeout ago)')
         lookahead = p['lookahead']

@@ -453,6 +453,7 @@ class BagWriter:
         self.path = Path(path)
         self.flush_period = flush_period
         self.counts: dict[str, int] = {}
+        self.flushed: dict[str, int] = {}  # counts at the last flush: on disk, whatever happens next
         self._connections: dict[str, RosbagsConnection] = {}
         self._writer: Writer | None = None
         self._next_flush = math.inf
@@ -494,7 +495,7 @@ class BagWriter:
             raise BagError(f'{self.path}: unknown message type {msgtype!r} for {topic} (not a ROS 2 Jazzy type)')
         self._connections[topic] = writer.add_connection(topic, msgtype, typestore=TYPESTORE,
                                                          offered_qos_profiles=list(offered_qos))
-        self.counts[topic] = 0
+        self.counts[topic] = self.flushed[topic] = 0
 
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         """Append one CDR message with log time `log_time_ns` (ns, >= 0)."""
@@ -522,6 +523,7 @@ class BagWriter:
             storage.bio.flush()
         except OSError as error:
             raise BagError(f'{self.path}: cannot write: {error}') from None
+        self.flushed = dict(self.counts)
         self._schedule_flush()
 
     def close(self) -> None:

@@ -74,8 +74,8 @@ keep 1000 messages = 1.0 s, less the resend round trip); a longer one of S s los
 1000 messages. Such losses are reported:
 a step between the header stamps of a stamped topic (JointState, JointTrajectory) longer than 1.5 median
 steps is a gap, logged (WARN), counted in /diagnostics (WARN; gaps, largest gap, missing per topic) and in the
-~/stop reply. /diagnostics also reports the state, the bag path, and per topic the messages recorded and the
-publishers seen."""
+~/stop reply. /diagnostics also reports the state, the bag path, and per topic the messages recorded, those on
+disk at the last flush, and the publishers seen."""
 
 
 def parameter_specs() -> list[ParamSpec]:
@@ -298,9 +298,11 @@ class RecorderNode(StoppableNode):
         else:
             level, message = OK, 'idle'
         counts = self.writer.counts if recording else dict.fromkeys(self.types, 0)
+        flushed = self.writer.flushed if recording else dict.fromkeys(self.types, 0)
         values = {'state': 'recording' if recording else 'idle', 'bag': self.last_bag, 'runs': str(self.runs),
                   'flush_period': f'{self.flush_period:g}',
                   **{f'messages {topic}': str(count) for topic, count in counts.items()},
+                  **{f'flushed {topic}': str(count) for topic, count in flushed.items()},
                   **{f'publishers {topic}': str(self.count_publishers(topic)) for topic in self.types},
                   'messages total': str(sum(counts.values()))}
         for topic in self.stamped:  # this run's (the last run's when idle)

@@ -327,7 +327,13 @@ class SimNode(StoppableNode):
             valid = False
         else:
             valid = True
-        if self.mode != 'lockstep' or self.error or self.finished or is_unsolicited(msg):
+        if self.mode != 'lockstep':
+            # commands queue in the executor ahead of the pacing timer: a flood would hold the steps back, so
+            # the steps due are taken here too
+            if self.pace_origin is not None:
+                self._step_due(time.monotonic())
+            return
+        if self.error or self.finished or is_unsolicited(msg):
             return  # an unsolicited command (a controller's watchdog zero) answers no state
         now = time.monotonic()
         if self.phase in ('handshake', 'stalled'):
