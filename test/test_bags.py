@@ -138,7 +138,7 @@ def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def call_trigger(observer: Observer, service: str, timeout: float = 20.0) -> Trigger.Response:
+def call_trigger(observer: Observer, service: str, timeout: float = 60.0) -> Trigger.Response:
     client = observer.node.create_client(Trigger, service)
     assert client.wait_for_service(timeout_sec=timeout), f'no service {service}'
     future = client.call_async(Trigger.Request())

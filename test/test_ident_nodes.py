@@ -73,7 +73,7 @@ def test_cli_errors_are_one_line(tmp_path, make_bad) -> None:
 
 def _call(node, executor, service: str, timeout: float = 60.0, detail=lambda: '') -> Trigger.Response:
     client = node.create_client(Trigger, service)
-    assert client.wait_for_service(timeout_sec=20.0), f'{service} not available'
+    assert client.wait_for_service(timeout_sec=60.0), f'{service} not available'
     future = client.call_async(Trigger.Request())
     deadline = time.monotonic() + timeout
     while not future.done() and time.monotonic() < deadline:

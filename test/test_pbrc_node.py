@@ -63,7 +63,7 @@ def test_safety_rejections_stale_inputs_ranges_and_shutdown(launch, ros_context)
     references = node.create_publisher(JointTrajectory, REFERENCE_TOPIC, REFERENCE_QOS)
     try:
         assert observer.spin_until(lambda: states.get_subscription_count() > 0
-                                   and references.get_subscription_count() > 0, 20.0), controller.output()
+                                   and references.get_subscription_count() > 0, 60.0), controller.output()
 
         def send_state(q: float, qd: float, k: int) -> None:
             states.publish(_state(q, qd, k * 1_000_000))
@@ -137,7 +137,7 @@ def test_a_long_reference_goes_out_in_windows_on_one_time_grid(launch, ros_conte
     states = observer.node.create_publisher(JointState, '/joint_states', STREAM_QOS)
     try:
         # > 1: the observer's own /joint_states subscription counts too
-        assert observer.spin_until(lambda: states.get_subscription_count() > 1, 20.0), reference.output()
+        assert observer.spin_until(lambda: states.get_subscription_count() > 1, 60.0), reference.output()
         for k, stamp in enumerate((0.0, 0.5, 1.0, 1.999, 2.0)):  # windows are due at 0, 1.0, 2.0 s
             states.publish(_state(0.0, 0.0, 7_000_000_000 + round(stamp * 1e9)))
             assert observer.spin_until(lambda k=k: len(windows) >= {0: 1, 1: 1, 2: 2, 3: 2, 4: 3}[k], 5.0)

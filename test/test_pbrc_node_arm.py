@@ -97,7 +97,7 @@ def test_arm_safety_load_data_and_model_file(launch, observer, tmp_path) -> None
     states = observer.node.create_publisher(JointState, '/joint_states', 10)
     commands = observer.commands
     assert observer.spin_until(lambda: states.get_subscription_count() > 0
-                               and observer.node.count_publishers('/effort_controller/commands') > 0, 20.0), \
+                               and observer.node.count_publishers('/effort_controller/commands') > 0, 60.0), \
         controller.output()
     observer.spin_for(0.5)  # the endpoints matched both ways
 

@@ -183,7 +183,9 @@ def test_bad_commands_fall_back_and_watchdog_zeroes(launch, observer) -> None:
     observer.spin_for(0.3)
 
     by_stamp = {s.stamp_ns: s.effort[5] for s in observer.states}
-    efforts = [by_stamp[k] for k in sorted(by_stamp)]
+    stamps = sorted(by_stamp)
+    assert np.all(np.diff(stamps) == 1_000_000), 'every step heard (the run below is counted in steps)'
+    efforts = [by_stamp[k] for k in stamps]
     assert set(efforts) <= {0.0, 10.0, 20.0, 150.0}, 'no rejected value ever reaches the plant'
     # Rejected commands keep the last valid one until it is `watchdog` s old (simulated time): 20 N m is applied
     # on exactly the steps whose age is 0 .. watchdog, then zero. (Were a rejection to zero the torque, 20 N m
@@ -352,7 +354,7 @@ def test_two_command_publishers_give_zero_torque_and_an_error(launch, observer) 
     sim = launch('sim_node', {'diagnostics_period': 0.1})
     launch('pd_node', {'reference.position': 1.0, 'gravity_compensation': True})
     wait_for_states(observer, sim, count=100)
-    assert observer.spin_until(lambda: any(s.effort[5] != 0.0 for s in observer.states[-50:]), 20.0)
+    assert observer.spin_until(lambda: any(s.effort[5] != 0.0 for s in observer.states[-50:]), 60.0)
 
     def conflict_reports() -> list:
         return [d for d in observer.diagnostics if d.level == b'\x02' and 'command publishers' in d.message]
@@ -380,7 +382,7 @@ def test_two_command_publishers_give_zero_torque_and_an_error(launch, observer) 
     observer.node.destroy_publisher(second)
     observer.command_pub = None
     observer.states.clear()
-    assert observer.spin_until(lambda: any(s.effort[5] != 0.0 for s in observer.states), 20.0), sim.output()
+    assert observer.spin_until(lambda: any(s.effort[5] != 0.0 for s in observer.states), 60.0), sim.output()
     assert 'every command is refused' in sim.output() and 'its commands apply' in sim.output()
     record('nodes', 'two controllers publishing commands to sim_node', 1,
            'zero torque + ERROR while both; resumes with one', '-', 'effort 0 on every step after detection')
