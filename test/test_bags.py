@@ -724,6 +724,15 @@ def test_kill_9_loses_at_most_the_flush_period(launch, observer, tmp_path) -> No
     assert observer.spin_until(lambda: len(observer.states) > 0, 30.0), sim.output()
     observer.spin_for(1.5)
     seen_stamp = observer.states[-1].stamp_ns
+    # It flushes every flush_period: by its latest report, all it had received two periods (+ two 0.05 s ticks)
+    # before that report is on disk (the margin: a report may come just before a flush that is due).
+    reports = [(stamp, {kv.key: kv.value for kv in d.values})
+               for stamp, d in zip(observer.diagnostic_stamps, observer.diagnostics, strict=True)
+               if d.name.startswith('recorder_node')]
+    latest_stamp, latest = reports[-1]
+    earlier = [values for stamp, values in reports if stamp <= latest_stamp - 2 * (DEFAULT_FLUSH_PERIOD + 0.05)]
+    assert earlier and int(latest[f'flushed {JOINT_STATES}']) >= int(earlier[-1][f'messages {JOINT_STATES}']) > 0, \
+        (earlier[-1:], latest)
     assert recorder.stop(signal.SIGKILL) == -signal.SIGKILL
     (bag,) = root.iterdir()
     assert not (bag / 'metadata.yaml').exists()

@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from irb_common.observer import Observer, real_time_drift
+from irb_common.observer import Observer
 from irb_common.qos import REFERENCE_QOS, STREAM_QOS
 from irb_control.reference_node import REFERENCE_TOPIC
 from irb_model import JOINT_NAMES
@@ -41,10 +41,10 @@ def _held_then_zero(efforts: np.ndarray) -> tuple[int, int, bool]:
     starts, ends = np.flatnonzero(np.diff(zero) == 1), np.flatnonzero(np.diff(zero) == -1)
     longest = int(np.argmax(ends - starts))
     start, end = int(starts[longest]), int(ends[longest])
-    held = 0
+    held = 0  # efforts[start - 1 - held] is the last command's value for held = 0, 1, ...
     while start - held - 1 >= 0 and efforts[start - held - 1] == efforts[start - 1] != 0.0:
         held += 1
-    return held + (start > 0 and efforts[start - 1] != 0.0), end - start, end < efforts.size
+    return held, end - start, end < efforts.size
 
 
 def _by_stamp(observer: Observer) -> tuple[np.ndarray, np.ndarray]:
@@ -72,29 +72,32 @@ def test_pausing_and_killing_the_controller_and_the_simulator(launch, observer) 
     stamps, efforts = _by_stamp(observer)
     assert np.all(np.diff(stamps) == 1_000_000), 'no state lost at the subscriber'
     # By the stamps (simulated time, whatever the machine's pace): the last command applies for watchdog_timeout
-    # s (W steps; +-1 for the step it arrived in), then zero torque until commands return.
+    # s, W or W + 1 steps (its age k dt - k0 dt <= 0.1 s holds at k = k0 + W or not, by rounding: as in
+    # test_sim_node's rejected-command case), then zero torque until commands return.
     held, zeros, resumed = _held_then_zero(efforts)
     watchdog_steps = round(WATCHDOG * RATE)
-    assert abs(held - watchdog_steps) <= 1 and zeros > 0 and resumed, (held, zeros, resumed)
+    assert held in (watchdog_steps, watchdog_steps + 1) and zeros > 0 and resumed, (held, zeros, resumed)
     record('nodes', 'SIGSTOP pd_node 0.5 s (1 kHz, real time)', 1,
            f'last command held {held} steps, then zero torque for {zeros} steps; resumed', '0 states',
-           f'held {watchdog_steps} +- 1 steps (the {WATCHDOG:g} s watchdog), then zero')
+           f'held {watchdog_steps} or {watchdog_steps + 1} steps (the {WATCHDOG:g} s watchdog), then zero')
 
     sim_pause = 0.3
+    overruns_before = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0))
     observer.states.clear()
     observer.spin_for(0.2)
     paused_at = time.monotonic()
     sim.process.send_signal(signal.SIGSTOP)
     observer.spin_for(sim_pause)
     sim.process.send_signal(signal.SIGCONT)
-    assert observer.spin_until(lambda: observer.states[-1].stamp_ns - observer.states[0].stamp_ns >= 1.5e9, 10.0)
+    assert observer.spin_until(lambda: observer.states[-1].received > paused_at + 2.0, 10.0)
     stamps, _ = _by_stamp(observer)
     assert np.all(np.diff(stamps) == 1_000_000), 'the catch-up steps all reach a reliable subscriber (depth 1000)'
     # Caught up: the pacing offset (lower envelope of arrival - stamp) after the pause is the one before it; it
     # would be later by the pause if the steps due had been skipped. (30 ms: the envelope's jitter in a window.)
     offset = np.array([(s.received - s.stamp_ns * 1e-9, s.received) for s in observer.states])
     before, after = offset[offset[:, 1] < paused_at, 0].min(), offset[offset[:, 1] > paused_at + 1.0, 0].min()
-    assert after - before < 0.03 or observer.latest_report('sim_node').get('overruns', '0') != '0', (before, after)
+    overran = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0)) > overruns_before
+    assert after - before < 0.03 or overran, (before, after)
     record('nodes', 'SIGSTOP sim_node 0.3 s', 1, 'catches up (steps due are taken on resume)', '0 states',
            'gap-free stamps')
 
@@ -245,8 +248,8 @@ print(f'flood {started} {ended}', flush=True)
 
 def test_a_command_flood_does_not_stop_the_simulator(launch, observer, domain_id) -> None:
     """20000 commands as fast as another process sends them (a runaway controller): the real-time simulator stays
-    up, takes them (the latest 10 queued: the depth of its subscription), keeps publishing and reporting, and is
-    back at its real-time rate, losing no state, once the flood is over. How far it falls behind meanwhile, and
+    up, takes them (at least the publisher's last 10: its history depth), keeps publishing and reporting, and is
+    back at its real-time pace, losing no state, once the flood is over. How far it falls behind meanwhile, and
     whether a subscriber on the same two cores keeps every state, is the machine's share (the flooding process
     takes a core, its DDS traffic much of the other) and is reported, not bounded: in four runs on 2026-12-17,
     0-1 overruns (a stall beyond the 0.5 s catch-up limit, skipped and counted), longest gap 0.23-0.81 s, no
@@ -255,35 +258,39 @@ def test_a_command_flood_does_not_stop_the_simulator(launch, observer, domain_id
     sim = launch('sim_node', {'diagnostics_period': 0.2})
     assert observer.spin_until(lambda: len(observer.states) > 100, 30.0), sim.output()
     overruns_before = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0))
+    # the pacing offset before the flood (lower envelope of arrival - stamp, test_sim_node's rate case)
+    offset_before = min(s.received - s.stamp_ns * 1e-9 for s in observer.states)
     observer.states.clear()
     flood = subprocess.Popen([sys.executable, '-c', FLOOD, '20000'], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                              text=True, env={**os.environ, 'ROS_DOMAIN_ID': str(domain_id)})
-    assert observer.spin_until(lambda: 'flood' in observer.latest_report('sim_node').get('command_publishers', ''),
-                               30.0), observer.latest_report('sim_node')
-    flood.stdin.write('go\n')
-    flood.stdin.close()
-    assert observer.spin_until(lambda: flood.poll() is not None, 60.0), 'the flood did not end'
+    try:
+        assert observer.spin_until(lambda: 'flood' in observer.latest_report('sim_node').get(
+            'command_publishers', ''), 30.0), observer.latest_report('sim_node')
+        flood.stdin.write('go\n')
+        flood.stdin.close()
+        assert observer.spin_until(lambda: flood.poll() is not None, 60.0), 'the flood did not end'
+    finally:
+        flood.kill()
     started, ended = (float(x) for x in flood.stdout.read().split()[1:3])
-    assert flood.returncode == 0
-    overruns_in_flood = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0)) - overruns_before
+    assert flood.wait() == 0
     observer.spin_for(4.0)
     assert sim.running() and 'Traceback' not in sim.output()
     stamps = np.array(sorted({s.stamp_ns for s in observer.states}))
     arrivals = np.array([s.received for s in observer.states])
     report = observer.latest_report('sim_node', wait=5.0)
-    assert int(report['commands_received']) > 0 and int(report['commands_rejected']) == 0, report
+    assert int(report['commands_received']) >= 10 and int(report['commands_rejected']) == 0, report
     overruns, lost = int(report['overruns']) - overruns_before, int(np.sum(np.diff(stamps) // 1_000_000 - 1))
-    # From 1 s after the flood (the commands queued are taken first): real time again by the lower envelope of
-    # arrival - stamp (test_sim_node's rate case: never ahead, behind by 1 % only with an overrun said), every
-    # state delivered.
-    after = [s for s in observer.states if s.received > ended + 1.0]
-    drift, span = real_time_drift(after)
-    assert -0.01 * span < drift < 0.01 * span or overruns > overruns_in_flood, (drift, span, overruns)
-    assert np.all(np.diff([s.stamp_ns for s in after]) == 1_000_000), 'no state lost after the flood'
+    # Back at the pace of before the flood over the last second heard: never ahead of it (30 ms: the envelope's
+    # jitter), behind only by a stall it skipped and counted (an overrun leaves that offset for good).
+    last = [s for s in observer.states if s.received > arrivals.max() - 1.0]
+    behind = min(s.received - s.stamp_ns * 1e-9 for s in last) - offset_before
+    assert behind > -0.03 and (behind < 0.03 or overruns > 0), (behind, overruns)
+    after = [s.stamp_ns for s in observer.states if s.received > ended + 1.0]
+    assert np.all(np.diff(after) == 1_000_000), 'no state lost after the flood'
     record('nodes', f'command flood: 20000 commands in {ended - started:.2f} s from another process', 20_000,
-           f'up; {report["commands_received"]} taken (depth 10), 0 rejected; {overruns} overruns, {lost} states lost '
-           f'at the observer; {1 - drift / span:.3f}x real time after; longest gap {np.diff(arrivals).max():.3f} s',
-           f'{lost} states', 'up; real time and no loss after')
+           f'up; {report["commands_received"]} taken, 0 rejected; {overruns} overruns, {lost} states lost at the '
+           f'observer; {behind * 1e3:.0f} ms behind the pace of before after it; longest gap '
+           f'{np.diff(arrivals).max():.3f} s', f'{lost} states', 'up; its pace and no loss after')
 
 
 NODES = ('sim_node', 'pd_node', 'pbrc_node', 'reference_node', 'excitation_node', 'recorder_node', 'ident_node')

@@ -28,7 +28,7 @@ def observer(ros_context):
 def test_real_time_arm_without_commands_falls_onto_its_end_stops(launch, observer) -> None:
     sim = launch('sim_node', {'robot': 'irb140', 'diagnostics_period': 0.2, 'initial_positions': [0.0] * 6})
     assert observer.spin_until(lambda: len(observer.states) > 10, 30.0), sim.output()
-    overruns_before = int(observer.latest_report('sim_node').get('overruns', 0))
+    overruns_before = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0))
     observer.states.clear()
     observer.spin_for(4.0)
     states = observer.states

@@ -38,7 +38,7 @@ def test_realtime_rate_names_units_and_time_base(launch, observer) -> None:
     wait_for_states(observer, sim)
     # The /clock subscription may match a little after /joint_states (discovery is per topic): wait for both.
     assert observer.spin_until(lambda: observer.clock_ns, 10.0), sim.output()
-    overruns_before = int(observer.latest_report('sim_node').get('overruns', 0))
+    overruns_before = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0))
     observer.states.clear()
     observer.spin_for(5.0)
     states = observer.states

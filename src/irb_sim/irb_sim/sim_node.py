@@ -51,6 +51,7 @@ except ImportError:
 STATE_TOPIC = '/joint_states'
 SIMULATED_JOINTS = ('joint_6',)
 COMMAND_PUBLISHERS_PERIOD = 0.05  # s of wall time between checks of who publishes commands
+HANDSHAKE_WARNING = 10.0  # s of wall time in the lockstep handshake before a warning that no controller answers
 MAX_CATCHUP_TIME = 0.5  # s: pauses up to this long are caught up (a burst of steps); longer ones skip ahead (overrun)
 
 SUMMARY = """\
@@ -62,7 +63,8 @@ Timing (parameter mode):
   realtime  one step every 1/rate s of wall time; the latest valid command is held between steps.
   lockstep  a step is taken only when the command answering the last published state arrives: deterministic,
             and as fast as the controller answers. Start-up rule: the initial state (t = 0) is re-published
-            every handshake_period s until a valid command arrives; then valid commands are collected until
+            every handshake_period s until a valid command arrives (an unsolicited one, a controller's watchdog
+            or not-ready zero, answers nothing; a warning after 10 s); then valid commands are collected until
             none has arrived for handshake_settle s (duplicate answers to the repeated state; at most
             10 handshake_settle), and the run starts with the last of them. Stall rule: if no command answers
             a state within lockstep_stall_timeout s of wall time, the simulator steps on in real time (the
@@ -266,6 +268,7 @@ class SimNode(StoppableNode):
             self.phase = 'handshake'
             self.awaiting_since = math.inf
             self.next_hello = 0.0
+            self.handshake_started = time.monotonic()
             self.create_timer(min(0.02, self.handshake_period), self._on_lockstep_tick)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
         self.create_timer(COMMAND_PUBLISHERS_PERIOD, self._check_command_publishers)
@@ -319,6 +322,10 @@ class SimNode(StoppableNode):
 
     # -- commands -----------------------------------------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray) -> None:
+        if self.mode != 'lockstep' and self.pace_origin is not None and not (self.error or self.finished):
+            # commands queue in the executor ahead of the pacing timer: a flood would hold the steps back, so the
+            # steps due are taken here too, before the command (it applies from now on, not to steps overdue)
+            self._step_due(time.monotonic())
         try:
             self.guard.submit({CommandMode.EFFORT: msg.data}, self.sim.time)
         except CommandRejectedError as rejection:
@@ -328,10 +335,6 @@ class SimNode(StoppableNode):
         else:
             valid = True
         if self.mode != 'lockstep':
-            # commands queue in the executor ahead of the pacing timer: a flood would hold the steps back, so
-            # the steps due are taken here too
-            if self.pace_origin is not None:
-                self._step_due(time.monotonic())
             return
         if self.error or self.finished or is_unsolicited(msg):
             return  # an unsolicited command (a controller's watchdog zero) answers no state
@@ -448,6 +451,10 @@ class SimNode(StoppableNode):
             if now >= self.next_hello:
                 self._publish_state()
                 self.next_hello = now + self.handshake_period
+            if now - self.handshake_started > HANDSHAKE_WARNING:
+                self.get_logger().warn(f'no command has answered the initial state for {HANDSHAKE_WARNING:g} s: '
+                                       'waiting for a controller (one not ready yet, such as pbrc_node without a '
+                                       'reference, answers with unsolicited zeros)', throttle_duration_sec=10.0)
         elif self.phase == 'settling':
             if now >= self.settle_deadline:
                 self.phase = 'running'
