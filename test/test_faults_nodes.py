@@ -289,7 +289,7 @@ def test_a_command_flood_does_not_stop_the_simulator(launch, observer, domain_id
     assert np.all(np.diff(after) == 1_000_000), 'no state lost after the flood'
     record('nodes', f'command flood: 20000 commands in {ended - started:.2f} s from another process', 20_000,
            f'up; {report["commands_received"]} taken, 0 rejected; {overruns} overruns, {lost} states lost at the '
-           f'observer; {behind * 1e3:.0f} ms behind the pace of before after it; longest gap '
+           f'observer; {behind * 1e3:.1f} ms behind the pace of before after it; longest gap '
            f'{np.diff(arrivals).max():.3f} s', f'{lost} states', 'up; its pace and no loss after')
 
 
