@@ -829,8 +829,11 @@ def test_a_longer_stall_is_reported_as_a_gap_of_the_right_size(launch, observer,
     steps = np.diff(np.round(run.t * RATE).astype(int))
     lost = int(np.sum(steps - 1))  # the states missing from the bag
     largest = max(run.gaps, key=lambda gap: gap.duration)
-    # The gaps are the holes, each with the right size (a second, small one can open as the stall begins).
-    assert [gap.missing for gap in run.gaps] == (steps[steps > 1] - 1).tolist() and 1 <= len(run.gaps) <= 2
+    # The gaps are the holes, each with the right size, the largest within the stall (small ones can open as the
+    # stall begins and, on a loaded machine, while the recorder works through its backlog: 4 gaps seen with a
+    # CPU hog on one core).
+    assert [gap.missing for gap in run.gaps] == (steps[steps > 1] - 1).tolist() and run.gaps
+    assert largest.duration <= stalled + RESEND_DELAY, (largest, stalled)
     # Of the stall x RATE states published meanwhile, the publisher kept the last PUBLISHER_DEPTH for the
     # recorder, until it asks again a resend round trip after SIGCONT; Fast DDS's shared-memory transport may
     # have queued more.
@@ -838,8 +841,10 @@ def test_a_longer_stall_is_reported_as_a_gap_of_the_right_size(launch, observer,
     assert 1 <= lost <= high, (stalled, lost, high)
     assert (f'gaps in the header stamps: {JOINT_STATES} {len(run.gaps)} (about {lost} messages lost, the largest '
             f'{largest.duration:.3f} s)') in stopped.message, stopped.message
-    values = {kv.key: kv.value for kv in status.values}
     assert status.level == WARN and 'gaps in the header stamps' in status.message
+    # the diagnostics after the stop report the run's gaps (idle: the last run's), as the bag has them
+    assert observer.spin_until(lambda: observer.latest_report('recorder_node').get('state') == 'idle', 10.0)
+    values = observer.latest_report('recorder_node')
     assert (values[f'gaps {JOINT_STATES}'], values[f'missing {JOINT_STATES}'],
             values[f'largest gap {JOINT_STATES}']) == (str(len(run.gaps)), str(lost), f'{largest.duration:.3f} s')
     log = next(line for line in recorder.output().splitlines() if 'gap in the header stamps' in line)

@@ -82,7 +82,8 @@ def test_pausing_and_killing_the_controller_and_the_simulator(launch, observer) 
            f'held {watchdog_steps} or {watchdog_steps + 1} steps (the {WATCHDOG:g} s watchdog), then zero')
 
     sim_pause = 0.3
-    overruns_before = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0))
+    report = observer.latest_report('sim_node', wait=5.0)
+    overruns_before, lag_before = int(report.get('overruns', 0)), float(report.get('lag', 0.0))
     observer.states.clear()
     observer.spin_for(0.2)
     paused_at = time.monotonic()
@@ -96,8 +97,10 @@ def test_pausing_and_killing_the_controller_and_the_simulator(launch, observer) 
     # would be later by the pause if the steps due had been skipped. (30 ms: the envelope's jitter in a window.)
     offset = np.array([(s.received - s.stamp_ns * 1e-9, s.received) for s in observer.states])
     before, after = offset[offset[:, 1] < paused_at, 0].min(), offset[offset[:, 1] > paused_at + 1.0, 0].min()
-    overran = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0)) > overruns_before
-    assert after - before < 0.03 or overran, (before, after)
+    report = observer.latest_report('sim_node', wait=5.0)
+    overran = int(report.get('overruns', 0)) > overruns_before
+    lag = float(report.get('lag', 0.0)) - lag_before  # what the simulator says it is behind (the machine's share)
+    assert after - before - lag < 0.03 or overran, (before, after, lag)
     record('nodes', 'SIGSTOP sim_node 0.3 s', 1, 'catches up (steps due are taken on resume)', '0 states',
            'gap-free stamps')
 

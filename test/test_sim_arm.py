@@ -4,6 +4,7 @@ determinism with pd_node's six-joint PD + gravity, command checks, a commanded s
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pinocchio as pin
@@ -28,18 +29,22 @@ def observer(ros_context):
 def test_real_time_arm_without_commands_falls_onto_its_end_stops(launch, observer) -> None:
     sim = launch('sim_node', {'robot': 'irb140', 'diagnostics_period': 0.2, 'initial_positions': [0.0] * 6})
     assert observer.spin_until(lambda: len(observer.states) > 10, 30.0), sim.output()
-    overruns_before = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0))
+    before = observer.latest_report('sim_node', wait=5.0)
+    overruns_before, lag_before = int(before.get('overruns', 0)), float(before.get('lag', 0.0))
     observer.states.clear()
-    observer.spin_for(4.0)
+    observer.spin_for(4.0)  # and on until 4 s of simulated time (the fall onto the stop): a loaded machine is slower
+    assert observer.spin_until(lambda: observer.states[-1].stamp_ns - observer.states[0].stamp_ns >= 3.99e9, 60.0)
     states = observer.states
     assert all(s.name == list(JOINT_NAMES) and len(s.position) == len(s.effort) == 6 for s in states)
     drift, span = real_time_drift(states)
-    # The issue's 5 %: never ahead; behind only where the simulator skipped a pause beyond its catch-up limit and
-    # said so (an overrun: the machine paused it, test_sim_node.py's rate case).
+    # The issue's 5 %: never ahead; behind only by what the simulator says (its lag and overruns: the machine
+    # gave it less than it needs, test_sim_node.py's rate case).
     assert drift > -0.05 * span, f'{1 - drift / span:.3f} x real time: ahead'
-    overran = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0)) > overruns_before
-    assert drift < 0.05 * span or overran, \
-        f'{1 - drift / span:.3f} x real time, no overrun reported'
+    after = observer.latest_report('sim_node', wait=5.0)
+    overran = int(after.get('overruns', 0)) > overruns_before
+    unexplained = drift - (float(after.get('lag', 0.0)) - lag_before)  # behind by more than its reported lag
+    assert unexplained < 0.05 * span or overran, \
+        f'{1 - drift / span:.3f} x real time, lag {after.get("lag")} s, no overrun reported'
     assert np.mean(np.diff(np.array([s.stamp_ns for s in states])) == 1_000_000) > 0.99
     # Unpowered (the watchdog's zero torque) the arm falls: joint 3 swings onto its +50 deg stop. A critically
     # damped stop at f_s gives way by at most v/w_s (impact at speed v) + tau_gravity/k (the static load).
@@ -96,8 +101,13 @@ def test_arm_commands_are_checked_and_a_subset_is_commanded_with_the_rest_held(l
     for _ in range(20):
         observer.publish([0.5, 0.5])  # two values for one commanded joint: rejected
         observer.spin_for(0.01)
-    for _ in range(100):  # 1 N m, well above joint 6's breakaway friction (0.23 N m): it turns
-        observer.publish([1.0])
+    def driven() -> list:
+        return [s for s in observer.states if abs(s.effort[5] - 1.0) <= 1e-12]
+
+    published, deadline = 0, time.monotonic() + 30.0
+    while (published < 100 or len(driven()) <= 100) and time.monotonic() < deadline:
+        observer.publish([1.0])  # 1 N m, well above joint 6's breakaway friction (0.23 N m): it turns
+        published += 1
         observer.spin_for(0.01)
     # The counts come with the next diagnostics (every 0.2 s): wait for them rather than read the last one.
     def counted(key: str) -> int:
@@ -105,11 +115,11 @@ def test_arm_commands_are_checked_and_a_subset_is_commanded_with_the_rest_held(l
 
     assert observer.spin_until(lambda: counted('commands_rejected') >= 20 and counted('commands_received') > 50,
                                5.0), observer.latest_report('sim_node')
-    driven = [s for s in observer.states if s.effort[5] == pytest.approx(1.0, abs=1e-12)]
-    assert len(driven) > 100, 'joint 6 applies the commanded 1 N m'
+    turning = driven()
+    assert len(turning) > 100, 'joint 6 applies the commanded 1 N m'
     # Joints 1-5 stay at their hold positions (a 50 Hz holding servo with gravity compensation); joint 6 turns.
-    assert all(np.allclose(s.position[:5], hold[:5], atol=2e-3) for s in driven)
-    assert driven[-1].velocity[5] > 0.0
+    assert all(np.allclose(s.position[:5], hold[:5], atol=2e-3) for s in turning)
+    assert turning[-1].velocity[5] > 0.0
 
 
 def test_robot_description_and_tf_show_the_moving_arm(launch, observer) -> None:

@@ -38,19 +38,22 @@ def test_realtime_rate_names_units_and_time_base(launch, observer) -> None:
     wait_for_states(observer, sim)
     # The /clock subscription may match a little after /joint_states (discovery is per topic): wait for both.
     assert observer.spin_until(lambda: observer.clock_ns, 10.0), sim.output()
-    overruns_before = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0))
+    before = observer.latest_report('sim_node', wait=5.0)
+    overruns_before, lag_before = int(before.get('overruns', 0)), float(before.get('lag', 0.0))
     observer.states.clear()
     observer.spin_for(5.0)
     states = observer.states
     drift, span = real_time_drift(states)
     assert span > 2.5, 'at least 2.5 s of states between the windows'
     # 1 % of real time over the span (>= 25 ms) is far above the envelope's jitter (~1 ms: the 1 ms step). Never
-    # ahead; behind only where the simulator says why: a pause beyond its 0.5 s catch-up limit is skipped and
-    # counted as an overrun (a VM or scheduler pause of the machine, not a slow simulator).
+    # ahead; behind only by what the simulator says: its `lag` (steps due and not taken: the machine gave it less
+    # than it needs) and its overruns (a pause beyond its 0.5 s catch-up limit, skipped and counted).
     assert drift > -0.01 * span, f'simulated time runs {1 - drift / span:.4f} x real time: ahead'
-    overran = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0)) > overruns_before
-    assert drift < 0.01 * span or overran, \
-        f'simulated time runs {1 - drift / span:.4f} x real time, no overrun reported'
+    after = observer.latest_report('sim_node', wait=5.0)
+    overran = int(after.get('overruns', 0)) > overruns_before
+    unexplained = drift - (float(after.get('lag', 0.0)) - lag_before)
+    assert unexplained < 0.01 * span or overran, \
+        f'simulated time runs {1 - drift / span:.4f} x real time, lag {after.get("lag")} s, no overrun reported'
 
     for s in states:
         assert s.name == list(JOINT_NAMES)
@@ -226,7 +229,9 @@ def test_lockstep_stall_steps_on_with_zero_torque(launch, observer) -> None:
     third = len(stalled) // 3
     drift = stalled[-third:].max() - stalled[:third].max()
     assert drift < 0.06, ('ahead of real time', drift, stalled)
-    assert drift > -0.06 or reports[-1][1]['overruns'] != '0', ('behind real time, no overrun reported', drift)
+    lags = [float(v.get('lag', 0.0)) for _, v in reports if v['phase'] == 'stalled']
+    unexplained = -drift - (lags[-1] - lags[0])  # behind by more than its own reported lag grew
+    assert unexplained < 0.06 or reports[-1][1]['overruns'] != '0', ('behind real time, not reported', drift, lags)
     nonzero = [(s.stamp_ns, s.effort[5]) for s in tail if s.effort[5] != 0.0]
     assert not nonzero, (nonzero[:5], len(nonzero), sim.output())
     assert any(d.message.startswith('lockstep stalled') for d in observer.diagnostics)

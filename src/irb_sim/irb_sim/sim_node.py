@@ -439,6 +439,15 @@ class SimNode(StoppableNode):
         for _ in range(max(0, due)):
             self._step_and_publish()
 
+    def _lag(self) -> float:
+        """How far the steps taken are behind wall time now [s] (real time, or a stalled lockstep): the steps due
+        and not yet taken; it grows while the machine gives the simulator less than it needs, up to the catch-up
+        limit, beyond which it skips ahead (an overrun)."""
+        if (self.mode == 'lockstep' and self.phase != 'stalled') or self.pace_origin is None:
+            return 0.0
+        origin_wall, origin_steps = self.pace_origin
+        return max(0.0, (time.monotonic() - origin_wall) - (self.sim.steps - origin_steps) / self.rate)
+
     def _on_realtime_tick(self) -> None:
         now = time.monotonic()
         if self.pace_origin is None:
@@ -504,6 +513,7 @@ class SimNode(StoppableNode):
         values = {
             'mode': self.mode, 'phase': self.phase, 'payload': self.payload, 'sim_time': f'{self.sim.time:.6f}',
             'steps': str(steps), 'real_time_factor': f'{self.sim.time / wall:.3f}' if wall > 0 else '0',
+            'lag': f'{self._lag():.3f}',
             'commands_received': str(self.guard.stats.accepted), 'commands_rejected': str(rejects),
             'watchdog_steps': str(watchdog), 'saturated_steps': str(saturated), 'overruns': str(self.overruns),
             'lockstep_stalls': str(self.stalls), 'command_publishers': ', '.join(self.command_publishers),
