@@ -726,9 +726,7 @@ def test_kill_9_loses_at_most_the_flush_period(launch, observer, tmp_path) -> No
     seen_stamp = observer.states[-1].stamp_ns
     # It flushes every flush_period: by its latest report, all it had received two periods (+ two 0.05 s ticks)
     # before that report is on disk (the margin: a report may come just before a flush that is due).
-    reports = [(stamp, {kv.key: kv.value for kv in d.values})
-               for stamp, d in zip(observer.diagnostic_stamps, observer.diagnostics, strict=True)
-               if d.name.startswith('recorder_node')]
+    reports = observer.stamped_reports('recorder_node')
     latest_stamp, latest = reports[-1]
     earlier = [values for stamp, values in reports if stamp <= latest_stamp - 2 * (DEFAULT_FLUSH_PERIOD + 0.05)]
     assert earlier and int(latest[f'flushed {JOINT_STATES}']) >= int(earlier[-1][f'messages {JOINT_STATES}']) > 0, \

@@ -260,9 +260,9 @@ def test_a_command_flood_does_not_stop_the_simulator(launch, observer, domain_id
     claimed to bound was never measured.)"""
     sim = launch('sim_node', {'diagnostics_period': 0.2})
     assert observer.spin_until(lambda: len(observer.states) > 100, 30.0), sim.output()
-    overruns_before = int(observer.latest_report('sim_node', wait=5.0).get('overruns', 0))
-    # the pacing offset before the flood (lower envelope of arrival - stamp, test_sim_node's rate case)
-    offset_before = min(s.received - s.stamp_ns * 1e-9 for s in observer.states)
+    report = observer.latest_report('sim_node', wait=5.0)
+    overruns_before, lag_before = int(report.get('overruns', 0)), float(report.get('lag', 0.0))
+    flood_at = time.time()  # the wall clock of the diagnostics' stamps
     observer.states.clear()
     flood = subprocess.Popen([sys.executable, '-c', FLOOD, '20000'], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                              text=True, env={**os.environ, 'ROS_DOMAIN_ID': str(domain_id)})
@@ -276,6 +276,7 @@ def test_a_command_flood_does_not_stop_the_simulator(launch, observer, domain_id
         flood.kill()
     started, ended = (float(x) for x in flood.stdout.read().split()[1:3])
     assert flood.wait() == 0
+    flood_over = time.time()
     observer.spin_for(4.0)
     assert sim.running() and 'Traceback' not in sim.output()
     stamps = np.array(sorted({s.stamp_ns for s in observer.states}))
@@ -283,11 +284,16 @@ def test_a_command_flood_does_not_stop_the_simulator(launch, observer, domain_id
     report = observer.latest_report('sim_node', wait=5.0)
     assert int(report['commands_received']) >= 10 and int(report['commands_rejected']) == 0, report
     overruns, lost = int(report['overruns']) - overruns_before, int(np.sum(np.diff(stamps) // 1_000_000 - 1))
-    # Back at the pace of before the flood over the last second heard: never ahead of it (30 ms: the envelope's
-    # jitter), behind only by a stall it skipped and counted (an overrun leaves that offset for good).
-    last = [s for s in observer.states if s.received > arrivals.max() - 1.0]
-    behind = min(s.received - s.stamp_ns * 1e-9 for s in last) - offset_before
-    assert behind > -0.03 and (behind < 0.03 or overruns > 0), (behind, overruns)
+    # Back at the pace of before the flood, by its own reports (the upper envelope of sim_time - the report's
+    # wall-clock stamp, as in test_sim_node's stall case: this process's own lag after the flood does not count)
+    # from 2 s after the flood on: never ahead of it (30 ms: the 20 ms tick and callback latency), behind only by
+    # what it reports: its lag, or a stall it skipped and counted (an overrun leaves that offset for good).
+    paced = [(float(v['sim_time']) - stamp) for stamp, v in observer.stamped_reports('sim_node')]
+    stamps_of = [stamp for stamp, _ in observer.stamped_reports('sim_node')]
+    before = max(x for x, stamp in zip(paced, stamps_of, strict=True) if stamp < flood_at)
+    after = max(x for x, stamp in zip(paced, stamps_of, strict=True) if stamp > flood_over + 2.0)
+    behind, lag = before - after, float(report.get('lag', 0.0)) - lag_before
+    assert behind > -0.03 and (behind - lag < 0.03 or overruns > 0), (behind, lag, overruns)
     after = [s.stamp_ns for s in observer.states if s.received > ended + 1.0]
     assert np.all(np.diff(after) == 1_000_000), 'no state lost after the flood'
     record('nodes', f'command flood: 20000 commands in {ended - started:.2f} s from another process', 20_000,

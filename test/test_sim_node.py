@@ -222,8 +222,7 @@ def test_lockstep_stall_steps_on_with_zero_torque(launch, observer) -> None:
     # sim_time can only trail its due time: the upper envelope of sim_time - stamp over the first and the last
     # third of the reports is the pacing offset there (30 ms at each end for the tick and callback latency).
     # Behind by more only where the simulator skipped a pause beyond its 0.5 s catch-up limit and said so.
-    reports = [(stamp, {kv.key: kv.value for kv in d.values})
-               for stamp, d in zip(observer.diagnostic_stamps, observer.diagnostics, strict=True)]
+    reports = observer.stamped_reports('sim_node')
     stalled = np.array([(float(v['sim_time']) - stamp) for stamp, v in reports if v['phase'] == 'stalled'])
     assert len(stalled) >= 6, reports
     third = len(stalled) // 3

@@ -62,17 +62,26 @@ class Observer:
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=min(0.01, max(0.0, deadline - time.monotonic())))
 
+    def stamped_reports(self, node: str) -> list[tuple[float, dict[str, str]]]:
+        """(wall-clock header stamp [s], key/values) of every diagnostics status heard from `node` (its name's
+        prefix), oldest first."""
+        return [(stamp, {kv.key: kv.value for kv in d.values})
+                for stamp, d in zip(self.diagnostic_stamps, self.diagnostics, strict=True) if d.name.startswith(node)]
+
     def reports(self, node: str) -> list[dict[str, str]]:
-        """The key/values of every diagnostics status heard from `node` (its name's prefix), oldest first."""
-        return [{kv.key: kv.value for kv in d.values} for d in self.diagnostics if d.name.startswith(node)]
+        """The key/values of every diagnostics status heard from `node`, oldest first."""
+        return [values for _, values in self.stamped_reports(node)]
 
     def latest_report(self, node: str, wait: float = 0.0) -> dict[str, str]:
         """The latest diagnostics key/values of `node` ({} before any); with `wait` [s], the next one to come."""
-        heard = len(self.reports(node))
+        def heard() -> int:
+            return sum(d.name.startswith(node) for d in self.diagnostics)
+
         if wait:
-            self.spin_until(lambda: len(self.reports(node)) > heard, wait)
-        reports = self.reports(node)
-        return reports[-1] if reports else {}
+            before = heard()
+            self.spin_until(lambda: heard() > before, wait)
+        latest = next((d for d in reversed(self.diagnostics) if d.name.startswith(node)), None)
+        return {kv.key: kv.value for kv in latest.values} if latest is not None else {}
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout

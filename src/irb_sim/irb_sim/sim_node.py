@@ -430,8 +430,7 @@ class SimNode(StoppableNode):
 
     def _step_due(self, now: float) -> None:
         """Real-time pacing: take every step that wall time says is due since the pacing origin."""
-        origin_wall, origin_steps = self.pace_origin
-        due = math.floor((now - origin_wall) * self.rate) - (self.sim.steps - origin_steps)
+        due = math.floor(self._steps_behind(now))
         if due > max(1.0, MAX_CATCHUP_TIME * self.rate):
             self.overruns += 1
             self.pace_origin = (now, self.sim.steps)
@@ -445,8 +444,12 @@ class SimNode(StoppableNode):
         limit, beyond which it skips ahead (an overrun)."""
         if (self.mode == 'lockstep' and self.phase != 'stalled') or self.pace_origin is None:
             return 0.0
+        return max(0.0, self._steps_behind(time.monotonic()) / self.rate)
+
+    def _steps_behind(self, now: float) -> float:
+        """Steps that wall time says are due since the pacing origin and were not taken yet."""
         origin_wall, origin_steps = self.pace_origin
-        return max(0.0, (time.monotonic() - origin_wall) - (self.sim.steps - origin_steps) / self.rate)
+        return (now - origin_wall) * self.rate - (self.sim.steps - origin_steps)
 
     def _on_realtime_tick(self) -> None:
         now = time.monotonic()
