@@ -16,16 +16,41 @@ clock. The two clocks differ by an unknown offset, found here by cross-correlati
 The model need not be right (it is what identification will correct): a nominal model's torque has the shape of
 the true one (gravity and inertia move with the path), which is all the correlation needs. The merged bag holds
 /joint_states of the overlap of the two logs, efforts interpolated from the torque log at the joint log's stamps.
+
+What is refused (BagError, one line), because a wrong log would reach a model and a controller:
+- a gap: a step of the torque log longer than `max_gap` (MAX_GAP, 50 ms). Linear interpolation across a gap g
+  errs by up to (pi f g)^2 / 2 of a component at f: 0.3 % at the 0.5 Hz of a designed excitation's top harmonic,
+  5 % at 2 Hz at 50 ms; across the 4 s hole of a stalled log it invented torques 63 N m off. Split the log;
+- a (time, joint) given twice (both lines named) and times going back (a restarted log in the same file);
+- an alignment whose correlation is below `min_correlation` (0.5). The correlation is a true coefficient: at
+  every lag the Pearson correlation of the two signals over their overlap at that lag (sums over the overlap from
+  cumulative sums, the cross term by FFT), averaged over the judged joints, in [-1, 1]; only lags where the logs
+  overlap by at least `min_overlap` (MIN_OVERLAP, 4 s: a few cycles of the slowest harmonics, so that an
+  unrelated log cannot correlate by chance over a short edge) compete. A log longer, shorter or partly
+  overlapping the joint log aligns; the overlap is reported;
+- a gain outside GAIN_BAND (0.25 .. 4): per joint, the least-squares gain g = <m, l> / <m, m> of the logged
+  torque l on the model's torque m over the overlap (the filter's edges left out). Model errors move g by what
+  the model misses: the real TX40 against its URDF without friction gives 2.05, 1.08, 1.33 on joints 1-3; an
+  IRB 140 with links 30 % heavier and a 5 kg load (83 % of its rated payload) unknown to the model gives 1.22,
+  1.62, 2.41, 1.46, 0.84, 2.59 (the wrist carries the load). A unit or side error is a factor 10 or more (N cm
+  or percent: 0.01, mN m: 0.001, the motor side: the gear ratio, 30-150). The band keeps 1.5x above the largest
+  model error measured and 2.5x below the smallest unit factor. `accept_gain` merges such a log anyway (the
+  gains are reported).
+A joint is judged (correlation, gain) only where the model's torque RMS along the log is at least MODEL_SHARE
+(2 %) of its effort limit: a URDF without friction predicts next to nothing on a wrist (TX40: 0.4, 0.2, 0 %),
+where neither a shape nor a scale can be compared.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from irb_ident.arm_processing import EDGE_CYCLES
 from irb_ident.bag_import import CsvError, csv_rows
 from irb_ident.bags import BagError, read_arm_run, write_arm_bag
 
@@ -39,15 +64,23 @@ class TorqueLog:
     joints: tuple[str, ...]
 
 
-def read_torque_log(path: str | Path, joints: tuple[str, ...]) -> TorqueLog:
-    """The long CSV `time, joint, torque` of `joints` (CsvError, one line, for a missing file or column, a bad
-    cell, a joint missing at some time, or fewer than 2 times)."""
+MAX_GAP = 0.05  # s: the longest step of the torque log interpolated over (module docstring)
+
+
+def read_torque_log(path: str | Path, joints: tuple[str, ...], max_gap: float = MAX_GAP) -> TorqueLog:
+    """The long CSV `time, joint, torque` of `joints`. CsvError (one line) for a missing file or column, a bad
+    cell, a joint missing at some time, fewer than 2 times, a row repeating a (time, joint) already given (both
+    lines named), times going back (a restarted log) and a step longer than `max_gap` [s] (a gap: interpolating
+    across it would invent the torque)."""
     path = Path(path)
     rows = csv_rows(path)
     header = [cell.strip().lower() for cell in rows[0]] if rows else []
     if header[:3] != ['time', 'joint', 'torque']:
         raise CsvError(f'{path}: expected the columns time, joint, torque, got {", ".join(header) or "nothing"}')
     values: dict[float, dict[str, float]] = {}
+    seen: dict[tuple[float, str], int] = {}  # (time, joint) -> its line
+    first_line: dict[float, int] = {}
+    last = -math.inf
     for k, row in enumerate(rows[1:], start=1):
         if not any(cell.strip() for cell in row):
             continue
@@ -57,23 +90,49 @@ def read_torque_log(path: str | Path, joints: tuple[str, ...]) -> TorqueLog:
             raise CsvError(f'{path}: line {k + 1} is not time, joint, torque: {",".join(row)}') from None
         if not (np.isfinite(t) and np.isfinite(torque)):
             raise CsvError(f'{path}: line {k + 1} has a non-finite value')
+        if t < last:
+            raise CsvError(f'{path}: line {k + 1} goes back in time ({t:g} s after {last:g} s): a restarted log? '
+                           'Give one run\'s log')
+        if (t, joint) in seen:
+            raise CsvError(f'{path}: lines {seen[t, joint]} and {k + 1} both give the torque of {joint} at {t:g} s '
+                           '(a duplicated time row: remove one)')
+        seen[t, joint] = k + 1
+        first_line.setdefault(t, k + 1)
+        last = t
         values.setdefault(t, {})[joint] = torque
-    times = sorted(values)
+    times = list(values)
     incomplete = next((t for t in times if any(j not in values[t] for j in joints)), None)
     if incomplete is not None:
         missing = [j for j in joints if j not in values[incomplete]]
         raise CsvError(f'{path}: no torque of {", ".join(missing)} at time {incomplete:g} s')
     if len(times) < 2:
         raise CsvError(f'{path}: {len(times)} time(s), a log needs at least 2')
+    steps = np.diff(times)
+    worst = int(np.argmax(steps))
+    if steps[worst] > max_gap:
+        raise CsvError(f'{path}: a gap of {steps[worst]:.4g} s after {times[worst]:g} s (line '
+                       f'{first_line[times[worst + 1]]}; the log\'s step is {float(np.median(steps)):.4g} s): '
+                       f'merge-torque interpolates over at most {max_gap:g} s; split the log at the gap')
     return TorqueLog(np.array(times), np.array([[values[t][j] for j in joints] for t in times]), joints)
+
+
+MIN_OVERLAP = 4.0  # s: the shortest common stretch of the two logs an alignment may rest on (module docstring)
+GAIN_BAND = (0.25, 4.0)  # accepted range of each joint's fitted gain, logged / model torque (module docstring)
+MODEL_SHARE = 0.02  # a joint is judged (correlation, gain) when the model's torque RMS along the log is at least
+# this share of its effort limit: below it the model predicts next to nothing there (a URDF without friction)
 
 
 @dataclass(frozen=True)
 class Alignment:
-    """t_joint = t_torque + offset [s]; the correlation (mean over joints, in [-1, 1]) at the chosen lag."""
+    """t_joint = t_torque + offset [s]; at that offset: the correlation (mean over the judged joints of the
+    correlation coefficient over the overlap, in [-1, 1]), the overlap [s], each joint's gain (logged torque /
+    model torque by least squares over the overlap) and which joints are judged (MODEL_SHARE)."""
 
     offset: float
     correlation: float
+    overlap: float
+    gains: np.ndarray
+    judged: np.ndarray
 
 
 def _normalised(x: np.ndarray) -> np.ndarray:
@@ -81,14 +140,46 @@ def _normalised(x: np.ndarray) -> np.ndarray:
     return (x - x.mean(axis=0)) / np.where(spread > 0, spread, 1.0)
 
 
-def align(t: np.ndarray, q: np.ndarray, arm: Any, log: TorqueLog, cutoff: float = 10.0) -> Alignment:
-    """The clock offset between the joint log (t, q) and the torque log, by the module docstring's method."""
-    from scipy.signal import butter, correlate, sosfiltfilt
+def lagged_correlation(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For every lag L = -(len(b) - 1) .. len(a) - 1 (a[k + L] ~ b[k]): the Pearson correlation coefficient of
+    a and b over their overlap at that lag, per column and then averaged over the columns (a column constant
+    over the overlap counts 0), and the overlap's length in samples. The overlap's sums come from cumulative sums,
+    the cross term from an FFT correlation (scipy.signal.correlate)."""
+    from scipy.signal import correlate
+
+    na, nb = len(a), len(b)
+    lags = np.arange(-(nb - 1), na)
+    k0, k1 = np.maximum(0, -lags), np.minimum(nb, na - lags)  # b[k0:k1] overlaps a[k0 + L:k1 + L]
+    m = (k1 - k0).astype(float)
+    total = np.zeros(len(lags))
+    for j in range(a.shape[1]):
+        x, y = _normalised(a[:, j:j + 1])[:, 0], _normalised(b[:, j:j + 1])[:, 0]
+        sx, sxx = np.concatenate([[0.0], np.cumsum(x)]), np.concatenate([[0.0], np.cumsum(x * x)])
+        sy, syy = np.concatenate([[0.0], np.cumsum(y)]), np.concatenate([[0.0], np.cumsum(y * y)])
+        a_sum, a_squares = sx[k1 + lags] - sx[k0 + lags], sxx[k1 + lags] - sxx[k0 + lags]
+        b_sum, b_squares = sy[k1] - sy[k0], syy[k1] - syy[k0]
+        cross = correlate(x, y, mode='full', method='fft')
+        covariance = cross - a_sum * b_sum / m
+        variance = (a_squares - a_sum**2 / m) * (b_squares - b_sum**2 / m)
+        spread = variance > (1e-9 * m) ** 2
+        total += np.where(spread, np.clip(covariance / np.sqrt(np.where(spread, variance, 1.0)), -1.0, 1.0), 0.0)
+    return total / a.shape[1], (k1 - k0)
+
+
+def align(t: np.ndarray, q: np.ndarray, arm: Any, log: TorqueLog, cutoff: float = 10.0,
+          min_overlap: float = MIN_OVERLAP) -> Alignment:
+    """The clock offset between the joint log (t, q) and the torque log, by the module docstring's method, among
+    the offsets where the logs overlap by at least `min_overlap` [s]."""
+    from scipy.signal import butter, sosfiltfilt
 
     step = float(np.median(np.diff(log.t)))
     grid = np.arange(t[0], t[-1], step)
     if len(grid) < 16 or len(log.t) < 16:
         raise BagError('the logs are too short to align (fewer than 16 samples of the torque log\'s step)')
+    longest = min(grid[-1] - grid[0], log.t[-1] - log.t[0])
+    if longest < min_overlap:
+        raise BagError(f'the logs can overlap by {longest:.3g} s at most; the alignment needs {min_overlap:g} s of '
+                       'common motion')
     positions = np.column_stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])])
     sos = butter(2, min(cutoff, 0.4 / step), fs=1.0 / step, output='sos')
     smooth = sosfiltfilt(sos, positions, axis=0)
@@ -98,20 +189,31 @@ def align(t: np.ndarray, q: np.ndarray, arm: Any, log: TorqueLog, cutoff: float 
                                                                                 strict=True)])
     logged = np.column_stack([np.interp(np.arange(log.t[0], log.t[-1], step), log.t, log.torque[:, j])
                               for j in range(log.torque.shape[1])])
-    a, b = _normalised(predicted), _normalised(logged)
-    score = sum(correlate(a[:, j], b[:, j], mode='full', method='fft') for j in range(a.shape[1]))
+    judged = np.sqrt(np.mean(predicted**2, axis=0)) >= MODEL_SHARE * np.asarray(arm.limits['effort'], float)
+    if not judged.any():
+        raise BagError(f'the model predicts less than {MODEL_SHARE:.0%} of every joint\'s effort limit along the '
+                       'joint log: no motion to align the torque log by (or a model without dynamics)')
+    correlation, overlap = lagged_correlation(predicted[:, judged], logged[:, judged])
+    score = np.where(overlap >= max(16, int(round(min_overlap / step))), correlation, -np.inf)
     peak = int(np.argmax(score))
-    lag = peak - (len(b) - 1)  # a[k + lag] ~ b[k]
+    lag = peak - (len(logged) - 1)  # predicted[k + lag] ~ logged[k]
     refine = 0.0
-    if 0 < peak < len(score) - 1:
+    if 0 < peak < len(score) - 1 and np.all(np.isfinite(score[peak - 1:peak + 2])):
         left, middle, right = score[peak - 1], score[peak], score[peak + 1]
         curvature = left - 2 * middle + right
         refine = 0.5 * (left - right) / curvature if curvature < 0 else 0.0
-    overlap = len(a) - abs(lag) if abs(lag) < len(a) else 1
-    correlation = float(score[peak] / (a.shape[1] * max(overlap, 1)))
-    # a starts at t[0] on the PC's clock, b at log.t[0] on the controller's: a[k + lag] ~ b[k] means
-    # t[0] + (k + lag) step = log.t[0] + k step + offset
-    return Alignment(float(t[0] + (lag + refine) * step - log.t[0]), correlation)
+    # predicted starts at t[0] on the PC's clock, logged at log.t[0] on the controller's: predicted[k + lag] ~
+    # logged[k] means t[0] + (k + lag) step = log.t[0] + k step + offset
+    offset = float(t[0] + (lag + refine) * step - log.t[0])
+    edge = EDGE_CYCLES / min(cutoff, 0.4 / step)  # the zero-phase filter's edges, where the derivatives are wrong
+    inside = ((grid >= log.t[0] + offset) & (grid <= log.t[-1] + offset) & (grid >= grid[0] + edge)
+              & (grid <= grid[-1] - edge))
+    model = predicted[inside]
+    measured = np.column_stack([np.interp(grid[inside] - offset, log.t, log.torque[:, j])
+                                for j in range(log.torque.shape[1])])
+    energy = np.sum(model**2, axis=0)
+    gains = np.where(energy > 0, np.sum(model * measured, axis=0) / np.where(energy > 0, energy, 1.0), np.nan)
+    return Alignment(offset, float(score[peak]), float(overlap[peak] * step), gains, judged)
 
 
 @dataclass(frozen=True)
@@ -121,25 +223,48 @@ class MergeReport:
     correlation: float
     samples: int
     dropped: int  # joint samples outside the torque log
+    overlap: float = 0.0  # s: the joint log's span with efforts
+    gains: tuple[float, ...] = ()  # per joint: logged / model torque (least squares over the overlap); NaN: not
+    # judged (the model predicts less than MODEL_SHARE of the joint's effort limit)
+
+    def summary(self) -> str:
+        """One line for the command's output."""
+        gains = ', '.join('-' if math.isnan(g) else f'{g:.3g}' for g in self.gains)
+        return (f'wrote {self.out}: {self.samples} samples with efforts over {self.overlap:.3f} s (the torque log '
+                f'is {self.offset:+.4f} s behind the joint log\'s clock, correlation {self.correlation:.3f}, '
+                f'gains logged/model {gains}); {self.dropped} joint samples outside the torque log')
 
 
 def merge_torque(bag: str | Path, torque_csv: str | Path, out: str | Path, arm: Any,
-                 min_correlation: float = 0.5) -> MergeReport:
+                 min_correlation: float = 0.5, max_gap: float = MAX_GAP, min_overlap: float = MIN_OVERLAP,
+                 gain_band: tuple[float, float] = GAIN_BAND, accept_gain: bool = False) -> MergeReport:
     """Write `out`: the bag's /joint_states with efforts from the torque log, aligned (module docstring). BagError
-    when the alignment is doubtful (mean correlation below `min_correlation`: the wrong log, or no motion)."""
+    (one line) when the log has a gap or a duplicated row (read_torque_log), when the alignment is doubtful (mean
+    correlation below `min_correlation`: the wrong log, or no motion) and when a joint's gain is outside
+    `gain_band` (a wrong unit or side), unless `accept_gain`."""
     run = read_arm_run(bag, require_effort=False)
     if run.qd is None:
         raise BagError(f'{bag}: /joint_states has no velocities (irb-identify needs them)')
-    log = read_torque_log(torque_csv, run.joints)
-    found = align(run.t, run.q, arm, log)
+    log = read_torque_log(torque_csv, run.joints, max_gap)
+    found = align(run.t, run.q, arm, log, min_overlap=min_overlap)
     if found.correlation < min_correlation:
-        raise BagError(f'{torque_csv} does not match {bag}: best correlation {found.correlation:.2f} (below '
-                       f'{min_correlation:g}); is it the log of this run?')
+        raise BagError(f'{torque_csv} does not match {bag}: best correlation {found.correlation:.2f} over '
+                       f'{found.overlap:.3g} s (below {min_correlation:g}); is it the log of this run?')
+    low, high = gain_band
+    outside = [f'{joint} {gain:.3g}' for joint, gain, judged in zip(run.joints, found.gains, found.judged,
+                                                                     strict=True) if judged and not low <= gain <= high]
+    if outside and not accept_gain:
+        raise BagError(f'{torque_csv}: the logged torque is not the model\'s torque in N m on the joint side: '
+                       f'gain logged/model {", ".join(outside)} (outside {low:.3g} .. {high:.3g}, what model errors '
+                       'explain); check the log\'s unit and side, or accept the gains')
     shifted = log.t + found.offset
     inside = (run.t >= shifted[0]) & (run.t <= shifted[-1])
     if np.count_nonzero(inside) < 2:
         raise BagError(f'{bag} and {torque_csv} do not overlap in time')
     effort = np.column_stack([np.interp(run.t[inside], shifted, log.torque[:, j]) for j in range(len(run.joints))])
     write_arm_bag(out, run.t[inside], run.q[inside], run.qd[inside], effort, run.joints)
+    kept = run.t[inside]
     return MergeReport(Path(out), found.offset, found.correlation, int(np.count_nonzero(inside)),
-                       int(np.count_nonzero(~inside)))
+                       int(np.count_nonzero(~inside)), float(kept[-1] - kept[0]),
+                       tuple(float(g) if judged else math.nan for g, judged in zip(found.gains, found.judged,
+                                                                                   strict=True)))

@@ -1,0 +1,186 @@
+"""Safety of the identification path (ROS-free): a torque log in the wrong unit, of another length, with gaps or
+duplicated rows is refused by merge-torque before it can reach a model; an arm model far from the one a controller
+holds is refused; a joint that moves only by its noise is named and nothing is identified."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import fault_table
+import numpy as np
+import pytest
+
+from irb_ident.bag_import import CsvError, motor_csv
+from irb_ident.bags import BagError, write_arm_bag
+from irb_ident.torque_merge import GAIN_BAND, MAX_GAP, MIN_OVERLAP, merge_torque, read_torque_log
+from irb_model.robots import load_robot
+
+STEP = 0.004  # s: the EGM cycle, the step of both logs
+CLOCKS = 123.456  # s: the joint log's clock minus the controller's
+TX40 = 'data/tx40'
+
+
+@pytest.fixture(scope='module')
+def irb140():
+    return load_robot('irb140')
+
+
+def _motion(arm, s: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q, qd, qdd at motion times s [s]: per joint three sines of incommensurate frequencies in 0.1-0.7 Hz
+    (`seed` draws them), 0.1-0.2 rad each, about the middle of the working range: no period within minutes, so
+    the alignment has one answer."""
+    rng = np.random.default_rng(seed)
+    middle = np.clip((arm.limits['lower'] + arm.limits['upper']) / 2, -1.0, 1.0)
+    omega = 2 * np.pi * rng.uniform(0.1, 0.7, (arm.n, 3))
+    amplitude, phase = rng.uniform(0.1, 0.2, (arm.n, 3)), rng.uniform(0, 2 * np.pi, (arm.n, 3))
+    angle = omega[None] * s[:, None, None] + phase[None]
+    return (middle + np.sum(amplitude * np.sin(angle), axis=2), np.sum(amplitude * omega * np.cos(angle), axis=2),
+            -np.sum(amplitude * omega**2 * np.sin(angle), axis=2))
+
+
+def _torque(arm, s: np.ndarray, seed: int = 1) -> np.ndarray:
+    return np.array([arm.inverse_dynamics(*state) for state in zip(*_motion(arm, s, seed), strict=True)])
+
+
+def _joint_bag(folder: Path, arm, start: float, stop: float) -> Path:
+    """The joint log of motion times [start, stop) on the PC's clock (motion time + CLOCKS), no efforts."""
+    s = np.arange(start, stop, STEP)
+    q, qd, _ = _motion(arm, s, 1)
+    return write_arm_bag(folder / 'joints', s + CLOCKS, q, qd, np.zeros_like(q), arm.joint_names)
+
+
+def _write_log(path: Path, s: np.ndarray, torque: np.ndarray, joints) -> Path:
+    path.write_text('time,joint,torque\n' + ''.join(f'{t:.4f},{j},{torque[k, i]:.5f}\n' for k, t in enumerate(s)
+                                                   for i, j in enumerate(joints)))
+    return path
+
+
+def _log(path: Path, arm, start: float, stop: float, seed: int = 1, scale=1.0) -> Path:
+    """The controller's torque log of motion times [start, stop) on its own clock (= motion time): the torque of
+    the motion of `seed` (1: the joint log's), times `scale`."""
+    s = np.arange(start, stop, STEP)
+    return _write_log(path, s, scale * _torque(arm, s, seed), arm.joint_names)
+
+
+@pytest.mark.faults
+def test_merge_torque_correlation_is_a_coefficient_over_the_overlap(tmp_path, irb140) -> None:
+    """The joint log spans motion times 10-30 s. The right torque log inside a longer one (0-60 s), cut to 5 s
+    (15-20 s) and overlapping half of it (20-45 s) are each aligned to a tenth of the step with a correlation
+    coefficient in (0.99, 1] (the log is the model's own torque: only the 4-decimal rounding and the 2nd-order
+    velocity estimate differ) and the overlap reported (the joint log's span with efforts, to one step); the
+    torque of an unrelated 120 s motion is refused with a coefficient within [-1, 1]."""
+    bag = _joint_bag(tmp_path, irb140, 10.0, 30.0)
+    cases = {'longer': (0.0, 60.0, 20.0), 'cut to 5 s': (15.0, 20.0, 5.0), 'partial': (20.0, 45.0, 10.0)}
+    for name, (start, stop, overlap) in cases.items():
+        log = _log(tmp_path / f'{name}.csv', irb140, start, stop)
+        report = merge_torque(bag, log, tmp_path / f'merged {name}', irb140)
+        assert abs(report.offset - CLOCKS) < 0.1 * STEP, (name, report)
+        assert 0.99 < report.correlation <= 1.0, (name, report)
+        assert abs(report.overlap - overlap) <= 2 * STEP, (name, report)
+    unrelated = _log(tmp_path / 'unrelated.csv', irb140, 0.0, 120.0, seed=7)
+    with pytest.raises(BagError, match='does not match') as refused:
+        merge_torque(bag, unrelated, tmp_path / 'merged unrelated', irb140)
+    value = float(str(refused.value).split('best correlation ')[1].split()[0])
+    assert -1.0 <= value < 0.5, str(refused.value)
+    assert not (tmp_path / 'merged unrelated').exists()
+    fault_table.record('merge-torque', 'torque logs of another length: inside a 60 s log, cut to 5 s, half '
+                       'overlapping, an unrelated 120 s log', 4, 'three aligned (offset < 0.4 ms, correlation in '
+                       '(0.99, 1], overlap reported), the unrelated one refused (one line)', '0',
+                       f'correlation in [-1, 1]; overlap >= {MIN_OVERLAP:g} s')
+
+
+@pytest.mark.faults
+def test_merge_torque_refuses_gaps_and_duplicated_rows(tmp_path, irb140) -> None:
+    """A 4 s hole in the torque log is refused, naming its length, where it is and the line after it; a longer
+    step than MAX_GAP is refused, one just below it is not; a time row given twice (the second 160 N m off) is
+    refused naming both lines; times going back (a restarted log) are refused."""
+    joints = irb140.joint_names
+    bag = _joint_bag(tmp_path, irb140, 0.0, 20.0)
+    s = np.arange(0.0, 20.0, STEP)
+    torque = _torque(irb140, s)
+    k = np.arange(len(s))
+    hole = (k < 2000) | (k >= 3000)  # samples of 8.000-11.996 s missing
+    with pytest.raises(BagError, match=r'a gap of 4\.004 s after 7\.996 s \(line 12002;'):
+        merge_torque(bag, _write_log(tmp_path / 'hole.csv', s[hole], torque[hole], joints), tmp_path / 'm1', irb140)
+    assert not (tmp_path / 'm1').exists()
+    for step, refused in ((MAX_GAP - STEP, False), (MAX_GAP + STEP, True)):
+        keep = np.ones(len(s), bool)
+        keep[1000:1000 + round(step / STEP) - 1] = False  # one step of `step` after sample 999
+        path = _write_log(tmp_path / f'gap {step:g}.csv', s[keep], torque[keep], joints)
+        if refused:
+            with pytest.raises(CsvError, match='a gap of'):
+                read_torque_log(path, joints)
+        else:
+            assert len(read_torque_log(path, joints).t) == np.count_nonzero(keep)
+    text = _write_log(tmp_path / 'clean.csv', s, torque, joints).read_text().splitlines()
+    # line 2 + 6 k + i (text[1 + 6 k + i]) holds sample k of joint i; the first 501 samples, then sample 500 of
+    # joint_2 again, 160 N m off (line 3008)
+    head = text[:1 + 6 * 501]
+    duplicated = tmp_path / 'duplicated.csv'
+    duplicated.write_text('\n'.join(head + [f'{s[500]:.4f},joint_2,{torque[500, 1] + 160.0:.5f}']) + '\n')
+    with pytest.raises(CsvError, match=r'lines 3003 and 3008 both give the torque of joint_2 at 2 s \(a duplicated '
+                       'time row'):
+        read_torque_log(duplicated, joints)
+    backwards = tmp_path / 'backwards.csv'
+    backwards.write_text('\n'.join(head + text[1:7]) + '\n')
+    with pytest.raises(CsvError, match=r'line 3008 goes back in time \(0 s after 2 s\)'):
+        read_torque_log(backwards, joints)
+    fault_table.record('merge-torque', 'torque log with a 4 s gap, a step of MAX_GAP + 1 step, a duplicated time '
+                       'row (160 N m off), times going back', 4, 'refused, one line naming the gap / both lines',
+                       '0 (nothing written)', f'steps <= {MAX_GAP:g} s interpolated, longer refused')
+
+
+@pytest.mark.faults
+def test_merge_torque_refuses_a_log_in_the_wrong_unit(tmp_path, irb140) -> None:
+    """The log scaled by 0.01 (N cm, or percent) correlates perfectly but its fitted gains are 0.01: refused,
+    naming every joint; one joint x 100 names that joint only; with accept_gain the scaled log is merged and its
+    gains reported. A model 30 % off in every link's mass and with a 5 kg payload it does not know (the plausible
+    errors of a catalogue model) still gives gains inside GAIN_BAND."""
+    joints = irb140.joint_names
+    bag = _joint_bag(tmp_path, irb140, 0.0, 20.0)
+    scaled = _log(tmp_path / 'scaled.csv', irb140, 0.0, 20.0, scale=0.01)
+    with pytest.raises(BagError, match='not the model\'s torque in N m') as refused:
+        merge_torque(bag, scaled, tmp_path / 'scaled', irb140)
+    assert all(f'{joint} 0.01' in str(refused.value) for joint in joints), str(refused.value)
+    assert '\n' not in str(refused.value) and not (tmp_path / 'scaled').exists()
+    right = merge_torque(bag, _log(tmp_path / 'right.csv', irb140, 0.0, 20.0), tmp_path / 'right', irb140)
+    # the model's own torque: the band-limited derivatives inside the filter's edges are 3e-4 of the acceleration off
+    assert np.allclose(right.gains, 1.0, atol=1e-3), right
+    one = _log(tmp_path / 'one.csv', irb140, 0.0, 20.0, scale=np.array([1, 100, 1, 1, 1, 1.0]))
+    with pytest.raises(BagError, match=r'gain logged/model joint_2 100 \(outside'):
+        merge_torque(bag, one, tmp_path / 'one', irb140)
+    accepted = merge_torque(bag, scaled, tmp_path / 'accepted', irb140, accept_gain=True)
+    assert np.allclose(accepted.gains, 0.01, rtol=1e-2) and (tmp_path / 'accepted').exists()
+    # the truth: links 30 % heavier (inertias with them) and a 5 kg load; merged with the nominal model
+    from irb_model.arm import LoadData
+    from irb_model.regressor import StandardModel
+    standard = StandardModel(irb140)
+    theta = standard.values()
+    for link in range(irb140.n):
+        theta[10 * link:10 * link + 10] *= 1.3
+    truth = standard.arm_with(theta).with_payload(LoadData(5.0, (0.0, 0.0, 0.1), (0.01, 0.01, 0.01, 0, 0, 0)))
+    s = np.arange(0.0, 20.0, STEP)
+    other = _write_log(tmp_path / 'heavier.csv', s, _torque(truth, s), joints)
+    plausible = merge_torque(bag, other, tmp_path / 'heavier', irb140)
+    assert all(GAIN_BAND[0] <= g <= GAIN_BAND[1] for g in plausible.gains), plausible
+    assert max(plausible.gains) > 1.1, 'the heavier arm shows in the gains'
+    # the real TX40 record (its URDF has no friction and no rotor inertia: the wrist's model torque is < 0.5 % of
+    # its effort limit, so joints 4-6 are not judged) as a joint log and a torque log at the EGM step: merged,
+    # joints 1-3 within the band; scaled by 0.01 refused
+    tx40 = load_robot(f'{TX40}/tx40.urdf')
+    record = motor_csv(f'{TX40}/pos_read_data.csv', f'{TX40}/curr_data.csv', f'{TX40}/tx40.urdf', 5000.0,
+                       np.array([0.0, -np.pi / 2, np.pi / 2, 0.0, 0.0, 0.0]))
+    every = round(STEP * 5000.0)
+    t, q, tau = record.t[::every], record.q[::every], record.effort[::every]
+    tx_bag = write_arm_bag(tmp_path / 'tx40', t + CLOCKS, q, np.gradient(q, STEP, axis=0), np.zeros_like(q),
+                           tx40.joint_names)
+    real = merge_torque(tx_bag, _write_log(tmp_path / 'tx40.csv', t, tau, tx40.joint_names), tmp_path / 'tx40m', tx40)
+    assert all(GAIN_BAND[0] <= g <= GAIN_BAND[1] for g in real.gains[:3]), real
+    assert all(math.isnan(g) for g in real.gains[3:]), real
+    with pytest.raises(BagError, match='joint_1 0.0'):
+        merge_torque(tx_bag, _write_log(tmp_path / 'tx40 scaled.csv', t, 0.01 * tau, tx40.joint_names),
+                     tmp_path / 'tx40s', tx40)
+    fault_table.record('merge-torque', 'torque log x 0.01 (observed: correlation 1.000, pushed, joint 2 fell 1.63 '
+                       'rad); one joint x 100', 2, 'refused, one line naming the joints and gains; accept_gain '
+                       'merges it', '0', f'gains in {GAIN_BAND[0]:.3g} .. {GAIN_BAND[1]:.3g}')
