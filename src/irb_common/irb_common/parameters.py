@@ -5,6 +5,7 @@ from __future__ import annotations
 import difflib
 import math
 import os
+from array import array
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,9 +43,11 @@ class ParamSpec:
         return ''
 
     def check(self, value: Any) -> str | None:
-        """None when `value` is acceptable, else the reason."""
-        values = list(value) if isinstance(value, list | tuple) else [value]
-        if self.length is not None and isinstance(value, list | tuple) and len(values) != self.length:
+        """None when `value` is acceptable, else the reason. An array may come as a list, a tuple or (a run-time
+        change through rclpy) an array.array: each is checked item by item."""
+        sequence = isinstance(value, list | tuple | array)
+        values = list(value) if sequence else [value]
+        if self.length is not None and sequence and len(values) != self.length:
             return f'{self.name} needs {self.length} values, got {len(values)}'
         for item in values:
             if isinstance(item, float) and not math.isfinite(item):
@@ -156,12 +159,20 @@ def refuse_sim_time(node: Node, reason: str) -> None:
     node.add_on_set_parameters_callback(validate)  # runs before rclpy's TimeSource callback (added earlier)
 
 
+def refusal(error: BaseException) -> str:
+    """One line for a parameter change a callback failed on: the exception's type and its first line."""
+    first = (str(error).strip().splitlines() or [''])[0]
+    return f'{type(error).__name__}: {first}' if first else type(error).__name__
+
+
 def declare_parameters(node: Node, specs: Sequence[ParamSpec],
                        on_change: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Declare every spec on `node`, check the start-up values, and return them by name.
 
     Raises ValueError naming the parameter when a start-up value is out of range. Later changes are validated
-    against the same specs; accepted ones are passed to `on_change` (name -> new value).
+    against the same specs; accepted ones are passed to `on_change` (name -> new value), which refuses a change
+    by raising: a ValueError's message is the reason; any other exception (a library's RuntimeError, a bug) also
+    refuses it, with its type and first line as the reason and an ERROR in the log. A change never ends the node.
     """
     by_name = {spec.name: spec for spec in specs}
     values: dict[str, Any] = {}
@@ -189,6 +200,10 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
                 on_change({c.name: c.value for c in changes if c.name in by_name})
             except ValueError as error:  # the node found the combination inconsistent
                 return SetParametersResult(successful=False, reason=str(error))
+            except Exception as error:  # noqa: BLE001 - the rule: any failure refuses the change, never ends the node
+                reason = refusal(error)
+                node.get_logger().error(f'parameter change refused: {reason}')
+                return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(validate)

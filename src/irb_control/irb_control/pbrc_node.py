@@ -24,6 +24,7 @@ from irb_model import JOINT_NAMES, PARAMETER_NAMES, Joint6Params, load_joint6_pa
 
 if TYPE_CHECKING:
     from irb_model.arm import ArmModel
+    from irb_model.description import RobotDescription
 
 SUMMARY = """\
 Passivity-based robust controller for one joint (joint_6): u = Y(q, q', a, v)(theta_0 + delta_theta) - K r/ku
@@ -121,12 +122,14 @@ class PbrcNode(StoppableNode):
         self.p = {**first, **declare_parameters(self, [s for s in SPECS if s.name not in ('model_file', 'robot')]
                                                 + model_specs(theta), on_change=self._on_parameter_change)}
         self.arm: ArmModel | None = None
+        self.description: RobotDescription | None = None
         if self.robot:
-            from irb_model.robots import load_robot  # Pinocchio: the arm's path only
+            from irb_model.robots import known_description, load_robot  # Pinocchio: the arm's path only
             try:
                 self.arm = load_robot(self.robot)
             except (ValueError, OSError) as error:
                 raise ValueError(f'robot {self.robot}: {error}') from None
+            self.description = known_description(self.arm)  # rated payload, mass of the links
             self.joints = tuple(self.arm.joint_names)
         else:
             self.joints = (self.p['joint'],)
@@ -159,14 +162,20 @@ class PbrcNode(StoppableNode):
                                    f'reference on {self.p["reference_topic"]}')
 
     def _controller_arm(self, p: dict[str, Any]) -> ArmModel:
-        """The controller's model: model_file (identified URDF) or the robot's description, with the load data."""
+        """The controller's model: model_file (identified URDF) or the robot's description, with the load data.
+        Both are validated (irb_model.validation): a regular file of bounded size, physical, the mass of this
+        robot's links, and load data it can carry; ValueError (the change is refused) otherwise."""
         from irb_model.arm import LoadData
-        from irb_model.robots import load_robot
+        from irb_model.robots import check_load, load_robot
 
         assert self.arm is not None
+        ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in p['payload.inertia'])
+        load = LoadData(float(p['payload.mass']), tuple(float(c) for c in p['payload.com']),
+                        (ixx, iyy, izz, ixy, ixz, iyz))
+        check_load(load, self.arm, self.description)  # before any file is read
         arm = self.arm
         if p['model_file']:
-            arm = load_robot(p['model_file'])
+            arm = load_robot(p['model_file'], description=self.description)
             same = (tuple(arm.joint_names) == self.joints and len(arm.model.jointPlacements) == len(
                 self.arm.model.jointPlacements) and all(
                 np.allclose(a.homogeneous, b.homogeneous, atol=1e-9)
@@ -174,23 +183,23 @@ class PbrcNode(StoppableNode):
             if not same:
                 raise ValueError(f'model_file {p["model_file"]} is not a model of {self.robot} (other joints or '
                                  'kinematics)')
-        ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in p['payload.inertia'])
-        load = LoadData(float(p['payload.mass']), tuple(float(c) for c in p['payload.com']),
-                        (ixx, iyy, izz, ixy, ixz, iyz))
         return arm.with_payload(load if load.mass > 0 else None)
 
     def _build_controller(self, p: dict[str, Any], load_only: bool = False) -> None:
+        """The controller of the parameters `p`, built whole before it replaces the old one (a failure leaves the
+        running controller, its model and limits as they were)."""
         if self.robot:
             gains = PbrcGains(p['arm.lambda1'], p['arm.lambda2'], p['arm.K'], p['rho'], p['epsilon'],
                               p['friction_compensation'], p['arm.adaptation'])
             model = ArmPbrcModel(self._controller_arm(p), p['friction_compensation'])
-            self.effort_limits = self.arm.limits['effort'] * p['arm.effort_scale']
-            self.velocity_limits = self.arm.limits['velocity']
+            effort_limits = self.arm.limits['effort'] * p['arm.effort_scale']
             previous = getattr(self, 'controller', None)
             if load_only and previous is not None:  # new load data: what the adaptation learnt is kept
-                self.controller = previous.with_model(model)
-                return
-            self.controller = PassivityBasedController(model, gains, self.effort_limits)
+                controller = previous.with_model(model)
+            else:
+                controller = PassivityBasedController(model, gains, effort_limits)
+            self.controller, self.effort_limits = controller, effort_limits
+            self.velocity_limits = self.arm.limits['velocity']
             return
         gains = PbrcGains(p['lambda1'], p['lambda2'], p['K'], p['rho'], p['epsilon'], p['friction_compensation'])
         theta = Joint6Params(*(float(p[n]) for n in PARAMETER_NAMES))

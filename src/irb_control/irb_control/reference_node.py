@@ -174,11 +174,13 @@ class ReferenceNode(StoppableNode):
         p = declare_parameters(self, SPECS)
         arm = None
         if p['robot']:
-            from irb_model.robots import load_robot  # Pinocchio: the arm's path only
+            from irb_model.arm import LoadData
+            from irb_model.robots import check_load, load_robot  # Pinocchio: the arm's path only
             try:
                 arm = load_robot(p['robot'])
             except (ValueError, OSError) as error:
                 raise ValueError(f'robot {p["robot"]}: {error}') from None
+            check_load(LoadData(p['payload.mass'], tuple(p['payload.com'])), arm)  # ValueError: exit 2
         self.joints = tuple(arm.joint_names) if arm is not None else (p['joint'],)
         self.joint = ', '.join(self.joints)
         self.duration, self.point_period = p['duration'], p['point_period']

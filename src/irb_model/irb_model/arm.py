@@ -16,7 +16,6 @@ Coriolis term. Any URDF of a serial arm loads into the same object (`load_urdf`)
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ElementTree
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -291,17 +290,29 @@ def _attribute_arrays(root: ElementTree.Element, names: tuple[str, ...], model: 
 
 def load_urdf(text: str, name: str = '', gravity: Sequence[float] = STANDARD_GRAVITY_VECTOR) -> ArmModel:
     """The ArmModel of a URDF (text): Pinocchio's rigid body, the drive data of `<irb_drive>`/`<irb_coupling>`
-    (else gear 1, no rotor), Coulomb and viscous friction from `<dynamics friction damping>`."""
+    (else gear 1, no rotor), Coulomb and viscous friction from `<dynamics friction damping>`. ValueError in one
+    line when the URDF is unphysical (irb_model.validation: its XML numbers, then Pinocchio's bodies)."""
+    from irb_model.validation import body_problems, one_line, urdf_problems
+
+    try:
+        root = ElementTree.fromstring(text)
+    except ElementTree.ParseError as error:
+        raise ValueError(f'{name or "URDF"}: cannot be loaded ({str(error).splitlines()[0]})') from None
+    label = name or root.get('name', 'URDF')
+    problems = urdf_problems(root)  # before Pinocchio: urdfdom loads an unreadable inertial as no mass
+    if problems:
+        raise ValueError(f'{label}: {one_line(problems)}')
     try:
         model = pin.buildModelFromXML(text)
-        root = ElementTree.fromstring(text)
-    except (RuntimeError, ValueError, ElementTree.ParseError) as error:
-        raise ValueError(f'{name or "URDF"}: cannot be loaded ({str(error).splitlines()[0]})') from None
+    except (RuntimeError, ValueError) as error:
+        raise ValueError(f'{label}: cannot be loaded ({str(error).splitlines()[0]})') from None
     if any(model.joints[j].nq != 1 for j in range(1, model.njoints)):
-        raise ValueError(f'{name or root.get("name")}: only 1-DOF joints (revolute, prismatic) are supported')
+        raise ValueError(f'{label}: only 1-DOF joints (revolute, prismatic) are supported')
     model.gravity = pin.Motion(np.array(gravity, dtype=float), np.zeros(3))
     names = tuple(model.names[1:])
     drives = _attribute_arrays(root, names, model)
-    if not all(math.isfinite(v) for v in np.concatenate([drives.gear_ratio, drives.rotor_inertia])):
-        raise ValueError(f'{name}: non-finite drive data')
-    return ArmModel(model, drives, text, name or root.get('name', ''))
+    arm = ArmModel(model, drives, text, name or root.get('name', ''))
+    problems = body_problems(arm)
+    if problems:
+        raise ValueError(f'{label}: {one_line(problems)}')
+    return arm

@@ -86,6 +86,7 @@ class RobotDescription:
     links: tuple[RigidBody, ...]
     transmission: np.ndarray              # motor angle = diag(gear_ratio) @ transmission @ q
     catalogue_mass: float = math.nan
+    rated_payload: float = math.nan
     base_mass: float = 0.0
     nominal_dynamics: bool = True
     payloads: Mapping[str, RigidBody] = field(default_factory=dict)
@@ -179,6 +180,7 @@ def parse_description(data: Any, source: str = 'description') -> RobotDescriptio
         name=str(data.get('name', Path(source).stem)), title=str(data.get('title', '')), dh=lengths,
         joints=joint_list, links=link_list, transmission=matrix,
         catalogue_mass=_number(data, 'catalogue_mass', source, math.nan),
+        rated_payload=_number(data, 'rated_payload', source, math.nan),
         base_mass=_number(data, 'base_mass', source, 0.0), nominal_dynamics=bool(data.get('nominal_dynamics', True)),
         payloads={str(k): _body(v, f'{source}: payloads.{k}') for k, v in payloads.items()}, source=source,
         joint_origins=origins)

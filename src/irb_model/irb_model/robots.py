@@ -6,14 +6,18 @@ irb4600_40_255); a path to a `.urdf` file loads that arm instead. Both give an `
 
 from __future__ import annotations
 
+import math
 import os
 import sys
+import xml.etree.ElementTree as ElementTree
 from collections.abc import Sequence
 from pathlib import Path
 
 from irb_model.arm import STANDARD_GRAVITY_VECTOR, ArmModel, LoadData, load_urdf
 from irb_model.description import RobotDescription, read_description
+from irb_model.resources import MAX_MODEL_BYTES, read_regular_file
 from irb_model.urdf import description_urdf
+from irb_model.validation import load_problems, mass_problem, one_line
 
 ROBOTS_FOLDER = 'robots'
 
@@ -57,18 +61,40 @@ def payload_data(robot: str | Path, name: str) -> LoadData:
 
 
 def load_robot(name_or_urdf_path: str | Path, payload: LoadData | str | None = None,
-               gravity: Sequence[float] = STANDARD_GRAVITY_VECTOR) -> ArmModel:
+               gravity: Sequence[float] = STANDARD_GRAVITY_VECTOR,
+               description: RobotDescription | None = None) -> ArmModel:
     """The arm model of a named robot or a URDF file, carrying `payload` (a LoadData, or a payload name of the
-    description), under `gravity` [m/s^2] in base_link."""
+    description), under `gravity` [m/s^2] in base_link.
+
+    Every load is validated (ValueError in one line naming the file, the link or joint and the value): a URDF
+    is read only when it is a regular file of at most MAX_MODEL_BYTES (irb_model.resources.read_regular_file),
+    its numbers and bodies must be physical (irb_model.validation), and its moving mass plausible against
+    `description` (default: the description its `<robot name>` names, when it names one)."""
     text = str(name_or_urdf_path)
     if text.endswith('.urdf') or os.sep in text:
         path = Path(text)
-        try:
-            urdf = path.read_text()
-        except OSError as error:
-            raise ValueError(f'{path}: {error.strerror}') from None
-        arm = load_urdf(urdf, path.stem, gravity)
+        arm = load_urdf(read_regular_file(path, ValueError, '', MAX_MODEL_BYTES), path.stem, gravity)
+        description = description or known_description(arm)
+        problem = mass_problem(arm, description) if description is not None else None
+        if problem:
+            raise ValueError(f'{path}: {problem}')
     else:
         description = robot_description(text)
         arm = load_urdf(description_urdf(description), description.name, gravity)
     return arm.with_payload(payload_data(text, payload) if isinstance(payload, str) else payload)
+
+
+def known_description(arm: ArmModel) -> RobotDescription | None:
+    """The description the URDF's `<robot name>` names (a description's URDF and what irb-identify --out writes
+    from it keep the name), None for another robot."""
+    name = ElementTree.fromstring(arm.urdf()).get('name', '')
+    return robot_description(name) if name in list_robots() else None
+
+
+def check_load(load: LoadData, arm: ArmModel, description: RobotDescription | None = None) -> None:
+    """ValueError in one line unless `load` is load data `arm` can carry (irb_model.validation.load_problems,
+    with the rated payload of `description`, default the arm's own)."""
+    description = description or known_description(arm)
+    problems = load_problems(load, arm, description.rated_payload if description is not None else math.nan)
+    if problems:
+        raise ValueError(one_line(problems))
