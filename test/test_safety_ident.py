@@ -5,6 +5,7 @@ holds is refused; a joint that moves only by its noise is named and nothing is i
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import fault_table
@@ -184,3 +185,50 @@ def test_merge_torque_refuses_a_log_in_the_wrong_unit(tmp_path, irb140) -> None:
     fault_table.record('merge-torque', 'torque log x 0.01 (observed: correlation 1.000, pushed, joint 2 fell 1.63 '
                        'rad); one joint x 100', 2, 'refused, one line naming the joints and gains; accept_gain '
                        'merges it', '0', f'gains in {GAIN_BAND[0]:.3g} .. {GAIN_BAND[1]:.3g}')
+
+
+@pytest.mark.faults
+def test_a_joint_moving_only_by_its_noise_is_refused(tmp_path, irb140, capsys) -> None:
+    """The shipped IRB 140 excitation with joint 3 held at rest and 1 mrad of white position noise on it
+    (observed: cond 32, here 53, accepted, the file written, its joint-3 torque 72 % wrong): ArmSignals refuses
+    it naming joint_3 (its position spread is its noise: ratio ~1, against MIN_MOTION_TO_NOISE), irb-identify
+    --out exits 2 with one line and writes nothing. The same record with joint 3 moving and the same noise on
+    every joint, and the real TX40 record, pass."""
+    from irb_ident.arm_processing import MIN_MOTION_TO_NOISE, ArmSignals, SignalError, motion_to_noise
+    from irb_ident.cli_identify import main as identify_main
+    from irb_ident.excitation_file import load_trajectory
+    from irb_model.resources import config_path
+
+    trajectory = load_trajectory(config_path('irb_ident', 'excitations/irb140.yaml'), irb140)  # cond 10
+    s = np.arange(0.0, 20.0, 1.0 / 500.0)  # two periods at 500 Hz
+    q, qd, qdd = (np.array(x) for x in trajectory.sample(s))
+    noise = np.random.default_rng(3).normal(0.0, 1e-3, q.shape)
+    moving = q + noise  # every joint excited, 1 mrad noise on each
+    q[:, 2], qd[:, 2], qdd[:, 2] = q[0, 2], 0.0, 0.0
+    still = q.copy()
+    still[:, 2] += noise[:, 2]  # joint 3 at rest, its 1 mrad noise
+    tau = np.array([irb140.inverse_dynamics(a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)])
+    ratios = motion_to_noise(still)
+    assert ratios[2] < 1.5 and np.all(np.delete(ratios, 2) > 10 * MIN_MOTION_TO_NOISE), ratios
+    with pytest.raises(SignalError, match=r'^joint_3 \(spread [\d.]+ mrad, noise [\d.]+ mrad\) moves only by its '
+                       'noise') as refused:
+        ArmSignals.from_record(s, still, tau, irb140.joint_names)
+    # both figures are the 1 mrad noise, within 3 % (10000 samples: the standard deviation's spread is 0.7 %)
+    figures = [float(x) for x in re.findall(r'([\d.]+) mrad', str(refused.value))]
+    assert np.allclose(figures, 1.0, rtol=0.03), str(refused.value)
+    ArmSignals.from_record(s, moving, tau, irb140.joint_names)  # every joint moving: accepted
+    bag = write_arm_bag(tmp_path / 'still', s, still, None, tau, irb140.joint_names)
+    out = tmp_path / 'identified.urdf'
+    capsys.readouterr()
+    assert identify_main([str(bag), '--model', 'arm', '--robot', 'irb140', '--out', str(out)]) == 2
+    errors = [line for line in capsys.readouterr().err.splitlines() if not line.startswith('  ')]
+    assert len(errors) == 1 and re.search(r'joint_3 \(.*\) moves only by its noise', errors[0]), errors
+    assert not out.exists()
+    record = motor_csv(f'{TX40}/pos_read_data.csv', f'{TX40}/curr_data.csv', f'{TX40}/tx40.urdf', 5000.0,
+                       np.array([0.0, -np.pi / 2, np.pi / 2, 0.0, 0.0, 0.0]))
+    tx40 = load_robot(f'{TX40}/tx40.urdf')
+    ArmSignals.from_record(record.t, record.q, record.effort, tx40.joint_names)
+    assert np.all(motion_to_noise(record.q) > 100 * MIN_MOTION_TO_NOISE), motion_to_noise(record.q)
+    fault_table.record('identification', 'irb-identify --model arm --out, joint 3 at rest with 1 mrad noise (cond '
+                       '32 observed)', 1, 'exit 2, one line naming joint_3, nothing written', '-',
+                       f'position spread >= {MIN_MOTION_TO_NOISE:g}x noise per joint')

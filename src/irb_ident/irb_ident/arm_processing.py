@@ -18,6 +18,11 @@ practice (Gautier's IDIM-LS; notes: identification-anchors.md) is, in order:
    sticks while it reverses, and a Coulomb column filled with either biases every estimate;
 0. stale rows of q (a real log repeats a row now and then: the encoders were not read again) interpolated;
 6. optionally, averaging over the excitation's periods before step 1 (a periodic excitation, noise / sqrt(K)).
+
+Before all of it, ArmSignals.from_record refuses a record in which a joint is not excited: it did not move, or
+its position spread is below MIN_MOTION_TO_NOISE times its sample noise (motion_to_noise): the condition number
+does not see that, noise differentiated into qd and qdd fills the joint's columns (cond 53 for the IRB 140's
+designed excitation with joint 3 at rest under 1 mrad of noise).
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ import scipy.signal
 from irb_model.regressor import BaseParameters
 
 CUTOFF_FACTOR = 20.0  # default q cut-off / position bandwidth
+MIN_MOTION_TO_NOISE = 10.0  # a joint whose position spread is below this many times its sample noise is not
+# excited (ArmSignals.from_record; motion_to_noise)
 EDGE_CYCLES = 4.0  # dropped at each end, per zero-phase filter: this many periods of its cut-off (a 4th-order
 # Butterworth's impulse response has died out to < 1e-3 of its peak by then)
 
@@ -74,6 +81,15 @@ class ArmSignals:
         if resting:
             raise SignalError(f'{", ".join(resting)} did not move (range < 1e-6 rad): nothing to identify '
                               'their dynamics from (excite every joint)')
+        ratio = motion_to_noise(q)
+        if np.any(ratio < MIN_MOTION_TO_NOISE):
+            spread, noise = np.std(q, axis=0), sample_noise(q)
+            quiet = [f'{name} (spread {1e3 * spread[j]:.3g} mrad, noise {1e3 * noise[j]:.3g} mrad)'
+                     for j, name in enumerate(joint_names) if ratio[j] < MIN_MOTION_TO_NOISE]
+            verb = 'moves' if len(quiet) == 1 else 'move'
+            raise SignalError(f'{", ".join(quiet)} {verb} only by its noise: position spread below '
+                              f'{MIN_MOTION_TO_NOISE:g}x the sample noise, not excited, nothing to identify its '
+                              'dynamics from (excite every joint)')
         return cls(q, tau, 1.0 / step, tuple(joint_names))
 
     def __len__(self) -> int:
@@ -159,6 +175,26 @@ def refresh_stale(q: np.ndarray) -> tuple[np.ndarray, int]:
     repaired = np.column_stack([np.interp(index, index[fresh], column[fresh]) for column in q.T])
     moving = int(np.count_nonzero(np.any(repaired[stale] != q[stale], axis=1)))
     return repaired, moving
+
+
+def sample_noise(q: np.ndarray) -> np.ndarray:
+    """Per column, the standard deviation of white noise on q, from the second differences of q with stale rows
+    refreshed (refresh_stale): for white noise sigma, d2 = q[k+1] - 2 q[k] + q[k-1] has variance 6 sigma^2, while
+    smooth motion adds only qdd / rate^2 (1e-6 rad at 1 kHz and 1 rad/s^2)."""
+    fresh = refresh_stale(np.asarray(q, dtype=float))[0]
+    second = np.diff(fresh, n=2, axis=0)
+    return np.sqrt(np.mean(second**2, axis=0) / 6.0)
+
+
+def motion_to_noise(q: np.ndarray) -> np.ndarray:
+    """Per column, the position's standard deviation over its sample noise (sample_noise): about 1 for a joint
+    that moves only by its noise; excited joints have far more (the TX40 record 3.9e4 to 1.7e5, the IRB 140's
+    designed excitation under 1 mrad of noise 680 to 1320). MIN_MOTION_TO_NOISE (10) is where the motion's
+    variance is 100x the noise's."""
+    noise = sample_noise(q)
+    spread = np.std(np.asarray(q, dtype=float), axis=0)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return np.where(noise > 0, spread / np.where(noise > 0, noise, 1.0), np.inf)
 
 
 def lowpass(x: np.ndarray, cutoff: float, rate: float, order: int = 4) -> np.ndarray:
