@@ -77,7 +77,8 @@ def test_nothing_is_sent_until_the_robot_is_ready_and_the_first_answer_is_where_
 
 def test_references_are_checked_and_what_goes_out_never_jumps() -> None:
     """Rule 3: NaN, out of range, too fast, wrong size refused (the previous reference kept); rule 5: a target
-    1 rad away is approached at most velocity x dt per answer, the speed reference by at most speed_step."""
+    1 rad away is approached at most velocity x dt per answer, the speed reference changing by at most speed_step,
+    the position reference its integral."""
     session = EgmSession(LIMITS)
     session.answer(_frame(START), 0.0)
     for bad, why in ((np.full(N, np.nan), 'nan'), (START + [2.5, 0, 0, 0, 0, 0], 'working range'),
@@ -93,13 +94,16 @@ def test_references_are_checked_and_what_goes_out_never_jumps() -> None:
         positions, speeds = session.answer(_frame(START, seqno=k + 1, t=t), t)
         assert np.all(np.abs(positions - previous_positions) <= LIMITS.velocity * NOMINAL_CYCLE + 1e-12)
         assert np.all(np.abs(speeds - previous_speeds) <= LIMITS.speed_step + 1e-12)
+        assert np.allclose(positions, previous_positions + speeds * NOMINAL_CYCLE, rtol=0, atol=1e-15)
         previous_positions, previous_speeds = positions, speeds
-    assert np.allclose(previous_speeds[:2], 0.5)  # ramped up to the reference's speed in 10 steps of 0.05
+    # toward the targets of joints 1 and 2 (1 rad away: far beyond the ramp's stopping distance v^2 / (2 speed_step /
+    # dt) = 0.03 rad) in steps of 0.05 up to the cap, the limit less 2 speed_step: 0.9 rad/s after 18 steps
+    assert np.allclose(previous_speeds[:2], [0.9, -0.9], rtol=0, atol=1e-12)
 
 
 def test_a_stale_reference_holds_at_zero_speed() -> None:
-    """Rule 4: reference_timeout after the last reference the target is the last answer's position and the speed
-    ramps down by speed_step per answer to zero."""
+    """Rule 4: reference_timeout after the last reference the speed ramps down by speed_step per answer to zero
+    and the position reference stops where that ramp ends (its integral: no step in either)."""
     session = EgmSession(LIMITS)
     session.answer(_frame(START), 0.0)
     session.set_reference(START + 0.01, np.full(N, 0.2), 0.0)
@@ -107,13 +111,18 @@ def test_a_stale_reference_holds_at_zero_speed() -> None:
     while t < 0.1:  # fresh
         t, k = t + NOMINAL_CYCLE, k + 1
         session.answer(_frame(START, seqno=k, t=t), t)
-    held = None
-    for _ in range(10):
+    previous_positions, previous_speeds = session.sent_positions, session.sent_speeds
+    ramp = int(np.ceil(np.abs(previous_speeds).max() / LIMITS.speed_step))
+    for j in range(10):
         t, k = t + NOMINAL_CYCLE, k + 1
         positions, speeds = session.answer(_frame(START, seqno=k, t=t), t)
-        held = positions if held is None else held
-        assert np.array_equal(positions, held)
-    assert session.stale and not np.any(speeds)
+        expected = np.sign(previous_speeds) * np.maximum(np.abs(previous_speeds) - LIMITS.speed_step, 0.0)
+        assert np.allclose(speeds, expected, rtol=0, atol=1e-12)
+        assert np.allclose(positions, previous_positions + speeds * NOMINAL_CYCLE, rtol=0, atol=1e-15)
+        if j >= ramp:
+            assert np.array_equal(positions, previous_positions) and not np.any(speeds)
+        previous_positions, previous_speeds = positions, speeds
+    assert session.stale and ramp >= 1
 
 
 def test_seqno_gaps_resets_velocity_estimate_and_silence() -> None:
@@ -268,8 +277,10 @@ def test_the_real_robot_workflow_identifies_the_arm_from_the_torque_log(tmp_path
     trajectory = load_trajectory(config_path('irb_ident', 'excitations/irb140.yaml'), arm)
     fake = FakeController(arm, trajectory.start, servo=ServoOptions(pos_corr_gain=50.0, max_speed_deviation=200.0,
                                                                     torque_noise=0.05), seed=4)
+    # speed_step 0.25 rad/s a cycle (62 rad/s^2): the excitation's accelerations (at most 13 rad/s^2) are followed
+    # without lag, and its speeds (at most 4.9 rad/s, joint_4) stay below the cap, the limits less 0.5 rad/s
     session = EgmSession(SessionLimits(arm.limits['lower'], arm.limits['upper'], arm.limits['velocity'],
-                                       speed_step=1.0))
+                                       speed_step=0.25))
     offset, times, positions, velocities = 12.345, [], [], []
     steps = round(2 * trajectory.period / fake.cycle)
     for k in range(steps + 1):

@@ -82,12 +82,14 @@ class Hardware(Protocol):
 
 class Command(NamedTuple):
     """What the hardware executes now, in `joints` order: the modes it declared (None for modes not declared);
-    `fresh` is False for the safe command (stale, none yet, or stopped)."""
+    `fresh` is False for the safe command (stale, none yet, or stopped); `stamp` [s, the caller's clock] is when a
+    fresh command was submitted (a position with a speed is a point moving at that speed from then on)."""
 
     effort: np.ndarray | None
     position: np.ndarray | None
     velocity: np.ndarray | None
     fresh: bool
+    stamp: float = -math.inf
 
 
 @dataclass
@@ -146,7 +148,7 @@ class CommandGuard:
         values = self._values
         if not self.stopped and values is not None and now - self._time <= self.timeout:
             return Command(values.get(CommandMode.EFFORT), values.get(CommandMode.POSITION),
-                           values.get(CommandMode.VELOCITY), True)
+                           values.get(CommandMode.VELOCITY), True, self._time)
         self.stats.safe_cycles += 1
         self._values = None  # a stale command never comes back
         return self._safe(positions)

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import bisect
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from builtin_interfaces.msg import Duration as DurationMsg
 from builtin_interfaces.msg import Time as TimeMsg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from irb_common.hardware import JointLimits
 
 
 def trajectory_message(joints: str | Sequence[str], stamp: TimeMsg, times: np.ndarray, q: np.ndarray,
@@ -27,6 +30,17 @@ def trajectory_message(joints: str | Sequence[str], stamp: TimeMsg, times: np.nd
     return trajectory
 
 
+@dataclass(frozen=True)
+class TrajectoryChecks:
+    """What a trajectory for a robot must satisfy before it is followed (an EGM driver's): every point within the
+    working range and speed limits, the speed implied between consecutive points (|q_i+1 - q_i| / (t_i+1 - t_i))
+    within the limits too, a start at most `horizon` [s] ahead, at most `max_points` points."""
+
+    limits: JointLimits
+    horizon: float
+    max_points: int
+
+
 class ReceivedTrajectory:
     """A JointTrajectory as a controller or driver follows it: point times [ns] and (q, q', q'') per point of the
     named joints (floats for one joint, arrays (3, n) for n: sample() is the same arithmetic on both). Point i
@@ -37,34 +51,50 @@ class ReceivedTrajectory:
         self.times_ns, self.points = times_ns, points
 
     @classmethod
-    def of(cls, msg: JointTrajectory, joints: Sequence[str], now_ns: int) -> ReceivedTrajectory:
-        """The trajectory of `joints` in `msg` (ValueError with the reason when it cannot be followed)."""
+    def of(cls, msg: JointTrajectory, joints: Sequence[str], now_ns: int, checks: TrajectoryChecks | None = None,
+           start: np.ndarray | None = None) -> ReceivedTrajectory:
+        """The trajectory of `joints` in `msg` (ValueError with the reason when it cannot be followed). With
+        `checks`, the rules of TrajectoryChecks; with `start` (where the robot's reference is now) a first point
+        still in the future is reached from `start` at constant speed (the segment checked like the others),
+        instead of a jump to it when its time comes."""
         names = list(msg.joint_names)
         missing = [j for j in joints if j not in names]
         if missing:
             raise ValueError(f'reference without {", ".join(missing)}')
-        columns, n = [names.index(j) for j in joints], len(names)
-        start = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec or now_ns
-        times, points = [], []
-        for point in msg.points:
-            if len(point.positions) != n or len(point.velocities) not in (0, n) or len(point.accelerations) not in (
-                    0, n):
-                raise ValueError('reference point with wrong sizes')
-            values = np.zeros((3, len(columns)))
-            values[0] = [point.positions[c] for c in columns]
-            if point.velocities:
-                values[1] = [point.velocities[c] for c in columns]
-            if point.accelerations:
-                values[2] = [point.accelerations[c] for c in columns]
-            if not np.all(np.isfinite(values)):
-                raise ValueError('reference point with NaN/inf')
-            times.append(start + point.time_from_start.sec * 1_000_000_000 + point.time_from_start.nanosec)
-            points.append(values)
-        if not points or any(b < a for a, b in zip(times, times[1:], strict=False)):
+        points = msg.points
+        if checks is not None and len(points) > checks.max_points:
+            raise ValueError(f'{len(points)} points, more than max_trajectory_points {checks.max_points}')
+        if not points:
             raise ValueError('empty reference or points out of time order')
+        columns, n = [names.index(j) for j in joints], len(names)
+        values = np.zeros((len(points), 3, len(columns)))
+        for field, index in (('positions', 0), ('velocities', 1), ('accelerations', 2)):
+            rows = [getattr(point, field) for point in points]
+            sizes = {len(row) for row in rows}
+            if sizes - ({n} if index == 0 else {0, n}):
+                raise ValueError('reference point with wrong sizes')
+            if n in sizes:
+                values[:, index] = np.array([row if len(row) else np.zeros(n) for row in rows], dtype=float)[
+                    :, columns]
+        if not np.all(np.isfinite(values)):
+            raise ValueError('reference point with NaN/inf')
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec or now_ns
+        times = np.array([p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec for p in points],
+                         dtype=np.int64) + stamp
+        if np.any(np.diff(times) < 0):
+            raise ValueError('empty reference or points out of time order')
+        first = 0
+        if start is not None and times[0] > now_ns:  # reach the first point from where the robot is, in its time
+            segment = np.zeros((1, 3, len(columns)))
+            segment[0, 0] = start
+            segment[0, 1] = (values[0, 0] - start) / ((times[0] - now_ns) * 1e-9)
+            values, times, first = np.concatenate([segment, values]), np.concatenate([[now_ns], times]), 1
+        if checks is not None:
+            _check(values, times, now_ns, joints, checks, first)
+        times_ns = times.tolist()
         if len(joints) == 1:  # floats: the one-joint controller's fast path
-            points = [(float(v[0, 0]), float(v[1, 0]), float(v[2, 0])) for v in points]
-        return cls(times, points)
+            return cls(times_ns, [tuple(v) for v in values[:, :, 0].tolist()])
+        return cls(times_ns, list(values))
 
     @property
     def end_ns(self) -> int:
@@ -77,3 +107,35 @@ class ReceivedTrajectory:
         dt = max(0.0, (t_ns - self.times_ns[i]) * 1e-9)
         rate = qd + qdd * dt
         return q + (qd + rate) * (0.5 * dt), rate, qdd  # q + qd dt + qdd dt^2 / 2
+
+
+def _check(values: np.ndarray, times: np.ndarray, now_ns: int, joints: Sequence[str], checks: TrajectoryChecks,
+           first: int) -> None:
+    """TrajectoryChecks' rules on point values (N, 3, n) at `times` [ns]; `first` points were prepended (the
+    segment from the robot's reference). ValueError naming the joint, the point and the value."""
+    ahead = (times[first] - now_ns) * 1e-9
+    if ahead > checks.horizon:
+        raise ValueError(f'starts {ahead:.3g} s from now, beyond trajectory_horizon {checks.horizon:g} s')
+    limits = checks.limits
+    q, qd = values[:, 0], values[:, 1]
+    outside = (q < limits.lower) | (q > limits.upper)
+    if np.any(outside):
+        i, k = np.argwhere(outside)[0]
+        raise ValueError(f'point {i - first}: {joints[k]} at {q[i, k]:.4g} rad outside the working range '
+                         f'[{limits.lower[k]:.4g}, {limits.upper[k]:.4g}]')
+    fast = np.abs(qd[first:]) > limits.velocity  # the prepended segment's speed is its implied speed, below
+    if np.any(fast):
+        i, k = np.argwhere(fast)[0]
+        raise ValueError(f'point {i}: {joints[k]} speed {qd[first + i, k]:.4g} rad/s above its limit '
+                         f'{limits.velocity[k]:.4g}')
+    step = np.abs(np.diff(q, axis=0))
+    duration = np.diff(times)[:, None] * 1e-9
+    with np.errstate(divide='ignore', invalid='ignore'):
+        implied = np.where(step > 0, step / duration, 0.0)
+    fast = implied > limits.velocity * (1 + 1e-9)
+    if np.any(fast):
+        i, k = np.argwhere(fast)[0]
+        where = 'the robot\'s reference and point 0' if i < first else f'points {i - first} and {i + 1 - first}'
+        raise ValueError(f'{joints[k]} would move {implied[i, k]:.4g} rad/s between {where} '
+                         f'({step[i, k]:.4g} rad in {duration[i, 0] * 1e3:.4g} ms; limit {limits.velocity[k]:.4g} '
+                         'rad/s)')

@@ -68,10 +68,17 @@ def parse_robot(data: bytes) -> RobotFrame:
     except (DecodeError, RuntimeWarning) as error:
         raise EgmError(f'not an EgmRobot message ({len(data)} bytes): {error}') from None
     header, feedback = message.header, message.feedBack
-    if not message.HasField('header') or header.mtype != MSGTYPE_DATA:
+    has = message.HasField
+    if not has('header') or header.mtype != MSGTYPE_DATA:
         raise EgmError('an EgmRobot message must have a header of type MSGTYPE_DATA')
-    if not message.HasField('feedBack') or not feedback.HasField('joints'):
+    if not has('feedBack') or not feedback.HasField('joints'):
         raise EgmError('EgmRobot without joint feedback (is the EGM session a joint session, EGMActJoint?)')
+    # A controller sends every one of these in every message; one that lacks any is cut short (a truncated
+    # datagram parses as a shorter message): never a state, or its missing motor state would read as 'off'.
+    if not (header.HasField('seqno') and header.HasField('tm') and has('motorState') and has('mciState')
+            and has('rapidExecState')):
+        raise EgmError(f'incomplete EgmRobot ({len(data)} bytes: no seqno, time or motor/EGM/RAPID state; '
+                       'truncated?)')
     degrees = feedback.joints.joints
     joints = tuple(x * DEGREE for x in degrees)
     if not joints or not all(map(math.isfinite, joints)):
@@ -81,14 +88,12 @@ def parse_robot(data: bytes) -> RobotFrame:
     if feedback.HasField('cartesian') and feedback.cartesian.HasField('pos'):
         pos = feedback.cartesian.pos
         tool = (pos.x * MILLIMETRE, pos.y * MILLIMETRE, pos.z * MILLIMETRE)
-    has = message.HasField
     return RobotFrame(
         header.seqno, header.tm * 1e-3, joints,
         tuple(x * DEGREE for x in message.planned.joints.joints) if has('planned') else (),
         clock.sec + clock.usec * 1e-6 if clock is not None else 0.0,
-        MOTORS.get(message.motorState.state, 'undefined') if has('motorState') else 'undefined',
-        MCI.get(message.mciState.state, 'undefined') if has('mciState') else 'undefined',
-        RAPID.get(message.rapidExecState.state, 'undefined') if has('rapidExecState') else 'undefined',
+        MOTORS.get(message.motorState.state, 'undefined'), MCI.get(message.mciState.state, 'undefined'),
+        RAPID.get(message.rapidExecState.state, 'undefined'),
         message.mciConvergenceMet, tuple(message.testSignals.signals) if has('testSignals') else (), tool)
 
 

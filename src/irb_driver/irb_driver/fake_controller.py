@@ -14,7 +14,8 @@ signal 4002 per axis at the EGM rate) as CSV (time [s], joint, torque [N m]): th
 inverse dynamics along the motion (irb_model.arm, with its friction), plus white noise.
 
 Faults for tests (each a probability per message, or a time): drop, delay (held back one cycle), reorder (swap
-with the next), seqno reset at a time, unknown protobuf fields appended, motors off from a time.
+with the next), seqno reset at a time, unknown protobuf fields appended, motors off from a time, the controller's
+clock stepped by some seconds from a time.
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ class Faults:
     seqno_reset_at: float = math.inf  # s
     unknown_fields: bool = False
     motors_off_at: float = math.inf  # s
+    clock_step_at: float = math.inf  # s: from then on the controller's clock reads `clock_step` s off
+    clock_step: float = 0.0  # s
 
 
 @dataclass
@@ -129,8 +132,9 @@ class FakeController:
         else:
             self.seqno += 1
         motors = 'off' if t >= self.faults.motors_off_at else 'on'
-        data = encode_robot(self.seqno, t, self.q, motors=motors, mci='running' if self.running else 'stopped',
-                            feedback_time=t)
+        clock = t + (self.faults.clock_step if t >= self.faults.clock_step_at else 0.0)
+        data = encode_robot(self.seqno, clock, self.q, motors=motors, mci='running' if self.running else 'stopped',
+                            feedback_time=clock)
         if self.faults.unknown_fields:
             data += UNKNOWN_FIELD
         message = (self.seqno, data)
@@ -207,6 +211,9 @@ def main(argv: list[str] | None = None) -> int:
     faults.add_argument('--seqno-reset-at', type=float, default=math.inf, help='reset seqno to 0 at this time [s]')
     faults.add_argument('--unknown-fields', action='store_true', help='append a field a v1.1 parser does not know')
     faults.add_argument('--motors-off-at', type=float, default=math.inf, help='report motors off from this time [s]')
+    faults.add_argument('--clock-step-at', type=float, default=math.inf,
+                        help='step the controller\'s clock (header and feedback time) at this time [s]')
+    faults.add_argument('--clock-step', type=float, default=0.0, help='by this much [s] (negative: back)')
     parser.add_argument('--seed', type=int, default=0, help='random seed of the faults and the torque noise')
     args = parser.parse_args(argv)
     for name in ('drop', 'delay', 'reorder'):
@@ -225,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     controller = FakeController(arm, start, args.cycle, ServoOptions(args.pos_corr_gain, args.max_speed_deviation,
                                                                      args.comm_timeout, args.torque_noise),
                                 Faults(args.drop, args.delay, args.reorder, args.seqno_reset_at, args.unknown_fields,
-                                       args.motors_off_at), args.seed)
+                                       args.motors_off_at, args.clock_step_at, args.clock_step), args.seed)
     print(f'irb-fake-egm: {arm.name} sending EgmRobot every {args.cycle * 1e3:g} ms to {args.host}:{args.port} '
           f'for {args.duration:g} s', flush=True)
     with contextlib.suppress(KeyboardInterrupt):

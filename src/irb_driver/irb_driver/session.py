@@ -1,20 +1,36 @@
 """The EGM session on the sensor side (ROS-free): what the driver answers to each EgmRobot, safe by construction.
 
 The session is an irb_common.hardware.Hardware with command modes (POSITION, VELOCITY): the robot takes joint
-positions with a speed reference, never torque. Rules, in the order they apply to every answer (each tested in
-test/test_egm.py); 3 and 4 are the CommandGuard every robot interface shares (the simulator's too):
+positions with a speed reference, never torque. Which datagrams reach it at all (one controller's source, complete
+messages, feedback within the robot's range) is irb_driver.link's job. Rules, in the order they apply to every
+answer (each tested in test/test_egm.py and test/test_egm_safety.py); 3 and 4 are the CommandGuard every robot
+interface shares (the simulator's too):
 
 1. Nothing is sent unless the controller says motors on, RAPID running and EGM (MCI) running (`RobotFrame.ready`).
-2. The first answer of a session (after every start, or after the robot was not ready) is the current feedback
-   with zero speed: activating the driver never moves the robot.
+   A not-ready spell of at most `silence_cycles` cycles (by the controller's clock) with EGM still running is a
+   glitch: unanswered, the answers' ramp going on in time, so nothing steps when it ends. EGM (MCI) not running,
+   or a longer spell, ends the session.
+2. The first answer of a session is the current feedback at zero speed: activating the driver never moves the
+   robot. A new session begins after every start and whenever the controller restarts: its seqno counter resets,
+   its clock goes back or jumps ahead by more than `new_session_gap`, no message came for `new_session_gap`, EGM
+   (MCI) stopped, the feedback jumped faster than twice the speed limit, or a new source took over (the link).
+   A new session forgets the reference: the old session's positions are never sent to the new one.
 3. A user reference (positions [rad] and speeds [rad/s] per joint) is accepted only if finite, within the
    working range and within the speed limits; otherwise it is rejected with the reason and the previous one kept.
-   An effort command is refused: EGM cannot execute torque.
-4. A reference older than `reference_timeout` is stale: the driver holds the position it had when the reference
-   went stale, at zero speed (the robot would otherwise keep moving at the last speed in speed mode). After
-   `hold_position()` (shutdown) it holds for good.
-5. What goes out moves at most `velocity` x dt from what went out before (no position jumps whatever the user
-   sends) and its speed changes by at most `speed_step` per answer.
+   A position with a speed is a point moving at that speed from the time it was given (extrapolated, within the
+   range). An effort command is refused: EGM cannot execute torque.
+4. A reference older than `reference_timeout` is stale, as after `hold_position()` (shutdown, for good): the speed
+   reference ramps to zero by `speed_step` per answer and the position reference stops where that ramp ends.
+5. What goes out is one consistent motion: the speed reference changes by at most `speed_step` per answer, stays
+   2 speed_step below the speed limit (at least half the limit: a servo that gets each reference one cycle late
+   runs faster than the reference by about one ramp step, a dt = speed_step, at the end of a ramp; 1.5 steps
+   measured with irb-fake-egm), and the position reference is its integral
+   (p_k = p_{k-1} + v_k dt). Toward a reference point the speed is the point's speed plus the approach
+   sign(e) min(a (sqrt(dt^2 / 4 + 2 |e| / a) - dt / 2), |e| / dt) (e the distance left, a = speed_step / dt: the
+   speed from which one answer's travel and the ramp down stop at the point). A step in the reference is
+   travelled near the speed limit with the ramp's acceleration, and a servo that tracks position with speed
+   feed-forward (EGM's \\PosCorrGain) is never asked for more than the limit: the position reference does not run
+   ahead of the speed reference.
 
 The session also counts lost messages from seqno gaps (a seqno jumping ahead by more than 1000, or back by more than
 `LATE_WINDOW`, is a reset of the controller's counter: counted apart). A message whose seqno is at most LATE_WINDOW
@@ -44,7 +60,8 @@ LATE_WINDOW = 3  # a seqno up to this far behind the newest is a late message (r
 
 @dataclass(frozen=True)
 class SessionLimits:
-    """lower, upper [rad], velocity [rad/s] (arrays of n); speed_step [rad/s] per answer; timeouts [s]."""
+    """lower, upper [rad], velocity [rad/s] (arrays of n); speed_step [rad/s] per answer; timeouts [s];
+    new_session_gap [s]: a pause (or a jump of the controller's clock) longer than this begins a new session."""
 
     lower: np.ndarray
     upper: np.ndarray
@@ -53,6 +70,7 @@ class SessionLimits:
     reference_timeout: float = 0.1
     velocity_cutoff: float = 20.0
     silence_cycles: int = 3
+    new_session_gap: float = 0.1
 
     @property
     def joint_limits(self) -> JointLimits:
@@ -64,6 +82,8 @@ class SessionLimits:
             raise ValueError('speed_step and reference_timeout must be > 0')
         if not (self.velocity_cutoff > 0 and self.silence_cycles >= 1):
             raise ValueError('velocity_cutoff must be > 0 Hz and silence_cycles >= 1')
+        if not self.new_session_gap >= self.silence_cycles * NOMINAL_CYCLE:
+            raise ValueError('new_session_gap must be at least silence_cycles cycles')
 
 
 @dataclass
@@ -74,6 +94,9 @@ class SessionStats:
     resets: int = 0  # seqno counter resets
     late: int = 0  # messages behind the newest (reordered or duplicated), ignored
     not_ready: int = 0  # messages left unanswered because the robot was not ready
+    sessions: int = 0  # sessions begun (first answers)
+    ended: int = 0  # sessions ended (a restart, EGM stopped, a long not-ready spell, a new source)
+    last_end: str = ''  # why the last one ended
 
 
 class EgmSession:
@@ -98,6 +121,12 @@ class EgmSession:
         self._missing: dict[int, None] = {}  # seqnos counted lost that may still arrive late (insertion order)
         self._previous_time = 0.0
         self._dt = NOMINAL_CYCLE
+        self._not_ready_since: float | None = None  # controller time [s] of the spell's first message
+        self._lower, self._upper = np.asarray(settings.lower, float), np.asarray(settings.upper, float)
+        # the speed reference's cap: a servo that gets each reference one cycle late runs about speed_step faster
+        # than the reference at the end of a ramp (its lag a dt / gain, a = speed_step / dt, times its gain)
+        velocity = np.asarray(settings.velocity, float)
+        self._velocity = np.maximum(velocity - 2.0 * settings.speed_step, 0.5 * velocity)
 
     # -- inputs ----------------------------------------------------------------------------------------------
     def set_reference(self, positions: np.ndarray, speeds: np.ndarray | None, now: float) -> str:
@@ -115,28 +144,41 @@ class EgmSession:
         if not self._track(frame, now):
             return None  # late: the newer message was answered already
         if not frame.ready:
-            self.active = False
-            self.guard.reset()
             self.stats.not_ready += 1
+            if frame.mci != 'running':
+                self.end('EGM (MCI) not running')
+                return None
+            if self._not_ready_since is None:
+                self._not_ready_since = frame.controller_time
+            if frame.controller_time - self._not_ready_since >= self.settings.silence_cycles * NOMINAL_CYCLE:
+                self.end(f'motors {frame.motors}, RAPID {frame.rapid} for {self.settings.silence_cycles} cycles')
+            elif self.active:  # a glitch: the ramp goes on in time, unanswered (rule 1)
+                self._advance(now)
             return None
+        self._not_ready_since = None
         if not self.active:  # rule 2: the first answer is where the robot is, at rest
             self.active = True
             self.sent_positions, self.sent_speeds = self.positions.copy(), np.zeros(self.n)
             self.guard.reset()
             self.stats.answered += 1
+            self.stats.sessions += 1
             return self.sent_positions.copy(), self.sent_speeds.copy()
-        command = self.guard.command(now, self.sent_positions)  # rules 3-4
-        step = self.settings.velocity * self._dt  # rule 5: no jump (np.clip's wrapper costs 10 us a call here)
-        positions = self.sent_positions + np.minimum(np.maximum(command.position - self.sent_positions, -step), step)
-        speed_step = self.settings.speed_step
-        speeds = self.sent_speeds + np.minimum(np.maximum(command.velocity - self.sent_speeds, -speed_step),
-                                               speed_step)
-        self.sent_positions, self.sent_speeds = positions, speeds
+        self._advance(now)
         self.stats.answered += 1
-        return positions.copy(), speeds.copy()
+        return self.sent_positions.copy(), self.sent_speeds.copy()
+
+    def end(self, reason: str) -> None:
+        """End the session (rule 2): the next ready message begins a new one at the feedback, at zero speed, and
+        the reference is forgotten."""
+        if self.active:
+            self.stats.ended += 1
+            self.stats.last_end = reason
+        self.active = False
+        self._not_ready_since = None
+        self.guard.reset()
 
     def hold_position(self) -> None:
-        """Hold where the last answer was, for good (zero speed from now on, rule 5's ramp): the final command."""
+        """Ramp the speed to zero and hold where the ramp ends, for good (rule 4): the final command."""
         self.guard.stop()
 
     def silent(self, now: float) -> bool:
@@ -149,10 +191,38 @@ class EgmSession:
         return self.guard.holding
 
     # -- internals -------------------------------------------------------------------------------------------
+    def _advance(self, now: float) -> None:
+        """One answer's step of rules 3-5: the speed toward the reference point (or to zero when holding),
+        changed by at most speed_step and within the limit; the position its integral."""
+        command = self.guard.command(now, self.sent_positions)
+        dt, step = self._dt, self.settings.speed_step
+        speeds = self.sent_speeds
+        if command.fresh:
+            point_speed = command.velocity
+            target = np.minimum(np.maximum(command.position + point_speed * max(0.0, now - command.stamp),
+                                           self._lower), self._upper)
+            error = target - self.sent_positions
+            distance = np.abs(error)
+            rate = step / dt  # the ramp's acceleration [rad/s^2]
+            # the largest speed v from which moving v dt and then ramping down by `step` per answer stops within
+            # the distance: v dt + (v^2 / (2 rate) - v dt / 2) <= distance
+            approach = np.sign(error) * np.minimum(
+                rate * (np.sqrt(0.25 * dt * dt + 2.0 * distance / rate) - 0.5 * dt), distance / dt)
+            wanted = point_speed + approach
+        else:
+            wanted = 0.0
+        # (np.clip's wrapper costs 10 us a call here)
+        speeds = speeds + np.minimum(np.maximum(wanted - speeds, -step), step)
+        speeds = np.minimum(np.maximum(speeds, -self._velocity), self._velocity)
+        self.sent_positions = self.sent_positions + speeds * dt
+        self.sent_speeds = speeds
+
     def _track(self, frame: RobotFrame, now: float) -> bool:
-        """Take the frame's feedback (False: a late frame, ignored)."""
+        """Take the frame's feedback (False: a late frame, ignored); end the session where the controller
+        restarted (rule 2)."""
         stats = self.stats
         previous = self.frame
+        restart = ''
         if previous is not None:
             gap = (frame.seqno - previous.seqno) & 0xFFFFFFFF
             behind = (previous.seqno - frame.seqno) & 0xFFFFFFFF
@@ -167,6 +237,7 @@ class EgmSession:
             if gap > SEQNO_RESET:
                 stats.resets += 1
                 self._missing.clear()
+                restart = 'the seqno counter reset'
             elif gap > 1:
                 stats.lost += gap - 1
                 for back in range(1, min(gap, LATE_WINDOW + 1)):  # the missing ones that may still come late
@@ -176,12 +247,27 @@ class EgmSession:
         stamp = frame.controller_time
         dt = stamp - self._previous_time if previous is not None else 0.0
         positions = np.asarray(frame.positions, dtype=float)
-        if previous is not None and 0.0 < dt < 0.1:
+        gap_limit = self.settings.new_session_gap
+        if previous is not None and not restart:
+            if dt < 0.0:
+                restart = f'the controller clock went back {-dt:.3f} s'
+            elif dt > gap_limit:
+                restart = f'the controller clock jumped {dt:.3f} s'
+            elif now - self.last_received > gap_limit:
+                restart = f'no message for {now - self.last_received:.3f} s'
+            elif np.any(np.abs(positions - self.positions) > 2.0 * self.limits.velocity * max(dt, NOMINAL_CYCLE)
+                        + 1e-3):
+                k = int(np.argmax(np.abs(positions - self.positions) - self.limits.velocity * max(dt, NOMINAL_CYCLE)))
+                restart = (f'the feedback of {self.joints[k]} jumped {positions[k] - self.positions[k]:+.4g} rad in '
+                           f'{dt * 1e3:.1f} ms (faster than twice its speed limit)')
+        if restart:
+            self.end(restart)
+        if previous is not None and not restart and dt > 0.0:
             raw = (positions - self.positions) / dt
             alpha = 1.0 - math.exp(-2.0 * math.pi * self.settings.velocity_cutoff * dt)
             self.velocities = self.velocities + alpha * (raw - self.velocities)
             self._dt = dt
-        else:  # first message, a reset clock or a long gap: no difference to take
+        else:  # first message, a new session or repeated time: no difference to take
             self.velocities = np.zeros(self.n)
             self._dt = NOMINAL_CYCLE
         self.positions, self._previous_time, self.frame = positions, stamp, frame
