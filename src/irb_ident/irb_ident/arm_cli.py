@@ -12,17 +12,19 @@ from pathlib import Path
 
 import numpy as np
 
+from irb_common.outputs import DIRECTORY, FILE, check_output, whole_output
 from irb_ident.acceptance import AcceptancePolicy, Evidence, Verdict, assess
 from irb_ident.arm_estimators import ESTIMATORS, consistent
 from irb_ident.arm_identify import ArmIdentification, identify_arm, split
 from irb_ident.arm_iv import ClosedLoop
-from irb_ident.arm_processing import ArmSignals, ProcessingOptions
+from irb_ident.arm_processing import ArmSignals, ProcessingOptions, regression
 from irb_ident.bags import read_arm_run
 from irb_ident.excitation_file import load_trajectory
 from irb_ident.experiment import nominal_feedforward
 from irb_ident.report import finite_json
 from irb_model.arm import ArmModel
 from irb_model.control import PdController
+from irb_model.regressor import BaseParameters, StandardModel
 from irb_model.robots import load_robot
 from irb_model.urdf import with_dynamics
 
@@ -34,7 +36,14 @@ Stribeck excess), reduced to base parameters by QR. Processing: zero-phase low-p
 the motion bandwidth) and band-limited derivatives, the torque lag removed (estimated within +-20 ms, or
 --lag), parallel decimation (--rate), rows of resting drives dropped (--rest-speed). --holdout F or --validate
 BAG2 gives held-out torque RMSE per joint. --out writes a URDF with the identified dynamics (from the physically
-consistent estimate) that load_robot and the controllers load."""
+consistent estimate) that load_robot and the controllers load.
+
+Outputs: --out and --report are checked before the bag is read (--out: a file name in a writable directory, an
+existing file is replaced; --report: a directory that does not exist yet, or an empty one) and each is written
+under a temporary name and renamed when complete, so a failure (a full disk) leaves neither a partial file nor
+a 0-byte URDF; the old --out stays as it was. A record too short to determine the base parameters (a
+regressor of lower rank than their number after the filters' edges and decimation) is refused with that
+cause."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -61,6 +70,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     arm.add_argument('--loop-damping', type=float, default=1.0, help='--estimator iv: its damping ratio (default 1)')
     arm.add_argument('--loop-feedforward', action='store_true',
                      help='--estimator iv: the run added the nominal feed-forward (irb-excite --feedforward)')
+
+
+def too_short(arm: ArmModel, signals: ArmSignals, options: ProcessingOptions | None, stribeck: bool,
+              coupling: str, error: Exception) -> ValueError:
+    """The cause of a fit that failed on a rank-deficient regression (np.linalg's 'Matrix is not positive
+    definite' in the consistent fit from a wild least-squares start): the rows and rank that the filters' edges
+    and decimation leave of the record against the base parameters, which need rank = their number."""
+    base = BaseParameters.of(StandardModel(arm, stribeck=stribeck, coupling=coupling))
+    train = regression(signals, base, options or ProcessingOptions())
+    rank = int(np.linalg.matrix_rank(train.w)) if len(train.y) else 0
+    duration = len(signals) / signals.rate
+    if rank >= base.count:
+        return ValueError(f'the fit failed ({error}) on {len(signals)} samples ({duration:.3g} s at '
+                          f'{signals.rate:.6g} Hz, {len(train.y)} regression rows of rank {rank})')
+    return ValueError(f'the record is too short to identify {arm.name or "the arm"}: {len(signals)} samples '
+                      f'({duration:.3g} s at {signals.rate:.6g} Hz) leave {len(train.y)} regression rows after the '
+                      f'filters\' edges, decimation to {train.rate:.4g} Hz and the resting rows, of rank {rank}; '
+                      f'the {base.count} base parameters need rank {base.count} (at least {base.count} rows of '
+                      'moving joints; in practice several periods of a designed excitation: irb-excite --design)')
 
 
 def _signals(bag: Path, joints: tuple[str, ...], run: int | None, segment) -> ArmSignals:
@@ -149,12 +177,16 @@ def identify_arm_bag(bag: Path, robot: str | Path | ArmModel, estimator: str = '
     identifies with `estimator`, validates on the last `holdout` of the record or on the bag `validate`. The
     acceptance `policy` (default the documented one) judges the model when `out` is given or `judge`: with `out`
     the physically consistent estimate (fitted for the file after an OLS/WLS run), else the estimate itself.
-    `out` is written (a URDF with the identified dynamics) only when the verdict accepts it, or `force`.
-    Returns (identification, verdict or None, written). Errors raise ValueError / SignalError / BagError / OSError.
+    `out` is written (a URDF with the identified dynamics) only when the verdict accepts it, or `force`, whole or
+    not at all (irb_common.outputs; checked before the bag is read). Returns (identification, verdict or None,
+    written). Errors raise ValueError / SignalError / BagError / OSError (OutputError for `out`); a fit that a too
+    short record breaks says so (too_short).
     """
     say = progress or (lambda message: None)
     if holdout is not None and validate is not None:
         raise ValueError('give --holdout or --validate, not both')
+    if out is not None:
+        check_output(out, FILE)
     arm = robot if isinstance(robot, ArmModel) else load_robot(robot)
     say(f'reading {bag}')
     signals = _signals(bag, arm.joint_names, run, segment)
@@ -166,20 +198,24 @@ def identify_arm_bag(bag: Path, robot: str | Path | ArmModel, estimator: str = '
     closed = None
     if estimator == 'iv':
         closed = (loop or LoopSpec()).closed_loop(arm, bag, len(signals), signals.rate, segment[0] or 0)
-    result = identify_arm(arm, signals, validation, estimator, stribeck, options, progress=say, coupling=coupling,
-                          loop=closed)
-    if out is None and not judge:
-        return result, None, False
-    chosen = result.estimate
-    if out is not None and chosen.standard is None:
-        say('fitting the physically consistent model for --out')
-        chosen = consistent(result.train)
+    try:
+        result = identify_arm(arm, signals, validation, estimator, stribeck, options, progress=say,
+                              coupling=coupling, loop=closed)
+        if out is None and not judge:
+            return result, None, False
+        chosen = result.estimate
+        if out is not None and chosen.standard is None:
+            say('fitting the physically consistent model for --out')
+            chosen = consistent(result.train)
+    except np.linalg.LinAlgError as error:
+        raise too_short(arm, signals, options, stribeck, coupling, error) from None
     evidence = Evidence(result.base.names, chosen.theta, result.train.w, result.train.y)
     verdict = assess(evidence, None, policy or AcceptancePolicy())
     written = False
     if out is not None and (verdict.accepted or force):
         identified = result.base.standard.arm_with(chosen.standard)
-        Path(out).write_text(with_dynamics(arm.urdf(), identified))
+        with whole_output(out, FILE) as temporary:
+            temporary.write_text(with_dynamics(arm.urdf(), identified))
         written = True
     return result, verdict, written
 
@@ -200,6 +236,8 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.robot:
         raise ValueError('--model arm needs --robot NAME|URDF')
+    if args.report is not None:
+        check_output(args.report, DIRECTORY, replace_empty=True)  # --out: identify_arm_bag checks it first
     options = ProcessingOptions(cutoff_hz=args.cutoff, rate_hz=args.rate, rest_speed=args.rest_speed,
                                 lag_s=args.lag, period_s=args.period)
     policy = AcceptancePolicy(args.max_condition, args.max_split_half, args.max_change)
@@ -209,7 +247,8 @@ def run(args: argparse.Namespace) -> int:
         loop=LoopSpec(args.trajectory, args.loop_bandwidth, args.loop_damping, args.loop_feedforward))
     arm = result.arm
     if args.report:
-        files = write_arm_report(result, args.report, f'{args.bag.name} ({arm.name})')
+        with whole_output(args.report, DIRECTORY, replace_empty=True) as folder:
+            files = write_arm_report(result, folder, f'{args.bag.name} ({arm.name})')
         say(f'report: {len(files)} files in {args.report}')
     acceptance = None if verdict is None else {'accepted': verdict.accepted, 'reasons': list(verdict.reasons),
                                                **verdict.figures}

@@ -8,6 +8,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
+from irb_common.outputs import DIRECTORY, OutputError, check_output
 from irb_ident.bag_import import JointSamples, joint_csv, motor_csv, parse_offsets
 from irb_ident.bags import BagError, bag_info, format_bag_info, recover_bag
 
@@ -48,9 +49,14 @@ commands:
                             time by cross-correlating the logged torque with the robot model's torque along
                             the joint log, written as one run bag for irb-identify --model arm.
 
-Errors (missing, empty, corrupt bags, nothing left to recover; for import a bad CSV file, named with the data
-row and column of a bad cell) print one line on stderr and exit with code 2; they suggest recover only when it
-has intact data to work with."""
+Output. import, merge-torque and recover check their output directory before any work (it must not exist; its
+parent must be a writable directory), write the bag under a temporary name beside it (.NAME.partial-XXXXXX)
+and rename it when it is complete: a failure (a full disk, a bad input found late) leaves no output and no
+folder that blocks a retry.
+
+Errors (missing, empty, corrupt bags, nothing left to recover, an output that cannot be written; for import a
+bad CSV file, named with the data row and column of a bad cell) print one line on stderr and exit with code 2;
+they suggest recover only when it has intact data to work with."""
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -123,6 +129,8 @@ def _import_samples(args: argparse.Namespace) -> JointSamples:
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
+        if args.command != 'info' and args.out is not None:
+            check_output(args.out, DIRECTORY)  # before any work
         if args.command == 'info':
             sys.stdout.write(format_bag_info(bag_info(args.bag)))
         elif args.command == 'merge-torque':
@@ -144,7 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             recovery = recover_bag(args.bag, args.out)
             sys.stdout.write(f'recovered {args.bag} into {recovery.path}\n{recovery.summary()}'
                              + format_bag_info(bag_info(recovery.path)))
-    except BagError as error:
+    except (BagError, OutputError) as error:
         sys.stderr.write(f'irb-bag: {error}\n')
         return 2
     except KeyboardInterrupt:

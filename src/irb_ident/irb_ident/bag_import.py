@@ -15,6 +15,14 @@ Two forms (docs/bags.md):
 Every error is a `CsvError` (a BagError): one line naming the file and, for a bad cell, the data row (1-based,
 the first row after the header) and column. Parsing uses the csv module and numpy: 45000 rows of six joints in
 about 0.1 s a file.
+
+Time. The bag's header stamps are builtin_interfaces/Time (int32 sec, uint32 nanosec): a time must lie in
+[0, 2^31) s (`MAX_STAMP_NS`). The `time` column's text is read exactly into whole nanoseconds (decimal, sub-ns
+digits rounded half to even), not through float64, whose steps near 2^31 s are 0.24 us: every time that fits
+is stamped exactly. A log sampled slower than MIN_RATE (10 Hz: a median step > 0.1 s) or with times that do
+not fit is refused, with the likely cause when the times look like ms, us or ns (a median step of 1 at 1 kHz
+is a log in ms); the motor-side --rate likewise must be MIN_RATE..MAX_RATE Hz (the upper end: samples 1 ns
+apart, the stamps' resolution).
 """
 
 from __future__ import annotations
@@ -24,13 +32,17 @@ import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from decimal import ROUND_HALF_EVEN, Decimal, InvalidOperation
 from pathlib import Path
 
 import numpy as np
 
-from irb_ident.bags import BagError, write_arm_bag
+from irb_ident.bags import MAX_STAMP_NS, BagError, write_arm_bag
 
 _NS = 1_000_000_000
+MIN_RATE = 10.0  # Hz: the slowest joint log imported (a robot's drives log at 250 Hz - 5 kHz; slower is a unit slip)
+MAX_RATE = 1e9  # Hz: motor-side samples 1 ns apart, the header stamps' resolution
+_UNITS = (('ms', 1e3), ('us', 1e6), ('ns', 1e9))
 TIME = 'time'
 PREFIXES = ('qd_', 'tau_', 'q_')  # longest first: 'qd_x' is not 'q_' + 'd_x'
 _PI_VALUE = re.compile(r'^([+-]?)(?:(\d+(?:\.\d*)?|\.\d+)\s*\*\s*)?pi(?:\s*/\s*(\d+(?:\.\d*)?|\.\d+))?$')
@@ -47,6 +59,7 @@ class Table:
     path: Path
     header: tuple[str, ...]
     data: np.ndarray
+    cells: tuple[list[str], ...] = ()  # the data rows' text
 
     def column(self, name: str) -> int:
         """Index of the column called `name`, case-insensitively (CsvError if none)."""
@@ -109,7 +122,7 @@ def read_table(path: str | Path) -> Table:
     if len(bad):
         k, column = (int(i) for i in bad[0])
         raise _cell_error(path, k, header, column, f'{body[k][column].strip()} is not a finite number')
-    return Table(path, header, data)
+    return Table(path, header, data, tuple(body))
 
 
 @dataclass(frozen=True)
@@ -123,6 +136,7 @@ class JointSamples:
     effort: np.ndarray
     joint_names: tuple[str, ...]
     origin: str
+    stamps_ns: np.ndarray | None = None  # exact stamps (int64 ns) when known; else round(t * 1e9)
 
     @property
     def rate(self) -> float:
@@ -131,7 +145,7 @@ class JointSamples:
 
     def write(self, out: str | Path) -> Path:
         """The bag (write_arm_bag: /joint_states, qd None as an empty velocity field)."""
-        return write_arm_bag(out, self.t, self.q, self.qd, self.effort, self.joint_names)
+        return write_arm_bag(out, self.t, self.q, self.qd, self.effort, self.joint_names, self.stamps_ns)
 
     def summary(self, out: str | Path) -> str:
         """One line: samples, joints, duration, rate, velocities, origin and the output."""
@@ -141,20 +155,50 @@ class JointSamples:
                 f'at {self.rate:.6g} Hz, {"with" if self.qd is not None else "no"} velocities, {self.origin}: {out}')
 
 
-def _time_column(table: Table) -> np.ndarray:
-    """The `time` column [s]: >= 0 and rising by 1 ns at least (the bag's stamps), else CsvError with the row."""
+def exact_ns(text: str) -> int:
+    """A decimal number of seconds as whole nanoseconds, exactly (sub-ns digits rounded half to even)."""
+    try:
+        return int(Decimal(text.strip()).scaleb(9).to_integral_value(ROUND_HALF_EVEN))
+    except (InvalidOperation, ValueError, OverflowError):
+        raise ValueError(f'{text.strip()!r} is not a finite number') from None
+
+
+def unit_hint(t: np.ndarray) -> str:
+    """The likely cause of times too large or too sparse for seconds: '; the time column looks like ms
+    (median step 1, ...)', when dividing by 1e3, 1e6 or 1e9 gives a log that fits at >= MIN_RATE; else ''."""
+    step = float(np.median(np.diff(t)))
+    for unit, factor in _UNITS:
+        if t[-1] / factor * _NS <= MAX_STAMP_NS and factor / step >= MIN_RATE:
+            return (f'; the time column looks like {unit}: median step {step:g}, last {float(t[-1]):.6g} '
+                    f'(seconds are expected: divide by {factor:g})')
+    return ''
+
+
+def _time_column(table: Table) -> tuple[np.ndarray, np.ndarray]:
+    """The `time` column [s] and its exact stamps [ns] (module docstring): >= 0, each a header stamp (< 2^31 s),
+    rising by 1 ns at least, median step <= 1 / MIN_RATE; else CsvError with the row (and the likely unit)."""
     column = table.column(TIME)
     t = table.data[:, column]
     if t[0] < 0.0:
         raise _cell_error(table.path, 0, table.header, column, f'time {float(t[0])!r} s is negative (bag stamps '
                           'are >= 0)')
-    stamps = np.round(t * _NS)
+    exact = [exact_ns(row[column]) for row in table.cells]
+    late = next((k for k, stamp in enumerate(exact) if stamp > MAX_STAMP_NS), None)
+    if late is not None:
+        raise _cell_error(table.path, late, table.header, column, f'time {table.cells[late][column].strip()} s does '
+                          f'not fit a header stamp (builtin_interfaces/Time: int32 sec, below 2^31 = {2**31} s)'
+                          + unit_hint(t))
+    stamps = np.array(exact, dtype=np.int64)
     back = np.flatnonzero(np.diff(stamps) <= 0)
     if len(back):
         k = int(back[0]) + 1
         raise _cell_error(table.path, k, table.header, column, f'time {float(t[k])!r} s is not after the previous '
                           f'row\'s {float(t[k - 1])!r} s (the time must rise, by 1 ns at least)')
-    return t
+    step = float(np.median(np.diff(stamps))) / _NS
+    if step > 1.0 / MIN_RATE:
+        raise CsvError(f'{table.path}: column {table.header[column]}: median step {step:g} s, a joint log sampled '
+                       f'below {MIN_RATE:g} Hz' + (unit_hint(t) or ' (seconds are expected)'))
+    return t, stamps
 
 
 def joint_csv(path: str | Path, joints: Sequence[str] | None = None) -> JointSamples:
@@ -179,7 +223,7 @@ def joint_csv(path: str | Path, joints: Sequence[str] | None = None) -> JointSam
     if len({name.lower() for name in names}) != len(names):
         raise CsvError(f'{table.path}: the joints {", ".join(names)} name one twice')
     keys = [name.lower() for name in names]
-    t = _time_column(table)
+    t, stamps = _time_column(table)
     columns = {}
     for prefix in ('q_', 'qd_', 'tau_'):
         present = [name for name, key in zip(names, keys, strict=True) if key in kinds[prefix]]
@@ -190,7 +234,7 @@ def joint_csv(path: str | Path, joints: Sequence[str] | None = None) -> JointSam
             raise CsvError(f'{table.path}: no column {", ".join(prefix + name for name in missing)}'
                            + (' (qd_ columns are optional, but for every joint or none)' if prefix == 'qd_' else ''))
         columns[prefix] = table.data[:, [kinds[prefix][key] for key in keys]]
-    return JointSamples(t, columns['q_'], columns.get('qd_'), columns['tau_'], names, f'from {table.path}')
+    return JointSamples(t, columns['q_'], columns.get('qd_'), columns['tau_'], names, f'from {table.path}', stamps)
 
 
 def parse_offsets(text: str) -> np.ndarray:
@@ -212,8 +256,12 @@ def parse_offsets(text: str) -> np.ndarray:
 def motor_to_joint(qm: np.ndarray, taum: np.ndarray, transmission: np.ndarray,
                    offsets: Sequence[float] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Joint angles and torques (N x n) from motor angles and motor torques (N x n) through the transmission T
-    (motor angle = T q): q = T^-1 qm + offsets [rad], tau = T^T taum (power balance)."""
+    (motor angle = T q): q = T^-1 qm + offsets [rad], tau = T^T taum (power balance). CsvError when T is not
+    invertible (finite, condition number below 1 / machine epsilon)."""
     transmission = np.asarray(transmission, dtype=np.float64)
+    if not np.all(np.isfinite(transmission)) or np.linalg.cond(transmission) * np.finfo(float).eps >= 1.0:
+        raise CsvError('the transmission diag(gear_ratio) coupling is not invertible: the motor angles do not '
+                       'give the joint angles')
     q = np.linalg.solve(transmission, np.asarray(qm, dtype=np.float64).T).T
     if offsets is not None:
         q = q + np.asarray(offsets, dtype=np.float64)
@@ -242,6 +290,10 @@ def motor_csv(positions: str | Path, torques: str | Path, robot: str, rate: floa
 
     if not (math.isfinite(rate) and rate > 0.0):
         raise CsvError(f'rate {rate!r} Hz: must be a finite number > 0')
+    if not MIN_RATE <= rate <= MAX_RATE:
+        raise CsvError(f'rate {rate:g} Hz: must be {MIN_RATE:g} .. {MAX_RATE:g} Hz (samples per second; '
+                       + (f'a period of {rate:g} s is {1 / rate:g} Hz)' if rate < MIN_RATE else
+                          'faster, samples would be less than the stamps\' 1 ns apart)'))
     try:
         arm = load_robot(robot)
     except ValueError as error:
@@ -258,10 +310,14 @@ def motor_csv(positions: str | Path, torques: str | Path, robot: str, rate: floa
                        'are the same samples)')
     qm, taum = (table.data[:, _joint_table_columns(table, names, robot)] for table in tables)
     transmission = arm.drives.gear_ratio[:, None] * arm.drives.coupling
-    q, tau = motor_to_joint(qm, taum, transmission, offsets)
+    try:
+        q, tau = motor_to_joint(qm, taum, transmission, offsets)
+    except CsvError as error:
+        raise CsvError(f'robot {robot}: {error}') from None
     coupled = not np.array_equal(arm.drives.coupling, np.eye(len(names)))
     origin = (f'from the motor side of {tables[0].path} and {tables[1].path} through {arm.name}\'s transmission '
               f'(gear ratios {", ".join(f"{g:g}" for g in arm.drives.gear_ratio)}'
               + (', coupled)' if coupled else ')')
               + ('' if offsets is None else f', offsets {", ".join(f"{v:.6g}" for v in offsets)} rad'))
-    return JointSamples(np.arange(rows[0]) / rate, q, None, tau, names, origin)
+    return JointSamples(np.arange(rows[0]) / rate, q, None, tau, names, origin,
+                        np.round(np.arange(rows[0]) * (_NS / rate)).astype(np.int64))

@@ -44,7 +44,6 @@ from __future__ import annotations
 import logging
 import math
 import mmap
-import shutil
 import struct
 import time
 import zlib
@@ -76,6 +75,7 @@ from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, TypesysError, get_typestore
 from zstandard import ZstdError
 
+from irb_common.outputs import DIRECTORY, OutputError, whole_output
 from irb_model import JOINT_NAMES
 
 JOINT_STATES = '/joint_states'
@@ -90,6 +90,9 @@ BAG_VERSION = 9
 DEFAULT_FLUSH_PERIOD = 0.25  # s of wall time between chunk flushes: the data lost at most by kill -9
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 _NS = 1_000_000_000
+# Header stamps are builtin_interfaces/Time: int32 sec, uint32 nanosec. A stamp in [0, MAX_STAMP_NS] fits (every
+# one exactly); a later one would wrap to a negative sec (read back as a new run).
+MAX_STAMP_NS = (2**31 - 1) * _NS + _NS - 1
 # What rosbags, mcap and the YAML parser raise on unreadable input (plus the OS, struct and allocation errors of
 # truncated or damaged data; rosbags asserts on some impossible index entries).
 _READ_ERRORS = (AnyReaderError, ReaderError, SerdeError, TypesysError, McapError, yaml.YAMLError, OSError,
@@ -103,13 +106,38 @@ class BagError(Exception):
     """A bag cannot be read or written; str() is one line for the user."""
 
 
+def stamps_of(t: np.ndarray) -> np.ndarray:
+    """Header stamps [ns] (int64) of times t [s]: BagError unless every t is finite and a stamp fits the header
+    (0 <= t < 2^31 s: builtin_interfaces/Time's int32 sec, MAX_STAMP_NS). Checked before the conversion, so
+    no value wraps or overflows."""
+    t = np.asarray(t, dtype=np.float64)
+    if not np.all(np.isfinite(t)) or t.min() < 0.0:
+        raise BagError('t must be finite and >= 0 s (it becomes the stamps and log times)')
+    stamps = np.round(t * _NS)
+    if stamps.max() > MAX_STAMP_NS:
+        k = int(np.argmax(stamps > MAX_STAMP_NS))
+        raise BagError(f't[{k}] = {float(t[k])!r} s does not fit a header stamp (builtin_interfaces/Time: int32 sec, '
+                       f'at most {MAX_STAMP_NS / _NS:.9f} s)')
+    return stamps.astype(np.int64)
+
+
+def check_stamps(stamps_ns: np.ndarray) -> np.ndarray:
+    """`stamps_ns` (int64 ns) if each fits a header stamp (0 .. MAX_STAMP_NS), else BagError naming the first."""
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    bad = np.flatnonzero((stamps < 0) | (stamps > MAX_STAMP_NS))
+    if len(bad):
+        raise BagError(f'stamp {int(stamps[bad[0]])} ns (sample {int(bad[0])}) does not fit a header stamp '
+                       f'(builtin_interfaces/Time: int32 sec, 0 .. {MAX_STAMP_NS} ns)')
+    return stamps
+
+
 # -- CDR of the three message types ---------------------------------------------------------------------------
 def _f64(values: Any) -> np.ndarray:
     return np.ascontiguousarray(values, dtype=np.float64).reshape(-1)  # rosbags serializes contiguous arrays only
 
 
 def _header(stamp_ns: int, frame_id: str = '') -> Any:
-    sec, nanosec = divmod(int(stamp_ns), _NS)
+    sec, nanosec = divmod(int(check_stamps(np.array([stamp_ns]))[0]), _NS)
     types = TYPESTORE.types
     return types['std_msgs/msg/Header'](stamp=types['builtin_interfaces/msg/Time'](sec=sec, nanosec=nanosec),
                                         frame_id=frame_id)
@@ -536,7 +564,8 @@ class BagWriter:
         try:
             writer.close()
         except (WriterError, OSError) as error:
-            writer.abort()
+            with suppress(WriterError, OSError):  # its file's buffer fails again (a full disk): closed anyway
+                writer.abort()
             raise BagError(f'{self.path}: cannot close the bag: {error}') from None
 
     def _open_writer(self) -> Writer:
@@ -580,9 +609,7 @@ def write_run_bag(path: str | Path, t: Any, q: Any, qd: Any, u: Any,
         raise BagError(f'joint {joint!r} is not one of {", ".join(JOINT_NAMES)}')
     if len(hold_positions) != len(JOINT_NAMES) - 1:
         raise BagError(f'hold_positions needs {len(JOINT_NAMES) - 1} values, got {len(hold_positions)}')
-    if not np.all(np.isfinite(t)) or t.min() < 0.0:
-        raise BagError('t must be finite and >= 0 s (it becomes the stamps and log times)')
-    stamps = np.round(t * _NS).astype(np.int64)
+    stamps = stamps_of(t)
     index = JOINT_NAMES.index(joint)
     n, n_joints = len(t), len(JOINT_NAMES)
     position = np.tile(np.insert(np.asarray(hold_positions, float), index, 0.0), (n, 1))
@@ -601,16 +628,31 @@ def write_run_bag(path: str | Path, t: Any, q: Any, qd: Any, u: Any,
     return _write_streams(path, streams, stamps)
 
 
+@contextmanager
+def whole_bag(path: str | Path) -> Iterator[Path]:
+    """irb_common.outputs.whole_output for a new bag directory: yields where to write it (under a temporary
+    name), renames it onto `path` when the body ends cleanly, removes it otherwise; BagError (one line) when
+    `path` exists or cannot be written."""
+    temporary = None
+    try:
+        with whole_output(path, DIRECTORY) as temporary:
+            yield temporary
+    except (OutputError, BagError) as error:  # named by the bag's own name, not the temporary one
+        text = str(error) if temporary is None else str(error).replace(str(temporary), str(path))
+        raise BagError(text) from None
+
+
 def _write_streams(path: str | Path, streams: dict[str, list[bytes]], stamps: np.ndarray) -> Path:
-    """A new bag with one message of each stream per stamp [ns] (stamp = log time), in stamp order."""
-    with BagWriter(path, flush_period=None) as writer:
+    """A new bag with one message of each stream per stamp [ns] (stamp = log time), in stamp order; whole or
+    not at all (whole_bag)."""
+    with whole_bag(path) as temporary, BagWriter(temporary, flush_period=None) as writer:
         for topic in streams:
             writer.add_topic(topic, TOPICS[topic])
         messages = list(streams.items())
         for k, stamp in enumerate(stamps.tolist()):
             for topic, data in messages:
                 writer.write(topic, stamp, data[k])
-    return writer.path
+    return Path(path)
 
 
 def _samples(name: str, values: Any, shape: tuple[int, int]) -> np.ndarray:
@@ -625,14 +667,16 @@ def _samples(name: str, values: Any, shape: tuple[int, int]) -> np.ndarray:
 
 
 def write_arm_bag(path: str | Path, t: Any, q: Any, qd: Any | None, effort: Any,
-                  joint_names: Sequence[str]) -> Path:
+                  joint_names: Sequence[str], stamps_ns: Any | None = None) -> Path:
     """Write n joints' samples as a bag with /joint_states alone; return the bag directory.
 
     t [s] (N, finite, >= 0, strictly increasing at 1 ns: it becomes each message's header stamp and log time),
     q [rad], qd [rad/s] and effort [N m] (N x n, finite), `joint_names` (n, distinct) the JointState names.
     qd None writes an empty velocity field (JointState's "not measured"; not zeros, which would read as a
     measured rest): read_arm_run(..., require_velocity=False) then gives qd None. read_arm_run reads back q, qd
-    and effort bit for bit and t as stamps / 1e9 (t rounded to whole ns).
+    and effort bit for bit and t as stamps / 1e9 (t rounded to whole ns). `stamps_ns` (N, int) gives the stamps
+    exactly instead (t's float64 holds 0.24 us steps near 2^31 s): irb-bag import parses them from the text.
+    The bag is written whole or not at all (whole_bag); t beyond 2^31 s is refused (stamps_of).
     """
     names = tuple(str(name) for name in joint_names)
     if not names or len(set(names)) != len(names):
@@ -640,9 +684,12 @@ def write_arm_bag(path: str | Path, t: Any, q: Any, qd: Any | None, effort: Any,
     (t,) = _columns(t, names='t')
     if len(t) < 2:
         raise BagError(f'a run needs at least 2 samples, got {len(t)}')
-    if not np.all(np.isfinite(t)) or t.min() < 0.0:
-        raise BagError('t must be finite and >= 0 s (it becomes the stamps and log times)')
-    stamps = np.round(t * _NS).astype(np.int64)
+    if stamps_ns is None:
+        stamps = stamps_of(t)
+    else:
+        stamps = check_stamps(stamps_ns)
+        if stamps.shape != t.shape:
+            raise BagError(f'stamps_ns must have the shape of t {t.shape}, got {stamps.shape}')
     back = np.flatnonzero(np.diff(stamps) <= 0)
     if len(back):
         k = int(back[0])
@@ -1423,9 +1470,9 @@ def _listed_counts(directory: Path) -> dict[str, int] | None:
         return None
 
 
-def _verify_recovered(target: Path, kept: dict[str, _TopicTally]) -> None:
-    """BagError unless an independent reader (mcap with CRC checks + mcap_ros2's decoder) reads back exactly the
-    kept messages, every one decoded, and rosbags opens the bag."""
+def _verify_recovered(target: Path, kept: dict[str, _TopicTally], shown: Path) -> None:
+    """BagError (naming `shown`, the output's final name) unless an independent reader (mcap with CRC checks +
+    mcap_ros2's decoder) reads back exactly the kept messages, every one decoded, and rosbags opens the bag."""
     found: dict[str, _TopicTally] = {}
     try:
         for file in target.glob('*.mcap'):
@@ -1437,11 +1484,11 @@ def _verify_recovered(target: Path, kept: dict[str, _TopicTally]) -> None:
         with AnyReader([target], default_typestore=TYPESTORE):
             pass
     except _READ_ERRORS as error:
-        raise BagError(f'{target}: the recovered bag does not read back ({_one_line(error)}), so nothing was '
+        raise BagError(f'{shown}: the recovered bag does not read back ({_one_line(error)}), so nothing was '
                        'recovered') from None
     expected = {topic: (tally.count, tally.digest) for topic, tally in kept.items() if tally.count}
     if {topic: (tally.count, tally.digest) for topic, tally in found.items()} != expected:
-        raise BagError(f'{target}: the recovered bag does not hold the messages written to it, so nothing was '
+        raise BagError(f'{shown}: the recovered bag does not hold the messages written to it, so nothing was '
                        'recovered')
 
 
@@ -1461,25 +1508,23 @@ def recover_bag(path: str | Path, out: str | Path | None = None) -> Recovery:
     if not files:
         raise BagError(f'{directory}: no .mcap file to recover')
     target = Path(out) if out is not None else directory.with_name(directory.name + '-recovered')
-    if target.exists():
-        raise BagError(f'{target} exists already; choose another output directory')
-    writer = BagWriter(target, flush_period=None).open()
-    salvage = _Salvage(writer)
-    try:
-        for file in files:
-            try:
-                salvage.copy(file)
-            except OSError as error:
-                raise BagError(f'{file}: cannot read: {error.strerror or error}') from None
-        recovery = salvage.result(target, _listed_counts(directory))
-        if not sum(recovery.kept.values()):
-            found = '; '.join(recovery.problems) or 'no MCAP chunk in the file'
-            raise BagError(f'{directory}: nothing intact to recover ({found})')
-        writer.close()
-        _verify_recovered(target, salvage.kept)
-    except BagError:
-        with suppress(BagError):
+    with whole_bag(target) as temporary:
+        writer = BagWriter(temporary, flush_period=None).open()
+        salvage = _Salvage(writer)
+        try:
+            for file in files:
+                try:
+                    salvage.copy(file)
+                except OSError as error:
+                    raise BagError(f'{file}: cannot read: {error.strerror or error}') from None
+            recovery = salvage.result(target, _listed_counts(directory))
+            if not sum(recovery.kept.values()):
+                found = '; '.join(recovery.problems) or 'no MCAP chunk in the file'
+                raise BagError(f'{directory}: nothing intact to recover ({found})')
             writer.close()
-        shutil.rmtree(target)  # only what this call created
-        raise
+            _verify_recovered(temporary, salvage.kept, target)
+        except BagError:
+            with suppress(BagError):
+                writer.close()
+            raise  # whole_bag removes what this call wrote
     return recovery

@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from irb_ident.bags import BagError, write_arm_bag, write_run_bag
+from irb_common.outputs import DIRECTORY, FILE, check_output, whole_output
+from irb_ident.bags import BagError, whole_bag, write_arm_bag, write_run_bag
 from irb_ident.excitation import EXCITATIONS, SumOfSines, make_excitation
 from irb_ident.excitation_design import (
     DesignLimits,
@@ -43,7 +44,10 @@ The whole arm (docs/excitation.md):
   irb-excite --trajectory traj.yaml [--robot NAME] --bag DIR [--periods K] [--torque-noise ...]
       runs it on the simulated arm under PD + gravity (as the robot's own controller would) and writes a bag
       with /joint_states of every joint (position, velocity, effort = applied torque); the trajectory file,
-      the reference, is copied into the bag directory as excitation.yaml."""
+      the reference, is copied into the bag directory as excitation.yaml.
+
+Outputs (the bag, the trajectory file) are checked before the work and written under a temporary name, renamed
+when complete: a failure leaves nothing, and no folder that blocks a retry."""
 
 
 def build_excitation(args: argparse.Namespace) -> SumOfSines:
@@ -133,6 +137,7 @@ def design_main(args: argparse.Namespace) -> int:
     periods = 5 if args.periods is None else args.periods
     if periods < 1 or args.rate <= 0:
         raise ValueError('--periods must be >= 1 and --rate > 0')
+    out = check_output(args.out or Path(f'excitation-{Path(args.robot).stem}.yaml'), FILE)
     limits = DesignLimits.of_arm(arm, args.position_margin, args.velocity_fraction, args.acceleration_fraction,
                                  args.effort_fraction, args.floor, args.base_radius, args.frame, args.rms_fraction)
     seed = 0 if args.seed is None else args.seed
@@ -141,8 +146,8 @@ def design_main(args: argparse.Namespace) -> int:
     design = design_excitation(arm, args.period, args.harmonics, limits, args.samples, args.starts, seed,
                                args.max_iterations, args.rate, progress=stderr_progress)
     trajectory = ExcitationTrajectory.of_design(args.robot, arm, design, periods, args.rate)
-    out = args.out or Path(f'excitation-{Path(args.robot).stem}.yaml')
-    trajectory.save(out)
+    with whole_output(out, FILE) as temporary:
+        trajectory.save(temporary)
     f = design.figures
     from irb_model.regressor import BaseParameters, StandardModel
     base = BaseParameters.of(StandardModel(arm))
@@ -163,6 +168,8 @@ def run_main(args: argparse.Namespace) -> int:
     periods = trajectory.periods if args.periods is None else args.periods
     if periods < 1 or not (args.rate > 0 and args.bandwidth > 0):
         raise ValueError('--periods must be >= 1, --rate and --bandwidth > 0')
+    out = check_output(args.bag or Path('bags') / time.strftime(f'excite-{Path(robot).stem}-%Y%m%d-%H%M%S'),
+                       DIRECTORY)
     from irb_model.arm_plant import ArmPlant
     from irb_model.simulator import PlantSimulator
     t = trajectory.times(args.rate, periods)
@@ -178,13 +185,13 @@ def run_main(args: argparse.Namespace) -> int:
     record = track(sim, t, reference, controller, feedforward,
                    progress=lambda f: print(f'\r  simulating {f:4.0%}', end='', file=sys.stderr))
     print('\r  simulating 100%', file=sys.stderr)
-    out = args.bag or Path('bags') / time.strftime(f'excite-{Path(robot).stem}-%Y%m%d-%H%M%S')
-    path = write_arm_bag(out, record.t, record.q, record.qd, record.u, arm.joint_names)
-    shutil.copyfile(args.trajectory, Path(path) / 'excitation.yaml')
+    with whole_bag(out) as temporary:  # the bag and its excitation.yaml, whole or not at all
+        write_arm_bag(temporary, record.t, record.q, record.qd, record.u, arm.joint_names)
+        shutil.copyfile(args.trajectory, temporary / 'excitation.yaml')
     error = np.max(np.abs(record.q - record.q_ref), axis=0)
     print(f'  max |q - q_d| per joint [rad]: {" ".join(f"{e:.3g}" for e in error)}; '
           f'{sim.saturated_steps} of {len(t) - 1} steps saturated', file=sys.stderr)
-    print(path)
+    print(out)
     return 0
 
 
@@ -215,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
                                            args.velocity_resolution, args.torque_noise), seed=args.seed)
         excitation = build_excitation(args)
         controller = PdController(args.kp, args.kd, args.effort_limit, Joint6Plant(theta))
-        out = args.out or Path('bags') / time.strftime('excite-%Y%m%d-%H%M%S')
+        out = check_output(args.out or Path('bags') / time.strftime('excite-%Y%m%d-%H%M%S'), DIRECTORY)
         peak_q, peak_qd, peak_qdd = excitation.peaks()
         print(f'irb-excite: {args.excitation} for {args.duration:g} s at {args.rate:g} Hz; reference peaks '
               f'|q| {peak_q:.3f} rad, |q dot| {peak_qd:.3f} rad/s, |q ddot| {peak_qdd:.3f} rad/s^2', file=sys.stderr)

@@ -8,6 +8,7 @@ import math
 import sys
 from pathlib import Path
 
+from irb_common.outputs import DIRECTORY, FILE, check_output, whole_output
 from irb_ident import arm_cli
 from irb_ident.acceptance import AcceptancePolicy
 from irb_ident.arm_processing import SignalError
@@ -28,6 +29,10 @@ The estimate --out would write is judged by the acceptance policy (irb_ident.acc
 excitation (cond <= --max-condition), physical signs, split-half agreement (the two halves' estimates predict
 the record within --max-split-half of ||y||) and, with --previous, plausibility against the model it replaces
 (prediction change <= --max-change of ||y||). A refused estimate is not written unless --force.
+
+Outputs are checked before the bag is read: --out must name a file in a writable directory (an existing file
+is replaced), --report a directory that does not exist yet (or is empty). Each is written under a temporary
+name beside it and renamed when complete: a failure (a full disk) leaves no partial or empty file.
 
 """ + '\n\n' + arm_cli.ARM_HELP + """
 
@@ -103,6 +108,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if not (math.isfinite(args.lam) and args.lam > 0):
             raise ValueError(f'--lambda must be > 0, got {args.lam}')
+        if args.out is not None:
+            check_output(args.out, FILE)
+        if args.report is not None:
+            check_output(args.report, DIRECTORY, replace_empty=True)
         say(f'reading {args.bag}')
         run = read_joint_run(args.bag, args.joint, run=args.run)
         signals = JointSignals.from_record(run.t, run.q, run.qd, run.u, args.segment)
@@ -113,13 +122,15 @@ def main(argv: list[str] | None = None) -> int:
         policy = AcceptancePolicy(args.max_condition, args.max_split_half, args.max_change)
         estimate, label, verdict = judge(result, args.estimate, previous, policy)
         write = args.out is not None and (verdict.accepted or args.force)
+        if args.report:
+            with whole_output(args.report, DIRECTORY, replace_empty=True) as folder:
+                files = write_report(result, folder, f'{args.bag.name} ({args.joint})')
+            say(f'report: {len(files)} files in {args.report}')
         if write:
             forced = '' if verdict.accepted else f' FORCED, {verdict.summary()}'
-            save_joint6_params(estimate, args.out,
-                               comment=f'irb-identify {args.bag} ({label}{forced}); eq. 3.11 parameters')
-        if args.report:
-            files = write_report(result, args.report, f'{args.bag.name} ({args.joint})')
-            say(f'report: {len(files)} files in {args.report}')
+            with whole_output(args.out, FILE) as temporary:
+                save_joint6_params(estimate, temporary,
+                                   comment=f'irb-identify {args.bag} ({label}{forced}); eq. 3.11 parameters')
     except (ValueError, BagError, OSError) as error:
         print(f'irb-identify: {error}', file=sys.stderr)
         return 2

@@ -294,7 +294,12 @@ def identify(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STAN
     skip = round((20.0 / lam if transient is None else transient) / dt)
     d = len(PARAMETER_NAMES)
     if len(signals.t) - skip <= 2 * d:
-        raise ValueError(f'{len(signals.t)} samples leave too few after the {skip}-sample filter transient')
+        minimum = skip + 2 * d + 1
+        raise ValueError(f'the record is too short: {len(signals.t)} samples ({len(signals.t) * dt:.3g} s at '
+                         f'{1 / dt:.6g} Hz) leave {max(len(signals.t) - skip, 0)} after the {skip}-sample '
+                         f'({skip * dt:.3g} s) start-up of the state-variable filter (20 / lambda, lambda '
+                         f'{lam:g} rad/s); the {d} parameters need at least {minimum} samples '
+                         f'({minimum * dt:.3g} s), and a persistently exciting record far more')
     say('building the state-variable-filtered regression (eq. 3.12-3.17)')
     y, phi = regression(signals, lam, g)
     y, phi = y[skip:], phi[skip:]

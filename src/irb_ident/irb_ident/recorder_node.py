@@ -16,6 +16,11 @@ publishers' 1000 plus 1 s of new messages while the recorder catches up. What is
 here, only reported: the header stamps of stamped topics (JointState, JointTrajectory) are checked message
 by message (irb_ident.bags GapTracker: a step > 1.5 median steps is a gap), and every gap is logged (WARN),
 counted in /diagnostics (WARN) and in the ~/stop reply.
+
+A bag that cannot be written (a full disk, a file-size limit) ends the run, not the node: the writer's file is
+closed without its summary (what the last flush put on disk stays there, readable by `irb-bag recover`), the
+error is logged once and /diagnostics reports ERROR with it, and the failed run's message and flushed counts,
+until the next run starts.
 """
 
 from __future__ import annotations
@@ -143,6 +148,7 @@ class RecorderNode(StoppableNode):
         self.runs = 0
         self.last_bag = ''
         self.error = ''
+        self.failed: BagWriter | None = None  # the writer of a run a write error ended (its counts are reported)
         self.received = dict.fromkeys(self.types, 0)  # this run's messages per topic
         self._received_at_last_report = dict(self.received)
         self.stamped = [topic for topic, msgtype in self.types.items() if is_stamped(msgtype)]
@@ -181,6 +187,7 @@ class RecorderNode(StoppableNode):
         self.writer = writer
         self.runs += 1
         self.error = ''
+        self.failed = None
         self.last_bag = str(writer.path)
         self.received = dict.fromkeys(self.types, 0)
         self._received_at_last_report = dict(self.received)
@@ -212,15 +219,21 @@ class RecorderNode(StoppableNode):
             for topic, t in gaps.items() if t.largest is not None)
 
     def _fail(self, error: BagError) -> None:
-        """A bag that cannot be written ends the run (what was flushed stays on disk)."""
-        self.error = str(error)
-        self.get_logger().error(f'{error}; recording stopped')
+        """A bag that cannot be written ends the run; its file is closed, what was flushed stays on disk."""
         writer, self.writer = self.writer, None
+        closed = ''
         if writer is not None:
             try:
                 writer.close()
-            except BagError as close_error:
-                self.get_logger().error(str(close_error))
+            except BagError as close_error:  # no summary (the disk is full): the flushed chunks are intact
+                closed = f' ({close_error})'
+            self.failed = writer
+        flushed = sum(writer.flushed.values()) if writer is not None else 0
+        path = writer.path if writer is not None else self.last_bag
+        self.error = (f'{error}; recording stopped{closed}: {flushed} messages were on disk at the last flush, '
+                      f'`irb-bag recover {path}` rebuilds a readable bag of them' if closed else
+                      f'{error}; recording stopped, {path} closed')
+        self.get_logger().error(self.error)
 
     def _on_message(self, topic: str, data: bytes) -> None:
         self.received[topic] += 1
@@ -297,8 +310,9 @@ class RecorderNode(StoppableNode):
             message += f'; {self._gap_summary()}' if gaps else ''
         else:
             level, message = OK, 'idle'
-        counts = self.writer.counts if recording else dict.fromkeys(self.types, 0)
-        flushed = self.writer.flushed if recording else dict.fromkeys(self.types, 0)
+        shown = self.writer if recording else self.failed  # idle after a failure: the failed run's counts
+        counts = shown.counts if shown is not None else dict.fromkeys(self.types, 0)
+        flushed = shown.flushed if shown is not None else dict.fromkeys(self.types, 0)
         values = {'state': 'recording' if recording else 'idle', 'bag': self.last_bag, 'runs': str(self.runs),
                   'flush_period': f'{self.flush_period:g}',
                   **{f'messages {topic}': str(count) for topic, count in counts.items()},
