@@ -93,7 +93,7 @@ SPECS = [
               'rad', 0.0, 1.0),
     ParamSpec('trajectory_horizon', 10.0, 'a trajectory starting later than this from now is refused', 's', 0.0,
               3600.0),
-    ParamSpec('max_trajectory_points', 10000, 'a trajectory with more points is refused before it is read (reading '
+    ParamSpec('max_trajectory_points', 2000, 'a trajectory with more points is refused before it is read (reading '
               'one holds the answer thread back; see docs/egm_driver.md)', '', 1, 1000000),
     ParamSpec('hold_cycles', 5, 'answers sent at shutdown holding the last position (the speed reference ramping to '
               'zero by speed_step per answer) before the driver stops answering', '', 0, 1000),

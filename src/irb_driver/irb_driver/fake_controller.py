@@ -15,7 +15,7 @@ inverse dynamics along the motion (irb_model.arm, with its friction), plus white
 
 Faults for tests (each a probability per message, or a time): drop, delay (held back one cycle), reorder (swap
 with the next), seqno reset at a time, unknown protobuf fields appended, motors off from a time, the controller's
-clock stepped by some seconds from a time.
+clock stepped by some seconds from a time, a flood of unusable datagrams from the same port.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from irb_driver.egm import EgmError, encode_robot, parse_sensor
+from irb_driver.egm import EgmError, encode_robot, encode_sensor, parse_sensor
 
 DEFAULT_PORT = 6511
 # An unknown field (number 99, wire type 2: length-delimited, 3 bytes): a newer RobotWare's extension that a v1.1
@@ -51,6 +51,7 @@ class Faults:
     motors_off_at: float = math.inf  # s
     clock_step_at: float = math.inf  # s: from then on the controller's clock reads `clock_step` s off
     clock_step: float = 0.0  # s
+    garbage_rate: float = 0.0  # unusable datagrams a second sent beside the messages (a flood), from the same port
 
 
 @dataclass
@@ -89,6 +90,8 @@ class FakeController:
         self.sent_at: dict[int, float] = {}  # seqno -> when its EgmRobot went out (serve's clock) [s]
         self.round_trips: list[float] = []  # s, EgmRobot sent -> its EgmSensor back
         self._reset_done = False
+        self.top_speed = np.zeros_like(self.q)  # rad/s, the arm's largest speed per joint over the run
+        self.garbage_sent = 0
 
     def receive(self, data: bytes, t: float) -> None:
         try:
@@ -123,6 +126,7 @@ class FakeController:
         acceleration = (new_velocity - velocity) / dt
         self.q = self.q + 0.5 * (velocity + new_velocity) * dt
         self.qd = new_velocity
+        self.top_speed = np.maximum(self.top_speed, np.abs(new_velocity))
         torque = self.arm.inverse_dynamics(self.q, self.qd, acceleration)
         if self.servo.torque_noise > 0:
             torque = torque + self.servo.torque_noise * self.rng.standard_normal(len(torque))
@@ -151,6 +155,22 @@ class FakeController:
             return held
         return [message, *held] if swap else [*held, message]
 
+    def garbage(self, t: float) -> list[bytes]:
+        """The unusable datagrams due by time t (garbage_rate a second): in turn random bytes, this cycle's
+        EgmRobot cut to 66 bytes (its motor and EGM states lost) and an EgmSensor (the wrong message)."""
+        due = int(self.faults.garbage_rate * (t + self.cycle)) - self.garbage_sent
+        out = []
+        for _ in range(max(0, due)):
+            kind = self.garbage_sent % 3
+            if kind == 0:
+                out.append(self.rng.bytes(int(self.rng.integers(1, 200))))
+            elif kind == 1:
+                out.append(encode_robot(self.seqno + 1, t, self.q)[:66])
+            else:
+                out.append(encode_sensor(self.seqno, t, self.q, np.zeros_like(self.q)))
+            self.garbage_sent += 1
+        return out
+
     def write_torque_log(self, path: Path, joint_names: Sequence[str]) -> None:
         """CSV: time [s], joint, torque [N m], one row per joint and cycle (the RAPID task's TestSignRead log)."""
         with open(path, 'w', newline='') as handle:
@@ -176,6 +196,8 @@ def serve(controller: FakeController, host: str, port: int, duration: float) -> 
             for seqno, data in controller.tick(t):
                 sock.sendto(data, (host, port))
                 controller.sent_at[seqno] = time.monotonic() - start
+            for data in controller.garbage(t):
+                sock.sendto(data, (host, port))
             deadline = start + (k + 1) * controller.cycle
             while (remaining := deadline - time.monotonic()) > 0:
                 try:
@@ -214,6 +236,8 @@ def main(argv: list[str] | None = None) -> int:
     faults.add_argument('--clock-step-at', type=float, default=math.inf,
                         help='step the controller\'s clock (header and feedback time) at this time [s]')
     faults.add_argument('--clock-step', type=float, default=0.0, help='by this much [s] (negative: back)')
+    faults.add_argument('--garbage-rate', type=float, default=0.0,
+                        help='unusable datagrams a second sent beside the messages from the same port (a flood)')
     parser.add_argument('--seed', type=int, default=0, help='random seed of the faults and the torque noise')
     args = parser.parse_args(argv)
     for name in ('drop', 'delay', 'reorder'):
@@ -232,14 +256,18 @@ def main(argv: list[str] | None = None) -> int:
     controller = FakeController(arm, start, args.cycle, ServoOptions(args.pos_corr_gain, args.max_speed_deviation,
                                                                      args.comm_timeout, args.torque_noise),
                                 Faults(args.drop, args.delay, args.reorder, args.seqno_reset_at, args.unknown_fields,
-                                       args.motors_off_at, args.clock_step_at, args.clock_step), args.seed)
+                                       args.motors_off_at, args.clock_step_at, args.clock_step, args.garbage_rate),
+                                args.seed)
     print(f'irb-fake-egm: {arm.name} sending EgmRobot every {args.cycle * 1e3:g} ms to {args.host}:{args.port} '
           f'for {args.duration:g} s', flush=True)
     with contextlib.suppress(KeyboardInterrupt):
         serve(controller, args.host, args.port, args.duration)
     print(f'irb-fake-egm: {len(controller.torque_log)} cycles, {controller.answers} answers, '
           f'{controller.rejected} rejected; session {"running" if controller.running else "stopped"}; faults: '
-          f'{controller.dropped} dropped, {controller.delayed} delayed, {controller.reordered} reordered', flush=True)
+          f'{controller.dropped} dropped, {controller.delayed} delayed, {controller.reordered} reordered, '
+          f'{controller.garbage_sent} unusable sent', flush=True)
+    print(f'irb-fake-egm: arm moved max {np.abs(controller.q - start).max():.9f} rad from its start; top speed '
+          f'{" ".join(f"{v:.4f}" for v in controller.top_speed)} rad/s', flush=True)
     if controller.reference is not None:
         positions, speeds = controller.reference
         print(f'irb-fake-egm: last reference speed max {np.abs(speeds).max():.6f} rad/s, |reference - position| max '
