@@ -95,11 +95,11 @@ def test_times_near_2_31_s_are_stamped_exactly_and_later_ones_refused(tmp_path, 
     stamps = [header_stamp_ns(data) for data in read_topic(tmp_path / 'edge', JOINT_STATES)]
     expected = [int(text.replace('.', '')) for text in texts]  # s.fffffffff -> ns, by the digits
     assert stamps == expected and stamps[-1] == MAX_STAMP_NS == 2**31 * NS - 1
-    late = [f'{base}.5', f'{base}.9', f'{2**31}.3', f'{2**31}.7']
+    late = [f'{base}.998', f'{base}.999', f'{2**31}.000', f'{2**31}.001']  # 1 kHz in seconds: not a unit slip
     bad = write_csv(tmp_path / 'late.csv', ['time', 'q_a', 'tau_a'], [[t, '0', '0'] for t in late])
     code, _, err = run_bag('import', bad, '--out', tmp_path / 'late', capsys=capsys)
-    line = one_error_line(err, f'irb-bag: {bad}: data row 3 (line 4), column time: time {2**31}.3 s does not fit')
-    assert code == 2 and 'int32 sec' in line and not (tmp_path / 'late').exists()
+    line = one_error_line(err, f'irb-bag: {bad}: data row 3 (line 4), column time: time {2**31}.000 s does not fit')
+    assert code == 2 and 'int32 sec' in line and 'looks like' not in line and not (tmp_path / 'late').exists()
     with pytest.raises(BagError, match='does not fit a header stamp'):
         write_arm_bag(tmp_path / 'api', [base + 0.5, 2.0**31 + 0.5], [[0.0], [0.0]], None, [[0.0], [0.0]], ['a'])
     assert not (tmp_path / 'api').exists()

@@ -165,8 +165,11 @@ def exact_ns(text: str) -> int:
 
 def unit_hint(t: np.ndarray) -> str:
     """The likely cause of times too large or too sparse for seconds: '; the time column looks like ms
-    (median step 1, ...)', when dividing by 1e3, 1e6 or 1e9 gives a log that fits at >= MIN_RATE; else ''."""
+    (median step 1, ...)', when read as seconds the log is slower than MIN_RATE and dividing by 1e3, 1e6 or 1e9
+    gives one that fits at >= MIN_RATE; else '' (a log in seconds at a plausible rate is not in ms)."""
     step = float(np.median(np.diff(t)))
+    if not step > 1.0 / MIN_RATE:
+        return ''
     for unit, factor in _UNITS:
         if t[-1] / factor * _NS <= MAX_STAMP_NS and factor / step >= MIN_RATE:
             return (f'; the time column looks like {unit}: median step {step:g}, last {float(t[-1]):.6g} '

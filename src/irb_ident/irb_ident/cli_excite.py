@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from irb_common.outputs import DIRECTORY, FILE, check_output, whole_output
+from irb_common.outputs import DIRECTORY, FILE, check_output
 from irb_ident.bags import BagError, whole_bag, write_arm_bag, write_run_bag
 from irb_ident.excitation import EXCITATIONS, SumOfSines, make_excitation
 from irb_ident.excitation_design import (
@@ -146,8 +146,7 @@ def design_main(args: argparse.Namespace) -> int:
     design = design_excitation(arm, args.period, args.harmonics, limits, args.samples, args.starts, seed,
                                args.max_iterations, args.rate, progress=stderr_progress)
     trajectory = ExcitationTrajectory.of_design(args.robot, arm, design, periods, args.rate)
-    with whole_output(out, FILE) as temporary:
-        trajectory.save(temporary)
+    trajectory.save(out)
     f = design.figures
     from irb_model.regressor import BaseParameters, StandardModel
     base = BaseParameters.of(StandardModel(arm))

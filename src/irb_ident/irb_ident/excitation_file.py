@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from irb_common.outputs import FILE, whole_output
 from irb_ident.excitation import FourierSeries, MotionLimits
 from irb_ident.excitation_design import Design, DesignLimits, check
 from irb_model.arm import ArmModel
@@ -106,11 +107,14 @@ class ExcitationTrajectory:
             'design': {key: _plain(value) for key, value in self.design.items()}}
 
     def save(self, path: str | Path) -> Path:
+        """Write the trajectory file, whole or not at all (irb_common.outputs: OutputError, one line)."""
         path = Path(path)
         header = (f'# Excitation trajectory of {self.robot} (irb-excite --design; format: docs/excitation.md)\n'
                   f'# cond {self.figures.get("cond_scaled", math.nan):.4g} (base regressor, unit-norm columns), '
                   f'{self.figures.get("cond", math.nan):.4g} unscaled\n')
-        path.write_text(header + yaml.safe_dump(self.as_dict(), sort_keys=False, default_flow_style=None, width=115))
+        with whole_output(path, FILE) as temporary:
+            temporary.write_text(header + yaml.safe_dump(self.as_dict(), sort_keys=False, default_flow_style=None,
+                                                         width=115))
         return path
 
 
