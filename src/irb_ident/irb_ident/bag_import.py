@@ -316,7 +316,8 @@ def motor_csv(positions: str | Path, torques: str | Path, robot: str, rate: floa
     try:
         q, tau = motor_to_joint(qm, taum, transmission, offsets)
     except CsvError as error:
-        raise CsvError(f'robot {robot}: {error}') from None
+        zero = [name for name, ratio in zip(names, arm.drives.gear_ratio, strict=True) if ratio == 0.0]
+        raise CsvError(f'robot {robot}: {error}' + (f' (gear ratio 0 for {", ".join(zero)})' if zero else '')) from None
     coupled = not np.array_equal(arm.drives.coupling, np.eye(len(names)))
     origin = (f'from the motor side of {tables[0].path} and {tables[1].path} through {arm.name}\'s transmission '
               f'(gear ratios {", ".join(f"{g:g}" for g in arm.drives.gear_ratio)}'
