@@ -13,6 +13,7 @@ from array import array
 from pathlib import Path
 
 import fault_table
+import numpy as np
 import pytest
 
 from irb_common.parameters import ParamSpec
@@ -63,6 +64,13 @@ def _drive(joint: str, **values: str):
     return edit
 
 
+def _without_inertial(link: str):
+    def edit(root: ElementTree.Element) -> None:
+        element = root.find(f"link[@name='{link}']")
+        element.remove(element.find('inertial'))
+    return edit
+
+
 UNPHYSICAL = {  # what the probe sent pbrc_node, and more of the same kind; (edit, what the one line must name)
     'negative mass': (inertial_set('link_2', 'mass', value=repr(-LINK_2_MASS)), ('link_2', f'{-LINK_2_MASS:g}')),
     'NaN mass': (inertial_set('link_2', 'mass', value='nan'), ('link_2', 'nan')),
@@ -75,6 +83,7 @@ UNPHYSICAL = {  # what the probe sent pbrc_node, and more of the same kind; (edi
     'gear ratio 0': (_drive('joint_2', gear_ratio='0'), ('joint_2', 'gear_ratio')),
     'negative rotor inertia': (_drive('joint_1', rotor_inertia='-1e-4'), ('joint_1', 'rotor_inertia')),
     'NaN Stribeck velocity': (_drive('joint_6', stribeck_velocity='nan'), ('joint_6', 'stribeck_velocity')),
+    'moving link without inertial': (_without_inertial('link_6'), ('link_6', 'mass 0 kg')),
     'links 3x too heavy': (scaled_links(MASS_FACTOR * 1.5), ('total moving mass', 'irb140')),
     'links 3x too light': (scaled_links(1.0 / (MASS_FACTOR * 1.5)), ('total moving mass', 'irb140')),
 }
@@ -94,6 +103,18 @@ def test_every_model_load_refuses_an_unphysical_urdf_in_one_line(tmp_path) -> No
     fault_table.record('models', 'unphysical URDF loaded (load_robot: negative/NaN/1e9 kg mass, inertia, gear 0, '
                        'total mass)', len(UNPHYSICAL), 'refused, one line naming the link and value', '-',
                        f'total moving mass within x{MASS_FACTOR:g} of the description')
+
+
+def test_irb_identify_refuses_an_unphysical_robot_in_one_line(tmp_path, capsys) -> None:
+    """irb-identify --robot with the negative-mass URDF: exit 2 and one line naming link_2 and its mass (it had
+    said only "Matrix is not positive definite"); the robot is judged before the bag is read."""
+    from irb_ident.cli_identify import main
+
+    edit, named = UNPHYSICAL['negative mass']
+    robot = edited_urdf(tmp_path, 'negative.urdf', edit)
+    assert main([str(tmp_path / 'no_bag'), '--model', 'arm', '--robot', str(robot)]) == 2
+    error = capsys.readouterr().err.strip()
+    assert '\n' not in error and all(n in error for n in named), error
 
 
 def test_the_suites_models_pass_the_validation(tmp_path) -> None:
@@ -211,6 +232,25 @@ def test_load_data_must_be_a_body_the_robot_can_carry() -> None:
     fault_table.record('loads', 'load data: negative/NaN inertia, 1000 kg on an IRB 140, com [5, 5, 5] m, ...',
                        len(bad), 'refused naming the field', '-',
                        f'm <= {LOAD_MASS_MARGIN:g} x rated, |com| <= arm length, I_c <= m R^2')
+
+
+def test_the_load_mass_margin_still_lets_every_robot_hold_its_load() -> None:
+    """LOAD_MASS_MARGIN's reason (docs/arm.md): with LOAD_MASS_MARGIN x each description's rated payload (its
+    centre of mass, its inertia scaled alike) the static torque g(q) stays below the effort limit on every joint
+    over 2000 poses spread over the working range (the limits are twice the worst static torque with the rated
+    payload, nominal A5)."""
+    from irb_model.regressor import random_states
+
+    for name in list_robots():
+        arm = load_robot(name)
+        rated = description_payloads(robot_description(name))['rated']
+        heavy = LoadData(rated.mass * LOAD_MASS_MARGIN, rated.com,
+                         tuple(LOAD_MASS_MARGIN * i for i in rated.inertia))
+        assert load_problems(heavy, arm, robot_description(name).rated_payload) == []
+        loaded = arm.with_payload(heavy)
+        poses = random_states(arm, 2000, seed=1)[0]
+        worst = np.max(np.abs([loaded.gravity(q) for q in poses]), axis=0)
+        assert np.all(worst < arm.limits['effort']), (name, worst / arm.limits['effort'])
 
 
 def test_array_parameters_are_checked_as_they_arrive_at_run_time() -> None:

@@ -78,11 +78,13 @@ ARM_SPECS = [
               1e3, read_only=False),
     ParamSpec('arm.effort_scale', 1.0, 'robot: output clamp as a share of the description\'s effort limits', '',
               1e-3, 1.0, read_only=False),
-    ParamSpec('payload.mass', 0.0, 'robot: load data at the flange: mass', 'kg', 0.0, 1e3, read_only=False),
-    ParamSpec('payload.com', [0.0, 0.0, 0.0], 'robot: load data: centre of mass in the flange frame', 'm', -5.0,
-              5.0, length=3, read_only=False),
-    ParamSpec('payload.inertia', [0.0] * 6, 'robot: load data: ixx iyy izz ixy ixz iyz about the centre of mass',
-              'kg m^2', -1e3, 1e3, length=6, read_only=False),
+    ParamSpec('payload.mass', 0.0, 'robot: load data at the flange: mass (at most 1.5 x the description\'s rated '
+              'payload: irb_model.validation)', 'kg', 0.0, 1e3, read_only=False),
+    ParamSpec('payload.com', [0.0, 0.0, 0.0], 'robot: load data: centre of mass in the flange frame (within the '
+              'arm\'s length beyond joint 2 of the flange)', 'm', -5.0, 5.0, length=3, read_only=False),
+    ParamSpec('payload.inertia', [0.0] * 6, 'robot: load data: ixx iyy izz ixy ixz iyz about the centre of mass '
+              '(realisable, principal moments <= mass x that length^2)', 'kg m^2', -1e3, 1e3, length=6,
+              read_only=False),
 ]
 SPECS = [
     *ARM_SPECS,

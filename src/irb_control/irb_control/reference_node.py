@@ -69,12 +69,13 @@ SPECS = [
               'each, dwell s after each', 'm', -5.0, 5.0),
     ParamSpec('arm.acceleration', [10.0] * 6, 'robot: acceleration limit per joint', 'rad/s^2', 1e-3, 1e4,
               length=6),
-    ParamSpec('payload.mass', 0.0, 'robot: load data at the flange for the torque limit: mass', 'kg', 0.0, 1e3),
+    ParamSpec('payload.mass', 0.0, 'robot: load data at the flange for the torque limit: mass (at most 1.5 x the '
+              'description\'s rated payload: irb_model.validation)', 'kg', 0.0, 1e3),
     ParamSpec('arm.grasp_force', 0.0, 'robot: the force the gripper holds the payload with (friction grip); the '
               'limiter keeps |m (a_c - g)| within limits.utilisation of it (irb_model.grasp); 0 = no grasp limit',
               'N', 0.0, 1e6),
-    ParamSpec('payload.com', [0.0, 0.0, 0.0], 'robot: load data: centre of mass in the flange frame', 'm', -5.0,
-              5.0, length=3),
+    ParamSpec('payload.com', [0.0, 0.0, 0.0], 'robot: load data: centre of mass in the flange frame (within the '
+              'arm\'s length beyond joint 2 of the flange)', 'm', -5.0, 5.0, length=3),
     ParamSpec('joint', 'joint_6', 'joint the reference is for', choices=JOINT_NAMES),
     ParamSpec('trajectory', 'sine', "reference type ('lines' with robot only)",
               choices=('sine', 'point_to_point', 'hold', 'lines')),

@@ -39,7 +39,7 @@ class RigidBody:
         (equivalently a positive semi-definite pseudo-inertia); empty when realisable."""
         found = []
         if not (math.isfinite(self.mass) and self.mass >= 0.0):
-            found.append(f'mass {self.mass!r} must be finite and >= 0')
+            found.append(f'mass {self.mass!r} kg must be finite and >= 0')
         inertia = self.inertia
         if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)) or not np.allclose(inertia, inertia.T):
             return [*found, 'inertia must be a finite symmetric 3x3 matrix']

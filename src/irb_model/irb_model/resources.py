@@ -28,7 +28,7 @@ def config_path(package: str, file_name: str) -> Path:
     raise FileNotFoundError(f'config file {file_name!r} of package {package!r} not found; searched:\n  {searched}')
 
 
-MAX_MODEL_BYTES = 64 * 1024  # a URDF above this is refused unread (a six-joint arm's is 8-10 kB; load_robot)
+MAX_MODEL_BYTES = 32 * 1024  # a URDF above this is refused unread (a six-joint arm's is 7-9 kB; load_robot)
 MAX_YAML_BYTES = 16 * 1024 * 1024  # description, parameter and trajectory files (read_yaml)
 _KINDS = ((stat.S_ISDIR, 'a directory'), (stat.S_ISFIFO, 'a FIFO'), (stat.S_ISCHR, 'a character device'),
           (stat.S_ISBLK, 'a block device'), (stat.S_ISSOCK, 'a socket'))

@@ -82,7 +82,7 @@ def _vector(element: ElementTree.Element | None, key: str, where: str, problems:
 def _inertial_problems(link: ElementTree.Element, problems: list[str]) -> None:
     name = link.get('name')
     for inertial in link.findall('inertial'):
-        where = f'link {name}'
+        where = str(name)
         origin = inertial.find('origin')
         _vector(origin, 'xyz', f'{where} inertial origin', problems)
         _vector(origin, 'rpy', f'{where} inertial origin', problems)
@@ -95,7 +95,7 @@ def _inertial_problems(link: ElementTree.Element, problems: list[str]) -> None:
 
 
 def _joint_problems(joint: ElementTree.Element, problems: list[str]) -> None:
-    where = f'joint {joint.get("name")}'
+    where = str(joint.get('name'))
     origin = joint.find('origin')
     _vector(origin, 'xyz', f'{where} origin', problems)
     _vector(origin, 'rpy', f'{where} origin', problems)
@@ -121,7 +121,7 @@ def urdf_problems(root: ElementTree.Element) -> list[str]:
     for joint in root.findall('joint'):
         _joint_problems(joint, problems)
     for drive in root.iter('irb_drive'):
-        where = f'joint {drive.get("joint")} irb_drive'
+        where = f'{drive.get("joint")} irb_drive'
         for key, rule in _DRIVE_RULES.items():
             if drive.get(key) is None:
                 continue
@@ -145,17 +145,17 @@ def body_problems(arm: ArmModel) -> list[str]:
     for joint, link in enumerate(arm.link_names, start=1):
         inertia = arm.model.inertias[joint]
         if not inertia.mass > 0.0:
-            problems.append(f'link {link} (moved by {arm.joint_names[joint - 1]}): mass {inertia.mass:g} kg, a '
+            problems.append(f'{link} (moved by {arm.joint_names[joint - 1]}): mass {inertia.mass:g} kg, a '
                             'moving link needs a positive mass')
             continue
         values = np.linalg.eigvalsh(pseudo_inertia(inertia.toDynamicParameters()))
         if values[0] < -PSEUDO_INERTIA_ROUNDING * values[-1]:
-            problems.append(f'link {link}: pseudo-inertia not positive semi-definite (smallest eigenvalue '
+            problems.append(f'{link}: pseudo-inertia not positive semi-definite (smallest eigenvalue '
                             f'{values[0]:.3g}): not a rigid body')
     drives = arm.drives
     for name, value in zip(arm.joint_names, drives.gear_ratio, strict=True):
         if not (math.isfinite(value) and value != 0.0):
-            problems.append(f'joint {name} gear_ratio {value:g} must be finite and non-zero')
+            problems.append(f'{name} gear_ratio {value:g} must be finite and non-zero')
     if not np.all(np.isfinite(drives.coupling)) or abs(np.linalg.det(drives.coupling)) < 1e-9:
         problems.append('irb_coupling must be a finite invertible matrix')
     return problems
