@@ -16,7 +16,7 @@ import fault_table
 import numpy as np
 import pytest
 
-from irb_common.parameters import ParamSpec
+from irb_common.parameters import ParamSpec, check_params_files
 from irb_model.arm import LoadData
 from irb_model.params import load_joint6_params
 from irb_model.resources import MAX_MODEL_BYTES
@@ -163,7 +163,8 @@ def _refusal_within(call, seconds: float) -> str:
 @pytest.mark.faults
 def test_model_files_are_read_only_when_regular_and_small(tmp_path) -> None:
     """A FIFO, a directory and a device are refused before they are opened (a FIFO's open would block until a
-    writer came), for a URDF (load_robot) and a YAML model file (load_joint6_params: the joint-6 model_file);
+    writer came), for a URDF (load_robot), a YAML model file (load_joint6_params: the joint-6 model_file) and a
+    node's --params-file (check_params_files, before rclpy reads it);
     a regular file above MAX_MODEL_BYTES is refused unread. 5 s is a bound for a refusal that reads nothing:
     before, the FIFO's open never returned."""
     fifo = tmp_path / 'model.urdf'
@@ -176,6 +177,8 @@ def test_model_files_are_read_only_when_regular_and_small(tmp_path) -> None:
     with big.open('wb') as handle:
         handle.truncate(MAX_MODEL_BYTES + 1)  # sparse: nothing written, nothing to read
     cases = {'FIFO urdf': (lambda: load_robot(fifo), 'not a regular file'),
+             'FIFO params file': (lambda: check_params_files(['node', '--params-file', str(yaml_fifo)]),
+                                  'not a regular file'),
              'FIFO yaml': (lambda: load_joint6_params(yaml_fifo), 'not a regular file'),
              'directory': (lambda: load_robot(folder), 'not a regular file'),
              'device': (lambda: load_robot('/dev/zero'), 'not a regular file'),
@@ -187,7 +190,7 @@ def test_model_files_are_read_only_when_regular_and_small(tmp_path) -> None:
         unblock_fifo(fifo)
         unblock_fifo(yaml_fifo)
     fault_table.record('models', 'model file is a FIFO, directory, device or above the size limit (load_robot, '
-                       'load_joint6_params)', len(cases), 'refused unopened/unread, one line', '-',
+                       'load_joint6_params, --params-file)', len(cases), 'refused unopened/unread, one line', '-',
                        f'regular files <= {MAX_MODEL_BYTES} bytes')
 
 

@@ -109,14 +109,16 @@ def unknown_parameters(nodes: Iterable[Node]) -> list[str]:
 
 
 def check_params_files(args: Sequence[str]) -> None:
-    """ValueError in one line when a --params-file is missing, unreadable or not a YAML mapping (rcl would
-    raise a multi-line RCLError)."""
+    """ValueError in one line when a --params-file is missing, not a regular file (a FIFO is never opened),
+    unreadable or not a YAML mapping (rcl would raise a multi-line RCLError)."""
     for i, arg in enumerate(args):
         if arg != '--params-file':
             continue
         if i + 1 >= len(args):
             raise ValueError('--params-file needs a file name')
         path = Path(args[i + 1])
+        if path.exists() and not path.is_file():  # stat() only: opening a FIFO would block the start-up
+            raise ValueError(f'params file {path}: not a regular file (refused unopened)')
         try:
             data = yaml.safe_load(path.read_text())
         except OSError as error:
