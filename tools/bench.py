@@ -284,9 +284,10 @@ def latency_line(label: str, figures: dict[str, float]) -> str:
 EGM_P99_TARGET = 1.0  # ms, EgmRobot received -> EgmSensor sent (issue 12)
 
 
-def bench_egm(duration: float, domain_id: int, priority: int = 0) -> str:
-    """egm_driver_node answering irb-fake-egm at 250 Hz over UDP for `duration` s: the driver's answer time
-    (received -> sent) p50 / p99 / max and the fake's round trips later than one cycle."""
+def bench_egm(duration: float, domain_id: int, priority: int = 0, garbage_rate: float = 0.0) -> str:
+    """egm_driver_node answering irb-fake-egm at 250 Hz over UDP for `duration` s (with `garbage_rate` unusable
+    datagrams a second beside the messages: a flood): the driver's answer time (kernel receive time -> sent)
+    p50 / p99 / max and the fake's round trips later than one cycle."""
     import socket
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
@@ -298,8 +299,9 @@ def bench_egm(duration: float, domain_id: int, priority: int = 0) -> str:
     try:
         if not driver.wait_for_output('EGM driver for', timeout=60):
             raise RuntimeError(f'egm_driver_node did not start:\n{driver.output()}')
-        fake = subprocess.run([find_executable('irb-fake-egm'), '--port', str(port), '--duration', str(duration)],
-                              capture_output=True, text=True, timeout=duration + 60)
+        fake = subprocess.run([find_executable('irb-fake-egm'), '--port', str(port), '--duration', str(duration),
+                               '--garbage-rate', str(garbage_rate)], capture_output=True, text=True,
+                              timeout=duration + 60)
     finally:
         driver.stop()
     answer = re.search(r'answer time .*? p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms over (\d+) answers; '
@@ -312,6 +314,13 @@ def bench_egm(duration: float, domain_id: int, priority: int = 0) -> str:
     return (f'driver answer time p50 {p50} ms, p99 {p99} ms (target <= {EGM_P99_TARGET:g} ms: {ok}), max {peak} ms '
             f'over {count} answers, {above} above 1 ms;\nround trip at the controller p50 {trip.group(1)} ms, p99 '
             f'{trip.group(2)} ms; {trip.group(4)} of {trip.group(5)} answers later than the 4 ms cycle')
+
+
+def print_egm(duration: float, domain_id: int) -> None:
+    """The EGM driver's answer times, alone and beside a flood of 1250 unusable datagrams a second."""
+    for title, rate in (('', 0.0), (', 1250 unusable datagrams/s beside the messages', 1250.0)):
+        print(f'\nEGM driver at 250 Hz over UDP ({duration:g} s{title}):\n  '
+              + bench_egm(duration, domain_id, garbage_rate=rate).replace('\n', '\n  '))
 
 
 def bench_bags(repeats: int = 3) -> list[tuple[str, float, float]]:
@@ -393,8 +402,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--egm-only', action='store_true', help='only the EGM driver benchmark (6.)')
     args = parser.parse_args(argv)
     if args.egm_only:
-        print(f'EGM driver at 250 Hz over UDP ({args.latency_duration:g} s):\n  '
-              + bench_egm(args.latency_duration, args.domain_id).replace('\n', '\n  '))
+        print_egm(args.latency_duration, args.domain_id)
         return 0
 
     print('Benchmark (2-core machine; ratios measured side by side in this run)\n')
@@ -460,8 +468,7 @@ def main(argv: list[str] | None = None) -> int:
         print(latency_line(f'  {label}', figures))
     print(f'  running egm_driver_node against irb-fake-egm for {args.latency_duration:g} s ...', file=sys.stderr,
           flush=True)
-    print(f'\nEGM driver at 250 Hz over UDP ({args.latency_duration:g} s):\n  '
-          + bench_egm(args.latency_duration, args.domain_id).replace('\n', '\n  '))
+    print_egm(args.latency_duration, args.domain_id)
     print(f'\nlockstep / ping-pong with /clock on: {lockstep[False, True] / floor:.2f} (2 processes), '
           f'{lockstep[True, True] / floor_one:.2f} (1 process). Each lockstep step is one state/command round '
           'trip over the middleware, so the ping-pong rate bounds it.')
