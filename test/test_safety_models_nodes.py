@@ -59,7 +59,8 @@ def test_bad_models_and_loads_pushed_at_run_time_are_refused_and_the_arm_stays_h
     """sim_node (irb140, lockstep) + pbrc_node (irb140) holding START. Pushed in sequence, each atomically: the
     probe's negative, NaN and 1e9 kg model_files, a FIFO and an oversize file as model_file, load data with a
     negative and a NaN inertia, 1000 kg and a centre of mass at [5, 5, 5] m. Each is refused within 10 s (a FIFO
-    had never answered), naming the cause; then a good identified model_file is taken. pbrc_node lives, the
+    had never answered), naming the cause; then a good identified model_file is taken, and a load-data and gain
+    change after its file is gone (the model held is used, the file not read again). pbrc_node lives, the
     simulator never stalled (the controller answered every state within its 1 s stall timeout) and the arm stayed
     within HELD of START on every joint the whole run."""
     arm = load_robot('irb140')
@@ -113,6 +114,8 @@ def test_bad_models_and_loads_pushed_at_run_time_are_refused_and_the_arm_stays_h
     finally:
         unblock_fifo(fifo)  # a node still blocked in open() (before the fix) gets its end of file
     assert change({'model_file': _text(good)}) == (True, ''), controller.output()
+    good.unlink()  # a load-data or gain change uses the model held: the file is not read again
+    assert change({'payload.mass': _double(0.0), 'arm.K': _doubles([20.0] * 6)}) == (True, ''), controller.output()
     steps = len(observer.states)
     assert observer.spin_until(lambda: len(observer.states) > steps + 100, 30.0), sim.output()
     assert controller.running(), controller.output()

@@ -125,6 +125,7 @@ class PbrcNode(StoppableNode):
                                                 + model_specs(theta), on_change=self._on_parameter_change)}
         self.arm: ArmModel | None = None
         self.description: RobotDescription | None = None
+        self.model_arm: ArmModel | None = None  # the controller's model without load data (model_file's)
         if self.robot:
             from irb_model.robots import known_description, load_robot  # Pinocchio: the arm's path only
             try:
@@ -163,10 +164,11 @@ class PbrcNode(StoppableNode):
                                    f'lambda2={self.p["lambda2"]:g} K={self.p["K"]:g} rho={self.p["rho"]:g}; '
                                    f'reference on {self.p["reference_topic"]}')
 
-    def _controller_arm(self, p: dict[str, Any]) -> ArmModel:
-        """The controller's model: model_file (identified URDF) or the robot's description, with the load data.
-        Both are validated (irb_model.validation): a regular file of bounded size, physical, the mass of this
-        robot's links, and load data it can carry; ValueError (the change is refused) otherwise."""
+    def _controller_arm(self, p: dict[str, Any], reload: bool) -> tuple[ArmModel, ArmModel]:
+        """The controller's model without and with the load data: model_file (identified URDF; read again only
+        when `reload`, else the one held) or the robot's description. Both are validated (irb_model.validation):
+        a regular file of bounded size, physical, the mass of this robot's links, and load data it can carry;
+        ValueError (the change is refused) otherwise."""
         from irb_model.arm import LoadData
         from irb_model.robots import check_load, load_robot
 
@@ -175,8 +177,8 @@ class PbrcNode(StoppableNode):
         load = LoadData(float(p['payload.mass']), tuple(float(c) for c in p['payload.com']),
                         (ixx, iyy, izz, ixy, ixz, iyz))
         check_load(load, self.arm, self.description)  # before any file is read
-        arm = self.arm
-        if p['model_file']:
+        arm = self.model_arm if self.model_arm is not None and not reload else self.arm
+        if p['model_file'] and (reload or self.model_arm is None):
             arm = load_robot(p['model_file'], description=self.description)
             same = (tuple(arm.joint_names) == self.joints and len(arm.model.jointPlacements) == len(
                 self.arm.model.jointPlacements) and all(
@@ -185,22 +187,23 @@ class PbrcNode(StoppableNode):
             if not same:
                 raise ValueError(f'model_file {p["model_file"]} is not a model of {self.robot} (other joints or '
                                  'kinematics)')
-        return arm.with_payload(load if load.mass > 0 else None)
+        return arm, arm.with_payload(load if load.mass > 0 else None)
 
-    def _build_controller(self, p: dict[str, Any], load_only: bool = False) -> None:
+    def _build_controller(self, p: dict[str, Any], load_only: bool = False, reload: bool = True) -> None:
         """The controller of the parameters `p`, built whole before it replaces the old one (a failure leaves the
-        running controller, its model and limits as they were)."""
+        running controller, its model and limits as they were); the model file is read only when `reload`."""
         if self.robot:
             gains = PbrcGains(p['arm.lambda1'], p['arm.lambda2'], p['arm.K'], p['rho'], p['epsilon'],
                               p['friction_compensation'], p['arm.adaptation'])
-            model = ArmPbrcModel(self._controller_arm(p), p['friction_compensation'])
+            model_arm, loaded = self._controller_arm(p, reload)
+            model = ArmPbrcModel(loaded, p['friction_compensation'])
             effort_limits = self.arm.limits['effort'] * p['arm.effort_scale']
             previous = getattr(self, 'controller', None)
             if load_only and previous is not None:  # new load data: what the adaptation learnt is kept
                 controller = previous.with_model(model)
             else:
                 controller = PassivityBasedController(model, gains, effort_limits)
-            self.controller, self.effort_limits = controller, effort_limits
+            self.controller, self.effort_limits, self.model_arm = controller, effort_limits, model_arm
             self.velocity_limits = self.arm.limits['velocity']
             return
         gains = PbrcGains(p['lambda1'], p['lambda2'], p['K'], p['rho'], p['epsilon'], p['friction_compensation'])
@@ -214,7 +217,8 @@ class PbrcNode(StoppableNode):
             raise ValueError('model_file is read at start-up for joint 6 (set k1..ku at run time)')
         candidate = {**self.p, **changes}
         load_only = bool(self.robot) and all(name.startswith('payload.') for name in changes)
-        self._build_controller(candidate, load_only)  # raises ValueError for an inconsistent set: rclpy refuses it
+        # raises for an inconsistent set: rclpy refuses it; the model file is read again only when it is named
+        self._build_controller(candidate, load_only, reload='model_file' in changes)
         self.p = candidate
         if 'model_file' in changes or any(name.startswith('payload.') for name in changes):
             self.get_logger().info(f'controller model now {candidate["model_file"] or "the description"} with '
