@@ -292,7 +292,8 @@ def test_bag_tools_on_a_full_disk_leave_nothing_and_a_retry_works(arm_run, tmp_p
 @pytest.mark.faults
 def test_identify_out_on_a_full_disk_leaves_the_old_file(arm_run, tmp_path) -> None:
     """irb-identify --model arm --out (a 13 kB URDF) under a 4 kB file-size limit: exit 2, one line; the old
-    --out file is as it was (not a 0-byte or half URDF), no temporary left."""
+    --out file is as it was (not a 0-byte or half URDF), no temporary left. Joint 6 with --out and --report:
+    both or neither."""
     out = tmp_path / 'identified.urdf'
     out.write_text('<robot name="previous"/>\n')
     full = limited([find_executable('irb-identify'), str(arm_run), '--model', 'arm', '--robot', 'irb140',
@@ -301,8 +302,26 @@ def test_identify_out_on_a_full_disk_leaves_the_old_file(arm_run, tmp_path) -> N
     assert full.returncode == 2 and len(errors) == 1 and 'Traceback' not in full.stderr, full.stderr
     assert errors[0].startswith(f'irb-identify: {out}: cannot be written: file too large'), errors
     assert out.read_text() == '<robot name="previous"/>\n' and leftovers(tmp_path) == []
-    record('offline tools', 'irb-identify --out on a full disk (RLIMIT_FSIZE 4 kB)', 1,
-           'exit 2, one line; the previous file unchanged', 'the new model (not written)', 'no partial file')
+    # joint 6 with --report: its 0.5 kB YAML fits, the report's PNGs (tens of kB) do not: neither is written
+    import matplotlib.font_manager  # noqa: F401  (its font cache is built here, not in the limited child)
+
+    from irb_ident.cli_excite import main as excite_main
+
+    bag = tmp_path / 'joint6'
+    assert excite_main(['--excitation', 'multisine', '--duration', '10', '--seed', '1', '--out', str(bag)]) == 0
+    params = tmp_path / 'params.yaml'
+    full = limited([find_executable('irb-identify'), str(bag), '--out', str(params), '--report',
+                    str(tmp_path / 'report')], 4096)
+    errors = [line for line in full.stderr.splitlines() if not line.startswith('  ')]
+    assert full.returncode == 2 and len(errors) == 1 and 'file too large' in errors[0], full.stderr
+    assert errors[0].startswith(f'irb-identify: {tmp_path / "report"}: cannot be written'), errors
+    assert not params.exists() and not (tmp_path / 'report').exists() and leftovers(tmp_path) == []
+    retry = subprocess.run([find_executable('irb-identify'), str(bag), '--out', str(params), '--report',
+                            str(tmp_path / 'report')], capture_output=True, text=True, timeout=300)
+    assert retry.returncode == 0 and params.is_file() and (tmp_path / 'report' / 'summary.md').is_file(), retry.stderr
+    record('offline tools', 'irb-identify --out, --out + --report on a full disk (RLIMIT_FSIZE 4 kB)', 2,
+           'exit 2, one line; the previous file unchanged, neither output written; the retry writes both',
+           'the new model (not written)', 'no partial file')
 
 
 # -- case 20: causes, and every output checked before the work ------------------------------------------------

@@ -131,8 +131,8 @@ def whole_output(path: str | Path, kind: str = FILE, replace_empty: bool = False
     try:
         try:
             yield temporary
-        except OutputError:
-            raise
+        except OutputError as error:  # a nested output's: named by this target
+            raise OutputError(str(error).replace(str(temporary), str(target))) from None
         except OSError as error:  # the body's write failed: named by the target, when it is the output's
             if error.errno in _FULL or str(temporary) in str(error.filename or ''):
                 raise OutputError(f'{target}: cannot be written: {_reason(error)}; nothing was written') from None

@@ -7,6 +7,7 @@ import argparse
 import json
 import sys
 from collections.abc import Callable
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -237,19 +238,21 @@ def run(args: argparse.Namespace) -> int:
     if not args.robot:
         raise ValueError('--model arm needs --robot NAME|URDF')
     if args.report is not None:
-        check_output(args.report, DIRECTORY, replace_empty=True)  # --out: identify_arm_bag checks it first
+        check_output(args.report, DIRECTORY, replace_empty=True)  # before the work, as --out below
     options = ProcessingOptions(cutoff_hz=args.cutoff, rate_hz=args.rate, rest_speed=args.rest_speed,
                                 lag_s=args.lag, period_s=args.period)
     policy = AcceptancePolicy(args.max_condition, args.max_split_half, args.max_change)
-    result, verdict, written = identify_arm_bag(
-        args.bag, args.robot, args.estimator, args.holdout, args.validate, args.run, args.segment, args.stribeck,
-        options, policy, out=args.out, force=args.force, progress=say, coupling=args.coupling,
-        loop=LoopSpec(args.trajectory, args.loop_bandwidth, args.loop_damping, args.loop_feedforward))
-    arm = result.arm
-    if args.report:
-        with whole_output(args.report, DIRECTORY, replace_empty=True) as folder:
+    with ExitStack() as outputs:  # --out and --report both or neither: renamed together when both are complete
+        out = None if args.out is None else outputs.enter_context(whole_output(args.out, FILE))
+        result, verdict, written = identify_arm_bag(
+            args.bag, args.robot, args.estimator, args.holdout, args.validate, args.run, args.segment,
+            args.stribeck, options, policy, out=out, force=args.force, progress=say, coupling=args.coupling,
+            loop=LoopSpec(args.trajectory, args.loop_bandwidth, args.loop_damping, args.loop_feedforward))
+        arm = result.arm
+        if args.report:
+            folder = outputs.enter_context(whole_output(args.report, DIRECTORY, replace_empty=True))
             files = write_arm_report(result, folder, f'{args.bag.name} ({arm.name})')
-        say(f'report: {len(files)} files in {args.report}')
+            say(f'report: {len(files)} files in {args.report}')
     acceptance = None if verdict is None else {'accepted': verdict.accepted, 'reasons': list(verdict.reasons),
                                                **verdict.figures}
     if args.json:

@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+from contextlib import ExitStack
 from pathlib import Path
 
 from irb_common.outputs import DIRECTORY, FILE, check_output, whole_output
@@ -122,14 +123,14 @@ def main(argv: list[str] | None = None) -> int:
         policy = AcceptancePolicy(args.max_condition, args.max_split_half, args.max_change)
         estimate, label, verdict = judge(result, args.estimate, previous, policy)
         write = args.out is not None and (verdict.accepted or args.force)
-        if args.report:
-            with whole_output(args.report, DIRECTORY, replace_empty=True) as folder:
+        with ExitStack() as outputs:  # --report and --out both or neither: renamed when both are complete
+            if args.report:
+                folder = outputs.enter_context(whole_output(args.report, DIRECTORY, replace_empty=True))
                 files = write_report(result, folder, f'{args.bag.name} ({args.joint})')
-            say(f'report: {len(files)} files in {args.report}')
-        if write:
-            forced = '' if verdict.accepted else f' FORCED, {verdict.summary()}'
-            with whole_output(args.out, FILE) as temporary:
-                save_joint6_params(estimate, temporary,
+                say(f'report: {len(files)} files in {args.report}')
+            if write:
+                forced = '' if verdict.accepted else f' FORCED, {verdict.summary()}'
+                save_joint6_params(estimate, outputs.enter_context(whole_output(args.out, FILE)),
                                    comment=f'irb-identify {args.bag} ({label}{forced}); eq. 3.11 parameters')
     except (ValueError, BagError, OSError) as error:
         print(f'irb-identify: {error}', file=sys.stderr)
