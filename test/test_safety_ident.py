@@ -232,3 +232,56 @@ def test_a_joint_moving_only_by_its_noise_is_refused(tmp_path, irb140, capsys) -
     fault_table.record('identification', 'irb-identify --model arm --out, joint 3 at rest with 1 mrad noise (cond '
                        '32 observed)', 1, 'exit 2, one line naming joint_3, nothing written', '-',
                        f'position spread >= {MIN_MOTION_TO_NOISE:g}x noise per joint')
+
+
+def _designed_run(arm, rate: float, duration: float) -> tuple[np.ndarray, ...]:
+    """t, q, qd, qdd of the shipped IRB 140 excitation (irb-excite --design, cond 10) and its exact torque."""
+    from irb_ident.excitation_file import load_trajectory
+    from irb_model.resources import config_path
+
+    trajectory = load_trajectory(config_path('irb_ident', 'excitations/irb140.yaml'), arm)
+    t = np.arange(0.0, duration, 1.0 / rate)
+    q, qd, qdd = (np.array(x) for x in trajectory.sample(t))
+    return t, q, qd, qdd, np.array([arm.inverse_dynamics(*state) for state in zip(q, qd, qdd, strict=True)])
+
+
+@pytest.mark.faults
+def test_an_arm_model_is_judged_against_the_one_a_controller_holds(irb140) -> None:
+    """Check 4 of the acceptance policy for the arm (acceptance.assess with grouped evidence, the rows' joints):
+    the model identified from the designed excitation's exact torque scales the controller's (the same arm's) by
+    1 within 1e-3 and is accepted; the one from the torque scaled by 0.01 (observed: pushed, pbrc_node dropped
+    joint 2 by 1.63 rad) scales it by 0.01 on every joint and is refused naming them; the real TX40 identified
+    against its frictionless URDF (joints 1-3 judged, the wrist not: the URDF predicts < 2 % of its effort limit
+    there) is accepted; another robot's model is no previous model of this arm."""
+    from irb_ident.acceptance import MAX_SCALE, assess
+    from irb_ident.arm_identify import change_evidence, identify_arm
+    from irb_ident.arm_processing import ArmSignals, ProcessingOptions
+
+    arm = irb140.with_drives(stribeck_static=irb140.drives.coulomb.copy())  # the identified model has no Stribeck
+    t, q, _, _, tau = _designed_run(arm, 250.0, 20.0)
+    verdicts = {}
+    for name, scale in (('right', 1.0), ('x 0.01', 0.01)):
+        result = identify_arm(arm, ArmSignals.from_record(t, q, scale * tau, arm.joint_names), estimator='wls')
+        evidence, before = change_evidence(result, result.estimate.theta, arm)
+        verdicts[name] = assess(evidence, before)
+    assert verdicts['right'].accepted and verdicts['right'].figures['scale'] < 1.001, verdicts['right']
+    refused = verdicts['x 0.01']
+    assert not refused.accepted and abs(refused.figures['scale'] - 100.0) < 0.1, refused
+    (reason,) = [r for r in refused.reasons if r.startswith('implausible against the previous model')]
+    named = dict(re.findall(r'(joint_\d) x ([\d.e+-]+)', reason))  # noise-free: 0.01 to 1e-3 of it
+    assert set(named) == set(arm.joint_names) and all(abs(float(v) - 0.01) <= 1e-5 for v in named.values()), reason
+    assert f'outside 1/{MAX_SCALE:g} .. {MAX_SCALE:g}' in reason
+    tx40 = load_robot(f'{TX40}/tx40.urdf')
+    record = motor_csv(f'{TX40}/pos_read_data.csv', f'{TX40}/curr_data.csv', f'{TX40}/tx40.urdf', 5000.0,
+                       np.array([0.0, -np.pi / 2, np.pi / 2, 0.0, 0.0, 0.0]))
+    real = identify_arm(tx40, ArmSignals.from_record(record.t, record.q, record.effort, tx40.joint_names,
+                                                     (0, 26250)), estimator='wls',
+                        options=ProcessingOptions(cutoff_hz=100.0, rate_hz=500.0))
+    evidence, before = change_evidence(real, real.estimate.theta, tx40)
+    verdict = assess(evidence, before)
+    assert verdict.accepted and 1.0 < verdict.figures['scale'] < MAX_SCALE, verdict  # measured 1.75 (joint 1)
+    with pytest.raises(ValueError, match='not a model of'):
+        change_evidence(real, real.estimate.theta, irb140)
+    fault_table.record('identification', 'arm model from a torque log x 0.01 judged against the controller\'s '
+                       'model', 1, 'refused: every joint named (x 0.01), scale 100', '-',
+                       f'each judged joint\'s torque scale within 1/{MAX_SCALE:g} .. {MAX_SCALE:g}')

@@ -18,6 +18,17 @@ only when all four checks pass; each refusal says why in one line:
    i would explain 1 % of the record (so a parameter the data hardly sees, k4 = 0.0032 on joint 6, is not
    judged by the noise in its last digits). A real change of the plant (a new payload) exceeds it too: then
    the user raises `max_change` or forces.
+   For the whole arm (evidence with `groups`: each row's joint) check 4 is judged per joint on what the models
+   predict along the record, not per base parameter (58 of them, many barely seen): the least-squares scale
+   g_j = <Phi_j theta, Phi_j prev> / ||Phi_j prev||^2 of the estimate's torque on the previous model's must lie
+   within 1/`max_scale` .. `max_scale` on every joint where the previous model predicts at least MODEL_SHARE of
+   the joint's effort limit (RMS; the caller gives the floor in N m); a joint below it is not judged (a URDF
+   without friction predicts next to nothing on a wrist: there is no scale to compare). A torque log in another
+   unit (x 0.01, x 1000) or side (the gear ratio, 30-150) scales every prediction by 10 or more; what a model
+   error does is measured (irb_ident.torque_merge: up to 2.6, the IRB 140's wrist with an unknown 5 kg load;
+   the real TX40 identified against its frictionless URDF 1.75, 1.12, 1.02 on joints 1-3), so MAX_SCALE = 4 keeps
+   1.5x above the one and 2.5x below the other. A relative change in the torque would refuse every first
+   identification of a real arm against its catalogue model (the TX40: 69-99 % on every joint).
 
 Check 3 is measured in what the model predicts, because the halves of a record see the same kind of motion and
 must predict it alike; check 4 is measured parameter by parameter, because a poorly exciting record (the
@@ -34,6 +45,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 CONDITION_BAD = 200.0  # cond of the column-normalised regressor beyond which the data is not persistently exciting
+MAX_SCALE = 4.0  # a joint's predicted torque may scale against the previous model's by up to this factor (check 4)
+MODEL_SHARE = 0.02  # a model predicting an RMS torque below this share of a joint's effort limit is not judged there
 
 
 @dataclass(frozen=True)
@@ -43,12 +56,15 @@ class AcceptancePolicy:
     max_condition: float = CONDITION_BAD
     max_split_half: float = 0.10
     max_change: float = 0.5
+    max_scale: float = MAX_SCALE
 
     def __post_init__(self) -> None:
-        for name in ('max_condition', 'max_split_half', 'max_change'):
+        for name in ('max_condition', 'max_split_half', 'max_change', 'max_scale'):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f'acceptance {name} must be a finite number > 0, got {value!r}')
+        if self.max_scale < 1:
+            raise ValueError(f'acceptance max_scale must be >= 1, got {self.max_scale!r}')
 
 
 @dataclass(frozen=True)
@@ -60,6 +76,9 @@ class Evidence:
     phi: np.ndarray             # regression matrix (samples x parameters)
     y: np.ndarray               # regressand
     physical_problems: tuple[str, ...] = ()
+    groups: np.ndarray | None = None   # per row, its joint (0 .. len(group_names) - 1): check 4 per joint's scale
+    group_names: tuple[str, ...] = ()
+    group_floor: np.ndarray | None = None  # per joint, the previous model's RMS prediction [N m] to judge it
 
 
 @dataclass(frozen=True)
@@ -105,6 +124,32 @@ def relative_changes(phi: np.ndarray, y: np.ndarray, theta: np.ndarray, previous
     return np.where(np.isfinite(scale) & (scale > 0), changes, np.where(theta == previous, 0.0, np.inf))
 
 
+def scales(reference: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """The least-squares gain g of `other` on `reference` along axis 0, <reference, other> / <reference,
+    reference> per column (NaN where the reference is zero)."""
+    reference, other = np.asarray(reference, float), np.asarray(other, float)
+    energy = np.sum(reference**2, axis=0)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return np.where(energy > 0, np.sum(reference * other, axis=0) / np.where(energy > 0, energy, 1.0), np.nan)
+
+
+def group_scales(evidence: Evidence, theta: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """Per group (joint) of `evidence`: the scale of Phi_g theta on Phi_g previous (check 4 for the arm); NaN
+    where the previous prediction's RMS is below the group's floor (not judged)."""
+    phi, groups = np.asarray(evidence.phi, float), np.asarray(evidence.groups)
+    count = len(evidence.group_names)
+    floor = np.zeros(count) if evidence.group_floor is None else np.asarray(evidence.group_floor, float)
+    found = np.full(count, np.nan)
+    for g in range(count):
+        rows = groups == g
+        if not np.any(rows):
+            continue
+        before, after = phi[rows] @ previous, phi[rows] @ theta
+        if math.sqrt(float(np.mean(before**2))) >= floor[g]:
+            found[g] = float(scales(before, after))
+    return found
+
+
 def split_half_difference(phi: np.ndarray, y: np.ndarray) -> float:
     """The halves' least-squares estimates compared on the whole record (check 3)."""
     half = len(y) // 2
@@ -145,6 +190,9 @@ def assess(evidence: Evidence, previous: Sequence[float] | None = None,
         previous = np.asarray(previous, float)
         if previous.shape != theta.shape or not np.all(np.isfinite(previous)):
             raise ValueError(f'previous model must be {len(theta)} finite values, got {previous.tolist()}')
+        if evidence.groups is not None:
+            reasons += _scale_reasons(evidence, theta, previous, policy, figures)
+            return Verdict(not reasons, tuple(reasons), figures)
         changes = relative_changes(phi, y, theta, previous)
         worst = int(np.argmax(changes))
         figures['change'] = float(changes[worst])
@@ -155,3 +203,23 @@ def assess(evidence: Evidence, previous: Sequence[float] | None = None,
                            f'{policy.max_change:.0%}); if the robot really changed (a new payload), raise '
                            'max_change or force')
     return Verdict(not reasons, tuple(reasons), figures)
+
+
+def _scale_reasons(evidence: Evidence, theta: np.ndarray, previous: np.ndarray, policy: AcceptancePolicy,
+                   figures: dict[str, float]) -> list[str]:
+    """Check 4 for grouped evidence (the arm): every judged joint's scale within 1/max_scale .. max_scale."""
+    found = group_scales(evidence, theta, previous)
+    judged = np.isfinite(found)
+    if not judged.any():
+        return ['the previous model predicts next to no torque on any joint (below the floor): nothing to judge '
+                'the estimate against; force if that model is meant to be replaced']
+    with np.errstate(divide='ignore'):
+        factors = np.where(found[judged] > 0, np.maximum(found[judged], 1.0 / found[judged]), np.inf)
+    figures['scale'] = float(np.max(factors))
+    outside = [f'{name} x {value:.3g}' for name, value, ok in zip(evidence.group_names, found, judged, strict=True)
+               if ok and not 1.0 / policy.max_scale <= value <= policy.max_scale]
+    if not outside:
+        return []
+    return [f'implausible against the previous model: the predicted torque of {", ".join(outside)} along the record '
+            f'(outside 1/{policy.max_scale:g} .. {policy.max_scale:g}: a torque log in another unit or side?); if the '
+            'robot really changed, raise max_scale or force']

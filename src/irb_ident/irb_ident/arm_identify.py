@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from irb_ident.acceptance import CONDITION_BAD
+from irb_ident.acceptance import CONDITION_BAD, MODEL_SHARE, Evidence
 from irb_ident.arm_estimators import POORLY_IDENTIFIED, Estimate, condition, estimate, realisation_problems
 from irb_ident.arm_iv import ClosedLoop, instrumental
 from irb_ident.arm_processing import ArmSignals, ProcessingOptions, Regression, SignalError, regression
@@ -205,3 +205,26 @@ def _warnings(outcome: ArmIdentification, options: ProcessingOptions) -> list[st
     if share > 0.2:
         found.append(f'{100 * share:.0f} % of the rows dropped: drives slower than {options.rest_speed:g} rad/s')
     return found
+
+
+def same_arm(a: ArmModel, b: ArmModel) -> bool:
+    """The same joints and kinematics (joint placements within 1e-9): models of one robot."""
+    return (tuple(a.joint_names) == tuple(b.joint_names)
+            and len(a.model.jointPlacements) == len(b.model.jointPlacements)
+            and all(np.allclose(x.homogeneous, y.homogeneous, atol=1e-9)
+                    for x, y in zip(a.model.jointPlacements, b.model.jointPlacements, strict=True)))
+
+
+def change_evidence(result: ArmIdentification, theta: np.ndarray, previous: ArmModel) -> tuple[Evidence, np.ndarray]:
+    """What irb_ident.acceptance.assess needs to judge the base parameters `theta` against the model `previous`
+    (check 4 per joint, on the training regression: each row's joint, the floor MODEL_SHARE of the previous
+    model's effort limits), and the previous model's base parameters. ValueError when `previous` is not a model
+    of the identified arm (other joints or kinematics)."""
+    if not same_arm(result.arm, previous):
+        raise ValueError(f'the previous model is not a model of {result.arm.name or "the identified arm"} (other '
+                         'joints or kinematics)')
+    before = result.base.values(result.base.standard.values(previous))
+    evidence = Evidence(result.base.names, np.asarray(theta, float), result.train.w, result.train.y,
+                        groups=result.train.joint, group_names=tuple(result.arm.joint_names),
+                        group_floor=MODEL_SHARE * np.asarray(previous.limits['effort'], float))
+    return evidence, before

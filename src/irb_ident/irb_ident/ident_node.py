@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -19,9 +20,10 @@ from irb_common.parameters import ParamSpec, check_writable_file, declare_parame
 from irb_common.qos import STREAM_QOS
 from irb_common.remote_parameters import RemoteParameters
 from irb_common.runner import StoppableNode, run_node
-from irb_ident.acceptance import AcceptancePolicy
+from irb_ident.acceptance import AcceptancePolicy, assess
 from irb_ident.arm_cli import headline, identify_arm_bag
 from irb_ident.arm_estimators import ESTIMATORS
+from irb_ident.arm_identify import change_evidence
 from irb_ident.bags import latest_bag, read_joint_run
 from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
 from irb_ident.rls import OnlineJoint6Identifier
@@ -47,10 +49,14 @@ nor applied, and ~/estimate answers success=false with the reasons, unless `forc
 a node, each accepted estimate is pushed to its parameters k1..ku through /<apply_to>/set_parameters.
 With `model` arm, ~/estimate identifies every joint of `robot` from the bag as irb-identify --model arm does
 (estimator `estimator`, validated on the last `holdout` of the record), answers with the per-joint torque-RMSE
-table, cond, lag, warnings and the acceptance verdict (persistent excitation, split-half agreement; no previous
-model), publishes the base parameters on ~/estimate (labelled with their names), writes the identified URDF to
-`model_out`, and pushes its path to the string parameter model_file of `apply_to` (the whole-arm controller).
-A refused model is neither published, written nor pushed, unless `force_apply`. ~/start etc. are joint-6 only."""
+table, cond, lag, warnings and the acceptance verdict (persistent excitation, split-half agreement, and
+plausibility against the model it would replace: `previous_model`, a robot name or URDF, else the model `apply_to`
+holds now, its model_file, or with model_file '' its description (its robot parameter, else this node's robot);
+every joint's predicted torque along the record may scale against that model's by at most
+acceptance.max_scale), publishes the base parameters on ~/estimate (labelled with their names), writes the
+identified URDF to `model_out` (a candidate file beside it, renamed when accepted), and pushes its path to the
+string parameter model_file of `apply_to` (the whole-arm controller). A refused model is neither published,
+written nor pushed, unless `force_apply`. ~/start etc. are joint-6 only."""
 
 SPECS = [
     ParamSpec('model', 'joint6', "what ~/estimate identifies: 'joint6' = eq. 3.11 of `joint`; 'arm' = every "
@@ -75,14 +81,19 @@ SPECS = [
               "receive accepted estimates; '' = none", read_only=False),
     ParamSpec('force_apply', False, 'publish and push estimates even when the acceptance policy refuses them',
               read_only=False),
-    ParamSpec('previous_model', '', "YAML k1..ku an estimate must be plausible against; '' = what apply_to holds "
-              '(nothing to compare with when apply_to is empty too)', read_only=False),
+    ParamSpec('previous_model', '', "the model an estimate must be plausible against: YAML k1..ku (model arm: a "
+              "robot name or URDF); '' = what apply_to holds (nothing to compare with when apply_to is empty too)",
+              read_only=False),
     ParamSpec('acceptance.max_condition', AcceptancePolicy().max_condition, 'largest accepted regressor '
               'condition (persistent excitation)', '', 1.0, 1e6, read_only=False),
     ParamSpec('acceptance.max_split_half', AcceptancePolicy().max_split_half, 'largest accepted prediction '
               'difference of the two halves\' estimates, share of ||y||', '', 1e-6, 10.0, read_only=False),
-    ParamSpec('acceptance.max_change', AcceptancePolicy().max_change, 'largest accepted prediction change '
-              'against the previous model, share of ||y||', '', 1e-6, 10.0, read_only=False),
+    ParamSpec('acceptance.max_change', AcceptancePolicy().max_change, 'joint6: largest accepted change of a '
+              'parameter against the previous model, share of its value (or of its 1 % significance value)', '',
+              1e-6, 10.0, read_only=False),
+    ParamSpec('acceptance.max_scale', AcceptancePolicy().max_scale, 'model arm: largest accepted factor by which '
+              "a joint's predicted torque along the record scales against the previous model's (both ways)", '',
+              1.0, 1e3, read_only=False),
 ]
 TARGET_TIMEOUT = 5.0  # s: how long ~/estimate waits for apply_to's get_parameters (discovery can take seconds)
 
@@ -142,7 +153,7 @@ class IdentNode(StoppableNode):
 
     def _policy(self) -> AcceptancePolicy:
         return AcceptancePolicy(self.p['acceptance.max_condition'], self.p['acceptance.max_split_half'],
-                                self.p['acceptance.max_change'])
+                                self.p['acceptance.max_change'], self.p['acceptance.max_scale'])
 
     def _previous(self) -> tuple[Joint6Params | None, str]:
         """The model an estimate replaces and where it comes from; ValueError when it should be known but is not."""
@@ -161,6 +172,37 @@ class IdentNode(StoppableNode):
             raise ValueError(f'/{target} does not hold the parameters k1..ku') from None
         self.get_logger().info(f'/{target} holds k1..ku = {", ".join(f"{v:.6g}" for v in model.as_tuple())}')
         return model, f'/{target} now'
+
+    def _previous_arm(self) -> tuple[ArmModel | None, str]:
+        """Model arm: the model an identified one replaces and where it comes from (previous_model, else what
+        apply_to holds now); ValueError when it should be known but cannot be read."""
+        if self.p['previous_model']:
+            return self._read_arm(self.p['previous_model'], 'previous_model'), self.p['previous_model']
+        target = self.p['apply_to'].strip('/')
+        if not target:
+            return None, 'none (apply_to and previous_model are empty)'
+        model_file, robot = (self._remote_string(target, name) for name in ('model_file', 'robot'))
+        if model_file:
+            return self._read_arm(model_file, f'/{target} model_file'), f'/{target} model_file {model_file}'
+        if robot:
+            return self._read_arm(robot, f'/{target} robot'), f'/{target}: the description of {robot}'
+        return self.arm, f'/{target}: model_file empty, the description of {self.p["robot"]}'
+
+    def _remote_string(self, target: str, name: str) -> str:
+        """The string parameter `name` of node `target` ('' when it has none: get_parameters answers an undeclared
+        name with no values); ValueError when it does not answer."""
+        values = self.remote.read(target, [name], TARGET_TIMEOUT)
+        if values is None:
+            raise ValueError(f'/{target}/get_parameters did not answer within {TARGET_TIMEOUT:g} s, so the model '
+                             'cannot be checked against the model it holds')
+        return values[0].string_value if values and values[0].type == ParameterType.PARAMETER_STRING else ''
+
+    @staticmethod
+    def _read_arm(source: str, what: str) -> ArmModel:
+        try:
+            return load_robot(source)
+        except (ValueError, OSError) as error:
+            raise ValueError(f'{what} {source} cannot be read as a model: {error}') from None
 
     def _on_estimate(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self.arm is not None:
@@ -195,16 +237,30 @@ class IdentNode(StoppableNode):
         started = time.monotonic()
         out = Path(self.p['model_out']).expanduser() if self.p['model_out'] else None
         force = self.p['force_apply']
+        candidate = None
         try:
             bag = self._bag()
+            previous, source = self._previous_arm()
+            # judged against the previous model before it takes model_out's name (a candidate file beside it)
+            candidate = out.with_name(f'.{out.name}.candidate') if out is not None and previous is not None else out
             result, verdict, written = identify_arm_bag(
                 bag, self.arm, self.p['estimator'], self.p['holdout'] or None, policy=self._policy(), judge=True,
-                out=out, force=force, progress=lambda message: self.get_logger().debug(message))
+                out=candidate, force=force, progress=lambda message: self.get_logger().debug(message))
+            if previous is not None and verdict.accepted:
+                # the estimate's predictions (the file's consistent fit of the same data predicts like it)
+                verdict = assess(*change_evidence(result, result.estimate.theta, previous), self._policy())
+            if written and candidate != out:
+                written = verdict.accepted or force
+                if written:
+                    os.replace(candidate, out)
         except Exception as error:  # noqa: BLE001 - a service must answer, never take the node down
             return self._failed(response, error)
+        finally:
+            if candidate is not None and candidate != out and candidate.exists():
+                candidate.unlink()
         lines = [f'{bag}: {headline(result)}', result.metrics_table()]
         lines += [f'warning: {w}' for w in result.warnings]
-        lines.append(f'acceptance: {verdict.summary()}')
+        lines.append(f'acceptance: {verdict.summary()}; previous model: {source}')
         usable = verdict.accepted or force
         forced = '' if verdict.accepted else ' (FORCED: force_apply is true)'
         if usable:

@@ -28,17 +28,18 @@ What is refused (BagError, one line), because a wrong log would reach a model an
   overlap by at least `min_overlap` (MIN_OVERLAP, 4 s: a few cycles of the slowest harmonics, so that an
   unrelated log cannot correlate by chance over a short edge) compete. A log longer, shorter or partly
   overlapping the joint log aligns; the overlap is reported;
-- a gain outside GAIN_BAND (0.25 .. 4): per joint, the least-squares gain g = <m, l> / <m, m> of the logged
-  torque l on the model's torque m over the overlap (the filter's edges left out). Model errors move g by what
-  the model misses: the real TX40 against its URDF without friction gives 2.05, 1.08, 1.33 on joints 1-3; an
-  IRB 140 with links 30 % heavier and a 5 kg load (83 % of its rated payload) unknown to the model gives 1.22,
-  1.62, 2.41, 1.46, 0.84, 2.59 (the wrist carries the load). A unit or side error is a factor 10 or more (N cm
-  or percent: 0.01, mN m: 0.001, the motor side: the gear ratio, 30-150). The band keeps 1.5x above the largest
-  model error measured and 2.5x below the smallest unit factor. `accept_gain` merges such a log anyway (the
-  gains are reported).
+- a gain outside GAIN_BAND (1/MAX_SCALE .. MAX_SCALE, 0.25 .. 4; irb_ident.acceptance, whose check of an arm
+  model against the controller's uses the same band): per joint, the least-squares gain g = <m, l> / <m, m> of
+  the logged torque l on the model's torque m over the overlap (the filter's edges left out). Model errors move
+  g by what the model misses: the real TX40 against its URDF without friction gives 2.05, 1.08, 1.33 on joints
+  1-3; an IRB 140 with links 30 % heavier and a 5 kg load (83 % of its rated payload) unknown to the model gives
+  1.22, 1.62, 2.41, 1.46, 0.84, 2.59 (the wrist carries the load). A unit or side error is a factor 10 or more
+  (N cm or percent: 0.01, mN m: 0.001, the motor side: the gear ratio, 30-150). The band keeps 1.5x above the
+  largest model error measured and 2.5x below the smallest unit factor. `accept_gain` merges such a log anyway
+  (the gains are reported).
 A joint is judged (correlation, gain) only where the model's torque RMS along the log is at least MODEL_SHARE
-(2 %) of its effort limit: a URDF without friction predicts next to nothing on a wrist (TX40: 0.4, 0.2, 0 %),
-where neither a shape nor a scale can be compared.
+(2 %, irb_ident.acceptance) of its effort limit: a URDF without friction predicts next to nothing on a wrist
+(TX40: 0.4, 0.2, 0 %), where neither a shape nor a scale can be compared.
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ from typing import Any
 
 import numpy as np
 
+from irb_ident.acceptance import MAX_SCALE, MODEL_SHARE, scales
 from irb_ident.arm_processing import EDGE_CYCLES
 from irb_ident.bag_import import CsvError, csv_rows
 from irb_ident.bags import BagError, read_arm_run, write_arm_bag
@@ -117,9 +119,7 @@ def read_torque_log(path: str | Path, joints: tuple[str, ...], max_gap: float = 
 
 
 MIN_OVERLAP = 4.0  # s: the shortest common stretch of the two logs an alignment may rest on (module docstring)
-GAIN_BAND = (0.25, 4.0)  # accepted range of each joint's fitted gain, logged / model torque (module docstring)
-MODEL_SHARE = 0.02  # a joint is judged (correlation, gain) when the model's torque RMS along the log is at least
-# this share of its effort limit: below it the model predicts next to nothing there (a URDF without friction)
+GAIN_BAND = (1.0 / MAX_SCALE, MAX_SCALE)  # accepted range of a joint's gain, logged / model torque (docstring)
 
 
 @dataclass(frozen=True)
@@ -211,9 +211,8 @@ def align(t: np.ndarray, q: np.ndarray, arm: Any, log: TorqueLog, cutoff: float 
     model = predicted[inside]
     measured = np.column_stack([np.interp(grid[inside] - offset, log.t, log.torque[:, j])
                                 for j in range(log.torque.shape[1])])
-    energy = np.sum(model**2, axis=0)
-    gains = np.where(energy > 0, np.sum(model * measured, axis=0) / np.where(energy > 0, energy, 1.0), np.nan)
-    return Alignment(offset, float(score[peak]), float(overlap[peak] * step), gains, judged)
+    return Alignment(offset, float(score[peak]), float(overlap[peak] * step), scales(model, measured),
+                     judged)
 
 
 @dataclass(frozen=True)
