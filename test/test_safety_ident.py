@@ -285,3 +285,36 @@ def test_an_arm_model_is_judged_against_the_one_a_controller_holds(irb140) -> No
     fault_table.record('identification', 'arm model from a torque log x 0.01 judged against the controller\'s '
                        'model', 1, 'refused: every joint named (x 0.01), scale 100', '-',
                        f'each judged joint\'s torque scale within 1/{MAX_SCALE:g} .. {MAX_SCALE:g}')
+
+
+def test_the_arm_plausibility_check_judges_each_joint_by_its_scale() -> None:
+    """Grouped evidence, two joints with rows of their own (y = Phi theta exactly): an estimate whose joint-2
+    prediction is 5x the previous model's is refused naming joint_b only (5 > MAX_SCALE); 3x is accepted with
+    the figure 3; when the previous model's joint-2 prediction is below its floor that joint is not judged, and a
+    previous model below the floor everywhere refuses (nothing to judge against); max_scale must be >= 1."""
+    from irb_ident.acceptance import AcceptancePolicy, Evidence, assess
+
+    rng = np.random.default_rng(2)
+    groups = np.tile([0, 1], 1000)  # interleaved, as the regression's rows are (both halves see both joints)
+    phi = np.zeros((2000, 2))
+    phi[groups == 0, 0], phi[groups == 1, 1] = rng.standard_normal(1000), rng.standard_normal(1000)
+    previous = np.array([2.0, 1.0])
+
+    def verdict(factor: float, floor=(0.0, 0.0)):
+        theta = np.array([2.0, factor])
+        evidence = Evidence(('a', 'b'), theta, phi, phi @ theta, groups=groups, group_names=('joint_a', 'joint_b'),
+                            group_floor=np.array(floor))
+        return assess(evidence, previous)
+
+    refused = verdict(5.0)
+    assert not refused.accepted and refused.figures['scale'] == pytest.approx(5.0)
+    (reason,) = refused.reasons
+    assert 'joint_b x 5' in reason and 'joint_a' not in reason, reason
+    accepted = verdict(3.0)
+    assert accepted.accepted and accepted.figures['scale'] == pytest.approx(3.0)
+    # joint_b's previous prediction has RMS 1.0 (unit-variance rows, prev 1): a floor of 1.5 leaves it unjudged
+    assert verdict(5.0, (0.0, 1.5)).accepted
+    nothing = verdict(5.0, (10.0, 10.0))
+    assert not nothing.accepted and 'nothing to judge' in nothing.reasons[0]
+    with pytest.raises(ValueError, match='max_scale must be >= 1'):
+        AcceptancePolicy(max_scale=0.5)
