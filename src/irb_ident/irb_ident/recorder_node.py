@@ -30,6 +30,7 @@ import importlib
 import struct
 import sys
 import time
+from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
@@ -197,10 +198,15 @@ class RecorderNode(StoppableNode):
         return writer.path
 
     def stop_run(self) -> str:
-        """Close the bag; returns what was recorded, as one line."""
-        writer, self.writer = self.writer, None
+        """Close the bag; returns what was recorded, as one line. BagError (after _fail) if it cannot be closed."""
+        writer = self.writer
         assert writer is not None
-        writer.close()
+        try:
+            writer.close()
+        except BagError as error:  # no room for the summary: the run failed, as a failed write ends it
+            self._fail(error, close_error=error)
+            raise
+        self.writer = None
         counts = ', '.join(f'{topic} {count}' for topic, count in writer.counts.items())
         summary = f'{writer.path}: {sum(writer.counts.values())} messages ({counts}); {self._gap_summary()}'
         (self.get_logger().warning if self._gaps() else self.get_logger().info)(f'stopped recording: {summary}')
@@ -218,20 +224,22 @@ class RecorderNode(StoppableNode):
             f'{topic} {t.gaps} (about {t.missing} messages lost, the largest {t.largest.duration:.3f} s)'
             for topic, t in gaps.items() if t.largest is not None)
 
-    def _fail(self, error: BagError) -> None:
-        """A bag that cannot be written ends the run; its file is closed, what was flushed stays on disk."""
+    def _fail(self, error: BagError, close_error: BagError | None = None) -> None:
+        """A bag that cannot be written ends the run; its file is closed, what was flushed stays on disk.
+        `close_error`: the close has been tried already and failed so."""
         writer, self.writer = self.writer, None
-        closed = ''
         if writer is not None:
-            try:
-                writer.close()
-            except BagError as close_error:  # no summary (the disk is full): the flushed chunks are intact
-                closed = f' ({close_error})'
+            if close_error is None:
+                try:
+                    writer.close()
+                except BagError as failed_close:  # no summary (the disk is full): the flushed chunks are intact
+                    close_error = failed_close
             self.failed = writer
         flushed = sum(writer.flushed.values()) if writer is not None else 0
         path = writer.path if writer is not None else self.last_bag
-        self.error = (f'{error}; recording stopped{closed}: {flushed} messages were on disk at the last flush, '
-                      f'`irb-bag recover {path}` rebuilds a readable bag of them' if closed else
+        also = f' ({close_error})' if close_error is not None and close_error is not error else ''
+        self.error = (f'{error}; recording stopped{also}: {flushed} messages were on disk at the last flush, '
+                      f'`irb-bag recover {path}` rebuilds a readable bag of them' if close_error is not None else
                       f'{error}; recording stopped, {path} closed')
         self.get_logger().error(self.error)
 
@@ -289,10 +297,8 @@ class RecorderNode(StoppableNode):
             return
         elapsed = (self.get_clock().now().nanoseconds - self.run_start_ns) * 1e-9
         if self.duration > 0.0 and elapsed >= self.duration:
-            try:
+            with suppress(BagError):  # stop_run has reported it (_fail)
                 self.stop_run()
-            except BagError as error:
-                self._fail(error)
             if self.autostart and self.runs == 1:
                 self.finished = True
 
@@ -329,10 +335,8 @@ class RecorderNode(StoppableNode):
     def close(self) -> None:
         """A clean shutdown closes the open bag."""
         if self.writer is not None:
-            try:
+            with suppress(BagError):  # stop_run has reported it (_fail)
                 self.stop_run()
-            except BagError as error:
-                self.get_logger().error(str(error))
 
 
 def main(argv: list[str] | None = None) -> int:
