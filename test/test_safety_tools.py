@@ -261,7 +261,7 @@ def arm_run(tmp_path_factory) -> Path:
 def test_bag_tools_on_a_full_disk_leave_nothing_and_a_retry_works(arm_run, tmp_path) -> None:
     """irb-bag import, recover and merge-torque under a 64 kB file-size limit (their bags: 0.3-3 MB): exit 2,
     one line saying the disk (file-size limit) is full, no output, no temporary, no folder that blocks the
-    retry, which then succeeds."""
+    retry, which then succeeds; irb-excite's bag likewise."""
     run = read_arm_run(arm_run)
     k = np.arange(0, len(run.t), 4)  # 250 Hz, as the EGM driver logs
     rows = [[f'{run.t[i]:.3f}', *(repr(float(v)) for v in run.q[i]), *(repr(float(v)) for v in run.effort[i])]
@@ -284,8 +284,14 @@ def test_bag_tools_on_a_full_disk_leave_nothing_and_a_retry_works(arm_run, tmp_p
         retry = subprocess.run([*command, str(out)], capture_output=True, text=True, timeout=300)
         assert retry.returncode == 0, (name, retry.stderr)
         assert len(read_arm_run(out, require_velocity=False).t) >= len(k), name
-    record('offline tools', 'irb-bag import, recover, merge-torque on a full disk (RLIMIT_FSIZE 64 kB)', 3,
-           'exit 2, one line; no output, no temporary; the retry succeeds', 'the whole output (none written)',
+    out = tmp_path / 'excite-bag'  # irb-excite: a 2 s joint-6 run, 2000 x 3 messages (about 0.6 MB)
+    full = limited([find_executable('irb-excite'), '--duration', '2', '--seed', '1', '--out', str(out)], 65536)
+    lines = full.stderr.splitlines()  # its summary line, the simulation's progress, then the error
+    assert full.returncode == 2 and 'Traceback' not in full.stderr and full.stderr.count('Errno') == 1, full.stderr
+    assert lines[-1].startswith(f'irb-excite: {out}: ') and re.search('file too large', lines[-1], re.I), lines
+    assert not out.exists() and leftovers(tmp_path) == []
+    record('offline tools', 'irb-bag import, recover, merge-torque; irb-excite on a full disk (RLIMIT_FSIZE 64 kB)',
+           4, 'exit 2, one line; no output, no temporary; the retry succeeds', 'the whole output (none written)',
            'nothing left')
 
 
