@@ -73,7 +73,8 @@ Log time of a message = the node clock when it arrived (use_sim_time:=true for s
 written as the raw CDR bytes received. Subscriptions are reliable, keep last queue_depth (2000), volatile
 (they match the reliable publishers of sim_node and ros2_control). Crash safety: the bag is flushed to disk
 every flush_period s of wall time, so kill -9 loses at most the last flush_period of data (measured: at most
-0.25 s at 1 kHz); `irb-bag recover DIR` rebuilds a readable bag from what is on disk.
+0.25 s at 1 kHz); `irb-bag recover DIR` rebuilds a readable bag from what is on disk. A full disk ends
+the run, not the node: the file is closed, /diagnostics reports ERROR (with what was flushed) until the next run.
 
 Stalls: a stall of the recorder (SIGSTOP, a VM pause) of up to 0.8 s at 1 kHz loses nothing (the publishers
 keep 1000 messages = 1.0 s, less the resend round trip); a longer one of S s loses up to (S + 0.2 s) x 1 kHz -
