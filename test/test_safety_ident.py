@@ -68,17 +68,25 @@ def _log(path: Path, arm, start: float, stop: float, seed: int = 1, scale=1.0) -
 def test_merge_torque_correlation_is_a_coefficient_over_the_overlap(tmp_path, irb140) -> None:
     """The joint log spans motion times 10-30 s. The right torque log inside a longer one (0-60 s), cut to 5 s
     (15-20 s) and overlapping half of it (20-45 s) are each aligned to a tenth of the step with a correlation
-    coefficient in (0.99, 1] (the log is the model's own torque: only the 4-decimal rounding and the 2nd-order
-    velocity estimate differ) and the overlap reported (the joint log's span with efforts, to one step); the
-    torque of an unrelated 120 s motion is refused with a coefficient within [-1, 1]."""
+    coefficient in (0.999, 1] (the log is the model's own torque: only the rounding and the band-limited
+    derivatives, 3e-4 of the acceleration inside the filter's edges, differ) and the overlap reported (the joint
+    log's span with efforts, to one step); two periods of a periodic excitation align at the full overlap, not one
+    period off; the torque of an unrelated 120 s motion is refused with a coefficient within [-1, 1]."""
     bag = _joint_bag(tmp_path, irb140, 10.0, 30.0)
     cases = {'longer': (0.0, 60.0, 20.0), 'cut to 5 s': (15.0, 20.0, 5.0), 'partial': (20.0, 45.0, 10.0)}
     for name, (start, stop, overlap) in cases.items():
         log = _log(tmp_path / f'{name}.csv', irb140, start, stop)
         report = merge_torque(bag, log, tmp_path / f'merged {name}', irb140)
         assert abs(report.offset - CLOCKS) < 0.1 * STEP, (name, report)
-        assert 0.99 < report.correlation <= 1.0, (name, report)
+        assert 0.999 < report.correlation <= 1.0, (name, report)
         assert abs(report.overlap - overlap) <= 2 * STEP, (name, report)
+    # a periodic excitation (the designed one, 10 s period): one period off, the logs overlap by half and correlate
+    # as well; the full overlap must win (it did not when the lag maximised r alone)
+    t, q, qd, _, tau = _designed_run(irb140, 1.0 / STEP, 21.0)
+    periodic = write_arm_bag(tmp_path / 'periodic', t + CLOCKS, q, qd, np.zeros_like(q), irb140.joint_names)
+    report = merge_torque(periodic, _write_log(tmp_path / 'periodic.csv', t, tau, irb140.joint_names),
+                          tmp_path / 'merged periodic', irb140)
+    assert abs(report.offset - CLOCKS) < 0.1 * STEP and abs(report.overlap - 21.0) <= 2 * STEP, report
     unrelated = _log(tmp_path / 'unrelated.csv', irb140, 0.0, 120.0, seed=7)
     with pytest.raises(BagError, match='does not match') as refused:
         merge_torque(bag, unrelated, tmp_path / 'merged unrelated', irb140)
@@ -86,8 +94,9 @@ def test_merge_torque_correlation_is_a_coefficient_over_the_overlap(tmp_path, ir
     assert -1.0 <= value < 0.5, str(refused.value)
     assert not (tmp_path / 'merged unrelated').exists()
     fault_table.record('merge-torque', 'torque logs of another length: inside a 60 s log, cut to 5 s, half '
-                       'overlapping, an unrelated 120 s log', 4, 'three aligned (offset < 0.4 ms, correlation in '
-                       '(0.99, 1], overlap reported), the unrelated one refused (one line)', '0',
+                       'overlapping, two periods of a periodic excitation, an unrelated 120 s log', 5, 'four aligned '
+                       '(offset < 0.4 ms, correlation in (0.999, 1], overlap reported), the unrelated one refused '
+                       '(one line)', '0',
                        f'correlation in [-1, 1]; overlap >= {MIN_OVERLAP:g} s')
 
 

@@ -8,13 +8,16 @@ clock. The two clocks differ by an unknown offset, found here by cross-correlati
 - the torque the robot's model predicts along the joint log, tau_m(t) = ID(q, q', q'') with q' and q'' from
   the positions by a zero-phase filter (Butterworth forwards and backwards) and central differences: the
   driver's own velocity estimate lags (a 20 Hz low-pass lags 8 ms, two samples at 250 Hz), and a lag in tau_m
-  would become an error of the offset; and the logged torque, both per joint normalised (zero mean, unit deviation) and
-  resampled on the torque log's own uniform grid;
-- the lag maximising the sum over joints of their correlation (scipy.signal.correlate), refined to a fraction of
-  a sample by a parabola through the peak and its neighbours.
+  would become an error of the offset (the filter's edges left out, where the derivatives are wrong); and the
+  logged torque, both resampled on the torque log's own uniform grid;
+- at every lag, the correlation coefficient of the two over their overlap, averaged over the judged joints
+  (lagged_correlation); the lag maximising r sqrt(overlap) (below), refined to a fraction of a sample by a
+  parabola through the peak and its neighbours.
 
 The model need not be right (it is what identification will correct): a nominal model's torque has the shape of
-the true one (gravity and inertia move with the path), which is all the correlation needs. The merged bag holds
+the true one (gravity and inertia move with the path), which is all the correlation needs; a load the model does
+not know shifts the peak, though (an unknown 5 kg load on the IRB 140: 30 ms on the test's multi-sine). The merged
+bag holds
 /joint_states of the overlap of the two logs, efforts interpolated from the torque log at the joint log's stamps.
 
 What is refused (BagError, one line), because a wrong log would reach a model and a controller:
@@ -26,8 +29,9 @@ What is refused (BagError, one line), because a wrong log would reach a model an
   every lag the Pearson correlation of the two signals over their overlap at that lag (sums over the overlap from
   cumulative sums, the cross term by FFT), averaged over the judged joints, in [-1, 1]; only lags where the logs
   overlap by at least `min_overlap` (MIN_OVERLAP, 4 s: a few cycles of the slowest harmonics, so that an
-  unrelated log cannot correlate by chance over a short edge) compete. A log longer, shorter or partly
-  overlapping the joint log aligns; the overlap is reported;
+  unrelated log cannot correlate by chance over a short edge) compete, and the lag is the one of the largest
+  r sqrt(overlap) (the correlation's significance: a periodic excitation correlates as well one period off, over
+  a shorter overlap). A log longer, shorter or partly overlapping the joint log aligns; the overlap is reported;
 - a gain outside GAIN_BAND (1/MAX_SCALE .. MAX_SCALE, 0.25 .. 4; irb_ident.acceptance, whose check of an arm
   model against the controller's uses the same band): per joint, the least-squares gain g = <m, l> / <m, m> of
   the logged torque l on the model's torque m over the overlap (the filter's edges left out). Model errors move
@@ -169,24 +173,29 @@ def lagged_correlation(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.nda
 def align(t: np.ndarray, q: np.ndarray, arm: Any, log: TorqueLog, cutoff: float = 10.0,
           min_overlap: float = MIN_OVERLAP) -> Alignment:
     """The clock offset between the joint log (t, q) and the torque log, by the module docstring's method, among
-    the offsets where the logs overlap by at least `min_overlap` [s]."""
+    the offsets where the logs overlap by at least `min_overlap` [s]. The model's torque is used without the
+    zero-phase filter's edges (EDGE_CYCLES periods of its cut-off at each end, where the derivatives are wrong:
+    with them in, the correlation peaked 4 samples off when both logs ended together)."""
     from scipy.signal import butter, sosfiltfilt
 
     step = float(np.median(np.diff(log.t)))
+    band = min(cutoff, 0.4 / step)
     grid = np.arange(t[0], t[-1], step)
-    if len(grid) < 16 or len(log.t) < 16:
+    edge = int(math.ceil(EDGE_CYCLES / band / step))
+    if len(grid) - 2 * edge < 16 or len(log.t) < 16:
         raise BagError('the logs are too short to align (fewer than 16 samples of the torque log\'s step)')
-    longest = min(grid[-1] - grid[0], log.t[-1] - log.t[0])
+    longest = min((len(grid) - 2 * edge - 1) * step, log.t[-1] - log.t[0])
     if longest < min_overlap:
         raise BagError(f'the logs can overlap by {longest:.3g} s at most; the alignment needs {min_overlap:g} s of '
                        'common motion')
     positions = np.column_stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])])
-    sos = butter(2, min(cutoff, 0.4 / step), fs=1.0 / step, output='sos')
-    smooth = sosfiltfilt(sos, positions, axis=0)
+    smooth = sosfiltfilt(butter(2, band, fs=1.0 / step, output='sos'), positions, axis=0)
     velocity = np.gradient(smooth, step, axis=0)
     acceleration = np.gradient(velocity, step, axis=0)
-    predicted = np.array([arm.inverse_dynamics(a, b, c) for a, b, c in zip(positions, velocity, acceleration,
-                                                                                strict=True)])
+    kept = slice(edge, len(grid) - edge)
+    grid = grid[kept]
+    predicted = np.array([arm.inverse_dynamics(a, b, c) for a, b, c in zip(positions[kept], velocity[kept],
+                                                                                acceleration[kept], strict=True)])
     logged = np.column_stack([np.interp(np.arange(log.t[0], log.t[-1], step), log.t, log.torque[:, j])
                               for j in range(log.torque.shape[1])])
     judged = np.sqrt(np.mean(predicted**2, axis=0)) >= MODEL_SHARE * np.asarray(arm.limits['effort'], float)
@@ -194,7 +203,10 @@ def align(t: np.ndarray, q: np.ndarray, arm: Any, log: TorqueLog, cutoff: float 
         raise BagError(f'the model predicts less than {MODEL_SHARE:.0%} of every joint\'s effort limit along the '
                        'joint log: no motion to align the torque log by (or a model without dynamics)')
     correlation, overlap = lagged_correlation(predicted[:, judged], logged[:, judged])
-    score = np.where(overlap >= max(16, int(round(min_overlap / step))), correlation, -np.inf)
+    # the lag is chosen by r sqrt(overlap), the correlation's significance (r sqrt(m) is about N(0, 1) for unrelated
+    # signals): at equal r the longer overlap wins, so a periodic excitation's logs, which correlate as well one
+    # period off over a shorter overlap, align at the full one
+    score = np.where(overlap >= max(16, int(round(min_overlap / step))), correlation * np.sqrt(overlap), -np.inf)
     peak = int(np.argmax(score))
     lag = peak - (len(logged) - 1)  # predicted[k + lag] ~ logged[k]
     refine = 0.0
@@ -202,16 +214,13 @@ def align(t: np.ndarray, q: np.ndarray, arm: Any, log: TorqueLog, cutoff: float 
         left, middle, right = score[peak - 1], score[peak], score[peak + 1]
         curvature = left - 2 * middle + right
         refine = 0.5 * (left - right) / curvature if curvature < 0 else 0.0
-    # predicted starts at t[0] on the PC's clock, logged at log.t[0] on the controller's: predicted[k + lag] ~
-    # logged[k] means t[0] + (k + lag) step = log.t[0] + k step + offset
-    offset = float(t[0] + (lag + refine) * step - log.t[0])
-    edge = EDGE_CYCLES / min(cutoff, 0.4 / step)  # the zero-phase filter's edges, where the derivatives are wrong
-    inside = ((grid >= log.t[0] + offset) & (grid <= log.t[-1] + offset) & (grid >= grid[0] + edge)
-              & (grid <= grid[-1] - edge))
-    model = predicted[inside]
+    # predicted starts at grid[0] on the PC's clock, logged at log.t[0] on the controller's: predicted[k + lag] ~
+    # logged[k] means grid[0] + (k + lag) step = log.t[0] + k step + offset
+    offset = float(grid[0] + (lag + refine) * step - log.t[0])
+    inside = (grid >= log.t[0] + offset) & (grid <= log.t[-1] + offset)
     measured = np.column_stack([np.interp(grid[inside] - offset, log.t, log.torque[:, j])
                                 for j in range(log.torque.shape[1])])
-    return Alignment(offset, float(score[peak]), float(overlap[peak] * step), scales(model, measured),
+    return Alignment(offset, float(correlation[peak]), float(overlap[peak] * step), scales(predicted[inside], measured),
                      judged)
 
 
