@@ -277,10 +277,11 @@ def test_the_real_robot_workflow_identifies_the_arm_from_the_torque_log(tmp_path
     trajectory = load_trajectory(config_path('irb_ident', 'excitations/irb140.yaml'), arm)
     fake = FakeController(arm, trajectory.start, servo=ServoOptions(pos_corr_gain=50.0, max_speed_deviation=200.0,
                                                                     torque_noise=0.05), seed=4)
-    # speed_step 0.25 rad/s a cycle (62 rad/s^2): the excitation's accelerations (at most 13 rad/s^2) are followed
-    # without lag, and its speeds (at most 4.9 rad/s, joint_4) stay below the cap, the limits less 0.5 rad/s
+    # speed_step 0.25 rad/s a cycle (62 rad/s^2, within the servo's 200): the excitation's accelerations (at most
+    # 13 rad/s^2) are followed without lag, and its speeds (at most 4.9 rad/s, joint_4) stay below the cap, the
+    # limits less 0.5 rad/s
     session = EgmSession(SessionLimits(arm.limits['lower'], arm.limits['upper'], arm.limits['velocity'],
-                                       speed_step=0.25))
+                                       speed_step=0.25, servo_acceleration=200.0))
     offset, times, positions, velocities = 12.345, [], [], []
     steps = round(2 * trajectory.period / fake.cycle)
     for k in range(steps + 1):

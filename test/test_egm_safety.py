@@ -142,8 +142,8 @@ def test_a_restart_begins_a_new_session_at_the_feedback(restart: str) -> None:
 def test_one_datagram_never_breaks_the_ramp() -> None:
     """Moving at 1 rad/s, one 'motors off' message (EGM still running), or up to silence_cycles of them, is not
     answered and the speed reference carries on: between the answers before and after it changes by at most
-    speed_step per cycle elapsed. Every truncation of a datagram is unusable or the whole message; none moves
-    the session."""
+    speed_step per cycle elapsed; a second spell within new_session_gap ends the session. Every truncation of a
+    datagram is unusable or the whole message; none moves the session."""
     limits = SessionLimits(LOWER, UPPER, np.full(N, 1.2), speed_step=0.05, reference_timeout=0.1)
     loop = Loop(limits)
     loop.cycle(START)
@@ -154,6 +154,10 @@ def test_one_datagram_never_breaks_the_ramp() -> None:
         q = q + [1.0 * DT, 0, 0, 0, 0, 0]
     assert loop.answers[-1][2][0] == pytest.approx(1.0, abs=1e-9)
     for glitch in (1, limits.silence_cycles - 1):
+        for _ in range(round(limits.new_session_gap / DT) + 1):  # a glitch again within new_session_gap ends it
+            loop.session.set_reference(q, np.array([1.0, 0, 0, 0, 0, 0]), loop.t)
+            loop.cycle(q)
+            q = q + [1.0 * DT, 0, 0, 0, 0, 0]
         before = loop.answers[-1]
         for _ in range(glitch):
             loop.session.set_reference(q, np.array([1.0, 0, 0, 0, 0, 0]), loop.t)
@@ -165,6 +169,11 @@ def test_one_datagram_never_breaks_the_ramp() -> None:
         assert after is not None and loop.session.stats.ended == 0
         assert np.abs(after[1] - before[2]).max() <= limits.speed_step * (glitch + 1) + 1e-12
         assert after[1][0] == pytest.approx(1.0, abs=1e-9)  # it never slowed down
+    for _ in range(2):  # glitches in a row (the arm braked meanwhile, say): the second ends the session
+        loop.session.set_reference(q, np.array([1.0, 0, 0, 0, 0, 0]), loop.t)
+        assert loop.cycle(q, motors='off') is None
+        loop.cycle(q)
+    assert loop.session.stats.ended == 1 and 'again within' in loop.session.stats.last_end
     # truncated datagrams: every strict prefix of a full message
     full = _datagram(q + [1.0 * DT, 0, 0, 0, 0, 0], loop.seqno + 1, loop.t + DT)
     whole = parse_robot(full)
@@ -295,8 +304,17 @@ def test_trajectories_are_checked_whole() -> None:
     near = _trajectory([0.0], [START + 1.0], stamp_ns=NOW + 200_000_000)  # 1 rad in 0.2 s from where it is
     with pytest.raises(ValueError, match="5 rad/s between the robot's reference and point 0"):
         ReceivedTrajectory.of(near, JOINTS, NOW, CHECKS, START)
+    # a point's own velocity carries it 0.9 rad away from the next point (a jump when that point's time comes),
+    # or out of the working range before it: followed as extended, so refused
+    carried = _trajectory([0.0, 1.0], [START, START], velocities=[[0.9, 0, 0, 0, 0, 0], np.zeros(N)])
+    with pytest.raises(ValueError, match='point 0: joint_1 extended with its velocity and acceleration reaches 1 rad'):
+        ReceivedTrajectory.of(carried, JOINTS, NOW, CHECKS)
+    dense = _trajectory(np.arange(101) * 0.01, START + np.outer(np.arange(101) * 0.01, [0.9, 0, 0, 0, 0, 0]),
+                        velocities=np.tile([0.9, 0, 0, 0, 0, 0], (101, 1)))
+    assert len(ReceivedTrajectory.of(dense, JOINTS, NOW, CHECKS).times_ns) == 101  # consistent: followed
     fault_table.record('egm', 'trajectories: 1 rad in 4 ms, a point at 1.5x the speed limit, a start 100 s ahead, '
-                       '1001 points over a limit of 1000, a first point 1 rad away 0.2 s ahead', 5,
+                       '1001 points over a limit of 1000, a first point 1 rad away 0.2 s ahead, a point whose '
+                       'velocity misses the next by 0.9 rad', 6,
                        'refused whole with the joint, the points and the implied speed', '-',
                        'nothing followed; a start 2 s ahead reached at constant speed (0.1 rad/s)')
 
@@ -335,3 +353,107 @@ def test_the_answer_time_counts_the_wait_in_the_queue() -> None:
         waited = (time.time_ns() - arrival_ns) * 1e-9
         assert data == b'egm' and source[1] == client.getsockname()[1]
     assert waited >= 0.05
+
+
+def _edge_run(cycles, streamed: bool) -> tuple[float, float, float]:
+    """joint_1 of the irb140 driven into its upper end (pi) at full speed under the fake's servo, the controller's
+    cycle taken from `cycles` in turn: a point at the end moving on at the speed limit (streamed), or a trajectory
+    at 3 rad/s ending there. (reference's largest position - upper, arm's, arm's top speed)."""
+    from irb_model.robots import load_robot
+
+    arm = load_robot('irb140')
+    upper, v_max = arm.limits['upper'][0], arm.limits['velocity'][0]
+    start = np.array([0.0, 0.2, -0.1, 0.0, 0.6, 0.0])
+    fake = FakeController(arm, start)
+    session = EgmSession(SessionLimits(arm.limits['lower'], arm.limits['upper'], arm.limits['velocity']))
+    joints = tuple(arm.joint_names)
+    checks = TrajectoryChecks(session.limits, 10.0, 10_000)
+    times = np.arange(0.0, (upper - 0.0) / 3.0, 0.004)
+    ramp = np.tile(start, (len(times) + 1, 1))
+    ramp[:-1, 0], ramp[-1, 0] = 3.0 * times, upper
+    speeds = np.zeros_like(ramp)
+    speeds[:-1, 0] = 3.0
+    trajectory = ReceivedTrajectory.of(_trajectory(np.append(times, upper / 3.0), ramp, speeds, NOW), joints, NOW,
+                                       checks)  # its last point exactly where the 3 rad/s run reaches the end
+    reference, arm_peak, top, t = -math.inf, -math.inf, 0.0, 0.0
+    for k in range(1500):
+        fake.cycle = cycles[k % len(cycles)]
+        t += fake.cycle
+        if streamed:
+            session.set_reference(np.append(upper, start[1:]), np.array([v_max, 0, 0, 0, 0, 0]), t)
+        else:
+            q, qd, _ = trajectory.sample(NOW + round(t * 1e9))
+            if session.set_reference(q, qd, t):
+                break
+        for _, data in fake.tick(t):
+            answer = session.answer(parse_robot(data), t)
+            if answer is not None:
+                fake.receive(encode_sensor(k, t, *answer), t)
+                reference = max(reference, answer[0][0])
+        top, arm_peak = max(top, abs(fake.qd[0])), max(arm_peak, fake.q[0])
+    return reference - upper, arm_peak - upper, top
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize('pattern', ['4 ms', '3/5 ms', 'random 3-5 ms'])
+@pytest.mark.parametrize('streamed', [True, False], ids=['point at the end moving on', 'trajectory into the end'])
+def test_the_reference_never_leaves_the_working_range(pattern: str, streamed: bool) -> None:
+    """Driven into the upper end of the range at speed, the reference brakes for it (the speed from which the ramp
+    stops within the distance left, planned with the longest recent cycle, so a jittering cycle does not carry it
+    past) and never passes it; the arm passes it by at most its servo's lag, one longest cycle at the speed limit;
+    at a steady cycle the arm stays below the speed limit."""
+    cycles = {'4 ms': [0.004], '3/5 ms': [0.003, 0.005],
+              'random 3-5 ms': list(np.random.default_rng(3).uniform(0.003, 0.005, 997))}[pattern]
+    reference, arm_past, top = _edge_run(cycles, streamed)
+    assert reference <= 0.0, reference
+    assert arm_past <= 3.4906585 * max(cycles), arm_past
+    if pattern == '4 ms':
+        assert top <= 3.4906585, top
+    how = 'a point moving on past it' if streamed else 'a 3 rad/s trajectory'
+    fault_table.record('egm', f'joint_1 into its upper end at speed ({how}; cycles {pattern})', 1,
+                       f'reference past the end {reference * 1e3:+.3f} mrad, arm {arm_past * 1e3:.2f} mrad past, top '
+                       f'{top:.3f} rad/s', '-', 'reference <= upper; arm <= v_max x the longest cycle')
+
+
+def test_a_message_delayed_many_cycles_is_late_not_a_restart() -> None:
+    """A message delivered 25 cycles late (its seqno and its controller time both 25 cycles behind) is late: not
+    answered, the session goes on; a seqno far behind with a clock going on is a reset."""
+    loop = Loop()
+    old = None
+    for k in range(40):
+        data = _datagram(START + [0.001 * k, 0, 0, 0, 0, 0], loop.seqno + 1, loop.t + DT)
+        old = data if k == 10 else old
+        loop.seqno, loop.t = loop.seqno + 1, loop.t + DT
+        loop.send(data)
+    assert loop.send(old) is None
+    assert loop.session.stats.late == 1 and loop.session.stats.ended == 0
+    loop.seqno, loop.t = 3, loop.t + DT  # a reset: seqno far behind, the clock on
+    assert loop.send(_datagram(START + [0.04, 0, 0, 0, 0, 0], loop.seqno, loop.t)) is not None
+    assert loop.session.stats.ended == 1 and 'reset' in loop.session.stats.last_end
+
+
+def test_a_robot_that_does_not_follow_ends_the_session() -> None:
+    """The reference running max_position_deviation (0.35 rad) ahead of a robot that stays put ends the session:
+    the next answer is the robot's position at zero speed."""
+    loop = Loop()
+    loop.cycle(START)
+    target = START + [1.0, 0, 0, 0, 0, 0]
+    ahead = 0.0
+    for _ in range(200):
+        loop.session.set_reference(target, None, loop.t)
+        loop.cycle(START)
+        if loop.session.stats.ended:
+            break
+        ahead = max(ahead, loop.answers[-1][1][0] - START[0])
+    assert loop.session.stats.ended == 1 and 'not following' in loop.session.stats.last_end
+    assert ahead <= LIMITS.max_position_deviation + VELOCITY[0] * DT  # judged at the next feedback: one answer on
+    _, positions, speeds = loop.answers[-1]  # the answer to the message that ended it began the new session
+    assert np.array_equal(positions, START) and not np.any(speeds)
+
+
+def test_a_ramp_the_servo_cannot_follow_is_refused() -> None:
+    """speed_step per 4 ms above 0.8 of servo_acceleration (what the controller's servo follows) is refused with
+    the largest step allowed: a servo that cannot follow the ramp lags it and then races past the speed limit."""
+    with pytest.raises(ValueError, match=r'speed_step 0.08 .* at most 0.064'):
+        SessionLimits(LOWER, UPPER, VELOCITY, speed_step=0.08, servo_acceleration=20.0)
+    SessionLimits(LOWER, UPPER, VELOCITY, speed_step=0.064, servo_acceleration=20.0)

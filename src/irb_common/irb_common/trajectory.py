@@ -34,11 +34,14 @@ def trajectory_message(joints: str | Sequence[str], stamp: TimeMsg, times: np.nd
 class TrajectoryChecks:
     """What a trajectory for a robot must satisfy before it is followed (an EGM driver's): every point within the
     working range and speed limits, the speed implied between consecutive points (|q_i+1 - q_i| / (t_i+1 - t_i))
-    within the limits too, a start at most `horizon` [s] ahead, at most `max_points` points."""
+    within the limits too, each point's own motion (extended with its velocity and acceleration, as it is followed)
+    within the range until the next point and meeting it within velocity x jump_time (else the reference would
+    jump there), a start at most `horizon` [s] ahead, at most `max_points` points."""
 
     limits: JointLimits
     horizon: float
     max_points: int
+    jump_time: float = 0.016  # s: a point's own motion may miss the next point by what the limit covers in this
 
 
 class ReceivedTrajectory:
@@ -139,3 +142,25 @@ def _check(values: np.ndarray, times: np.ndarray, now_ns: int, joints: Sequence[
         raise ValueError(f'{joints[k]} would move {implied[i, k]:.4g} rad/s between {where} '
                          f'({step[i, k]:.4g} rad in {duration[i, 0] * 1e3:.4g} ms; limit {limits.velocity[k]:.4g} '
                          'rad/s)')
+    # each point as it is followed: q + qd t + qdd t^2 / 2 for t in [0, duration], from the first given point on
+    qdd, span = values[:, 2], duration[:, 0][:, None]
+    reached = q[:-1] + qd[:-1] * span + 0.5 * qdd[:-1] * span * span
+    missed = np.abs(reached - q[1:])
+    jumps = missed > limits.velocity * checks.jump_time
+    jumps[:first] = False
+    if np.any(jumps):
+        i, k = np.argwhere(jumps)[0]
+        raise ValueError(f'point {i - first}: {joints[k]} extended with its velocity and acceleration reaches '
+                         f'{reached[i, k]:.4g} rad at point {i + 1 - first}, which is at {q[i + 1, k]:.4g} rad (a jump '
+                         f'of {missed[i, k]:.4g} rad)')
+    with np.errstate(divide='ignore', invalid='ignore'):
+        turn = np.where(qdd[:-1] != 0, -qd[:-1] / qdd[:-1], 0.0)
+    turn = np.where((turn > 0) & (turn < span), turn, 0.0)
+    extreme = q[:-1] + qd[:-1] * turn + 0.5 * qdd[:-1] * turn * turn
+    outside = (np.minimum(extreme, reached) < limits.lower - 1e-12) | (np.maximum(extreme, reached) > limits.upper
+                                                                          + 1e-12)
+    if np.any(outside):
+        i, k = np.argwhere(outside)[0]
+        raise ValueError(f'point {i - first}: {joints[k]} extended with its velocity and acceleration leaves the '
+                         f'working range [{limits.lower[k]:.4g}, {limits.upper[k]:.4g}] before point {i + 1 - first}')
+

@@ -89,6 +89,11 @@ SPECS = [
               'not-ready spell this long ends the session)', '', 1, 1000),
     ParamSpec('new_session_gap', 0.1, 'a pause, or a jump of the controller\'s clock, longer than this begins a new '
               'session (at the feedback, zero speed, the reference forgotten)', 's', 0.012, 10.0),
+    ParamSpec('servo_acceleration', 20.0, 'the largest acceleration the controller\'s servo follows (irb-fake-egm '
+              '--max-speed-deviation; RAPID EGMActJoint \\MaxSpeedDeviation); speed_step per 4 ms may be at most 0.8 '
+              'of it', 'rad/s^2', 0.1, 1000.0),
+    ParamSpec('max_position_deviation', 0.35, 'the reference this far from the feedback on a joint (the robot not '
+              'following) begins a new session at the feedback', 'rad', 0.01, 3.0),
     ParamSpec('feedback_margin', 0.1, 'feedback outside the working range by more than this is refused (ERROR)',
               'rad', 0.0, 1.0),
     ParamSpec('trajectory_horizon', 10.0, 'a trajectory starting later than this from now is refused', 's', 0.0,
@@ -122,7 +127,7 @@ class EgmDriverNode(StoppableNode):
         self.joints = tuple(arm.joint_names)
         limits = SessionLimits(arm.limits['lower'], arm.limits['upper'], arm.limits['velocity'], p['speed_step'],
                                p['reference_timeout'], p['velocity_cutoff'], p['silence_cycles'],
-                               p['new_session_gap'])
+                               p['new_session_gap'], p['servo_acceleration'], p['max_position_deviation'])
         self.session = EgmSession(limits, self.joints)
         self.link = EgmLink(self.session, controller, p['controller_port'], p['feedback_margin'])
         self.checks = TrajectoryChecks(self.session.limits, p['trajectory_horizon'], p['max_trajectory_points'])

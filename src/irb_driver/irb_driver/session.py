@@ -9,7 +9,7 @@ interface shares (the simulator's too):
 1. Nothing is sent unless the controller says motors on, RAPID running and EGM (MCI) running (`RobotFrame.ready`).
    A not-ready spell of at most `silence_cycles` cycles (by the controller's clock) with EGM still running is a
    glitch: unanswered, the answers' ramp going on in time, so nothing steps when it ends. EGM (MCI) not running,
-   or a longer spell, ends the session.
+   a longer spell, or a second one within `new_session_gap` of the last, ends the session.
 2. The first answer of a session is the current feedback at zero speed: activating the driver never moves the
    robot. A new session begins after every start and whenever the controller restarts: its seqno counter resets,
    its clock goes back or jumps ahead by more than `new_session_gap`, no message came for `new_session_gap`, EGM
@@ -46,6 +46,7 @@ cycles).
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,6 +57,8 @@ from irb_driver.egm import RobotFrame
 NOMINAL_CYCLE = 0.004  # s, EGM's fastest cycle
 SEQNO_RESET = 1000  # a jump larger than this is a reset, not loss
 LATE_WINDOW = 3  # a seqno up to this far behind the newest is a late message (reordered, duplicated), not a reset
+SERVO_SHARE = 0.8  # the ramp's acceleration at most this share of what the controller's servo follows
+CYCLES_KEPT = 16  # controller cycles the planning looks back on (their median and their largest)
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,8 @@ class SessionLimits:
     velocity_cutoff: float = 20.0
     silence_cycles: int = 3
     new_session_gap: float = 0.1
+    servo_acceleration: float = 20.0  # rad/s^2, the largest acceleration the controller's servo follows
+    max_position_deviation: float = 0.35  # rad, the reference this far from the feedback: the robot is not following
 
     @property
     def joint_limits(self) -> JointLimits:
@@ -84,6 +89,13 @@ class SessionLimits:
             raise ValueError('velocity_cutoff must be > 0 Hz and silence_cycles >= 1')
         if not self.new_session_gap >= self.silence_cycles * NOMINAL_CYCLE:
             raise ValueError('new_session_gap must be at least silence_cycles cycles')
+        if not self.max_position_deviation > 0:
+            raise ValueError('max_position_deviation must be > 0 rad')
+        if not self.speed_step <= SERVO_SHARE * self.servo_acceleration * NOMINAL_CYCLE:
+            raise ValueError(f'speed_step {self.speed_step:g} rad/s per {NOMINAL_CYCLE * 1e3:g} ms cycle '
+                             f'({self.speed_step / NOMINAL_CYCLE:.4g} rad/s^2) is more than {SERVO_SHARE:g} of the '
+                             f'servo_acceleration {self.servo_acceleration:g} rad/s^2 the controller follows: at '
+                             f'most {SERVO_SHARE * self.servo_acceleration * NOMINAL_CYCLE:.4g}')
 
 
 @dataclass
@@ -120,8 +132,10 @@ class EgmSession:
         self.last_received = -math.inf  # s (the caller's clock)
         self._missing: dict[int, None] = {}  # seqnos counted lost that may still arrive late (insertion order)
         self._previous_time = 0.0
-        self._dt = NOMINAL_CYCLE
+        self._dt = NOMINAL_CYCLE  # the last controller cycle [s]
+        self._cycles: deque[float] = deque([NOMINAL_CYCLE], maxlen=CYCLES_KEPT)  # the recent ones
         self._not_ready_since: float | None = None  # controller time [s] of the spell's first message
+        self._last_glitch = -math.inf  # controller time [s] the last not-ready spell ended
         self._lower, self._upper = np.asarray(settings.lower, float), np.asarray(settings.upper, float)
         # the speed reference's cap: a servo that gets each reference one cycle late runs about speed_step faster
         # than the reference at the end of a ramp (its lag a dt / gain, a = speed_step / dt, times its gain)
@@ -150,12 +164,17 @@ class EgmSession:
                 return None
             if self._not_ready_since is None:
                 self._not_ready_since = frame.controller_time
+                if frame.controller_time - self._last_glitch < self.settings.new_session_gap:
+                    self.end(f'motors {frame.motors}, RAPID {frame.rapid} again within '
+                             f'{self.settings.new_session_gap:g} s')
+                    return None
             if frame.controller_time - self._not_ready_since >= self.settings.silence_cycles * NOMINAL_CYCLE:
                 self.end(f'motors {frame.motors}, RAPID {frame.rapid} for {self.settings.silence_cycles} cycles')
             elif self.active:  # a glitch: the ramp goes on in time, unanswered (rule 1)
                 self._advance(now)
             return None
-        self._not_ready_since = None
+        if self._not_ready_since is not None:
+            self._not_ready_since, self._last_glitch = None, frame.controller_time
         if not self.active:  # rule 2: the first answer is where the robot is, at rest
             self.active = True
             self.sent_positions, self.sent_speeds = self.positions.copy(), np.zeros(self.n)
@@ -174,7 +193,7 @@ class EgmSession:
             self.stats.ended += 1
             self.stats.last_end = reason
         self.active = False
-        self._not_ready_since = None
+        self._not_ready_since, self._last_glitch = None, -math.inf
         self.guard.reset()
 
     def hold_position(self) -> None:
@@ -192,29 +211,41 @@ class EgmSession:
 
     # -- internals -------------------------------------------------------------------------------------------
     def _advance(self, now: float) -> None:
-        """One answer's step of rules 3-5: the speed toward the reference point (or to zero when holding),
-        changed by at most speed_step and within the limit; the position its integral."""
+        """One answer's step of rules 3-5: the speed toward the reference point (or to zero when holding), braking
+        for the ends of the working range, changed by at most speed_step and within the cap; the position its
+        integral. The braking plans with the longest of the recent controller cycles (a jittering cycle must not
+        carry the reference past a point or a range end); the integral takes the last cycle, at most twice the
+        usual one (after a burst of lost messages the reference does not leap ahead of the robot)."""
         command = self.guard.command(now, self.sent_positions)
-        dt, step = self._dt, self.settings.speed_step
-        speeds = self.sent_speeds
+        cycles = sorted(self._cycles)
+        usual = cycles[len(cycles) // 2]
+        dt = min(self._dt, 2.0 * usual)  # integration
+        plan = min(max(cycles[-1], dt), 2.0 * usual)  # braking
+        step = self.settings.speed_step
+        rate = step / plan  # the ramp's acceleration [rad/s^2]
+        positions, speeds = self.sent_positions, self.sent_speeds
+
+        def stop_speed(distance: np.ndarray) -> np.ndarray:
+            """The largest speed from which one cycle's travel and the ramp down stop within `distance` [rad]:
+            v plan + v^2 / (2 rate) - v plan / 2 <= distance."""
+            return rate * (np.sqrt(0.25 * plan * plan + 2.0 * np.maximum(distance, 0.0) / rate) - 0.5 * plan)
+
         if command.fresh:
-            point_speed = command.velocity
-            target = np.minimum(np.maximum(command.position + point_speed * max(0.0, now - command.stamp),
-                                           self._lower), self._upper)
-            error = target - self.sent_positions
+            extrapolated = command.position + command.velocity * max(0.0, now - command.stamp)
+            target = np.minimum(np.maximum(extrapolated, self._lower), self._upper)
+            point_speed = np.where(target == extrapolated, command.velocity, 0.0)  # a point at a range end: stop
+            error = target - positions
             distance = np.abs(error)
-            rate = step / dt  # the ramp's acceleration [rad/s^2]
-            # the largest speed v from which moving v dt and then ramping down by `step` per answer stops within
-            # the distance: v dt + (v^2 / (2 rate) - v dt / 2) <= distance
-            approach = np.sign(error) * np.minimum(
-                rate * (np.sqrt(0.25 * dt * dt + 2.0 * distance / rate) - 0.5 * dt), distance / dt)
-            wanted = point_speed + approach
+            wanted = point_speed + np.sign(error) * np.minimum(stop_speed(distance), distance / plan)
         else:
-            wanted = 0.0
-        # (np.clip's wrapper costs 10 us a call here)
+            wanted = np.zeros(self.n)
+        # the ends of the working range: the reference can always stop before them (np.clip's wrapper costs 10 us
+        # a call here)
+        wanted = np.minimum(np.maximum(wanted, -stop_speed(positions - self._lower)),
+                            stop_speed(self._upper - positions))
         speeds = speeds + np.minimum(np.maximum(wanted - speeds, -step), step)
         speeds = np.minimum(np.maximum(speeds, -self._velocity), self._velocity)
-        self.sent_positions = self.sent_positions + speeds * dt
+        self.sent_positions = np.minimum(np.maximum(positions + speeds * dt, self._lower), self._upper)
         self.sent_speeds = speeds
 
     def _track(self, frame: RobotFrame, now: float) -> bool:
@@ -227,8 +258,11 @@ class EgmSession:
             gap = (frame.seqno - previous.seqno) & 0xFFFFFFFF
             behind = (previous.seqno - frame.seqno) & 0xFFFFFFFF
             older = previous.controller_time - frame.controller_time  # s; > 0 only for a message sent earlier
-            if behind <= LATE_WINDOW or 0.0 < older <= (LATE_WINDOW + 1) * self._dt:
-                # late (or a duplicate: behind = 0); the time test catches one from before a seqno reset
+            usual = sorted(self._cycles)[len(self._cycles) // 2]
+            if behind <= LATE_WINDOW or 0.0 < older <= (LATE_WINDOW + 1) * self._dt or (
+                    older > 0.0 and behind <= SEQNO_RESET and abs(older - behind * usual) <= 2.0 * usual + 1e-3):
+                # late (or a duplicate: behind = 0); the time test catches one from before a seqno reset, the
+                # last one a message delayed longer (its seqno and its time behind by as many cycles)
                 stats.late += 1
                 if behind > 0 and frame.seqno in self._missing:
                     del self._missing[frame.seqno]
@@ -260,6 +294,11 @@ class EgmSession:
                 k = int(np.argmax(np.abs(positions - self.positions) - self.limits.velocity * max(dt, NOMINAL_CYCLE)))
                 restart = (f'the feedback of {self.joints[k]} jumped {positions[k] - self.positions[k]:+.4g} rad in '
                            f'{dt * 1e3:.1f} ms (faster than twice its speed limit)')
+        if not restart and self.active and np.any(
+                np.abs(self.sent_positions - positions) > self.settings.max_position_deviation):
+            k = int(np.argmax(np.abs(self.sent_positions - positions)))
+            restart = (f'the robot is not following: the reference of {self.joints[k]} is '
+                       f'{self.sent_positions[k] - positions[k]:+.4g} rad from its feedback')
         if restart:
             self.end(restart)
         if previous is not None and not restart and dt > 0.0:
@@ -267,9 +306,13 @@ class EgmSession:
             alpha = 1.0 - math.exp(-2.0 * math.pi * self.settings.velocity_cutoff * dt)
             self.velocities = self.velocities + alpha * (raw - self.velocities)
             self._dt = dt
+            self._cycles.append(dt)
         else:  # first message, a new session or repeated time: no difference to take
             self.velocities = np.zeros(self.n)
             self._dt = NOMINAL_CYCLE
+            if restart or previous is None:
+                self._cycles.clear()
+                self._cycles.append(NOMINAL_CYCLE)
         self.positions, self._previous_time, self.frame = positions, stamp, frame
         self.last_received = now
         stats.received += 1
