@@ -142,7 +142,7 @@ def test_merge_torque_refuses_gaps_and_duplicated_rows(tmp_path, irb140) -> None
 
 
 @pytest.mark.faults
-def test_merge_torque_refuses_a_log_in_the_wrong_unit(tmp_path, irb140) -> None:
+def test_merge_torque_refuses_a_log_in_the_wrong_unit(tmp_path, irb140, capsys) -> None:
     """The log scaled by 0.01 (N cm, or percent) correlates perfectly but its fitted gains are 0.01: refused,
     naming every joint; one joint x 100 names that joint only; with accept_gain the scaled log is merged and its
     gains reported. A model 30 % off in every link's mass and with a 5 kg payload it does not know (the plausible
@@ -162,6 +162,12 @@ def test_merge_torque_refuses_a_log_in_the_wrong_unit(tmp_path, irb140) -> None:
         merge_torque(bag, one, tmp_path / 'one', irb140)
     accepted = merge_torque(bag, scaled, tmp_path / 'accepted', irb140, accept_gain=True)
     assert np.allclose(accepted.gains, 0.01, rtol=1e-2) and (tmp_path / 'accepted').exists()
+    # the command: exit 2 with the one line, or merged with --accept-gain and the gains in its summary
+    from irb_ident.bag_cli import main as bag_main
+    command = ['merge-torque', str(bag), str(scaled), '--robot', 'irb140', '--out']
+    assert bag_main([*command, str(tmp_path / 'cli')]) == 2 and not (tmp_path / 'cli').exists()
+    assert bag_main([*command, str(tmp_path / 'cli'), '--accept-gain']) == 0
+    assert 'gains logged/model 0.01' in capsys.readouterr().out
     # the truth: links 30 % heavier (inertias with them) and a 5 kg load; merged with the nominal model
     from irb_model.arm import LoadData
     from irb_model.regressor import StandardModel

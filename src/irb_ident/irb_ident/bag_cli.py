@@ -47,7 +47,10 @@ commands:
                             egm_driver_node (no efforts) and the controller's motor-torque log (CSV time,
                             joint, torque: config/rapid/TorqueLog.mod, irb-fake-egm --torque-log) aligned in
                             time by cross-correlating the logged torque with the robot model's torque along
-                            the joint log, written as one run bag for irb-identify --model arm.
+                            the joint log, written as one run bag for irb-identify --model arm. Refused: a
+                            log with gaps over 50 ms, duplicated or backward rows, one that does not correlate
+                            (a true coefficient over the overlap, at least 4 s), or whose gain against the
+                            model is outside 0.25..4 on a judged joint (a wrong unit; --accept-gain merges it).
 
 Output. import, merge-torque and recover check their output directory before any work (it must not exist; its
 parent must be a writable directory), write the bag under a temporary name beside it (.NAME.partial-XXXXXX)
@@ -95,6 +98,9 @@ def _parser() -> argparse.ArgumentParser:
     merge.add_argument('torque', metavar='TORQUE.csv', help='the torque log: time, joint, torque')
     merge.add_argument('--robot', metavar='NAME|URDF', required=True, help='the robot model for the alignment')
     merge.add_argument('--out', metavar='BAG2', required=True, help='the merged bag to write (must not exist)')
+    merge.add_argument('--accept-gain', action='store_true',
+                       help='merge even where a joint\'s logged torque is not about the model\'s (gain logged/model '
+                       'outside 0.25..4: a wrong unit or side, refused by default); the gains are printed')
     return parser
 
 
@@ -140,10 +146,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 arm = load_robot(args.robot)
             except ValueError as error:
                 raise BagError(str(error)) from None
-            report = merge_torque(args.bag, args.torque, args.out, arm)
-            sys.stdout.write(f'wrote {report.out}: {report.samples} samples with efforts (the torque log is '
-                             f'{report.offset:+.4f} s behind the joint log\'s clock, correlation '
-                             f'{report.correlation:.3f}); {report.dropped} joint samples outside the torque log\n')
+            report = merge_torque(args.bag, args.torque, args.out, arm, accept_gain=args.accept_gain)
+            sys.stdout.write(report.summary() + '\n')
         elif args.command == 'import':
             samples = _import_samples(args)
             samples.write(args.out)
