@@ -214,6 +214,18 @@ def test_feedback_outside_the_working_range_is_never_a_state() -> None:
                        '0 answers to them')
 
 
+def _exchange(fake: FakeController, session: EgmSession, k: int, t: float) -> float:
+    """One controller cycle at time t: the fake's datagrams answered by the session; the largest joint_1 position
+    reference sent (-inf for none)."""
+    sent = -math.inf
+    for _, data in fake.tick(t):
+        answer = session.answer(parse_robot(data), t)
+        if answer is not None:
+            fake.receive(encode_sensor(k, t, *answer), t)
+            sent = max(sent, answer[0][0])
+    return sent
+
+
 def _run_step(step: float, servo: ServoOptions) -> tuple[float, float, float, float]:
     """The irb140 under the fake controller's servo, a streamed reference `step` rad away on joint_1: (arm's max
     speed, its overshoot, the reference's overshoot, the final error) [rad/s, rad]."""
@@ -229,11 +241,7 @@ def _run_step(step: float, servo: ServoOptions) -> tuple[float, float, float, fl
         t = k * fake.cycle
         if k >= 10:
             session.set_reference(target, None, t)
-        for _, data in fake.tick(t):
-            answer = session.answer(parse_robot(data), t)
-            if answer is not None:
-                fake.receive(encode_sensor(k, t, *answer), t)
-                reference_peak = max(reference_peak, answer[0][0])
+        reference_peak = max(reference_peak, _exchange(fake, session, k, t))
         speed, peak = max(speed, abs(fake.qd[0])), max(peak, fake.q[0])
     return speed, peak - target[0], reference_peak - target[0], abs(fake.q[0] - target[0])
 
@@ -385,11 +393,7 @@ def _edge_run(cycles, streamed: bool) -> tuple[float, float, float]:
             q, qd, _ = trajectory.sample(NOW + round(t * 1e9))
             if session.set_reference(q, qd, t):
                 break
-        for _, data in fake.tick(t):
-            answer = session.answer(parse_robot(data), t)
-            if answer is not None:
-                fake.receive(encode_sensor(k, t, *answer), t)
-                reference = max(reference, answer[0][0])
+        reference = max(reference, _exchange(fake, session, k, t))
         top, arm_peak = max(top, abs(fake.qd[0])), max(arm_peak, fake.q[0])
     return reference - upper, arm_peak - upper, top
 
