@@ -17,6 +17,7 @@ from rclpy.experimental import EventsExecutor
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
+from irb_common.services import call_service, executor_spin
 from irb_ident.identify import JointSignals, identify
 from irb_model.params import PARAMETER_NAMES, load_joint6_params
 
@@ -72,14 +73,15 @@ def test_cli_errors_are_one_line(tmp_path, make_bad) -> None:
 
 
 def _call(node, executor, service: str, timeout: float = 60.0, detail=lambda: '') -> Trigger.Response:
+    """The answer of a Trigger service; ~/start and ~/stop are idempotent, so their request is sent again while
+    unanswered (a response lost to discovery, irb_common.services); ~/estimate is sent once."""
     client = node.create_client(Trigger, service)
-    assert client.wait_for_service(timeout_sec=60.0), f'{service} not available'
-    future = client.call_async(Trigger.Request())
-    deadline = time.monotonic() + timeout
-    while not future.done() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-    assert future.done(), f'{service} did not answer: {detail()}'
-    return future.result()
+    idempotent = service.endswith(('/start', '/stop'))
+    response = call_service(client, Trigger.Request(), executor_spin(executor), timeout,
+                            resend_after=2.0 if idempotent else None)
+    assert response is not None, f'{service} did not answer: {detail()}'
+    node.destroy_client(client)
+    return response
 
 
 @pytest.mark.faults

@@ -15,6 +15,8 @@ from rcl_interfaces.srv import GetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
+from irb_common.services import call_service, sleep_spin
+
 
 class RemoteParameters:
     """get_parameters of other nodes, callable from any callback or thread."""
@@ -51,14 +53,8 @@ class RemoteParameters:
             if client is None:
                 client = self._clients[target] = self._node.create_client(GetParameters,
                                                                           f'/{target}/get_parameters')
-        if not client.wait_for_service(timeout_sec=timeout):
-            return None
-        done = threading.Event()
-        future = client.call_async(GetParameters.Request(names=list(names)))
-        future.add_done_callback(lambda _: done.set())
-        if not done.wait(timeout) or future.result() is None:
-            return None
-        return list(future.result().values)
+        response = call_service(client, GetParameters.Request(names=list(names)), sleep_spin, timeout)
+        return None if response is None else list(response.values)
 
     def close(self) -> None:
         if self._node is None:
