@@ -461,3 +461,59 @@ def test_a_ramp_the_servo_cannot_follow_is_refused() -> None:
     with pytest.raises(ValueError, match=r'speed_step 0.08 .* at most 0.064'):
         SessionLimits(LOWER, UPPER, VELOCITY, speed_step=0.08, servo_acceleration=20.0)
     SessionLimits(LOWER, UPPER, VELOCITY, speed_step=0.064, servo_acceleration=20.0)
+
+
+def _burst_run(target_q: float, lost: int, loss_at: int) -> tuple[float, float, float]:
+    """joint_1 of the irb140 from -2.5 (or 0 toward its upper end) at full speed toward `target_q` under the fake's
+    servo, `lost` messages in a row lost from seqno `loss_at`: (arm's top speed, its largest position, the
+    reference's largest position)."""
+    from irb_model.robots import load_robot
+
+    arm = load_robot('irb140')
+    start = np.array([-2.5 if target_q < 1.0 else 0.0, 0.2, -0.1, 0.0, 0.6, 0.0])
+    fake = FakeController(arm, start)
+    session = EgmSession(SessionLimits(arm.limits['lower'], arm.limits['upper'], arm.limits['velocity']))
+    target = start.copy()
+    target[0] = target_q
+    tick = fake.tick
+
+    def lossy(t: float) -> list:
+        sent = tick(t)  # the arm moves on either way
+        return [] if loss_at <= fake.seqno < loss_at + lost else sent
+
+    fake.tick = lossy
+    top, peak, reference = 0.0, -math.inf, -math.inf
+    for k in range(1, 900):
+        t = k * fake.cycle
+        session.set_reference(target, None, t)
+        reference = max(reference, _exchange(fake, session, k, t))
+        top, peak = max(top, abs(fake.qd[0])), max(peak, fake.q[0])
+    assert np.abs(fake.q[0] - target_q) < 1e-6, 'reached'
+    return top, peak, reference
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize('lost', [2, 5, 20])
+def test_a_burst_of_lost_messages_never_speeds_the_arm_up(lost: int) -> None:
+    """Messages lost in a row while joint_1 runs at full speed (toward mid-range, and into its upper end): the
+    robot goes on meanwhile under the last answer, its servo pulling it back toward that answer's position. The
+    first message after more than LATE_WINDOW - 1 lost is not answered, the next takes up from the robot's own
+    position and speed (two feedbacks a cycle apart): no race to catch up, the arm stays below its limit
+    (3.49 rad/s; before this rule 3.88 after 20 lost), the reference within the range, the arm past the end by at
+    most its servo's lag and one lost cycle (2 v_max dt)."""
+    from irb_model.robots import load_robot
+
+    v_max, upper = load_robot('irb140').limits['velocity'][0], load_robot('irb140').limits['upper'][0]
+    worst_top, worst_past = 0.0, -math.inf
+    for target_q, moments in ((0.0, (160, 220, 300)), (upper, (150, 185, 220))):
+        for loss_at in moments:
+            top, peak, reference = _burst_run(target_q, lost, loss_at)
+            assert top <= v_max, (target_q, loss_at, top)
+            assert reference <= upper
+            if target_q == upper:
+                assert peak - upper <= 2 * v_max * NOMINAL_CYCLE, (loss_at, peak - upper)
+                worst_past = max(worst_past, peak - upper)
+            worst_top = max(worst_top, top)
+    fault_table.record('egm', f'{lost} EGM messages lost in a row at full speed (irb140 joint_1, mid-range and into '
+                       'its upper end, 3 moments each)', 6, f'arm top {worst_top:.3f} rad/s, past the end '
+                       f'{worst_past * 1e3:.1f} mrad', '-', '<= 3.49 rad/s; <= 2 v_max dt past the end')

@@ -27,7 +27,9 @@ interface shares (the simulator's too):
    measured with irb-fake-egm), and the position reference is its integral
    (p_k = p_{k-1} + v_k dt). Toward a reference point the speed is the point's speed plus the approach
    sign(e) min(a (sqrt(dt^2 / 4 + 2 |e| / a) - dt / 2), |e| / dt) (e the distance left, a = speed_step / dt: the
-   speed from which one answer's travel and the ramp down stop at the point). A step in the reference is
+   speed from which one answer's travel and the ramp down stop at the point). After more than LATE_WINDOW - 1
+   messages lost in a row one more goes unanswered and the answers take up from the robot's own position and
+   speed (two feedbacks a cycle apart): it went on meanwhile under the last answer. A step in the reference is
    travelled near the speed limit with the ramp's acceleration, and a servo that tracks position with speed
    feed-forward (EGM's \\PosCorrGain) is never asked for more than the limit: the position reference does not run
    ahead of the speed reference.
@@ -107,6 +109,7 @@ class SessionStats:
     late: int = 0  # messages behind the newest (reordered or duplicated), ignored
     not_ready: int = 0  # messages left unanswered because the robot was not ready
     sessions: int = 0  # sessions begun (first answers)
+    bursts: int = 0  # gaps of more than one lost message in a row, after which the answers took up anew
     ended: int = 0  # sessions ended (a restart, EGM stopped, a long not-ready spell, a new source)
     last_end: str = ''  # why the last one ended
 
@@ -136,6 +139,7 @@ class EgmSession:
         self._cycles: deque[float] = deque([NOMINAL_CYCLE], maxlen=CYCLES_KEPT)  # the recent ones
         self._not_ready_since: float | None = None  # controller time [s] of the spell's first message
         self._last_glitch = -math.inf  # controller time [s] the last not-ready spell ended
+        self._resync = False  # after a burst of lost messages: take up from the robot's state at the next one
         self._lower, self._upper = np.asarray(settings.lower, float), np.asarray(settings.upper, float)
         # the speed reference's cap: a servo that gets each reference one cycle late runs about speed_step faster
         # than the reference at the end of a ramp (its lag a dt / gain, a = speed_step / dt, times its gain)
@@ -175,6 +179,8 @@ class EgmSession:
             return None
         if self._not_ready_since is not None:
             self._not_ready_since, self._last_glitch = None, frame.controller_time
+        if self._resync and self.active:
+            return None  # the first message after a burst of lost ones: its successor gives the robot's speed
         if not self.active:  # rule 2: the first answer is where the robot is, at rest
             self.active = True
             self.sent_positions, self.sent_speeds = self.positions.copy(), np.zeros(self.n)
@@ -193,7 +199,7 @@ class EgmSession:
             self.stats.ended += 1
             self.stats.last_end = reason
         self.active = False
-        self._not_ready_since, self._last_glitch = None, -math.inf
+        self._not_ready_since, self._last_glitch, self._resync = None, -math.inf, False
         self.guard.reset()
 
     def hold_position(self) -> None:
@@ -303,6 +309,18 @@ class EgmSession:
             self.end(restart)
         if previous is not None and not restart and dt > 0.0:
             raw = (positions - self.positions) / dt
+            usual = sorted(self._cycles)[len(self._cycles) // 2]
+            if self.active and dt > (LATE_WINDOW + 0.5) * usual:
+                # a burst of lost messages (more than LATE_WINDOW - 1 in a row, which reordering cannot explain):
+                # the robot went on meanwhile under the last answer; this message is not answered, and the next
+                # takes up from the robot's own position and speed (two feedbacks a cycle apart), not from where
+                # the answers stopped
+                self._resync, self.stats.bursts = True, self.stats.bursts + 1
+            elif self._resync:
+                self._resync = False
+                self.sent_speeds = np.minimum(np.maximum(raw, -self._velocity), self._velocity)
+                # as in steady following, the answer (this integral plus one cycle) is where the robot is now
+                self.sent_positions = positions - self.sent_speeds * dt
             alpha = 1.0 - math.exp(-2.0 * math.pi * self.settings.velocity_cutoff * dt)
             self.velocities = self.velocities + alpha * (raw - self.velocities)
             self._dt = dt
