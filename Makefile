@@ -12,7 +12,7 @@ MSGS_STAMP := $(VENV)/.msgs-done
 MSGS_SOURCES := tools/build_msgs.sh $(wildcard tools/msgs/tf2_msgs/*.* tools/msgs/tf2_msgs/msg/*.msg)
 PACKAGES := irb_model irb_common irb_sim irb_ident irb_control irb_driver
 
-.PHONY: setup demo test faults bench lint clean
+.PHONY: setup demo test check faults bench lint clean
 
 # Shell function: the major.minor of interpreter $1, nothing (and non-zero) if it does not run.
 VERSION_FN := version() { "$$1" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null; }
@@ -65,7 +65,11 @@ lint: setup
 	$(BIN)/ruff check src test tools
 
 test: lint
-	$(BIN)/python -m pytest test
+	$(BIN)/python -m pytest --durations=20 test
+
+# The unit lane: every test that starts no node and opens no ROS context (conftest marks the others integration).
+check: lint
+	$(BIN)/python -m pytest -m "not integration" --durations=10 test
 
 faults: setup
 	$(BIN)/python -m pytest -m faults test

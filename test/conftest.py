@@ -69,8 +69,20 @@ def launch(domain_id: int, tmp_path) -> Iterator:
         process.stop()
 
 
+DDS_FIXTURES = {'domain_id', 'ros_context', 'launch'}
+
+
 def pytest_configure(config) -> None:
     config.addinivalue_line('markers', 'faults: fault-injection cases (make faults); each records a table row')
+    config.addinivalue_line('markers', 'integration: starts nodes or a ROS context over DDS (set from the fixtures '
+                            'a test uses); `make check` runs the others, the unit lane')
+
+
+def pytest_collection_modifyitems(items) -> None:
+    """Mark every test that uses a DDS fixture `integration`: the unit lane is `-m "not integration"`."""
+    for item in items:
+        if DDS_FIXTURES & set(getattr(item, 'fixturenames', ())):
+            item.add_marker('integration')
 
 
 def pytest_terminal_summary(terminalreporter) -> None:
