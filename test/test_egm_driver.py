@@ -121,9 +121,10 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> N
     assert 0 < after['late'] - before['late'] <= reordered, (reordered, before, after)
     assert after['seqno_resets'] - before['seqno_resets'] >= 2  # the new run's seqno 1, then the reset at 3 s
     # 1250 messages with the motors on, 251 with them off: each answered, or counted not ready, unless it was
-    # dropped, came late or followed a burst of lost ones (left unanswered: the next gives the robot's speed; the
+    # dropped, came late, followed a burst of lost ones (left unanswered: the next gives the robot's speed) or
+    # began a restarted session (answered from its second message on; the
     # split of the drops between the two phases is the fake's; localhost UDP may lose one or two more under load)
-    missing = dropped + after['late'] - before['late'] + after['bursts'] - before['bursts'] + 2
+    missing = dropped + sum(after[key] - before[key] for key in ('late', 'bursts', 'unconfirmed')) + 2
     assert 1250 - missing <= after['answered'] - before['answered'] <= 1250, (dropped, before, after)
     assert 251 - missing <= after['not_ready'] - before['not_ready'] <= 251, (dropped, before, after)
     assert after['answered'] + after['not_ready'] - before['answered'] - before['not_ready'] >= 1501 - missing
@@ -167,7 +168,7 @@ def _diagnostic(observer: Observer) -> dict[str, int]:
     status = [s for s in observer.diagnostics if s.name == 'egm_driver_node'][-1]
     values = {kv.key: kv.value for kv in status.values}
     return {key: int(values[key]) for key in ('lost', 'late', 'seqno_resets', 'answered', 'received', 'not_ready',
-                                               'bursts')}
+                                               'bursts', 'unconfirmed')}
 
 
 def test_the_real_robot_workflow_end_to_end(launch, tmp_path) -> None:

@@ -84,7 +84,9 @@ def test_only_the_controllers_source_is_heard() -> None:
     # the controller silent for longer than new_session_gap: another port takes over, as a new session
     loop.t += LIMITS.new_session_gap + DT
     moved = START + [0, 0.5, 0, 0, 0, 0]
-    first = loop.send(_datagram(moved, 1, loop.t), INTRUDER)
+    assert loop.send(_datagram(moved, 1, loop.t), INTRUDER) is None  # a new session waits for a second message
+    loop.t += DT
+    first = loop.send(_datagram(moved, 2, loop.t), INTRUDER)
     assert first is not None and np.array_equal(first[0], moved) and not np.any(first[1])
     assert loop.session.stats.sessions == 2 and 'new source' in loop.session.stats.last_end
     pinned = Loop(controller_port=CONTROLLER[1])  # controller_port set: no one else, silent or not
@@ -122,12 +124,14 @@ def test_a_restart_begins_a_new_session_at_the_feedback(restart: str) -> None:
     if restart in RESTARTS:
         seqno = RESTARTS[restart](loop)
         loop.seqno, loop.t = seqno, loop.t + DT
-        first = loop.send(_datagram(moved, seqno, loop.t))
+        unconfirmed = loop.send(_datagram(moved, seqno, loop.t))
     elif restart == 'EGM restarted':
         assert loop.cycle(moved, mci='stopped') is None
-        first = loop.cycle(moved)
+        unconfirmed = loop.cycle(moved)
     else:  # the same seqno stream and clock, the feedback 0.3 rad away in one cycle (another robot, a restart)
-        first = loop.cycle(moved)
+        unconfirmed = loop.cycle(moved)
+    assert unconfirmed is None  # after a session, a new one begins on two messages in a row that agree
+    first = loop.cycle(moved)
     assert first is not None and np.array_equal(first[0], moved) and not np.any(first[1]), first
     assert loop.session.stats.ended == 1 and loop.session.stats.last_end, loop.session.stats
     for _ in range(10):  # no new reference: held where the restarted robot is
@@ -208,7 +212,7 @@ def test_feedback_outside_the_working_range_is_never_a_state() -> None:
     assert 'joint_5' in loop.link.stats.last_out_of_range and loop.session.stats.received == received
     q = START.copy()
     q[4] = UPPER[4] + 0.05
-    assert loop.cycle(q) is not None
+    assert loop.link.accept(_datagram(q, loop.seqno + 1, loop.t + DT), CONTROLLER, loop.t + DT) is not None
     fault_table.record('egm', 'feedback at 1e6 deg, at the range + margin + 1e-6 rad, -inf', 3,
                        'not answered, not a state; counted out of range (ERROR in diagnostics) or unusable', '-',
                        '0 answers to them')
@@ -360,7 +364,8 @@ def test_the_answer_time_counts_the_wait_in_the_queue() -> None:
         data, source, arrival_ns = receive(server)
         waited = (time.time_ns() - arrival_ns) * 1e-9
         assert data == b'egm' and source[1] == client.getsockname()[1]
-    assert waited >= 0.05
+    # CLOCK_REALTIME (the stamp's clock) may be slewed by NTP meanwhile: 500 ppm at most, 25 us of the 50 ms
+    assert waited >= 0.05 - 1e-4, waited
 
 
 def _edge_run(cycles, streamed: bool) -> tuple[float, float, float]:
@@ -432,8 +437,9 @@ def test_a_message_delayed_many_cycles_is_late_not_a_restart() -> None:
     assert loop.send(old) is None
     assert loop.session.stats.late == 1 and loop.session.stats.ended == 0
     loop.seqno, loop.t = 3, loop.t + DT  # a reset: seqno far behind, the clock on
-    assert loop.send(_datagram(START + [0.04, 0, 0, 0, 0, 0], loop.seqno, loop.t)) is not None
+    assert loop.send(_datagram(START + [0.04, 0, 0, 0, 0, 0], loop.seqno, loop.t)) is None
     assert loop.session.stats.ended == 1 and 'reset' in loop.session.stats.last_end
+    assert loop.cycle(START + [0.04, 0, 0, 0, 0, 0]) is not None  # the new session, on its second message
 
 
 def test_a_robot_that_does_not_follow_ends_the_session() -> None:
@@ -451,7 +457,8 @@ def test_a_robot_that_does_not_follow_ends_the_session() -> None:
         ahead = max(ahead, loop.answers[-1][1][0] - START[0])
     assert loop.session.stats.ended == 1 and 'not following' in loop.session.stats.last_end
     assert ahead <= LIMITS.max_position_deviation + VELOCITY[0] * DT  # judged at the next feedback: one answer on
-    _, positions, speeds = loop.answers[-1]  # the answer to the message that ended it began the new session
+    loop.session.set_reference(target, None, loop.t)
+    positions, speeds = loop.cycle(START)  # the new session, on the second message that agrees
     assert np.array_equal(positions, START) and not np.any(speeds)
 
 
@@ -517,3 +524,35 @@ def test_a_burst_of_lost_messages_never_speeds_the_arm_up(lost: int) -> None:
     fault_table.record('egm', f'{lost} EGM messages lost in a row at full speed (irb140 joint_1, mid-range and into '
                        'its upper end, 3 moments each)', 6, f'arm top {worst_top:.3f} rad/s, past the end '
                        f'{worst_past * 1e3:.1f} mrad', '-', '<= 3.49 rad/s; <= 2 v_max dt past the end')
+
+
+@pytest.mark.faults
+@pytest.mark.parametrize('before', [5, 20, 300])
+def test_a_controller_restarting_its_seqno_and_clock_is_a_new_session(before: int) -> None:
+    """The controller restarts after `before` messages from the same source with its seqno and its clock from
+    zero (a second stream behind the first, in step with it): a new session at its feedback at zero speed, not
+    the old one's ramp and not ignored as late messages; a replay of a message 1300 cycles old is never answered
+    with its stale feedback."""
+    loop = Loop()
+    loop.t = 0.0
+    target = START + [0.05, 0, 0, 0, 0, 0]  # the old session ramping toward it (the robot stays: within 0.35 rad)
+    for _ in range(before):
+        loop.session.set_reference(target, None, loop.t)
+        loop.cycle(START)
+    loop.seqno, loop.t = 0, 0.0
+    moved = START + [0.0, 0.3, 0.0, 0.0, 0.0, 0.0]
+    answers = [loop.cycle(moved) for _ in range(4)]
+    first = next(a for a in answers if a is not None)
+    assert np.array_equal(first[0], moved) and not np.any(first[1]), first
+    assert answers.index(first) <= 2 and loop.session.stats.ended == 1, loop.session.stats
+    stale = _datagram(START - [0.9, 0, 0, 0, 0, 0], 10, 10 * DT)  # an old message replayed
+    for _ in range(300):
+        loop.cycle(moved)
+    assert loop.send(stale) is None
+    for _ in range(5):
+        answer = loop.cycle(moved)
+        assert answer is None or np.abs(answer[0] - moved).max() < 1e-12, answer
+    fault_table.record('egm', f'controller restarted (seqno and clock from 0, same source) after {before} messages; '
+                       'a 1300-cycle-old message replayed', 2, 'new session at the new feedback at 0 rad/s on its '
+                       '2nd-3rd message; the replay never answered with its feedback', '-',
+                       'no answer carries an old position or speed')

@@ -357,6 +357,7 @@ class EgmDriverNode(StoppableNode):
         values: dict[str, Any] = {
             'session': state, 'received': stats.received, 'answered': stats.answered, 'lost': stats.lost,
             'seqno_resets': stats.resets, 'late': stats.late, 'not_ready': stats.not_ready, 'bursts': stats.bursts,
+            'unconfirmed': stats.unconfirmed,
             'sessions': stats.sessions, 'last_session_end': stats.last_end or 'none',
             'foreign': link.foreign, 'last_foreign': link.last_foreign or 'none',
             'unusable': link.unusable, 'last_unusable': link.last_unusable or 'none',

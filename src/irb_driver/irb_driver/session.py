@@ -14,7 +14,11 @@ interface shares (the simulator's too):
    robot. A new session begins after every start and whenever the controller restarts: its seqno counter resets,
    its clock goes back or jumps ahead by more than `new_session_gap`, no message came for `new_session_gap`, EGM
    (MCI) stopped, the feedback jumped faster than twice the speed limit, or a new source took over (the link).
-   A new session forgets the reference: the old session's positions are never sent to the new one.
+   A new session forgets the reference: the old session's positions are never sent to the new one. After a
+   session, a new one begins only on two messages in a row that agree (consecutive seqnos, the feedback within
+   what twice the speed limit covers between them): a stale, replayed or forged message is never answered with its
+   feedback alone. A second message in a row behind the newest that continues the first is a restarted stream
+   (seqno and clock from zero), not a delayed message.
 3. A user reference (positions [rad] and speeds [rad/s] per joint) is accepted only if finite, within the
    working range and within the speed limits; otherwise it is rejected with the reason and the previous one kept.
    A position with a speed is a point moving at that speed from the time it was given (extrapolated, within the
@@ -61,6 +65,12 @@ SEQNO_RESET = 1000  # a jump larger than this is a reset, not loss
 LATE_WINDOW = 3  # a seqno up to this far behind the newest is a late message (reordered, duplicated), not a reset
 SERVO_SHARE = 0.8  # the ramp's acceleration at most this share of what the controller's servo follows
 CYCLES_KEPT = 16  # controller cycles the planning looks back on (their median and their largest)
+
+
+def _clock(frame: RobotFrame) -> float:
+    """The controller's time of `frame` [s]: its feedback clock (microseconds) where sent, else the header's
+    milliseconds (too coarse for a speed from two messages 4 ms apart)."""
+    return frame.feedback_time or frame.controller_time
 
 
 @dataclass(frozen=True)
@@ -110,6 +120,7 @@ class SessionStats:
     not_ready: int = 0  # messages left unanswered because the robot was not ready
     sessions: int = 0  # sessions begun (first answers)
     bursts: int = 0  # gaps of more than one lost message in a row, after which the answers took up anew
+    unconfirmed: int = 0  # first messages of a restarted session left unanswered until their successor agreed
     ended: int = 0  # sessions ended (a restart, EGM stopped, a long not-ready spell, a new source)
     last_end: str = ''  # why the last one ended
 
@@ -140,6 +151,8 @@ class EgmSession:
         self._not_ready_since: float | None = None  # controller time [s] of the spell's first message
         self._last_glitch = -math.inf  # controller time [s] the last not-ready spell ended
         self._resync = False  # after a burst of lost messages: take up from the robot's state at the next one
+        self._far_late: int | None = None  # seqno of a message just taken as delayed far behind the newest
+        self._candidate: RobotFrame | None = None  # a restarted session's first message, awaiting its successor
         self._lower, self._upper = np.asarray(settings.lower, float), np.asarray(settings.upper, float)
         # the speed reference's cap: a servo that gets each reference one cycle late runs about speed_step faster
         # than the reference at the end of a ramp (its lag a dt / gain, a = speed_step / dt, times its gain)
@@ -182,6 +195,13 @@ class EgmSession:
         if self._resync and self.active:
             return None  # the first message after a burst of lost ones: its successor gives the robot's speed
         if not self.active:  # rule 2: the first answer is where the robot is, at rest
+            if self.stats.sessions and not self._continues(self._candidate, frame):
+                # after a session, a new one begins only on two messages in a row that agree (a stale or forged
+                # message, or the first of a restarted stream, is never answered with its feedback alone)
+                self._candidate = frame
+                self.stats.unconfirmed += 1
+                return None
+            self._candidate = None
             self.active = True
             self.sent_positions, self.sent_speeds = self.positions.copy(), np.zeros(self.n)
             self.guard.reset()
@@ -191,6 +211,16 @@ class EgmSession:
         self._advance(now)
         self.stats.answered += 1
         return self.sent_positions.copy(), self.sent_speeds.copy()
+
+    def _continues(self, first: RobotFrame | None, frame: RobotFrame) -> bool:
+        """`frame` follows `first` directly: the next seqno, later by at most new_session_gap, the feedback within
+        what twice the speed limit covers meanwhile."""
+        if first is None or (frame.seqno - first.seqno) & 0xFFFFFFFF != 1:
+            return False
+        dt = _clock(frame) - _clock(first)
+        moved = np.abs(np.asarray(frame.positions) - np.asarray(first.positions))
+        return 0.0 < dt <= self.settings.new_session_gap and bool(
+            np.all(moved <= 2.0 * self.limits.velocity * dt + 1e-3))
 
     def end(self, reason: str) -> None:
         """End the session (rule 2): the next ready message begins a new one at the feedback, at zero speed, and
@@ -263,10 +293,20 @@ class EgmSession:
         if previous is not None:
             gap = (frame.seqno - previous.seqno) & 0xFFFFFFFF
             behind = (previous.seqno - frame.seqno) & 0xFFFFFFFF
-            older = previous.controller_time - frame.controller_time  # s; > 0 only for a message sent earlier
+            older = _clock(previous) - _clock(frame)  # s; > 0 only for a message sent earlier
             usual = sorted(self._cycles)[len(self._cycles) // 2]
-            if behind <= LATE_WINDOW or 0.0 < older <= (LATE_WINDOW + 1) * self._dt or (
-                    older > 0.0 and behind <= SEQNO_RESET and abs(older - behind * usual) <= 2.0 * usual + 1e-3):
+            delayed = older > 0.0 and behind <= SEQNO_RESET and abs(older - behind * usual) <= 2.0 * usual + 1e-3
+            if delayed and self._far_late is not None and (frame.seqno - self._far_late) & 0xFFFFFFFF == 1:
+                # a second message in a row behind the newest, continuing the first: not a delayed message but a
+                # new stream (the controller restarted its seqno and its clock)
+                restart, delayed, behind, older = 'the controller restarted its seqno and clock', False, 0, 0.0
+                gap = 1
+                previous = None
+                self._missing.clear()
+            elif behind > LATE_WINDOW and delayed:
+                self._far_late = frame.seqno
+            if previous is not None and (behind <= LATE_WINDOW or 0.0 < older <= (LATE_WINDOW + 1) * self._dt
+                                         or delayed):
                 # late (or a duplicate: behind = 0); the time test catches one from before a seqno reset, the
                 # last one a message delayed longer (its seqno and its time behind by as many cycles)
                 stats.late += 1
@@ -284,7 +324,7 @@ class EgmSession:
                     self._missing[(frame.seqno - back) & 0xFFFFFFFF] = None
                 while len(self._missing) > LATE_WINDOW:  # only the last few can still arrive late
                     self._missing.pop(next(iter(self._missing)))
-        stamp = frame.controller_time
+        stamp = _clock(frame)
         dt = stamp - self._previous_time if previous is not None else 0.0
         positions = np.asarray(frame.positions, dtype=float)
         gap_limit = self.settings.new_session_gap
@@ -332,6 +372,7 @@ class EgmSession:
                 self._cycles.clear()
                 self._cycles.append(NOMINAL_CYCLE)
         self.positions, self._previous_time, self.frame = positions, stamp, frame
+        self._far_late = None
         self.last_received = now
         stats.received += 1
         return True
