@@ -359,6 +359,15 @@ def test_the_answer_time_counts_the_wait_in_the_queue() -> None:
             socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as client:
         server.bind(('127.0.0.1', 0))
         assert enable_receive_timestamps(server)
+        # Linux turns its receive stamping on through deferred work: a datagram that arrives before that is
+        # stamped when it is read (the driver enables it at start, long before the controller sends)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline:  # until a datagram comes stamped on arrival: 10 ms before its read
+            client.sendto(b'warm-up', server.getsockname())
+            time.sleep(0.01)
+            _, _, arrival_ns = receive(server)
+            if time.time_ns() - arrival_ns >= 9_000_000:
+                break
         client.sendto(b'egm', server.getsockname())
         time.sleep(0.05)
         data, source, arrival_ns = receive(server)
