@@ -13,7 +13,8 @@ interface shares (the simulator's too):
 2. The first answer of a session is the current feedback at zero speed: activating the driver never moves the
    robot. A new session begins after every start and whenever the controller restarts: its seqno counter resets,
    its clock goes back or jumps ahead by more than `new_session_gap`, no message came for `new_session_gap`, EGM
-   (MCI) stopped, the feedback jumped faster than twice the speed limit, or a new source took over (the link).
+   (MCI) stopped, the feedback jumped faster than twice the speed limit, the reference is more than
+   `max_position_deviation` from the feedback (the robot not following), or a new source took over (the link).
    A new session forgets the reference: the old session's positions are never sent to the new one. After a
    session, a new one begins only on two messages in a row that agree (consecutive seqnos, the feedback within
    what twice the speed limit covers between them): a stale, replayed or forged message is never answered with its
