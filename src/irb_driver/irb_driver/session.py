@@ -148,7 +148,9 @@ class EgmSession:
         self._missing: dict[int, None] = {}  # seqnos counted lost that may still arrive late (insertion order)
         self._previous_time = 0.0
         self._dt = NOMINAL_CYCLE  # the last controller cycle [s]
-        self._cycles: deque[float] = deque([NOMINAL_CYCLE], maxlen=CYCLES_KEPT)  # the recent ones
+        self._cycles: deque[float] = deque(maxlen=CYCLES_KEPT)  # the recent ones
+        self._usual = self._longest = NOMINAL_CYCLE  # their median and largest [s] (_note_cycle)
+        self._note_cycle(None)
         self._not_ready_since: float | None = None  # controller time [s] of the spell's first message
         self._last_glitch = -math.inf  # controller time [s] the last not-ready spell ended
         self._resync = False  # after a burst of lost messages: take up from the robot's state at the next one
@@ -254,10 +256,9 @@ class EgmSession:
         carry the reference past a point or a range end); the integral takes the last cycle, at most twice the
         usual one (after a burst of lost messages the reference does not leap ahead of the robot)."""
         command = self.guard.command(now, self.sent_positions)
-        cycles = sorted(self._cycles)
-        usual = cycles[len(cycles) // 2]
+        usual = self._usual
         dt = min(self._dt, 2.0 * usual)  # integration
-        plan = min(max(cycles[-1], dt), 2.0 * usual)  # braking
+        plan = min(max(self._longest, dt), 2.0 * usual)  # braking
         step = self.settings.speed_step
         rate = step / plan  # the ramp's acceleration [rad/s^2]
         positions, speeds = self.sent_positions, self.sent_speeds
@@ -285,6 +286,16 @@ class EgmSession:
         self.sent_positions = np.minimum(np.maximum(positions + speeds * dt, self._lower), self._upper)
         self.sent_speeds = speeds
 
+    def _note_cycle(self, dt: float | None) -> None:
+        """Add a controller cycle [s] to the recent ones (None: forget them, a new stream), once per message: their
+        median and their largest are what the planning and the late and burst tests use."""
+        if dt is None:
+            self._cycles.clear()
+            dt = NOMINAL_CYCLE
+        self._cycles.append(dt)
+        ordered = sorted(self._cycles)
+        self._usual, self._longest = ordered[len(ordered) // 2], ordered[-1]
+
     def _track(self, frame: RobotFrame, now: float) -> bool:
         """Take the frame's feedback (False: a late frame, ignored); end the session where the controller
         restarted (rule 2)."""
@@ -295,7 +306,7 @@ class EgmSession:
             gap = (frame.seqno - previous.seqno) & 0xFFFFFFFF
             behind = (previous.seqno - frame.seqno) & 0xFFFFFFFF
             older = _clock(previous) - _clock(frame)  # s; > 0 only for a message sent earlier
-            usual = sorted(self._cycles)[len(self._cycles) // 2]
+            usual = self._usual
             delayed = older > 0.0 and behind <= SEQNO_RESET and abs(older - behind * usual) <= 2.0 * usual + 1e-3
             if delayed and self._far_late is not None and (frame.seqno - self._far_late) & 0xFFFFFFFF == 1:
                 # a second message in a row behind the newest, continuing the first: not a delayed message but a
@@ -350,8 +361,7 @@ class EgmSession:
             self.end(restart)
         if previous is not None and not restart and dt > 0.0:
             raw = (positions - self.positions) / dt
-            usual = sorted(self._cycles)[len(self._cycles) // 2]
-            if self.active and dt > (LATE_WINDOW + 0.5) * usual:
+            if self.active and dt > (LATE_WINDOW + 0.5) * self._usual:
                 # a burst of lost messages (more than LATE_WINDOW - 1 in a row, which reordering cannot explain):
                 # the robot went on meanwhile under the last answer; this message is not answered, and the next
                 # takes up from the robot's own position and speed (two feedbacks a cycle apart), not from where
@@ -365,13 +375,12 @@ class EgmSession:
             alpha = 1.0 - math.exp(-2.0 * math.pi * self.settings.velocity_cutoff * dt)
             self.velocities = self.velocities + alpha * (raw - self.velocities)
             self._dt = dt
-            self._cycles.append(dt)
+            self._note_cycle(dt)
         else:  # first message, a new session or repeated time: no difference to take
             self.velocities = np.zeros(self.n)
             self._dt = NOMINAL_CYCLE
             if restart or previous is None:
-                self._cycles.clear()
-                self._cycles.append(NOMINAL_CYCLE)
+                self._note_cycle(None)
         self.positions, self._previous_time, self.frame = positions, stamp, frame
         self._far_late = None
         self.last_received = now
