@@ -11,6 +11,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 from irb_common.runner import StoppableNode, spin_nodes
+from irb_model.errors import InputError
 
 KNOWN_NODES = {
     'sim_node': 'irb_sim.sim_node:SimNode',
@@ -37,11 +38,11 @@ def _factory(name: str) -> Callable[[], StoppableNode]:
     path = KNOWN_NODES.get(name, name)
     module_name, _, class_name = path.partition(':')
     if not class_name:
-        raise ValueError(f'unknown node {name!r}: use one of {", ".join(KNOWN_NODES)} or package.module:Class')
+        raise InputError(f'unknown node {name!r}: use one of {", ".join(KNOWN_NODES)} or package.module:Class')
     try:
         return getattr(importlib.import_module(module_name), class_name)
     except (ImportError, AttributeError) as error:
-        raise ValueError(f'cannot load node {path!r}: {error}') from None
+        raise InputError(f'cannot load node {path!r}: {error}') from None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -53,7 +54,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0 if names else 2
     try:
         factories = [_factory(name) for name in names]
-    except ValueError as error:
+    except InputError as error:
         sys.stderr.write(f'irb_compose: {error}\n')
         return 2
     return spin_nodes(factories, 'irb_compose', [args[0], *args[ros_start:]])

@@ -28,6 +28,8 @@ from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from irb_model.errors import InputError
+
 _all = np.logical_and.reduce  # ndarray.all() goes through a Python wrapper: 2 us a call, 4 calls a command
 
 
@@ -41,7 +43,7 @@ class CommandMode(Enum):
     __hash__ = object.__hash__  # members are singletons; Enum's own hash is Python code, on every command's path
 
 
-class CommandRejectedError(ValueError):
+class CommandRejectedError(InputError):
     """A command that must not reach the hardware; the message says why."""
 
 
@@ -55,9 +57,9 @@ class JointLimits:
 
     def __post_init__(self) -> None:
         if not len(self.lower) == len(self.upper) == len(self.velocity):
-            raise ValueError('one lower, upper and velocity limit per joint')
+            raise InputError('one lower, upper and velocity limit per joint')
         if np.any(np.asarray(self.lower) >= np.asarray(self.upper)) or not np.all(np.asarray(self.velocity) > 0):
-            raise ValueError('limits need lower < upper and velocity > 0')
+            raise InputError('limits need lower < upper and velocity > 0')
 
     @classmethod
     def unbounded(cls, n: int) -> JointLimits:
@@ -106,16 +108,16 @@ class CommandGuard:
 
     def __init__(self, hardware: Hardware, timeout: float) -> None:
         if not hardware.command_modes:
-            raise ValueError('a hardware declares at least one command mode')
+            raise InputError('a hardware declares at least one command mode')
         if not timeout > 0:
-            raise ValueError(f'the command timeout must be > 0 s, got {timeout!r}')
+            raise InputError(f'the command timeout must be > 0 s, got {timeout!r}')
         self.joints = tuple(hardware.joints)
         self.modes = tuple(hardware.command_modes)
         self.limits = hardware.limits
         self.timeout = float(timeout)
         self.n = len(self.joints)
         if len(self.limits.lower) != self.n:
-            raise ValueError(f'{len(self.limits.lower)} joint limits for {self.n} joints')
+            raise InputError(f'{len(self.limits.lower)} joint limits for {self.n} joints')
         self.stats = GuardStats()
         self.stopped = False
         self._values: dict[CommandMode, np.ndarray] | None = None
@@ -159,7 +161,7 @@ class CommandGuard:
         if CommandMode.POSITION in self.modes:
             if self._hold is None:
                 if positions is None:
-                    raise ValueError('a position hardware needs the joint positions to hold')
+                    raise InputError('a position hardware needs the joint positions to hold')
                 self._hold = np.array(positions, dtype=float)
             position = self._hold
         return Command(self._zeros if CommandMode.EFFORT in self.modes else None, position,

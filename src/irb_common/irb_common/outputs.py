@@ -28,6 +28,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
 
+from irb_model.errors import InputError
+
 FILE = 'file'
 DIRECTORY = 'directory'
 PARTIAL = '.partial'  # the temporary names: .NAME.partial-XXXXXX
@@ -58,7 +60,7 @@ def check_output(path: str | Path, kind: str = FILE, replace_empty: bool = False
     an existing FILE target must be a regular file (it is replaced); a DIRECTORY target must not exist (or be
     an empty directory, with `replace_empty`)."""
     if kind not in (FILE, DIRECTORY):
-        raise ValueError(f'kind must be {FILE!r} or {DIRECTORY!r}, got {kind!r}')
+        raise InputError(f'kind must be {FILE!r} or {DIRECTORY!r}, got {kind!r}')
     target = Path(path)
     parent = target.parent
     if not target.name or target.name in ('.', '..'):

@@ -16,6 +16,8 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from irb_model.errors import InputError
+
 
 @dataclass(frozen=True)
 class ParamSpec:
@@ -109,49 +111,49 @@ def unknown_parameters(nodes: Iterable[Node]) -> list[str]:
 
 
 def check_params_files(args: Sequence[str]) -> None:
-    """ValueError in one line when a --params-file is missing, not a regular file (a FIFO is never opened),
+    """InputError in one line when a --params-file is missing, not a regular file (a FIFO is never opened),
     unreadable or not a YAML mapping (rcl would raise a multi-line RCLError)."""
     for i, arg in enumerate(args):
         if arg != '--params-file':
             continue
         if i + 1 >= len(args):
-            raise ValueError('--params-file needs a file name')
+            raise InputError('--params-file needs a file name')
         path = Path(args[i + 1])
         if path.exists() and not path.is_file():  # stat() only: opening a FIFO would block the start-up
-            raise ValueError(f'params file {path}: not a regular file (refused unopened)')
+            raise InputError(f'params file {path}: not a regular file (refused unopened)')
         try:
             data = yaml.safe_load(path.read_text())
         except OSError as error:
-            raise ValueError(f'params file {path}: {error.strerror}') from None
+            raise InputError(f'params file {path}: {error.strerror}') from None
         except yaml.YAMLError as error:
             mark = getattr(error, 'problem_mark', None)
             where = f' at line {mark.line + 1}' if mark is not None else ''
-            raise ValueError(f'params file {path}: not valid YAML{where} ({getattr(error, "problem", error)})'
+            raise InputError(f'params file {path}: not valid YAML{where} ({getattr(error, "problem", error)})'
                              ) from None
         if not isinstance(data, dict) or not all(isinstance(v, dict) and 'ros__parameters' in v
                                                  for v in data.values()):
-            raise ValueError(f'params file {path}: expected sections `NODE: {{ros__parameters: {{...}}}}`')
+            raise InputError(f'params file {path}: expected sections `NODE: {{ros__parameters: {{...}}}}`')
 
 
 def check_writable_file(path: str, name: str) -> None:
-    """ValueError in one line unless `path` ('' = off) can be created: its directory exists and is writable."""
+    """InputError in one line unless `path` ('' = off) can be created: its directory exists and is writable."""
     if not path:
         return
     target = Path(path).expanduser()
     folder = target.parent
     if target.is_dir():
-        raise ValueError(f'{name} = {path!r} is a directory, not a file')
+        raise InputError(f'{name} = {path!r} is a directory, not a file')
     if not folder.is_dir():
-        raise ValueError(f'{name} = {path!r}: directory {str(folder)!r} does not exist')
+        raise InputError(f'{name} = {path!r}: directory {str(folder)!r} does not exist')
     if not os.access(folder, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
-        raise ValueError(f'{name} = {path!r} is not writable')
+        raise InputError(f'{name} = {path!r} is not writable')
 
 
 def refuse_sim_time(node: Node, reason: str) -> None:
     """For a node that is itself the clock (it publishes /clock): use_sim_time true would freeze its own timers.
-    Refused at start-up (ValueError) and at run time (the set_parameters answer gives `reason`)."""
+    Refused at start-up (InputError) and at run time (the set_parameters answer gives `reason`)."""
     if node.get_parameter('use_sim_time').value:
-        raise ValueError(f'use_sim_time cannot be true: {reason}')
+        raise InputError(f'use_sim_time cannot be true: {reason}')
 
     def validate(changes: list[Parameter]) -> SetParametersResult:
         if any(change.name == 'use_sim_time' and change.value for change in changes):
@@ -171,7 +173,7 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
                        on_change: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Declare every spec on `node`, check the start-up values, and return them by name.
 
-    Raises ValueError naming the parameter when a start-up value is out of range. Later changes are validated
+    Raises InputError naming the parameter when a start-up value is out of range. Later changes are validated
     against the same specs; accepted ones are passed to `on_change` (name -> new value), which refuses a change
     by raising: a ValueError's message is the reason; any other exception (a library's RuntimeError, a bug) also
     refuses it, with its type and first line as the reason and an ERROR in the log. A change never ends the node.
@@ -183,10 +185,10 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
         try:
             value = node.declare_parameter(spec.name, spec.default, _descriptor(spec)).value
         except Exception as error:  # rclpy raises several exception types for an out-of-range override
-            raise ValueError(f'parameter {spec.name}: {error}') from None
+            raise InputError(f'parameter {spec.name}: {error}') from None
         problem = spec.check(value)
         if problem:
-            raise ValueError(problem)
+            raise InputError(problem)
         values[spec.name] = list(value) if isinstance(value, list | tuple) else value
 
     def validate(changes: list[Parameter]) -> SetParametersResult:

@@ -14,6 +14,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from irb_common.parameters import ParamSpec, check_params_files, format_help, unknown_parameters
+from irb_model.errors import InputError
 
 
 class StoppableNode(Node):
@@ -58,7 +59,7 @@ def spin_nodes(factories: Sequence[Callable[[], StoppableNode]], executable: str
     try:
         check_params_files(args)
         rclpy.init(args=list(args), signal_handler_options=SignalHandlerOptions.NO)
-    except (ValueError, RCLError) as error:
+    except (InputError, RCLError) as error:
         message = str(error).split(', at /')[0]  # rcl appends source locations
         sys.stderr.write(f'{executable}: {message}\n')
         return 2
@@ -69,8 +70,8 @@ def spin_nodes(factories: Sequence[Callable[[], StoppableNode]], executable: str
                 nodes.append(factory())
             unknown = unknown_parameters(nodes)
             if unknown:
-                raise ValueError('; '.join(unknown))
-        except ValueError as error:  # bad parameters: one line, exit code 2; the nodes never ran: no close()
+                raise InputError('; '.join(unknown))
+        except InputError as error:  # bad parameters: one line, exit code 2; the nodes never ran: no close()
             sys.stderr.write(f'{executable}: {error}\n')
             for node in nodes:
                 node.destroy_node()

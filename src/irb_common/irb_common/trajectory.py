@@ -12,6 +12,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from irb_common.hardware import JointLimits
+from irb_model.errors import InputError
 
 
 def trajectory_message(joints: str | Sequence[str], stamp: TimeMsg, times: np.ndarray, q: np.ndarray,
@@ -56,36 +57,36 @@ class ReceivedTrajectory:
     @classmethod
     def of(cls, msg: JointTrajectory, joints: Sequence[str], now_ns: int, checks: TrajectoryChecks | None = None,
            start: np.ndarray | None = None) -> ReceivedTrajectory:
-        """The trajectory of `joints` in `msg` (ValueError with the reason when it cannot be followed). With
+        """The trajectory of `joints` in `msg` (InputError with the reason when it cannot be followed). With
         `checks`, the rules of TrajectoryChecks; with `start` (where the robot's reference is now) a first point
         still in the future is reached from `start` at constant speed (the segment checked like the others),
         instead of a jump to it when its time comes."""
         names = list(msg.joint_names)
         missing = [j for j in joints if j not in names]
         if missing:
-            raise ValueError(f'reference without {", ".join(missing)}')
+            raise InputError(f'reference without {", ".join(missing)}')
         points = msg.points
         if checks is not None and len(points) > checks.max_points:
-            raise ValueError(f'{len(points)} points, more than max_trajectory_points {checks.max_points}')
+            raise InputError(f'{len(points)} points, more than max_trajectory_points {checks.max_points}')
         if not points:
-            raise ValueError('empty reference or points out of time order')
+            raise InputError('empty reference or points out of time order')
         columns, n = [names.index(j) for j in joints], len(names)
         values = np.zeros((len(points), 3, len(columns)))
         for field, index in (('positions', 0), ('velocities', 1), ('accelerations', 2)):
             rows = [getattr(point, field) for point in points]
             sizes = {len(row) for row in rows}
             if sizes - ({n} if index == 0 else {0, n}):
-                raise ValueError('reference point with wrong sizes')
+                raise InputError('reference point with wrong sizes')
             if n in sizes:
                 values[:, index] = np.array([row if len(row) else np.zeros(n) for row in rows], dtype=float)[
                     :, columns]
         if not np.all(np.isfinite(values)):
-            raise ValueError('reference point with NaN/inf')
+            raise InputError('reference point with NaN/inf')
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec or now_ns
         times = np.array([p.time_from_start.sec * 1_000_000_000 + p.time_from_start.nanosec for p in points],
                          dtype=np.int64) + stamp
         if np.any(np.diff(times) < 0):
-            raise ValueError('empty reference or points out of time order')
+            raise InputError('empty reference or points out of time order')
         first = 0
         if start is not None and times[0] > now_ns:  # reach the first point from where the robot is, in its time
             segment = np.zeros((1, 3, len(columns)))
@@ -115,21 +116,21 @@ class ReceivedTrajectory:
 def _check(values: np.ndarray, times: np.ndarray, now_ns: int, joints: Sequence[str], checks: TrajectoryChecks,
            first: int) -> None:
     """TrajectoryChecks' rules on point values (N, 3, n) at `times` [ns]; `first` points were prepended (the
-    segment from the robot's reference). ValueError naming the joint, the point and the value."""
+    segment from the robot's reference). InputError naming the joint, the point and the value."""
     ahead = (times[first] - now_ns) * 1e-9
     if ahead > checks.horizon:
-        raise ValueError(f'starts {ahead:.3g} s from now, beyond trajectory_horizon {checks.horizon:g} s')
+        raise InputError(f'starts {ahead:.3g} s from now, beyond trajectory_horizon {checks.horizon:g} s')
     limits = checks.limits
     q, qd = values[:, 0], values[:, 1]
     outside = (q < limits.lower) | (q > limits.upper)
     if np.any(outside):
         i, k = np.argwhere(outside)[0]
-        raise ValueError(f'point {i - first}: {joints[k]} at {q[i, k]:.4g} rad outside the working range '
+        raise InputError(f'point {i - first}: {joints[k]} at {q[i, k]:.4g} rad outside the working range '
                          f'[{limits.lower[k]:.4g}, {limits.upper[k]:.4g}]')
     fast = np.abs(qd[first:]) > limits.velocity  # the prepended segment's speed is its implied speed, below
     if np.any(fast):
         i, k = np.argwhere(fast)[0]
-        raise ValueError(f'point {i}: {joints[k]} speed {qd[first + i, k]:.4g} rad/s above its limit '
+        raise InputError(f'point {i}: {joints[k]} speed {qd[first + i, k]:.4g} rad/s above its limit '
                          f'{limits.velocity[k]:.4g}')
     step = np.abs(np.diff(q, axis=0))
     duration = np.diff(times)[:, None] * 1e-9
@@ -139,7 +140,7 @@ def _check(values: np.ndarray, times: np.ndarray, now_ns: int, joints: Sequence[
     if np.any(fast):
         i, k = np.argwhere(fast)[0]
         where = 'the robot\'s reference and point 0' if i < first else f'points {i - first} and {i + 1 - first}'
-        raise ValueError(f'{joints[k]} would move {implied[i, k]:.4g} rad/s between {where} '
+        raise InputError(f'{joints[k]} would move {implied[i, k]:.4g} rad/s between {where} '
                          f'({step[i, k]:.4g} rad in {duration[i, 0] * 1e3:.4g} ms; limit {limits.velocity[k]:.4g} '
                          'rad/s)')
     # each point as it is followed: q + qd t + qdd t^2 / 2 for t in [0, duration], from the first given point on
@@ -150,7 +151,7 @@ def _check(values: np.ndarray, times: np.ndarray, now_ns: int, joints: Sequence[
     jumps[:first] = False
     if np.any(jumps):
         i, k = np.argwhere(jumps)[0]
-        raise ValueError(f'point {i - first}: {joints[k]} extended with its velocity and acceleration reaches '
+        raise InputError(f'point {i - first}: {joints[k]} extended with its velocity and acceleration reaches '
                          f'{reached[i, k]:.4g} rad at point {i + 1 - first}, which is at {q[i + 1, k]:.4g} rad (a jump '
                          f'of {missed[i, k]:.4g} rad)')
     with np.errstate(divide='ignore', invalid='ignore'):
@@ -161,6 +162,6 @@ def _check(values: np.ndarray, times: np.ndarray, now_ns: int, joints: Sequence[
                                                                           + 1e-12)
     if np.any(outside):
         i, k = np.argwhere(outside)[0]
-        raise ValueError(f'point {i - first}: {joints[k]} extended with its velocity and acceleration leaves the '
+        raise InputError(f'point {i - first}: {joints[k]} extended with its velocity and acceleration leaves the '
                          f'working range [{limits.lower[k]:.4g}, {limits.upper[k]:.4g}] before point {i + 1 - first}')
 

@@ -47,6 +47,7 @@ from irb_model.arm import ArmModel, LoadData
 from irb_model.arm_plant import ArmPlant
 from irb_model.cartesian import Dwell, JointMove, LinearMove, MotionPlan, inverse_kinematics, plan_motion
 from irb_model.control import PdController
+from irb_model.errors import InputError
 from irb_model.grasp import GraspOptions, flange_load_force
 from irb_model.limits import MotionLimitSet, TimeScaling, time_scaling
 from irb_model.regressor import StandardModel
@@ -190,9 +191,9 @@ HOME = np.array([0.0, 0.0, 0.0, 0.0, math.pi / 2, 0.0])
 def build_cycle(name: str, kind: str, arm: ArmModel | None = None, seed: int = 0) -> Cycle:
     """The planned, limited cycle `kind` (CYCLE_KINDS) of robot `name` (CYCLES)."""
     if name not in CYCLES:
-        raise ValueError(f'unknown robot {name!r} for the cycles; choose one of {", ".join(CYCLES)}')
+        raise InputError(f'unknown robot {name!r} for the cycles; choose one of {", ".join(CYCLES)}')
     if kind not in CYCLE_KINDS:
-        raise ValueError(f'unknown cycle {kind!r}; choose one of {", ".join(CYCLE_KINDS)}')
+        raise InputError(f'unknown cycle {kind!r}; choose one of {", ".join(CYCLE_KINDS)}')
     settings = CYCLES[name]
     arm = arm or load_robot(settings.robot)
     c, down, up = settings.time_scale, (0.0, 0.0, -settings.line), (0.0, 0.0, settings.line)
@@ -252,11 +253,11 @@ def noise_torque(kp: np.ndarray, kd: np.ndarray, measurement: MeasurementOptions
 
 
 def stiff_pd_bandwidth(arm: ArmModel, measurement: MeasurementOptions = NOISE, dt: float = DT) -> float:
-    """The stiffest PD + gravity the module docstring allows [Hz] (ValueError when not even the first does)."""
+    """The stiffest PD + gravity the module docstring allows [Hz] (InputError when not even the first does)."""
     allowed = [f for f in STIFF_PD_BANDWIDTHS if f <= 1.0 / (SAMPLING_RULE * dt) and np.all(
         noise_torque(*_pd_gains(arm, f), measurement) <= NOISE_TORQUE_SHARE * arm.limits['effort'])]
     if not allowed:
-        raise ValueError(f'{arm.name}: no PD bandwidth of {STIFF_PD_BANDWIDTHS} keeps the noise torque within '
+        raise InputError(f'{arm.name}: no PD bandwidth of {STIFF_PD_BANDWIDTHS} keeps the noise torque within '
                          f'{NOISE_TORQUE_SHARE:.0%} of the limits')
     return max(allowed)
 
@@ -332,7 +333,7 @@ def controller_factory(name: str, cycle: Cycle, true_arm: ArmModel, identified_a
         bandwidth = stiff_pd_bandwidth(identified_arm) if stiff_bandwidth is None else stiff_bandwidth
         (kp, kd), note = _pd_gains(identified_arm, bandwidth), f'{bandwidth:g} Hz'
     else:
-        raise ValueError(f'unknown controller {name!r}; choose one of {", ".join(CONTROLLERS)}')
+        raise InputError(f'unknown controller {name!r}; choose one of {", ".join(CONTROLLERS)}')
     return ControllerFactory(name, lambda arm: PdGravityController(PdController(kp, kd, limit, arm)),
                              identified_arm, note)
 

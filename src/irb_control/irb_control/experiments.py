@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from irb_control.pbrc import PbrcGains, physical_parameters
+from irb_model.errors import InputError
 from irb_model.params import Joint6Params
 from irb_model.payload import apply_payload, payload_by_name
 
@@ -47,11 +48,11 @@ class Case:
 
     def __post_init__(self) -> None:
         if self.scenario not in SCENARIOS:
-            raise ValueError(f'unknown scenario {self.scenario!r}; choose one of {", ".join(SCENARIOS)}')
+            raise InputError(f'unknown scenario {self.scenario!r}; choose one of {", ".join(SCENARIOS)}')
         if self.controller not in ('pbrc', 'pd'):
-            raise ValueError(f'controller must be pbrc or pd, got {self.controller!r}')
+            raise InputError(f'controller must be pbrc or pd, got {self.controller!r}')
         if self.parameters not in PARAMETER_SETS:
-            raise ValueError(f'unknown parameter set {self.parameters!r}')
+            raise InputError(f'unknown parameter set {self.parameters!r}')
         if self.duration == 0.0:  # one full period after the transient, at least 20 s of statistics
             period = 2.0 * math.pi / self.omega
             object.__setattr__(self, 'duration', TRANSIENT + max(20.0, period))
@@ -146,6 +147,6 @@ def tracking_statistics(t: np.ndarray, q: np.ndarray, omega: float) -> tuple[flo
     """(max |q~|, RMS q~) after TRANSIENT for q_d = AMPLITUDE sin(omega t) (eq. 4.1, 4.7)."""
     settled = t > TRANSIENT
     if not np.any(settled):
-        raise ValueError(f'the run is shorter than the {TRANSIENT:g} s transient')
+        raise InputError(f'the run is shorter than the {TRANSIENT:g} s transient')
     error = q[settled] - AMPLITUDE * np.sin(omega * t[settled])
     return float(np.max(np.abs(error))), float(np.sqrt(np.mean(error * error)))

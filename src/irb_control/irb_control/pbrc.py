@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from irb_model.control import clamp
+from irb_model.errors import InputError
 from irb_model.params import Joint6Params
 
 if TYPE_CHECKING:  # Pinocchio is imported by the arm's path only: the joint-6 node starts without it
@@ -55,7 +56,7 @@ PROJECTION_PERIOD = 0.01  # s: the adaptive estimate is projected onto the consi
 def _positive(name: str, value: Any) -> None:
     values = np.atleast_1d(np.asarray(value, dtype=float))
     if not (np.all(np.isfinite(values)) and np.all(values > 0)):
-        raise ValueError(f'{name} must be finite and > 0, got {value!r}')
+        raise InputError(f'{name} must be finite and > 0, got {value!r}')
 
 
 @dataclass(frozen=True)
@@ -77,7 +78,7 @@ class PbrcGains:
         for name in ('rho', 'adaptation'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f'{name} must be finite and >= 0, got {value!r}')
+                raise InputError(f'{name} must be finite and >= 0, got {value!r}')
 
 
 class PbrcModel(Protocol):

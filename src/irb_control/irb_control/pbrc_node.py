@@ -21,6 +21,7 @@ from irb_common.runner import StoppableNode, run_node
 from irb_common.trajectory import ReceivedTrajectory
 from irb_control.pbrc import ArmPbrcModel, PassivityBasedController, PbrcGains
 from irb_model import JOINT_NAMES, PARAMETER_NAMES, Joint6Params, load_joint6_params
+from irb_model.errors import InputError
 
 if TYPE_CHECKING:
     from irb_model.arm import ArmModel
@@ -131,7 +132,7 @@ class PbrcNode(StoppableNode):
             try:
                 self.arm = load_robot(self.robot)
             except (ValueError, OSError) as error:
-                raise ValueError(f'robot {self.robot}: {error}') from None
+                raise InputError(f'robot {self.robot}: {error}') from None
             self.description = known_description(self.arm)  # rated payload, mass of the links
             self.joints = tuple(self.arm.joint_names)
         else:
@@ -168,7 +169,7 @@ class PbrcNode(StoppableNode):
         """The controller's model without and with the load data: model_file (identified URDF; read again only
         when `reload`, else the one held) or the robot's description. Both are validated (irb_model.validation):
         a regular file of bounded size, physical, the mass of this robot's links, and load data it can carry;
-        ValueError (the change is refused) otherwise."""
+        InputError (the change is refused) otherwise."""
         from irb_model.arm import LoadData
         from irb_model.robots import check_load, load_robot
 
@@ -185,7 +186,7 @@ class PbrcNode(StoppableNode):
                 np.allclose(a.homogeneous, b.homogeneous, atol=1e-9)
                 for a, b in zip(arm.model.jointPlacements, self.arm.model.jointPlacements, strict=True)))
             if not same:
-                raise ValueError(f'model_file {p["model_file"]} is not a model of {self.robot} (other joints or '
+                raise InputError(f'model_file {p["model_file"]} is not a model of {self.robot} (other joints or '
                                  'kinematics)')
         return arm, arm.with_payload(load if load.mass > 0 else None)
 
@@ -214,7 +215,7 @@ class PbrcNode(StoppableNode):
         if not changes:  # a change of the other declaration's parameters
             return
         if 'model_file' in changes and not self.robot:
-            raise ValueError('model_file is read at start-up for joint 6 (set k1..ku at run time)')
+            raise InputError('model_file is read at start-up for joint 6 (set k1..ku at run time)')
         candidate = {**self.p, **changes}
         load_only = bool(self.robot) and all(name.startswith('payload.') for name in changes)
         # raises for an inconsistent set: rclpy refuses it; the model file is read again only when it is named

@@ -20,6 +20,7 @@ from irb_common.qos import CONTROL_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_model import JOINT_NAMES, PARAMETER_NAMES, Joint6Params, Joint6Plant, load_joint6_params
 from irb_model.control import PdController
+from irb_model.errors import InputError
 from irb_model.robots import load_robot
 from irb_model.trajectories import HoldReference, SineReference
 
@@ -76,7 +77,7 @@ class PdNode(StoppableNode):
             try:
                 arm = load_robot(p['robot'])
             except (ValueError, OSError) as error:
-                raise ValueError(f'robot {p["robot"]}: {error}') from None
+                raise InputError(f'robot {p["robot"]}: {error}') from None
             self.arm_law = PdController.from_bandwidth(arm, p['arm.bandwidth'], p['arm.damping'],
                                                        p['gravity_compensation'])
             self.arm_target = np.asarray(p['arm.positions'], dtype=float)

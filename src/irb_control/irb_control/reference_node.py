@@ -18,6 +18,7 @@ from irb_common.qos import CONTROL_QOS, REFERENCE_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_common.trajectory import trajectory_message
 from irb_model import JOINT_NAMES, PAYLOADS, GraspOptions, load_joint6_params, payload_by_name
+from irb_model.errors import InputError
 from irb_model.limits import MotionLimitSet, TimeScaling, time_scaling
 from irb_model.trajectories import HoldReference, PointToPoint, Reference, SineReference, TimeScaled
 
@@ -105,10 +106,10 @@ SPECS = [
 
 
 def arm_waypoints(p: dict, arm: ArmModel) -> tuple[tuple[float, ...], ...]:
-    """arm.waypoints as n-joint tuples (ValueError when its length is not a multiple of n)."""
+    """arm.waypoints as n-joint tuples (InputError when its length is not a multiple of n)."""
     values = list(p['arm.waypoints'])
     if not values or len(values) % arm.n:
-        raise ValueError(f'arm.waypoints needs {arm.n} values per waypoint ({", ".join(arm.joint_names)}), got '
+        raise InputError(f'arm.waypoints needs {arm.n} values per waypoint ({", ".join(arm.joint_names)}), got '
                          f'{len(values)}')
     return tuple(tuple(values[i:i + arm.n]) for i in range(0, len(values), arm.n))
 
@@ -120,7 +121,7 @@ def tool_lines(p: dict, arm: ArmModel, start: tuple[float, ...]) -> Reference:
 
     values = list(p['arm.lines'])
     if not values or len(values) % 3:
-        raise ValueError(f'arm.lines needs 3 values (x, y, z in m) per line, got {len(values)}')
+        raise InputError(f'arm.lines needs 3 values (x, y, z in m) per line, got {len(values)}')
     segments = []
     for i in range(0, len(values), 3):
         segments.append(LinearMove(tuple(values[i:i + 3]), p['move_time'], f'line {i // 3 + 1}'))
@@ -134,7 +135,7 @@ def make_reference(p: dict, arm: ArmModel | None = None) -> Reference:
     if arm is not None:
         waypoints = arm_waypoints(p, arm)
         if p['trajectory'] == 'sine':
-            raise ValueError("trajectory 'sine' is for one joint; with robot use point_to_point, lines or hold")
+            raise InputError("trajectory 'sine' is for one joint; with robot use point_to_point, lines or hold")
         if p['trajectory'] == 'lines':
             return tool_lines(p, arm, waypoints[0])
         if p['trajectory'] == 'point_to_point' and len(waypoints) >= 2:
@@ -180,8 +181,8 @@ class ReferenceNode(StoppableNode):
             try:
                 arm = load_robot(p['robot'])
             except (ValueError, OSError) as error:
-                raise ValueError(f'robot {p["robot"]}: {error}') from None
-            check_load(LoadData(p['payload.mass'], tuple(p['payload.com'])), arm)  # ValueError: exit 2
+                raise InputError(f'robot {p["robot"]}: {error}') from None
+            check_load(LoadData(p['payload.mass'], tuple(p['payload.com'])), arm)  # InputError: exit 2
         self.joints = tuple(arm.joint_names) if arm is not None else (p['joint'],)
         self.joint = ', '.join(self.joints)
         self.duration, self.point_period = p['duration'], p['point_period']

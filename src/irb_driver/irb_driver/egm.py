@@ -19,6 +19,7 @@ import numpy as np
 from google.protobuf.message import DecodeError
 
 from irb_driver import egm_pb2
+from irb_model.errors import InputError
 
 DEGREE = math.pi / 180.0
 MILLIMETRE = 1e-3
@@ -33,7 +34,7 @@ RAPID = {egm_pb2.EgmRapidCtrlExecState.RAPID_UNDEFINED: 'undefined',
          egm_pb2.EgmRapidCtrlExecState.RAPID_RUNNING: 'running'}
 
 
-class EgmError(ValueError):
+class EgmError(InputError):
     """A datagram that is not a usable EGM message (one line saying why)."""
 
 

@@ -26,6 +26,7 @@ from irb_common.trajectory import ReceivedTrajectory, TrajectoryChecks
 from irb_driver.egm import encode_sensor
 from irb_driver.link import ControllerClock, EgmLink, check_address, enable_receive_timestamps, receive
 from irb_driver.session import NOMINAL_CYCLE, EgmSession, SessionLimits
+from irb_model.errors import InputError
 
 # CDR bytes of one JointTrajectoryPoint of n joints with positions, velocities and accelerations (three sequences
 # of n doubles with their lengths, an empty effort, the duration) less the padding: a lower bound used to refuse an
@@ -118,12 +119,12 @@ class EgmDriverNode(StoppableNode):
                                                                                        p['bind_address'])
         controller = check_address('controller_address', p['controller_address'])
         if bind_address.startswith('127.') and not controller.startswith('127.'):
-            raise ValueError(f'bind_address {bind_address} cannot hear controller_address {controller}: set '
+            raise InputError(f'bind_address {bind_address} cannot hear controller_address {controller}: set '
                              'bind_address to this PC\'s address on the robot\'s network (or 0.0.0.0)')
         try:
             arm = load_robot(p['robot'])
         except (ValueError, OSError) as error:
-            raise ValueError(f'robot {p["robot"]}: {error}') from None
+            raise InputError(f'robot {p["robot"]}: {error}') from None
         self.joints = tuple(arm.joint_names)
         limits = SessionLimits(arm.limits['lower'], arm.limits['upper'], arm.limits['velocity'], p['speed_step'],
                                p['reference_timeout'], p['velocity_cutoff'], p['silence_cycles'],
@@ -162,7 +163,7 @@ class EgmDriverNode(StoppableNode):
             self.sock.bind((bind_address, p['port']))
         except OSError as error:
             self.sock.close()
-            raise ValueError(f'{bind_address}:{p["port"]}: {error.strerror}') from None
+            raise InputError(f'{bind_address}:{p["port"]}: {error.strerror}') from None
         self.kernel_stamps = enable_receive_timestamps(self.sock)
         # The EGM thread also watches for silence: it wakes every nominal cycle without a message (a timer in the
         # executor would take the GIL 250 times a second from the thread that answers).

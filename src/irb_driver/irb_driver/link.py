@@ -31,6 +31,7 @@ import numpy as np
 
 from irb_driver.egm import EgmError, RobotFrame, parse_robot
 from irb_driver.session import EgmSession
+from irb_model.errors import InputError
 
 # Linux's SO_TIMESTAMPNS (asm-generic/socket.h; Python does not name it): a struct timespec of CLOCK_REALTIME with
 # each datagram, as the ancillary message SCM_TIMESTAMPNS of the same number.
@@ -49,11 +50,11 @@ class LinkStats:
 
 
 def check_address(name: str, value: str) -> str:
-    """`value` as a dotted IPv4 address (ValueError with one line otherwise)."""
+    """`value` as a dotted IPv4 address (InputError with one line otherwise)."""
     try:
         return str(ipaddress.IPv4Address(value))
     except ValueError:
-        raise ValueError(f'{name} must be an IPv4 address such as 192.168.125.1, got {value!r}') from None
+        raise InputError(f'{name} must be an IPv4 address such as 192.168.125.1, got {value!r}') from None
 
 
 class EgmLink:
@@ -62,7 +63,7 @@ class EgmLink:
     def __init__(self, session: EgmSession, controller_address: str, controller_port: int = 0,
                  feedback_margin: float = 0.1) -> None:
         if not 0 <= controller_port <= 65535 or not feedback_margin >= 0:
-            raise ValueError('controller_port must be 0..65535 and feedback_margin >= 0')
+            raise InputError('controller_port must be 0..65535 and feedback_margin >= 0')
         self.session = session
         self.address = check_address('controller_address', controller_address)
         self.port = controller_port

@@ -60,6 +60,7 @@ import numpy as np
 
 from irb_common.hardware import CommandGuard, CommandMode, CommandRejectedError, JointLimits
 from irb_driver.egm import RobotFrame
+from irb_model.errors import InputError
 
 NOMINAL_CYCLE = 0.004  # s, EGM's fastest cycle
 SEQNO_RESET = 1000  # a jump larger than this is a reset, not loss
@@ -97,15 +98,15 @@ class SessionLimits:
     def __post_init__(self) -> None:
         self.joint_limits  # noqa: B018 - its checks
         if not self.speed_step > 0 or not self.reference_timeout > 0:
-            raise ValueError('speed_step and reference_timeout must be > 0')
+            raise InputError('speed_step and reference_timeout must be > 0')
         if not (self.velocity_cutoff > 0 and self.silence_cycles >= 1):
-            raise ValueError('velocity_cutoff must be > 0 Hz and silence_cycles >= 1')
+            raise InputError('velocity_cutoff must be > 0 Hz and silence_cycles >= 1')
         if not self.new_session_gap >= self.silence_cycles * NOMINAL_CYCLE:
-            raise ValueError('new_session_gap must be at least silence_cycles cycles')
+            raise InputError('new_session_gap must be at least silence_cycles cycles')
         if not self.max_position_deviation > 0:
-            raise ValueError('max_position_deviation must be > 0 rad')
+            raise InputError('max_position_deviation must be > 0 rad')
         if not self.speed_step <= SERVO_SHARE * self.servo_acceleration * NOMINAL_CYCLE:
-            raise ValueError(f'speed_step {self.speed_step:g} rad/s per {NOMINAL_CYCLE * 1e3:g} ms cycle '
+            raise InputError(f'speed_step {self.speed_step:g} rad/s per {NOMINAL_CYCLE * 1e3:g} ms cycle '
                              f'({self.speed_step / NOMINAL_CYCLE:.4g} rad/s^2) is more than {SERVO_SHARE:g} of the '
                              f'servo_acceleration {self.servo_acceleration:g} rad/s^2 the controller follows: at '
                              f'most {SERVO_SHARE * self.servo_acceleration * NOMINAL_CYCLE:.4g}')
@@ -174,7 +175,7 @@ class EgmSession:
     def answer(self, frame: RobotFrame, now: float) -> tuple[np.ndarray, np.ndarray] | None:
         """The (positions, speeds) to send for `frame` received at `now` [s], or None: send nothing (rule 1)."""
         if len(frame.positions) != self.n:
-            raise ValueError(f'the controller sent {len(frame.positions)} joints, the session has {self.n}')
+            raise InputError(f'the controller sent {len(frame.positions)} joints, the session has {self.n}')
         if not self._track(frame, now):
             return None  # late: the newer message was answered already
         if not frame.ready:

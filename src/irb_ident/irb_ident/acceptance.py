@@ -44,6 +44,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from irb_model.errors import InputError
+
 CONDITION_BAD = 200.0  # cond of the column-normalised regressor beyond which the data is not persistently exciting
 MAX_SCALE = 4.0  # a joint's predicted torque may scale against the previous model's by up to this factor (check 4)
 MODEL_SHARE = 0.02  # a model predicting an RMS torque below this share of a joint's effort limit is not judged there
@@ -62,9 +64,9 @@ class AcceptancePolicy:
         for name in ('max_condition', 'max_split_half', 'max_change', 'max_scale'):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f'acceptance {name} must be a finite number > 0, got {value!r}')
+                raise InputError(f'acceptance {name} must be a finite number > 0, got {value!r}')
         if self.max_scale < 1:
-            raise ValueError(f'acceptance max_scale must be >= 1, got {self.max_scale!r}')
+            raise InputError(f'acceptance max_scale must be >= 1, got {self.max_scale!r}')
 
 
 @dataclass(frozen=True)
@@ -169,7 +171,7 @@ def assess(evidence: Evidence, previous: Sequence[float] | None = None,
     policy = policy or AcceptancePolicy()
     phi, y, theta = np.asarray(evidence.phi, float), np.asarray(evidence.y, float), np.asarray(evidence.theta, float)
     if phi.ndim != 2 or phi.shape != (len(y), len(evidence.names)) or theta.shape != (len(evidence.names),):
-        raise ValueError(f'evidence shapes disagree: Phi {phi.shape}, y {y.shape}, theta {theta.shape} for '
+        raise InputError(f'evidence shapes disagree: Phi {phi.shape}, y {y.shape}, theta {theta.shape} for '
                          f'{len(evidence.names)} parameters')
     reasons: list[str] = []
     figures: dict[str, float] = {}
@@ -189,7 +191,7 @@ def assess(evidence: Evidence, previous: Sequence[float] | None = None,
     if previous is not None:
         previous = np.asarray(previous, float)
         if previous.shape != theta.shape or not np.all(np.isfinite(previous)):
-            raise ValueError(f'previous model must be {len(theta)} finite values, got {previous.tolist()}')
+            raise InputError(f'previous model must be {len(theta)} finite values, got {previous.tolist()}')
         if evidence.groups is not None:
             reasons += _scale_reasons(evidence, theta, previous, policy, figures)
             return Verdict(not reasons, tuple(reasons), figures)

@@ -25,6 +25,7 @@ from irb_ident.experiment import nominal_feedforward
 from irb_ident.report import finite_json
 from irb_model.arm import ArmModel
 from irb_model.control import PdController
+from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters, StandardModel
 from irb_model.robots import load_robot
 from irb_model.urdf import with_dynamics
@@ -74,7 +75,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def too_short(arm: ArmModel, signals: ArmSignals, options: ProcessingOptions | None, stribeck: bool,
-              coupling: str, error: Exception) -> ValueError:
+              coupling: str, error: Exception) -> InputError:
     """The cause of a fit that failed on a rank-deficient regression (np.linalg's 'Matrix is not positive
     definite' in the consistent fit from a wild least-squares start): the rows and rank that the filters' edges
     and decimation leave of the record against the base parameters, which need rank = their number."""
@@ -83,9 +84,9 @@ def too_short(arm: ArmModel, signals: ArmSignals, options: ProcessingOptions | N
     rank = int(np.linalg.matrix_rank(train.w)) if len(train.y) else 0
     duration = len(signals) / signals.rate
     if rank >= base.count:
-        return ValueError(f'the fit failed ({error}) on {len(signals)} samples ({duration:.3g} s at '
+        return InputError(f'the fit failed ({error}) on {len(signals)} samples ({duration:.3g} s at '
                           f'{signals.rate:.6g} Hz, {len(train.y)} regression rows of rank {rank})')
-    return ValueError(f'the record is too short to identify {arm.name or "the arm"}: {len(signals)} samples '
+    return InputError(f'the record is too short to identify {arm.name or "the arm"}: {len(signals)} samples '
                       f'({duration:.3g} s at {signals.rate:.6g} Hz) leave {len(train.y)} regression rows after the '
                       f'filters\' edges, decimation to {train.rate:.4g} Hz and the resting rows, of rank {rank}; '
                       f'the {base.count} base parameters need rank {base.count} (at least {base.count} rows of '
@@ -157,7 +158,7 @@ class LoopSpec:
         """The loop on the grid of `samples` samples at `rate` from sample `first` of the bag."""
         path = self.trajectory or Path(bag) / 'excitation.yaml'
         if not path.is_file():
-            raise ValueError(f'--estimator iv needs the excitation that ran: no {path} (give --trajectory FILE)')
+            raise InputError(f'--estimator iv needs the excitation that ran: no {path} (give --trajectory FILE)')
         trajectory = load_trajectory(path, arm, rate)
         t = (first + np.arange(samples)) / rate
         reference = trajectory.sample(t)
@@ -180,12 +181,12 @@ def identify_arm_bag(bag: Path, robot: str | Path | ArmModel, estimator: str = '
     the physically consistent estimate (fitted for the file after an OLS/WLS run), else the estimate itself.
     `out` is written (a URDF with the identified dynamics) only when the verdict accepts it, or `force`, whole or
     not at all (irb_common.outputs; checked before the bag is read). Returns (identification, verdict or None,
-    written). Errors raise ValueError / SignalError / BagError / OSError (OutputError for `out`); a fit that a too
+    written). Errors raise InputError / SignalError / BagError / OSError (OutputError for `out`); a fit that a too
     short record breaks says so (too_short).
     """
     say = progress or (lambda message: None)
     if holdout is not None and validate is not None:
-        raise ValueError('give --holdout or --validate, not both')
+        raise InputError('give --holdout or --validate, not both')
     if out is not None:
         check_output(out, FILE)
     arm = robot if isinstance(robot, ArmModel) else load_robot(robot)
@@ -230,13 +231,13 @@ def headline(result: ArmIdentification) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """irb-identify --model arm (errors raise ValueError / BagError / OSError: the caller prints one line)."""
+    """irb-identify --model arm (errors raise InputError / BagError / OSError: the caller prints one line)."""
     def say(message: str) -> None:
         if not args.json:
             print(f'  {message} ...', file=sys.stderr, flush=True)
 
     if not args.robot:
-        raise ValueError('--model arm needs --robot NAME|URDF')
+        raise InputError('--model arm needs --robot NAME|URDF')
     if args.report is not None:
         check_output(args.report, DIRECTORY, replace_empty=True)  # before the work, as --out below
     options = ProcessingOptions(cutoff_hz=args.cutoff, rate_hz=args.rate, rest_speed=args.rest_speed,

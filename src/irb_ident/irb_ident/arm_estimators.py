@@ -22,6 +22,7 @@ import scipy.optimize
 
 from irb_ident.arm_processing import Regression
 from irb_ident.identify import variance_inflation
+from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters, StandardModel, realisability, realisable_block
 
 ESTIMATORS = ('ols', 'wls', 'consistent', 'iv')  # iv: irb_ident.arm_iv (needs the experiment's loop)
@@ -236,7 +237,7 @@ def estimate(regression: Regression, estimator: str, prior: np.ndarray | None = 
         return wls(regression)
     if estimator == 'consistent':
         return consistent(regression, prior)
-    raise ValueError(f'unknown estimator {estimator!r}; known here: ols, wls, consistent (iv: irb_ident.arm_iv)')
+    raise InputError(f'unknown estimator {estimator!r}; known here: ols, wls, consistent (iv: irb_ident.arm_iv)')
 
 
 def standard_realisation(base: BaseParameters, theta_base: np.ndarray, prior: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ from irb_ident.arm_estimators import POORLY_IDENTIFIED, Estimate, condition, est
 from irb_ident.arm_iv import ClosedLoop, instrumental
 from irb_ident.arm_processing import ArmSignals, ProcessingOptions, Regression, SignalError, regression
 from irb_model.arm import ArmModel
+from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters, StandardModel
 
 METRIC_BAND = 0.4  # held-out torques are low-passed at the q cut-off, at most this fraction of the rate
@@ -124,7 +125,7 @@ class ArmIdentification:
     def identified_arm(self) -> ArmModel:
         """The arm with the identified standard parameters (needs the consistent estimator's realisable set)."""
         if self.estimate.standard is None:
-            raise ValueError(f'{self.estimate.estimator} estimates base parameters only; the consistent estimator '
+            raise InputError(f'{self.estimate.estimator} estimates base parameters only; the consistent estimator '
                              'gives a model that can be written')
         return self.base.standard.arm_with(self.estimate.standard)
 
@@ -166,7 +167,7 @@ def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | No
     say(f'torque lag {1e3 * train.lag:.2f} ms; {len(train.y)} rows at {train.rate:.0f} Hz; estimating ({estimator})')
     if estimator == 'iv':
         if loop is None:
-            raise ValueError("estimator 'iv' needs the experiment's closed loop (controller and reference)")
+            raise InputError("estimator 'iv' needs the experiment's closed loop (controller and reference)")
         say('simulating the identified twin under the experiment\'s loop for the instruments')
         result = instrumental(train, signals, loop, options)
     else:
@@ -218,10 +219,10 @@ def same_arm(a: ArmModel, b: ArmModel) -> bool:
 def change_evidence(result: ArmIdentification, theta: np.ndarray, previous: ArmModel) -> tuple[Evidence, np.ndarray]:
     """What irb_ident.acceptance.assess needs to judge the base parameters `theta` against the model `previous`
     (check 4 per joint, on the training regression: each row's joint, the floor MODEL_SHARE of the previous
-    model's effort limits), and the previous model's base parameters. ValueError when `previous` is not a model
+    model's effort limits), and the previous model's base parameters. InputError when `previous` is not a model
     of the identified arm (other joints or kinematics)."""
     if not same_arm(result.arm, previous):
-        raise ValueError(f'the previous model is not a model of {result.arm.name or "the identified arm"} (other '
+        raise InputError(f'the previous model is not a model of {result.arm.name or "the identified arm"} (other '
                          'joints or kinematics)')
     before = result.base.values(result.base.standard.values(previous))
     evidence = Evidence(result.base.names, np.asarray(theta, float), result.train.w, result.train.y,

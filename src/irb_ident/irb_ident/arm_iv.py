@@ -23,6 +23,7 @@ from irb_ident.experiment import track
 from irb_model.arm import ArmModel
 from irb_model.arm_plant import ArmPlant
 from irb_model.control import PdController
+from irb_model.errors import InputError
 from irb_model.simulator import PlantSimulator
 
 
@@ -53,7 +54,7 @@ def instrumental(data: Regression, signals: ArmSignals, loop: ClosedLoop, option
     standard = data.base.standard
     arm = standard.arm_with(twin.standard)
     if len(loop.t) != len(signals):
-        raise ValueError(f'the loop has {len(loop.t)} samples, the record {len(signals)}')
+        raise InputError(f'the loop has {len(loop.t)} samples, the record {len(signals)}')
     q_sim = simulate_loop(arm, loop, signals.q[0])
     simulated = ArmSignals(q_sim, signals.tau, signals.rate, signals.joint_names)
     same = ProcessingOptions(cutoff_hz=data.cutoff, rate_hz=data.rate, rest_speed=options.rest_speed, lag_s=data.lag,
@@ -62,7 +63,7 @@ def instrumental(data: Regression, signals: ArmSignals, loop: ClosedLoop, option
     measured = regression(signals, data.base, same)
     rows = ~measured.resting  # the rows the fit used
     if len(instruments.y) != len(measured.y):
-        raise ValueError('the simulated twin and the record gave different rows')
+        raise InputError('the simulated twin and the record gave different rows')
     z, w, y = instruments.w[rows], measured.w[rows], measured.y[rows]
     scale = np.where(np.linalg.norm(w, axis=0) > 0, np.linalg.norm(w, axis=0), 1.0)
     zw = (z / scale).T @ (w / scale)

@@ -34,6 +34,7 @@ import numpy as np
 import scipy.ndimage
 import scipy.signal
 
+from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters
 
 CUTOFF_FACTOR = 20.0  # default q cut-off / position bandwidth
@@ -43,7 +44,7 @@ EDGE_CYCLES = 4.0  # dropped at each end, per zero-phase filter: this many perio
 # Butterworth's impulse response has died out to < 1e-3 of its peak by then)
 
 
-class SignalError(ValueError):
+class SignalError(InputError):
     """Signals that cannot be identified from (one line, says which and why)."""
 
 

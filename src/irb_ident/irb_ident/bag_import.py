@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from irb_ident.bags import MAX_STAMP_NS, BagError, write_arm_bag
+from irb_model.errors import InputError
 
 _NS = 1_000_000_000
 MIN_RATE = 10.0  # Hz: the slowest joint log imported (a robot's drives log at 250 Hz - 5 kHz; slower is a unit slip)
@@ -160,7 +161,7 @@ def exact_ns(text: str) -> int:
     try:
         return int(Decimal(text.strip()).scaleb(9).to_integral_value(ROUND_HALF_EVEN))
     except (InvalidOperation, ValueError, OverflowError):
-        raise ValueError(f'{text.strip()!r} is not a finite number') from None
+        raise InputError(f'{text.strip()!r} is not a finite number') from None
 
 
 def unit_hint(t: np.ndarray) -> str:

@@ -77,6 +77,7 @@ from zstandard import ZstdError
 
 from irb_common.outputs import DIRECTORY, OutputError, whole_output
 from irb_model import JOINT_NAMES
+from irb_model.errors import InputError
 
 JOINT_STATES = '/joint_states'
 COMMANDS = '/effort_controller/commands'
@@ -102,7 +103,7 @@ _DECODE_ERRORS = (SerdeError, KeyError, ValueError, IndexError, struct.error)  #
 _LOG = logging.getLogger(__name__)  # read_joint_run's warnings (a bag with several runs, gaps)
 
 
-class BagError(Exception):
+class BagError(InputError):
     """A bag cannot be read or written; str() is one line for the user."""
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from irb_common.outputs import DIRECTORY, FILE, check_output
-from irb_ident.bags import BagError, whole_bag, write_arm_bag, write_run_bag
+from irb_ident.bags import whole_bag, write_arm_bag, write_run_bag
 from irb_ident.excitation import EXCITATIONS, SumOfSines, make_excitation
 from irb_ident.excitation_design import (
     DesignLimits,
@@ -26,6 +26,7 @@ from irb_ident.excitation_file import ExcitationTrajectory, load_trajectory
 from irb_ident.experiment import nominal_feedforward, run_excitation, track
 from irb_model import PAYLOADS, CableTubeOptions, Joint6Plant, Joint6SimConfig, MeasurementOptions, PlantDivergedError
 from irb_model.control import PdController
+from irb_model.errors import InputError
 from irb_model.params import load_joint6_params
 
 DESCRIPTION = """\
@@ -132,11 +133,11 @@ def load_arm(robot: str, payload: str | None):  # noqa: ANN201 - Pinocchio loads
 def design_main(args: argparse.Namespace) -> int:
     """--design: optimise, report, write the trajectory file."""
     if not args.robot:
-        raise ValueError('--design needs --robot NAME|URDF')
+        raise InputError('--design needs --robot NAME|URDF')
     arm = load_arm(args.robot, args.payload)
     periods = 5 if args.periods is None else args.periods
     if periods < 1 or args.rate <= 0:
-        raise ValueError('--periods must be >= 1 and --rate > 0')
+        raise InputError('--periods must be >= 1 and --rate > 0')
     out = check_output(args.out or Path(f'excitation-{Path(args.robot).stem}.yaml'), FILE)
     limits = DesignLimits.of_arm(arm, args.position_margin, args.velocity_fraction, args.acceleration_fraction,
                                  args.effort_fraction, args.floor, args.base_radius, args.frame, args.rms_fraction)
@@ -166,7 +167,7 @@ def run_main(args: argparse.Namespace) -> int:
     trajectory = load_trajectory(args.trajectory, arm, args.rate)
     periods = trajectory.periods if args.periods is None else args.periods
     if periods < 1 or not (args.rate > 0 and args.bandwidth > 0):
-        raise ValueError('--periods must be >= 1, --rate and --bandwidth > 0')
+        raise InputError('--periods must be >= 1, --rate and --bandwidth > 0')
     out = check_output(args.bag or Path('bags') / time.strftime(f'excite-{Path(robot).stem}-%Y%m%d-%H%M%S'),
                        DIRECTORY)
     from irb_model.arm_plant import ArmPlant
@@ -202,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
             p.error('with --robot give either --design or --trajectory FILE')
         try:
             return design_main(args) if args.design else run_main(args)
-        except (ValueError, BagError, OSError, PlantDivergedError) as error:
+        except (InputError, OSError, PlantDivergedError) as error:
             print(f'\nirb-excite: {error}' if args.design else f'irb-excite: {error}', file=sys.stderr)
             return 2
     if args.payload is None:
@@ -212,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"{', '.join(repr(name) for name in PAYLOADS)})")
     try:
         if not (args.duration > 0 and args.rate > 0 and args.amplitude > 0 and args.omega > 0):
-            raise ValueError('duration, rate, amplitude and omega must be > 0')
+            raise InputError('duration, rate, amplitude and omega must be > 0')
         theta = load_joint6_params(args.params)
         config = Joint6SimConfig(
             params=theta, dt=1.0 / args.rate, effort_limit=args.effort_limit, payload=args.payload,
@@ -230,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
         print('\r  simulating 100%', file=sys.stderr)
         write_run_bag(out, record.t, record.q, record.qd, record.u,
                       reference=(record.q_ref, record.qd_ref, record.qdd_ref))
-    except (ValueError, BagError, OSError, PlantDivergedError) as error:
+    except (InputError, OSError, PlantDivergedError) as error:
         print(f'irb-excite: {error}', file=sys.stderr)
         return 2
     print(out)

@@ -12,11 +12,11 @@ from pathlib import Path
 from irb_common.outputs import DIRECTORY, FILE, check_output, whole_output
 from irb_ident import arm_cli
 from irb_ident.acceptance import AcceptancePolicy
-from irb_ident.arm_processing import SignalError
-from irb_ident.bags import BagError, read_joint_run
+from irb_ident.bags import read_joint_run
 from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
 from irb_ident.report import finite_json, summary_table, write_report
 from irb_model import JOINT_NAMES
+from irb_model.errors import InputError
 from irb_model.params import load_joint6_params, save_joint6_params
 
 DESCRIPTION = """\
@@ -103,12 +103,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.model == 'arm':
         try:
             return arm_cli.run(args)
-        except (ValueError, SignalError, BagError, OSError) as error:
+        except (InputError, OSError) as error:
             print(f'irb-identify: {error}', file=sys.stderr)
             return 2
     try:
         if not (math.isfinite(args.lam) and args.lam > 0):
-            raise ValueError(f'--lambda must be > 0, got {args.lam}')
+            raise InputError(f'--lambda must be > 0, got {args.lam}')
         if args.out is not None:
             check_output(args.out, FILE)
         if args.report is not None:
@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
                 forced = '' if verdict.accepted else f' FORCED, {verdict.summary()}'
                 save_joint6_params(estimate, outputs.enter_context(whole_output(args.out, FILE)),
                                    comment=f'irb-identify {args.bag} ({label}{forced}); eq. 3.11 parameters')
-    except (ValueError, BagError, OSError) as error:
+    except (InputError, OSError) as error:
         print(f'irb-identify: {error}', file=sys.stderr)
         return 2
     acceptance = {'accepted': verdict.accepted, 'reasons': list(verdict.reasons), **verdict.figures}

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from irb_model.errors import InputError
 from irb_model.params import STANDARD_GRAVITY
 
 
@@ -34,7 +35,7 @@ class MotionLimits:
                 value.flags.writeable = False
                 object.__setattr__(self, name, value)
             if not (np.all(np.isfinite(value)) and np.all(np.asarray(value) > 0)):
-                raise ValueError(f'{name} limit must be finite and > 0, got {value!r}')
+                raise InputError(f'{name} limit must be finite and > 0, got {value!r}')
 
     @classmethod
     def of_sine(cls, amplitude: float, omega: float) -> MotionLimits:
@@ -111,11 +112,11 @@ class FourierSeries:
         offsets, a, b = (np.array(v, dtype=float, ndmin=1) for v in (self.offsets, self.a, self.b))
         a, b = np.atleast_2d(a), np.atleast_2d(b)
         if a.shape != b.shape or offsets.shape != (a.shape[0],) or a.shape[1] < 1:
-            raise ValueError(f'a, b must be (n, H) and offsets (n,), got {a.shape}, {b.shape}, {offsets.shape}')
+            raise InputError(f'a, b must be (n, H) and offsets (n,), got {a.shape}, {b.shape}, {offsets.shape}')
         if not (math.isfinite(self.base_omega) and self.base_omega > 0):
-            raise ValueError(f'base_omega must be finite and > 0 rad/s, got {self.base_omega!r}')
+            raise InputError(f'base_omega must be finite and > 0 rad/s, got {self.base_omega!r}')
         if not all(np.all(np.isfinite(v)) for v in (offsets, a, b)):
-            raise ValueError('Fourier coefficients and offsets must be finite')
+            raise InputError('Fourier coefficients and offsets must be finite')
         for name, value in (('offsets', offsets), ('a', a), ('b', b)):
             value.flags.writeable = False
             object.__setattr__(self, name, value)
@@ -182,7 +183,7 @@ def single_sine(amplitude: float, omega: float, offset: float = 0.0) -> SumOfSin
 def multisine(base_omega: float, harmonics: int, limits: MotionLimits, offset: float = 0.0) -> SumOfSines:
     """Equal-amplitude harmonics 1..harmonics of base_omega with Schroeder phases (low crest factor)."""
     if harmonics < 1:
-        raise ValueError('a multisine needs at least one harmonic')
+        raise InputError('a multisine needs at least one harmonic')
     k = np.arange(1, harmonics + 1)
     phases = -np.pi * k * (k - 1) / harmonics
     return SumOfSines((1.0,) * harmonics, tuple(base_omega * k), tuple(phases), offset).fit_to(limits)
@@ -211,7 +212,7 @@ def fourier_excitation(base_omega: float, harmonics: int, limits: MotionLimits, 
     `regressor_condition`; each candidate is scaled to `limits` first, so the comparison is fair.
     """
     if harmonics < 1:
-        raise ValueError('a Fourier excitation needs at least one harmonic')
+        raise InputError('a Fourier excitation needs at least one harmonic')
     rng = np.random.default_rng(seed)
     best: tuple[float, SumOfSines] | None = None
     for _ in range(trials):
@@ -236,11 +237,11 @@ def make_excitation(kind: str, amplitude: float, omega: float, base_omega: float
     if kind == 'sine':
         if amplitude * omega > limits.velocity * (1 + 1e-12) or amplitude * omega**2 > limits.acceleration * (
                 1 + 1e-12):
-            raise ValueError(f'a sine of amplitude {amplitude:g} rad at {omega:g} rad/s exceeds the velocity or '
+            raise InputError(f'a sine of amplitude {amplitude:g} rad at {omega:g} rad/s exceeds the velocity or '
                              'acceleration limit; lower the amplitude or omega')
         return single_sine(amplitude, omega, offset)
     if kind == 'multisine':
         return multisine(base_omega, harmonics, limits, offset)
     if kind == 'fourier':
         return fourier_excitation(base_omega, harmonics, limits, offset, seed=design_seed)
-    raise ValueError(f'unknown excitation {kind!r}; choose one of {", ".join(EXCITATIONS)}')
+    raise InputError(f'unknown excitation {kind!r}; choose one of {", ".join(EXCITATIONS)}')

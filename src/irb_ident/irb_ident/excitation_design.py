@@ -40,6 +40,7 @@ import scipy.optimize
 
 from irb_ident.excitation import FourierSeries, MotionLimits
 from irb_model.arm import ArmModel
+from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters, StandardModel
 
 Progress = Callable[[str], None]
@@ -108,7 +109,7 @@ class DesignLimits:
         n = len(self.centre)
         rms = np.zeros(n) if self.rms_speed is None else np.broadcast_to(np.asarray(self.rms_speed, float), (n,))
         if np.any(rms < 0) or np.any(rms >= self.motion.velocity):
-            raise ValueError(f'rms_speed must be >= 0 and below the velocity limits, got {rms}')
+            raise InputError(f'rms_speed must be >= 0 and below the velocity limits, got {rms}')
         object.__setattr__(self, 'rms_speed', np.array(rms))
 
     @classmethod
@@ -124,7 +125,7 @@ class DesignLimits:
         lower = np.where(np.isfinite(arm.limits['lower']), arm.limits['lower'], -math.pi) + position_margin
         upper = np.where(np.isfinite(arm.limits['upper']), arm.limits['upper'], math.pi) - position_margin
         if np.any(upper <= lower):
-            raise ValueError(f'position_margin {position_margin} rad leaves no working range')
+            raise InputError(f'position_margin {position_margin} rad leaves no working range')
         effort = np.asarray(arm.limits['effort'], dtype=float)
         if acceleration is None:
             acceleration = acceleration_fraction * effort / np.diag(arm.mass_matrix(np.zeros(arm.n)))
@@ -476,7 +477,7 @@ def fit_to_check(arm: ArmModel, series: FourierSeries, limits: DesignLimits, rat
         else:
             high = middle
     if best is None:
-        raise ValueError(f'no scaled copy of the design passes the limits: {"; ".join(result.violations)}')
+        raise InputError(f'no scaled copy of the design passes the limits: {"; ".join(result.violations)}')
     return series.scaled(low), low, best
 
 
@@ -490,7 +491,7 @@ def design_excitation(arm: ArmModel, period: float = 10.0, harmonics: int = 5, l
     checked at `check_rate` [Hz] against `limits` themselves (fit_to_check); the best scaled condition number on
     the fine grid wins. `progress` gets one line per iteration (start, iteration, cond, worst constraint)."""
     if not (period > 0 and harmonics >= 2 and samples >= 2 * harmonics + 1 and starts >= 1):
-        raise ValueError('period must be > 0 s, harmonics >= 2 (at rest at both ends), samples >= 2 harmonics + 1 '
+        raise InputError('period must be > 0 s, harmonics >= 2 (at rest at both ends), samples >= 2 harmonics + 1 '
                          'and starts >= 1')
     with single_threaded_blas():
         return _design(arm, period, harmonics, limits or DesignLimits.of_arm(arm), samples, starts, seed,
@@ -550,7 +551,7 @@ def _design(arm: ArmModel, period: float, harmonics: int, limits: DesignLimits, 
     if progress is not None:
         progress('\n')
     if best is None:
-        raise ValueError(f'no start of {starts} found a trajectory within the limits; loosen them or add starts')
+        raise InputError(f'no start of {starts} found a trajectory within the limits; loosen them or add starts')
     _, series, scale, fine = best
     return Design(series, limits, figures(problem.base, series), fine, seed, starts, iterations,
                   time.perf_counter() - begin, scale)

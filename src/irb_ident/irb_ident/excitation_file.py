@@ -37,6 +37,7 @@ from irb_common.outputs import FILE, whole_output
 from irb_ident.excitation import FourierSeries, MotionLimits
 from irb_ident.excitation_design import Design, DesignLimits, check
 from irb_model.arm import ArmModel
+from irb_model.errors import InputError
 from irb_model.resources import read_yaml
 
 FORMAT = 'irb_excitation_trajectory'
@@ -44,7 +45,7 @@ VERSION = 1
 REST_TOLERANCE = 1e-9  # rad/s and rad/s^2: q'(0), q''(0) of a stored trajectory (printed to 17 digits: ~1e-15)
 
 
-class TrajectoryError(ValueError):
+class TrajectoryError(InputError):
     """A trajectory file that cannot be used; the message names the file and the key, or the violated limit."""
 
 

@@ -20,6 +20,7 @@ from irb_common.trajectory import trajectory_message
 from irb_ident.excitation import EXCITATIONS, make_excitation
 from irb_model import JOINT_NAMES, Joint6Plant, load_joint6_params
 from irb_model.control import PdController
+from irb_model.errors import InputError
 
 SUMMARY = """\
 Answers every /joint_states message while running: publishes the excitation reference at the state's stamp
@@ -108,7 +109,7 @@ class ExcitationNode(StoppableNode):
         self.whole_trajectory = p['publish_mode'] == 'trajectory'
         self.point_period = p['point_period']
         if self.whole_trajectory and self.duration <= 0:
-            raise ValueError("publish_mode 'trajectory' needs duration > 0")
+            raise InputError("publish_mode 'trajectory' needs duration > 0")
         gravity = Joint6Plant(load_joint6_params(p['model_file'] or None)) if p['gravity_compensation'] else None
         self.law = PdController(p['kp'], p['kd'], p['effort_limit'], gravity) if p['close_loop'] else None
         self.start_requested = p['autostart']
@@ -132,7 +133,7 @@ class ExcitationNode(StoppableNode):
         period = arm.trajectory.period
         self.duration = p['duration'] or (p['periods'] or arm.trajectory.periods) * period
         if p['publish_mode'] != 'per_state':
-            raise ValueError("publish_mode 'trajectory' is for one joint; the whole arm publishes per state")
+            raise InputError("publish_mode 'trajectory' is for one joint; the whole arm publishes per state")
         self.whole_trajectory = False
         self.law = arm.law if p['close_loop'] else None
         self.start_requested = p['autostart']

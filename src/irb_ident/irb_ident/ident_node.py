@@ -29,6 +29,7 @@ from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
 from irb_ident.rls import OnlineJoint6Identifier
 from irb_model import JOINT_NAMES
 from irb_model.arm import ArmModel
+from irb_model.errors import InputError
 from irb_model.params import PARAMETER_NAMES, Joint6Params, load_joint6_params
 from irb_model.robots import load_robot
 
@@ -132,17 +133,17 @@ class IdentNode(StoppableNode):
     def _load_arm(self) -> ArmModel:
         robot = self.p['robot']
         if not robot:
-            raise ValueError("model arm needs robot (a robot name of irb-robot list or a URDF path)")
+            raise InputError("model arm needs robot (a robot name of irb-robot list or a URDF path)")
         try:
             arm = load_robot(robot)
         except (ValueError, OSError) as error:
-            raise ValueError(f'robot {robot}: {error}') from None
+            raise InputError(f'robot {robot}: {error}') from None
         check_writable_file(self.p['model_out'], 'model_out')
         return arm
 
     def p_update(self, changes: dict[str, Any]) -> None:
         if changes.get('model_out'):
-            check_writable_file(changes['model_out'], 'model_out')  # ValueError: the change is refused
+            check_writable_file(changes['model_out'], 'model_out')  # InputError: the change is refused
         self.p.update(changes)
 
     # -- offline ------------------------------------------------------------------------------------------------
@@ -156,7 +157,7 @@ class IdentNode(StoppableNode):
                                 self.p['acceptance.max_change'], self.p['acceptance.max_scale'])
 
     def _previous(self) -> tuple[Joint6Params | None, str]:
-        """The model an estimate replaces and where it comes from; ValueError when it should be known but is not."""
+        """The model an estimate replaces and where it comes from; InputError when it should be known but is not."""
         if self.p['previous_model']:
             return load_joint6_params(self.p['previous_model']), self.p['previous_model']
         target = self.p['apply_to'].strip('/')
@@ -164,18 +165,18 @@ class IdentNode(StoppableNode):
             return None, 'none (apply_to and previous_model are empty)'
         values = self.remote.read(target, list(PARAMETER_NAMES), TARGET_TIMEOUT)
         if values is None:
-            raise ValueError(f'/{target}/get_parameters did not answer within {TARGET_TIMEOUT:g} s, so the estimate '
+            raise InputError(f'/{target}/get_parameters did not answer within {TARGET_TIMEOUT:g} s, so the estimate '
                              'cannot be checked against the parameters it holds')
         try:
             model = Joint6Params(*(v.double_value for v in values))
         except (TypeError, ValueError):
-            raise ValueError(f'/{target} does not hold the parameters k1..ku') from None
+            raise InputError(f'/{target} does not hold the parameters k1..ku') from None
         self.get_logger().info(f'/{target} holds k1..ku = {", ".join(f"{v:.6g}" for v in model.as_tuple())}')
         return model, f'/{target} now'
 
     def _previous_arm(self) -> tuple[ArmModel | None, str]:
         """Model arm: the model an identified one replaces and where it comes from (previous_model, else what
-        apply_to holds now); ValueError when it should be known but cannot be read."""
+        apply_to holds now); InputError when it should be known but cannot be read."""
         if self.p['previous_model']:
             return self._read_arm(self.p['previous_model'], 'previous_model'), self.p['previous_model']
         target = self.p['apply_to'].strip('/')
@@ -190,10 +191,10 @@ class IdentNode(StoppableNode):
 
     def _remote_string(self, target: str, name: str) -> str:
         """The string parameter `name` of node `target` ('' when it has none: get_parameters answers an undeclared
-        name with no values); ValueError when it does not answer."""
+        name with no values); InputError when it does not answer."""
         values = self.remote.read(target, [name], TARGET_TIMEOUT)
         if values is None:
-            raise ValueError(f'/{target}/get_parameters did not answer within {TARGET_TIMEOUT:g} s, so the model '
+            raise InputError(f'/{target}/get_parameters did not answer within {TARGET_TIMEOUT:g} s, so the model '
                              'cannot be checked against the model it holds')
         return values[0].string_value if values and values[0].type == ParameterType.PARAMETER_STRING else ''
 
@@ -202,7 +203,7 @@ class IdentNode(StoppableNode):
         try:
             return load_robot(source)
         except (ValueError, OSError) as error:
-            raise ValueError(f'{what} {source} cannot be read as a model: {error}') from None
+            raise InputError(f'{what} {source} cannot be read as a model: {error}') from None
 
     def _on_estimate(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         if self.arm is not None:

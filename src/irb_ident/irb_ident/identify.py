@@ -29,6 +29,7 @@ import scipy.optimize
 import scipy.signal
 
 from irb_ident.acceptance import CONDITION_BAD, AcceptancePolicy, Evidence, Verdict, assess, normalised_condition
+from irb_model.errors import InputError
 from irb_model.integrator import integrate
 from irb_model.joint6 import Joint6Plant
 from irb_model.params import PARAMETER_NAMES, STANDARD_GRAVITY, Joint6Params
@@ -63,17 +64,17 @@ class JointSignals:
         start, stop = segment
         t, q, qd, effort = (np.asarray(x, dtype=float)[start:stop] for x in (t, q, qd, effort))
         if len(t) < 3:
-            raise ValueError(f'segment {start}:{stop} leaves {len(t)} samples; at least 3 are needed')
+            raise InputError(f'segment {start}:{stop} leaves {len(t)} samples; at least 3 are needed')
         if len(q) != len(t) or len(qd) != len(t) or len(effort) != len(t):
-            raise ValueError('t, q, qd and effort must have the same length')
+            raise InputError('t, q, qd and effort must have the same length')
         for name, x in (('t', t), ('q', q), ('qd', qd), ('u', effort)):
             if not np.all(np.isfinite(x)):
-                raise ValueError(f'{name} contains NaN or inf samples')
+                raise InputError(f'{name} contains NaN or inf samples')
         steps = np.diff(t)
         if np.any(steps <= 0):
-            raise ValueError('time stamps are not strictly increasing')
+            raise InputError('time stamps are not strictly increasing')
         if np.max(np.abs(steps - np.median(steps))) > 0.01 * np.median(steps):
-            raise ValueError('samples are not evenly spaced (a gap in the recording?); pick a segment without it')
+            raise InputError('samples are not evenly spaced (a gap in the recording?); pick a segment without it')
         return cls(t[:-1], q[:-1], qd[:-1], effort[1:])
 
 
@@ -231,7 +232,7 @@ class Identification:
     def evidence(self, estimate: Joint6Params) -> Evidence:
         """The regression and `estimate` in the form the acceptance policy judges (irb_ident.acceptance)."""
         if self.regressor is None or self.regressand is None:
-            raise ValueError('this identification kept no regression to judge an estimate by')
+            raise InputError('this identification kept no regression to judge an estimate by')
         return Evidence(PARAMETER_NAMES, np.array(estimate.as_tuple()), self.regressor, self.regressand,
                         tuple(estimate.physical_problems()))
 
@@ -283,19 +284,19 @@ def identify(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STAN
     while q does not). `lowpass_hz` pre-filters q, q' and u with a zero-phase Butterworth (thesis §2.8).
     """
     if not (math.isfinite(lam) and lam > 0):
-        raise ValueError(f'lambda must be finite and > 0, got {lam!r}')
+        raise InputError(f'lambda must be finite and > 0, got {lam!r}')
     say = progress or (lambda message: None)
     dt = signals.dt
     if lowpass_hz is not None:
         if not 0 < lowpass_hz < 0.5 / dt:
-            raise ValueError(f'low-pass cutoff must be in (0, {0.5 / dt:g}) Hz, got {lowpass_hz!r}')
+            raise InputError(f'low-pass cutoff must be in (0, {0.5 / dt:g}) Hz, got {lowpass_hz!r}')
         signals = JointSignals(signals.t, *(zero_phase_lowpass(x, lowpass_hz, dt)
                                             for x in (signals.q, signals.qd, signals.u)))
     skip = round((20.0 / lam if transient is None else transient) / dt)
     d = len(PARAMETER_NAMES)
     if len(signals.t) - skip <= 2 * d:
         minimum = skip + 2 * d + 1
-        raise ValueError(f'the record is too short: {len(signals.t)} samples ({len(signals.t) * dt:.3g} s at '
+        raise InputError(f'the record is too short: {len(signals.t)} samples ({len(signals.t) * dt:.3g} s at '
                          f'{1 / dt:.6g} Hz) leave {max(len(signals.t) - skip, 0)} after the {skip}-sample '
                          f'({skip * dt:.3g} s) start-up of the state-variable filter (20 / lambda, lambda '
                          f'{lam:g} rad/s); the {d} parameters need at least {minimum} samples '

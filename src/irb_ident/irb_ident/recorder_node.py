@@ -51,6 +51,7 @@ from irb_ident.bags import (
     header_stamp_ns,
     is_stamped,
 )
+from irb_model.errors import InputError
 
 HOUSEKEEPING_PERIOD = 0.05  # s of wall time: flushes of a stream that has stopped, the duration check
 PUBLISHER_DEPTH = 1000  # messages the suite's stream publishers keep for a slow reader (irb_common.qos.STREAM_QOS)
@@ -107,25 +108,25 @@ def _message_class(msgtype: str) -> Any:
     try:
         return getattr(importlib.import_module(package.replace('/', '.')), name)
     except (ImportError, AttributeError, ValueError):
-        raise ValueError(f'message type {msgtype!r} is not available to rclpy') from None
+        raise InputError(f'message type {msgtype!r} is not available to rclpy') from None
 
 
 def _topic_types(topics: list[str], entries: list[str]) -> dict[str, str]:
-    """Each recorded topic's type from the TOPIC=TYPE entries; ValueError names what is wrong."""
+    """Each recorded topic's type from the TOPIC=TYPE entries; InputError names what is wrong."""
     types: dict[str, str] = {}
     for entry in entries:
         topic, separator, msgtype = entry.partition('=')
         if not separator or not topic or not msgtype:
-            raise ValueError(f'types entry {entry!r} is not TOPIC=TYPE')
+            raise InputError(f'types entry {entry!r} is not TOPIC=TYPE')
         types[topic.strip()] = msgtype.strip()
     if not topics or len(set(topics)) != len(topics):
-        raise ValueError(f'topics must list at least one topic, each once: {topics}')
+        raise InputError(f'topics must list at least one topic, each once: {topics}')
     missing = [topic for topic in topics if topic not in types]
     if missing:
-        raise ValueError(f'no type for {", ".join(missing)}: add TOPIC=TYPE to parameter types')
+        raise InputError(f'no type for {", ".join(missing)}: add TOPIC=TYPE to parameter types')
     for topic in topics:
         if types[topic] not in TYPESTORE.types:
-            raise ValueError(f'{topic}: {types[topic]!r} is not a ROS 2 Jazzy message type')
+            raise InputError(f'{topic}: {types[topic]!r} is not a ROS 2 Jazzy message type')
     return {topic: types[topic] for topic in topics}
 
 
@@ -166,7 +167,7 @@ class RecorderNode(StoppableNode):
             try:
                 self.start_run()
             except BagError as error:  # start-up error: one line, exit code 2
-                raise ValueError(str(error)) from None
+                raise InputError(str(error)) from None
 
     # -- runs ---------------------------------------------------------------------------------------------------
     def _new_bag_path(self) -> Path:

@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from irb_ident.identify import svf_coefficients
+from irb_model.errors import InputError
 from irb_model.params import PARAMETER_NAMES, STANDARD_GRAVITY, Joint6Params
 
 
@@ -40,7 +41,7 @@ class OnlineJoint6Identifier:
     def __init__(self, dt: float, lam: float = 20.0, forgetting: float = 1.0, initial_covariance: float = 1e6,
                  transient: int | None = None, g: float = STANDARD_GRAVITY) -> None:
         if not 0.0 < forgetting <= 1.0:
-            raise ValueError(f'forgetting factor must be in (0, 1], got {forgetting!r}')
+            raise InputError(f'forgetting factor must be in (0, 1], got {forgetting!r}')
         self.dt, self.lam, self.forgetting, self.g = dt, lam, forgetting, g
         self.initial_covariance = initial_covariance
         self.transient = round(20.0 / lam / dt) if transient is None else transient
@@ -64,7 +65,7 @@ class OnlineJoint6Identifier:
     def update(self, q: float, qd: float, u: float) -> None:
         """Feed one sample (same convention as identify.JointSignals)."""
         if not (math.isfinite(q) and math.isfinite(qd) and math.isfinite(u)):
-            raise ValueError('non-finite sample')
+            raise InputError('non-finite sample')
         y = self._y(q)
         sign = 1.0 if qd > 0 else (-1.0 if qd < 0 else 0.0)
         raw = (-sign, -qd, -self.g * math.sin(q), -self.g * math.cos(q), u)
@@ -77,7 +78,7 @@ class OnlineJoint6Identifier:
         theta = self.theta + gain * (y - phi @ self.theta)
         covariance = (self.covariance - np.outer(gain, p_phi)) / self.forgetting
         if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(covariance))):
-            raise ValueError('the recursive estimate became non-finite; reset it')
+            raise InputError('the recursive estimate became non-finite; reset it')
         # Without excitation (joint at rest) forgetting < 1 makes P grow like forgetting^-t: cap it at the prior.
         if np.trace(covariance) > self.initial_covariance * len(theta):
             covariance *= self.initial_covariance * len(theta) / np.trace(covariance)

@@ -23,6 +23,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
+from irb_model.errors import InputError
+
 STANDARD_GRAVITY_VECTOR = (0.0, 0.0, -9.81)  # m/s^2, floor mounting (the thesis's g = 9.81)
 
 
@@ -94,7 +96,7 @@ class ArmModel:
     def __init__(self, model: pin.Model, drives: Drives, urdf_text: str, name: str = '',
                  limits: dict[str, np.ndarray] | None = None) -> None:
         if model.nq != model.nv:
-            raise ValueError(f'{name}: only revolute/prismatic joints are supported (nq {model.nq} != nv {model.nv})')
+            raise InputError(f'{name}: only revolute/prismatic joints are supported (nq {model.nq} != nv {model.nv})')
         self.model = model
         self.data = model.createData()
         self.drives = drives
@@ -146,13 +148,13 @@ class ArmModel:
     def _frame_id(self, frame: str) -> int:
         if not self.model.existFrame(frame):
             known = ', '.join(f.name for f in self.model.frames if f.name != 'universe')
-            raise ValueError(f'{self.name}: no frame {frame!r} (frames: {known})')
+            raise InputError(f'{self.name}: no frame {frame!r} (frames: {known})')
         return self.model.getFrameId(frame)
 
     def _q(self, q: Sequence[float], what: str = 'q') -> np.ndarray:
         array = np.asarray(q, dtype=float)
         if array.shape != (self.n,):
-            raise ValueError(f'{what} must have {self.n} values ({", ".join(self.joint_names)}), got {array.shape}')
+            raise InputError(f'{what} must have {self.n} values ({", ".join(self.joint_names)}), got {array.shape}')
         return array
 
     def forward_kinematics(self, q: Sequence[float], frame: str = 'tool0') -> np.ndarray:
@@ -271,7 +273,7 @@ def _attribute_arrays(root: ElementTree.Element, names: tuple[str, ...], model: 
     for element in root.iter('irb_drive'):
         name = element.get('joint')
         if name not in names:
-            raise ValueError(f'irb_drive for unknown joint {name!r}')
+            raise InputError(f'irb_drive for unknown joint {name!r}')
         for key in drive:
             if element.get(key) is not None:
                 drive[key][names.index(name)] = float(element.get(key))
@@ -281,7 +283,7 @@ def _attribute_arrays(root: ElementTree.Element, names: tuple[str, ...], model: 
         order = element.get('joints', '').split()
         matrix = np.array([[float(v) for v in row.split()] for row in element.get('matrix', '').split(';')])
         if tuple(order) != names or matrix.shape != (n, n):
-            raise ValueError('irb_coupling must list every joint in the model order with an n x n matrix')
+            raise InputError('irb_coupling must list every joint in the model order with an n x n matrix')
         coupling = matrix
     values = [drive[k] for k in ('gear_ratio', 'rotor_inertia')]
     return Drives(*values, np.array(model.friction), np.array(model.damping), drive['stribeck_static'],
@@ -290,29 +292,29 @@ def _attribute_arrays(root: ElementTree.Element, names: tuple[str, ...], model: 
 
 def load_urdf(text: str, name: str = '', gravity: Sequence[float] = STANDARD_GRAVITY_VECTOR) -> ArmModel:
     """The ArmModel of a URDF (text): Pinocchio's rigid body, the drive data of `<irb_drive>`/`<irb_coupling>`
-    (else gear 1, no rotor), Coulomb and viscous friction from `<dynamics friction damping>`. ValueError in one
+    (else gear 1, no rotor), Coulomb and viscous friction from `<dynamics friction damping>`. InputError in one
     line when the URDF is unphysical (irb_model.validation: its XML numbers, then Pinocchio's bodies)."""
     from irb_model.validation import body_problems, one_line, urdf_problems
 
     try:
         root = ElementTree.fromstring(text)
     except ElementTree.ParseError as error:
-        raise ValueError(f'{name or "URDF"}: cannot be loaded ({str(error).splitlines()[0]})') from None
+        raise InputError(f'{name or "URDF"}: cannot be loaded ({str(error).splitlines()[0]})') from None
     label = name or root.get('name', 'URDF')
     problems = urdf_problems(root)  # before Pinocchio: urdfdom loads an unreadable inertial as no mass
     if problems:
-        raise ValueError(f'{label}: {one_line(problems)}')
+        raise InputError(f'{label}: {one_line(problems)}')
     try:
         model = pin.buildModelFromXML(text)
     except (RuntimeError, ValueError) as error:
-        raise ValueError(f'{label}: cannot be loaded ({str(error).splitlines()[0]})') from None
+        raise InputError(f'{label}: cannot be loaded ({str(error).splitlines()[0]})') from None
     if any(model.joints[j].nq != 1 for j in range(1, model.njoints)):
-        raise ValueError(f'{label}: only 1-DOF joints (revolute, prismatic) are supported')
+        raise InputError(f'{label}: only 1-DOF joints (revolute, prismatic) are supported')
     model.gravity = pin.Motion(np.array(gravity, dtype=float), np.zeros(3))
     names = tuple(model.names[1:])
     drives = _attribute_arrays(root, names, model)
     arm = ArmModel(model, drives, text, name or root.get('name', ''))
     problems = body_problems(arm)
     if problems:
-        raise ValueError(f'{label}: {one_line(problems)}')
+        raise InputError(f'{label}: {one_line(problems)}')
     return arm

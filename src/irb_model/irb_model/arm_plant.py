@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from irb_model.arm import ArmModel, LoadData
+from irb_model.errors import InputError
 from irb_model.params import STANDARD_GRAVITY, Joint6Params
 
 END_STOP_FREQUENCY = 50.0  # Hz
@@ -96,7 +97,7 @@ def joint6_parameters(arm: ArmModel, g: float = STANDARD_GRAVITY) -> Joint6Param
     axis_inertia = float(arm.mass_matrix(np.zeros(arm.n))[-1, -1])  # I_xx about the axis + armature
     gravity = -float(model.gravity.linear[2])
     if not math.isclose(gravity, g, rel_tol=1e-12) or np.any(model.gravity.linear[:2] != 0.0):
-        raise ValueError(f'eq. 3.11 assumes gravity (0, 0, -{g}); the model has {model.gravity.linear.tolist()}')
+        raise InputError(f'eq. 3.11 assumes gravity (0, 0, -{g}); the model has {model.gravity.linear.tolist()}')
     drives = arm.drives
     return Joint6Params(float(drives.coulomb[-1]) / axis_inertia, float(drives.viscous[-1]) / axis_inertia,
                         -mass * float(com[2]) / axis_inertia, mass * float(com[1]) / axis_inertia,

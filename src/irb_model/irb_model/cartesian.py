@@ -29,10 +29,11 @@ import numpy as np
 import pinocchio as pin
 
 from irb_model.arm import ArmModel
+from irb_model.errors import InputError
 from irb_model.trajectories import SampledReference
 
 
-class InverseKinematicsError(ValueError):
+class InverseKinematicsError(InputError):
     """No joint solution reaches the pose within the tolerance (out of reach, singular, or out of range)."""
 
 
@@ -128,26 +129,26 @@ def plan_motion(arm: ArmModel, start: Sequence[float], segments: Sequence[Segmen
                 frame: str = 'tool0') -> MotionPlan:
     """Sample `segments` from the joint pose `start` [rad] on a `step` grid (module docstring)."""
     if not (math.isfinite(step) and 0.0 < step <= 0.05):
-        raise ValueError(f'step must be in (0, 0.05] s, got {step!r}')
+        raise InputError(f'step must be in (0, 0.05] s, got {step!r}')
     q = np.array(start, dtype=float)
     if q.shape != (arm.n,):
-        raise ValueError(f'start must have {arm.n} joint positions, got {q.shape}')
+        raise InputError(f'start must have {arm.n} joint positions, got {q.shape}')
     rows, planned, t = [q.copy()], [], 0.0
     for segment in segments:
         if not (math.isfinite(segment.duration) and segment.duration > 0.0):
-            raise ValueError(f'{segment.label}: duration must be finite and > 0 s, got {segment.duration!r}')
+            raise InputError(f'{segment.label}: duration must be finite and > 0 s, got {segment.duration!r}')
         count = max(2, round(segment.duration / step))
         tau = np.arange(1, count + 1) / count
         if isinstance(segment, JointMove):
             target = np.asarray(segment.target, dtype=float)
             if target.shape != (arm.n,) or not np.all(np.isfinite(target)):
-                raise ValueError(f'{segment.label}: target must be {arm.n} finite joint positions')
+                raise InputError(f'{segment.label}: target must be {arm.n} finite joint positions')
             block = q + np.outer(minimum_jerk(tau), target - q)
             kind = 'joint'
         elif isinstance(segment, LinearMove):
             displacement = np.asarray(segment.displacement, dtype=float)
             if displacement.shape != (3,) or not np.all(np.isfinite(displacement)):
-                raise ValueError(f'{segment.label}: displacement must be 3 finite values [m]')
+                raise InputError(f'{segment.label}: displacement must be 3 finite values [m]')
             pose = arm.forward_kinematics(q, frame)
             block, guess = np.empty((count, arm.n)), q
             for i, s in enumerate(minimum_jerk(tau)):

@@ -11,7 +11,7 @@ from typing import NoReturn
 import numpy as np
 
 from irb_model.arm_plant import joint6_parameters
-from irb_model.description import DescriptionError
+from irb_model.errors import InputError
 from irb_model.robots import list_robots, load_robot, robot_description
 from irb_model.urdf import description_urdf
 
@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f'wrote {args.out}', file=sys.stderr)
             else:
                 sys.stdout.write(text)
-    except (DescriptionError, ValueError, OSError) as error:
+    except (InputError, OSError) as error:
         print(f'irb-robot: {error}', file=sys.stderr)
         return 2
     return 0

@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from irb_model.errors import InputError
+
 if TYPE_CHECKING:  # Pinocchio loads only where an arm is used
     from irb_model.arm import ArmModel
 
@@ -40,7 +42,7 @@ class PdController:
         """kp_i = M_ii(0) w^2, kd_i = 2 zeta w M_ii(0), w = 2 pi bandwidth: each joint of `arm` alone a second-order
         loop of that bandwidth at the zero pose; limits from the arm's effort limits."""
         if not (bandwidth > 0 and damping > 0):
-            raise ValueError(f'bandwidth and damping must be > 0, got {bandwidth!r}, {damping!r}')
+            raise InputError(f'bandwidth and damping must be > 0, got {bandwidth!r}, {damping!r}')
         omega = 2.0 * np.pi * bandwidth
         inertia = np.diag(arm.mass_matrix(np.zeros(arm.n)))
         return cls(omega**2 * inertia, 2.0 * damping * omega * inertia, np.asarray(arm.limits['effort'], float),

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from irb_model.errors import InputError
 from irb_model.resources import read_yaml
 
 JOINT_NAMES = tuple(f'joint_{i}' for i in range(1, 7))
@@ -22,7 +23,7 @@ LINK_NAMES = tuple(f'link_{i}' for i in range(1, 7))
 DH_KEYS = ('d1', 'a1', 'a2', 'a3', 'd4', 'd6')
 
 
-class DescriptionError(ValueError):
+class DescriptionError(InputError):
     """A robot description file that cannot be used; the message names the file and the key."""
 
 

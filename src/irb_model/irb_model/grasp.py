@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from irb_model.errors import InputError
 from irb_model.joint6 import CableTubeDisturbance, Joint6Plant, StribeckFriction
 from irb_model.params import Joint6Params
 from irb_model.payload import Payload, apply_payload
@@ -47,9 +48,9 @@ class GraspOptions:
         for name in ('static_force', 'kinetic_force', 'slip_damping'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f'grasp {name} must be finite and >= 0, got {value!r}')
+                raise InputError(f'grasp {name} must be finite and >= 0, got {value!r}')
         if self.kinetic_force > self.static_force:
-            raise ValueError(f'grasp kinetic_force {self.kinetic_force:g} N must not exceed static_force '
+            raise InputError(f'grasp kinetic_force {self.kinetic_force:g} N must not exceed static_force '
                              f'{self.static_force:g} N')
 
 
@@ -104,7 +105,7 @@ class GraspedPayloadPlant:
     def __init__(self, arm: Joint6Params, payload: Payload, grasp: GraspOptions,
                  stribeck: StribeckFriction | None = None, cable: CableTubeDisturbance | None = None) -> None:
         if not payload.parts:
-            raise ValueError('a grasped payload needs at least one part')
+            raise InputError('a grasped payload needs at least one part')
         self.arm, self.payload, self.grasp = arm, payload, grasp
         self._stribeck_per_ku = None if stribeck is None else stribeck.static_level / arm.ku
         self._stribeck_velocity = None if stribeck is None else stribeck.stribeck_velocity

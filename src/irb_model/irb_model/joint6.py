@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from irb_model.errors import InputError
 from irb_model.params import Joint6Params
 
 
@@ -34,9 +35,9 @@ class StribeckFriction:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.static_level) and self.static_level >= 0.0):
-            raise ValueError(f'Stribeck static level must be finite and >= 0, got {self.static_level!r}')
+            raise InputError(f'Stribeck static level must be finite and >= 0, got {self.static_level!r}')
         if not (math.isfinite(self.stribeck_velocity) and self.stribeck_velocity > 0.0):
-            raise ValueError(f'Stribeck velocity must be finite and > 0, got {self.stribeck_velocity!r}')
+            raise InputError(f'Stribeck velocity must be finite and > 0, got {self.stribeck_velocity!r}')
 
 
 @dataclass(frozen=True)
@@ -59,11 +60,11 @@ class CableTubeOptions:
         for name in ('amplitude_position', 'amplitude_drag', 'amplitude_random'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f'cable-tube {name} must be finite and >= 0 N m, got {value!r}')
+                raise InputError(f'cable-tube {name} must be finite and >= 0 N m, got {value!r}')
         for name in ('drag_velocity', 'correlation_time'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f'cable-tube {name} must be finite and > 0, got {value!r}')
+                raise InputError(f'cable-tube {name} must be finite and > 0, got {value!r}')
 
 
 class CableTubeDisturbance:
@@ -103,7 +104,7 @@ class Joint6Plant:
     def __init__(self, params: Joint6Params, stribeck: StribeckFriction | None = None,
                  cable: CableTubeDisturbance | None = None) -> None:
         if stribeck is not None and stribeck.static_level < params.k1:
-            raise ValueError(f'Stribeck static level {stribeck.static_level:g} must be >= k1 = {params.k1:g}')
+            raise InputError(f'Stribeck static level {stribeck.static_level:g} must be >= k1 = {params.k1:g}')
         self.params = params
         self.stribeck = stribeck
         self.cable = cable

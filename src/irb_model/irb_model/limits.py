@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from irb_model.errors import InputError
 from irb_model.grasp import GraspOptions, flange_load_force
 from irb_model.params import STANDARD_GRAVITY, Joint6Params
 from irb_model.payload import Payload, apply_payload
@@ -59,11 +60,11 @@ class MotionLimitSet:
         for name in ('velocity', 'acceleration', 'effort_limit'):
             value = np.asarray(getattr(self, name), dtype=float)
             if not np.all(value > 0.0):
-                raise ValueError(f'{name} limit must be > 0, got {getattr(self, name)!r}')
+                raise InputError(f'{name} limit must be > 0, got {getattr(self, name)!r}')
         if not 0.0 < self.utilisation <= 1.0:
-            raise ValueError(f'utilisation must be in (0, 1], got {self.utilisation!r}')
+            raise InputError(f'utilisation must be in (0, 1], got {self.utilisation!r}')
         if np.any(np.isfinite(self.effort_limit)) and self.model is None:
-            raise ValueError('an effort limit needs the joint model')
+            raise InputError('an effort limit needs the joint model')
 
     @property
     def for_arm(self) -> bool:
@@ -101,7 +102,7 @@ def _grasp_interval(limits: MotionLimitSet, q: np.ndarray, qd: np.ndarray, qdd: 
         b = (payload.moment_x * qd * qd + payload.moment_y * qdd)[:, None]
     worst = float(np.max(np.linalg.norm(a, axis=1)))
     if worst > allowance:
-        raise ValueError(f'the grasp cannot hold the {what} even at rest: its weight needs {worst:.2f} N '
+        raise InputError(f'the grasp cannot hold the {what} even at rest: its weight needs {worst:.2f} N '
                          f'of the {allowance:.2f} N allowed ({limits.utilisation:g} x static_force '
                          f'{limits.grasp.static_force:g} N); grip harder or hold it elsewhere')
     # |A + B u|^2 <= F^2: bb u^2 + 2 ab u + aa - F^2 <= 0, an interval of u for every moving sample
@@ -111,12 +112,12 @@ def _grasp_interval(limits: MotionLimitSet, q: np.ndarray, qd: np.ndarray, qdd: 
     if np.any(moving):
         discriminant = ab[moving] ** 2 - bb[moving] * (aa[moving] - allowance**2)
         if np.any(discriminant < 0.0):
-            raise ValueError(f'no time scaling keeps the grasp load of the {what} within {allowance:.2f} N')
+            raise InputError(f'no time scaling keeps the grasp load of the {what} within {allowance:.2f} N')
         root = np.sqrt(discriminant)
         low = max(low, float(np.max((-ab[moving] - root) / bb[moving])))
         high = min(high, float(np.min((-ab[moving] + root) / bb[moving])))
     if low > high:
-        raise ValueError(f'no time scaling keeps the grasp load of the {what} within {allowance:.2f} N')
+        raise InputError(f'no time scaling keeps the grasp load of the {what} within {allowance:.2f} N')
     return low, high, what
 
 
@@ -142,7 +143,7 @@ def time_scaling(sample: Sampler, times: np.ndarray, limits: MotionLimitSet) -> 
     (samples (N,), eq. 3.11) or n (samples (N, n), the arm's inverse dynamics), the same checks per joint."""
     q, qd, qdd = sample(np.asarray(times, dtype=float))
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))):
-        raise ValueError('the reference has NaN/inf samples')
+        raise InputError('the reference has NaN/inf samples')
     arm = limits.model if limits.for_arm else None
     n = 1 if arm is None else q.shape[1]
 
@@ -166,7 +167,7 @@ def time_scaling(sample: Sampler, times: np.ndarray, limits: MotionLimitSet) -> 
             candidates.append((high, f'grasp ({limits.utilisation:g} x {limits.grasp.static_force:g} N holding '
                                      f'the {what})'))
         if low > 0.0:
-            raise ValueError('the grasp needs this path faster than it is, which the limiter does not do')
+            raise InputError('the grasp needs this path faster than it is, which the limiter does not do')
     effort = np.broadcast_to(np.asarray(limits.effort_limit, dtype=float), (n,))
     if np.any(np.isfinite(effort)):
         allowance = limits.utilisation * effort
@@ -183,7 +184,7 @@ def time_scaling(sample: Sampler, times: np.ndarray, limits: MotionLimitSet) -> 
         at_rest, joint = effort_ratio(0.0)
         if at_rest > 1.0:
             where = '' if arm is None else f' at {arm.joint_names[joint]}'
-            raise ValueError(f'holding this path against gravity alone needs more than {allowance[joint]:.1f} N m'
+            raise InputError(f'holding this path against gravity alone needs more than {allowance[joint]:.1f} N m'
                              f'{where} ({limits.utilisation:g} x effort_limit)')
         if effort_ratio(1.0)[0] > 1.0:
             low, high = 0.0, 1.0

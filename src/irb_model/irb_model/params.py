@@ -10,6 +10,7 @@ from typing import Any
 
 import yaml
 
+from irb_model.errors import InputError
 from irb_model.resources import config_path, read_yaml
 
 PARAMETER_NAMES: tuple[str, ...] = ('k1', 'k2', 'k3', 'k4', 'ku')
@@ -36,7 +37,7 @@ class Joint6Params:
         for name in (*PARAMETER_NAMES, 'g'):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f'joint-6 parameter {name} must be a finite number, got {value!r}')
+                raise InputError(f'joint-6 parameter {name} must be a finite number, got {value!r}')
 
     @property
     def inertia(self) -> float:
@@ -65,10 +66,10 @@ class Joint6Params:
         return problems
 
     def require_physical(self) -> Joint6Params:
-        """Raise ValueError when a sign condition fails; used where a plant must be physical."""
+        """Raise InputError when a sign condition fails; used where a plant must be physical."""
         problems = self.physical_problems()
         if problems:
-            raise ValueError('unphysical joint-6 parameters: ' + '; '.join(problems))
+            raise InputError('unphysical joint-6 parameters: ' + '; '.join(problems))
         return self
 
     @classmethod
@@ -79,21 +80,21 @@ class Joint6Params:
         """
         flat = _find_parameter_mapping(mapping)
         if flat is None:
-            raise ValueError(f'{source}: no mapping with keys {", ".join(PARAMETER_NAMES)} found')
+            raise InputError(f'{source}: no mapping with keys {", ".join(PARAMETER_NAMES)} found')
         values: dict[str, float] = {}
         for name in (*PARAMETER_NAMES, 'g'):
             if name not in flat:
                 if name == 'g':
                     continue
-                raise ValueError(f'{source}: missing parameter {name}')
+                raise InputError(f'{source}: missing parameter {name}')
             raw = flat[name]
             if isinstance(raw, bool) or not isinstance(raw, int | float):
-                raise ValueError(f'{source}: parameter {name} must be a number, got {raw!r}')
+                raise InputError(f'{source}: parameter {name} must be a number, got {raw!r}')
             values[name] = float(raw)
         try:
             return cls(**values)
         except ValueError as error:
-            raise ValueError(f'{source}: {error}') from None
+            raise InputError(f'{source}: {error}') from None
 
 
 def _find_parameter_mapping(node: Any) -> Mapping[str, Any] | None:
@@ -111,7 +112,7 @@ def _find_parameter_mapping(node: Any) -> Mapping[str, Any] | None:
 def load_joint6_params(path: str | Path | None = None) -> Joint6Params:
     """Load theta from a YAML file; without a path, the thesis Table 3.2 file shipped in config/."""
     file_path = Path(path) if path else config_path('irb_model', DEFAULT_PARAMS_FILE)
-    data = read_yaml(file_path, ValueError, 'joint-6 parameter file')
+    data = read_yaml(file_path, InputError, 'joint-6 parameter file')
     return Joint6Params.from_mapping(data or {}, source=str(file_path))
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from irb_model.errors import InputError
 from irb_model.params import Joint6Params
 
 
@@ -100,4 +101,4 @@ def payload_by_name(name: str) -> Payload:
     try:
         return PAYLOADS[name]
     except KeyError:
-        raise ValueError(f'unknown payload {name!r}; choose one of {", ".join(PAYLOADS)}') from None
+        raise InputError(f'unknown payload {name!r}; choose one of {", ".join(PAYLOADS)}') from None

@@ -28,6 +28,7 @@ import pinocchio as pin
 import scipy.linalg
 
 from irb_model.arm import ArmModel
+from irb_model.errors import InputError
 
 LINK_PARAMETERS = ('m', 'mx', 'my', 'mz', 'Ixx', 'Ixy', 'Iyy', 'Ixz', 'Iyz', 'Izz')
 DRIVE_PARAMETERS = ('Ia', 'fv', 'fc', 'offset')
@@ -45,7 +46,7 @@ class StandardModel:
 
     def __post_init__(self) -> None:
         if self.coupling not in ('tied', 'free'):
-            raise ValueError(f"coupling must be 'tied' or 'free', got {self.coupling!r}")
+            raise InputError(f"coupling must be 'tied' or 'free', got {self.coupling!r}")
         links = [f'{link}.{p}' for link in self.arm.link_names for p in LINK_PARAMETERS]
         drives = [f'{joint}.{p}' for joint in self.arm.joint_names for p in self.drive_parameters]
         joints = self.arm.joint_names
@@ -80,9 +81,9 @@ class StandardModel:
         arrays = tuple(np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
         if any(a.ndim != 2 or a.shape[1] != self.n for a in arrays) or len({a.shape for a in arrays}) != 1:
             shapes = ', '.join(str(np.shape(x)) for x in (q, qd, qdd))
-            raise ValueError(f'q, qd, qdd must be (N, {self.n}) arrays of one shape, got {shapes}')
+            raise InputError(f'q, qd, qdd must be (N, {self.n}) arrays of one shape, got {shapes}')
         if not all(np.all(np.isfinite(a)) for a in arrays):
-            raise ValueError('q, qd, qdd must be finite')
+            raise InputError('q, qd, qdd must be finite')
         return arrays
 
     def regressor(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
@@ -146,16 +147,16 @@ class StandardModel:
     def arm_with(self, theta: Sequence[float]) -> ArmModel:
         """The arm with standard parameters theta (link inertias and drives replaced; kinematics and limits kept).
 
-        Raises ValueError when a link's parameters are not a rigid body (mass <= 0: Pinocchio needs a centre of
+        Raises InputError when a link's parameters are not a rigid body (mass <= 0: Pinocchio needs a centre of
         mass); check `realisable` first."""
         theta = np.asarray(theta, dtype=float)
         if theta.shape != (self.p,):
-            raise ValueError(f'theta must have {self.p} values, got {theta.shape}')
+            raise InputError(f'theta must have {self.p} values, got {theta.shape}')
         model = self.arm.model.copy()
         for link in range(self.n):
             block = self.link_block(theta, link)
             if not block[0] > 0.0:
-                raise ValueError(f'{self.arm.link_names[link]}: mass {block[0]:.4g} kg is not > 0')
+                raise InputError(f'{self.arm.link_names[link]}: mass {block[0]:.4g} kg is not > 0')
             model.inertias[link + 1] = pin.Inertia.FromDynamicParameters(block)
         drive = self.drive_block(theta)
         drives = self.arm.drives

@@ -10,6 +10,8 @@ from typing import Any
 
 import yaml
 
+from irb_model.errors import InputError
+
 
 def config_path(package: str, file_name: str) -> Path:
     """Return the path of `config/<file_name>` owned by `package`.
@@ -34,7 +36,7 @@ _KINDS = ((stat.S_ISDIR, 'a directory'), (stat.S_ISFIFO, 'a FIFO'), (stat.S_ISCH
           (stat.S_ISBLK, 'a block device'), (stat.S_ISSOCK, 'a socket'))
 
 
-def read_regular_file(path: str | Path, error: type[Exception] = ValueError, what: str = '',
+def read_regular_file(path: str | Path, error: type[Exception] = InputError, what: str = '',
                       limit: int = MAX_MODEL_BYTES) -> str:
     """The UTF-8 text of `path`, or `error` with one line: the file is refused unless it is a regular file of at
     most `limit` bytes. Judged by stat() before it is opened (opening a FIFO blocks until a writer comes; a
@@ -64,7 +66,7 @@ def read_regular_file(path: str | Path, error: type[Exception] = ValueError, wha
         raise error(f'{label}: not UTF-8 text (byte {failure.start})') from None
 
 
-def read_yaml(path: str | Path, error: type[Exception] = ValueError, what: str = '') -> Any:
+def read_yaml(path: str | Path, error: type[Exception] = InputError, what: str = '') -> Any:
     """The YAML document in `path`, or `error` with one line: `what` and the file, and the line of a syntax error
     (one reader for the description, parameter and trajectory files; only regular files of at most MAX_YAML_BYTES:
     read_regular_file)."""

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from irb_model.arm import STANDARD_GRAVITY_VECTOR, ArmModel, LoadData, load_urdf
 from irb_model.description import RobotDescription, read_description
+from irb_model.errors import InputError
 from irb_model.resources import MAX_MODEL_BYTES, read_regular_file
 from irb_model.urdf import description_urdf
 from irb_model.validation import load_problems, mass_problem, one_line
@@ -36,12 +37,12 @@ def list_robots() -> list[str]:
 
 
 def robot_description(name: str) -> RobotDescription:
-    """The description `name` (ValueError listing the known names when there is none)."""
+    """The description `name` (InputError listing the known names when there is none)."""
     for folder in _robot_folders():
         path = folder / f'{name}.yaml'
         if path.is_file():
             return read_description(path)
-    raise ValueError(f'unknown robot {name!r}; known: {", ".join(list_robots()) or "none"} (or a .urdf path)')
+    raise InputError(f'unknown robot {name!r}; known: {", ".join(list_robots()) or "none"} (or a .urdf path)')
 
 
 def description_payloads(description: RobotDescription) -> dict[str, LoadData]:
@@ -52,11 +53,11 @@ def description_payloads(description: RobotDescription) -> dict[str, LoadData]:
 
 
 def payload_data(robot: str | Path, name: str) -> LoadData:
-    """The load data of the payload `name` of robot `robot`'s description (ValueError naming the known ones)."""
+    """The load data of the payload `name` of robot `robot`'s description (InputError naming the known ones)."""
     text = str(robot)
     payloads = {} if text.endswith('.urdf') or os.sep in text else description_payloads(robot_description(text))
     if name not in payloads:
-        raise ValueError(f'{Path(text).stem}: no payload {name!r}; known: {", ".join(payloads) or "none"}')
+        raise InputError(f'{Path(text).stem}: no payload {name!r}; known: {", ".join(payloads) or "none"}')
     return payloads[name]
 
 
@@ -66,18 +67,18 @@ def load_robot(name_or_urdf_path: str | Path, payload: LoadData | str | None = N
     """The arm model of a named robot or a URDF file, carrying `payload` (a LoadData, or a payload name of the
     description), under `gravity` [m/s^2] in base_link.
 
-    Every load is validated (ValueError in one line naming the file, the link or joint and the value): a URDF
+    Every load is validated (InputError in one line naming the file, the link or joint and the value): a URDF
     is read only when it is a regular file of at most MAX_MODEL_BYTES (irb_model.resources.read_regular_file),
     its numbers and bodies must be physical (irb_model.validation), and its moving mass plausible against
     `description` (default: the description its `<robot name>` names, when it names one)."""
     text = str(name_or_urdf_path)
     if text.endswith('.urdf') or os.sep in text:
         path = Path(text)
-        arm = load_urdf(read_regular_file(path, ValueError, '', MAX_MODEL_BYTES), path.stem, gravity)
+        arm = load_urdf(read_regular_file(path, InputError, '', MAX_MODEL_BYTES), path.stem, gravity)
         description = description or known_description(arm)
         problem = mass_problem(arm, description) if description is not None else None
         if problem:
-            raise ValueError(f'{path}: {problem}')
+            raise InputError(f'{path}: {problem}')
     else:
         description = robot_description(text)
         arm = load_urdf(description_urdf(description), description.name, gravity)
@@ -92,9 +93,9 @@ def known_description(arm: ArmModel) -> RobotDescription | None:
 
 
 def check_load(load: LoadData, arm: ArmModel, description: RobotDescription | None = None) -> None:
-    """ValueError in one line unless `load` is load data `arm` can carry (irb_model.validation.load_problems,
+    """InputError in one line unless `load` is load data `arm` can carry (irb_model.validation.load_problems,
     with the rated payload of `description`, default the arm's own)."""
     description = description or known_description(arm)
     problems = load_problems(load, arm, description.rated_payload if description is not None else math.nan)
     if problems:
-        raise ValueError(one_line(problems))
+        raise InputError(one_line(problems))

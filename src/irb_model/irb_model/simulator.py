@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from irb_model.control import clamp
+from irb_model.errors import InputError
 from irb_model.grasp import GraspedPayloadPlant, GraspOptions
 from irb_model.integrator import Plant, rk4_step
 from irb_model.joint6 import CableTubeDisturbance, CableTubeOptions, Joint6Plant, StribeckFriction
@@ -41,7 +42,7 @@ class MeasurementOptions:
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f'{name} must be finite and >= 0, got {value!r}')
+                raise InputError(f'{name} must be finite and >= 0, got {value!r}')
 
 
 class _GaussianStream:
@@ -79,16 +80,16 @@ class PlantSimulator:
                  measurement: MeasurementOptions | None = None, seed: int | None = None,
                  initial_position: float | np.ndarray = 0.0, initial_velocity: float | np.ndarray = 0.0) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
-            raise ValueError(f'step dt must be finite and > 0 s, got {dt!r}')
+            raise InputError(f'step dt must be finite and > 0 s, got {dt!r}')
         self.n = len(plant.joint_names)
         self.scalar = self.n == 1
         limit = np.broadcast_to(np.asarray(effort_limit, dtype=float), (self.n,))
         if not np.all(limit > 0.0):
-            raise ValueError(f'effort_limit must be > 0 N m, got {effort_limit!r}')
+            raise InputError(f'effort_limit must be > 0 N m, got {effort_limit!r}')
         start = [np.broadcast_to(np.asarray(x, dtype=float), (self.n,)).copy()
                  for x in (initial_position, initial_velocity)]
         if not all(np.all(np.isfinite(x)) for x in start):
-            raise ValueError('initial position and velocity must be finite')
+            raise InputError('initial position and velocity must be finite')
         self.plant = plant
         self.dt = dt
         self.effort_limit = float(limit[0]) if self.scalar else limit.copy()

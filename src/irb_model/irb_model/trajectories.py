@@ -12,6 +12,8 @@ from typing import Protocol
 
 import numpy as np
 
+from irb_model.errors import InputError
+
 Samples = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
@@ -78,11 +80,11 @@ class PointToPoint:
         except ValueError:  # waypoints of different lengths
             points = np.empty(0)
         if points.ndim not in (1, 2) or len(points) < 2 or not np.all(np.isfinite(points)):
-            raise ValueError('point-to-point needs at least two finite waypoints (numbers, or equal-length tuples)')
+            raise InputError('point-to-point needs at least two finite waypoints (numbers, or equal-length tuples)')
         if not (math.isfinite(self.move_time) and self.move_time > 0.0):
-            raise ValueError(f'move_time must be finite and > 0 s, got {self.move_time!r}')
+            raise InputError(f'move_time must be finite and > 0 s, got {self.move_time!r}')
         if not (math.isfinite(self.dwell) and self.dwell >= 0.0):
-            raise ValueError(f'dwell must be finite and >= 0 s, got {self.dwell!r}')
+            raise InputError(f'dwell must be finite and >= 0 s, got {self.dwell!r}')
 
     def sample(self, times: np.ndarray) -> Samples:
         times = np.asarray(times, dtype=float)
@@ -136,9 +138,9 @@ class SampledReference:
 
         times, positions = np.asarray(times, dtype=float), np.asarray(positions, dtype=float)
         if times.ndim != 1 or len(times) < 2 or len(positions) != len(times):
-            raise ValueError('a sampled reference needs at least two times and one position row per time')
+            raise InputError('a sampled reference needs at least two times and one position row per time')
         if not (np.all(np.isfinite(times)) and np.all(np.isfinite(positions)) and np.all(np.diff(times) > 0)):
-            raise ValueError('a sampled reference needs finite positions at finite, increasing times')
+            raise InputError('a sampled reference needs finite positions at finite, increasing times')
         self.times, self.positions = times, positions
         self._spline = CubicSpline(times, positions, bc_type='clamped')
         self._rate, self._curvature = self._spline.derivative(1), self._spline.derivative(2)

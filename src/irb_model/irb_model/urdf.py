@@ -18,6 +18,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from irb_model.description import JOINT_NAMES, LINK_NAMES, RigidBody, RobotDescription
+from irb_model.errors import InputError
 
 AXES = ('0 0 1', '0 1 0', '0 1 0', '1 0 0', '0 1 0', '1 0 0')
 
@@ -42,7 +43,7 @@ def placed_links(description: RobotDescription) -> tuple[list[tuple[float, float
     chosen = [tuple(o) for o in description.joint_origins]
     rule_at, chosen_at = np.cumsum(rule, axis=0), np.cumsum(chosen, axis=0)
     if not np.allclose(rule_at[-1], chosen_at[-1], atol=1e-12):
-        raise ValueError(f'{description.name}: joint_origins must keep the flange where the DH lengths put it')
+        raise InputError(f'{description.name}: joint_origins must keep the flange where the DH lengths put it')
     links = [RigidBody(body.mass, tuple(float(c) for c in np.array(body.com) + shift), body.inertia)
              for body, shift in zip(description.links, rule_at - chosen_at, strict=True)]
     return chosen, links

@@ -25,6 +25,7 @@ from irb_common.hardware import CommandMode, JointLimits
 from irb_model import JOINT_NAMES
 from irb_model.arm import ArmModel
 from irb_model.arm_plant import ArmPlant
+from irb_model.errors import InputError
 from irb_model.robots import load_robot, payload_data
 from irb_model.simulator import MeasurementOptions, PlantSimulator
 
@@ -79,15 +80,15 @@ class ArmRobot:
         arm = robot if isinstance(robot, ArmModel) else load_robot(robot)
         self.robot = robot
         if arm.joint_names != JOINT_NAMES:
-            raise ValueError(f'{robot}: sim_node needs the joints {", ".join(JOINT_NAMES)}, got {arm.joint_names}')
+            raise InputError(f'{robot}: sim_node needs the joints {", ".join(JOINT_NAMES)}, got {arm.joint_names}')
         unknown = [j for j in joints if j not in JOINT_NAMES]
         if unknown or len(set(joints)) != len(joints) or not joints:
-            raise ValueError(f'joints must list distinct joints of {", ".join(JOINT_NAMES)}, got {list(joints)}')
+            raise InputError(f'joints must list distinct joints of {", ".join(JOINT_NAMES)}, got {list(joints)}')
         initial = np.asarray(initial_positions, dtype=float)
         outside = [name for name, a, low, high in zip(JOINT_NAMES, initial, arm.limits['lower'],
                                                       arm.limits['upper'], strict=True) if not low <= a <= high]
         if outside:
-            raise ValueError(f'initial_positions outside the working range of {", ".join(outside)}')
+            raise InputError(f'initial_positions outside the working range of {", ".join(outside)}')
         self.arm = arm
         self.plant = ArmPlant(arm)
         self.attach(payload)
@@ -107,7 +108,7 @@ class ArmRobot:
     def attach(self, payload: str) -> None:
         """Carry the description's payload `payload` at the flange from the next step on ('' = none)."""
         if payload and isinstance(self.robot, ArmModel):
-            raise ValueError('payload names come from a robot description; this arm was given as a model')
+            raise InputError('payload names come from a robot description; this arm was given as a model')
         self.plant.attach(payload_data(self.robot, payload) if payload else None)
 
     def torque(self, efforts: Sequence[float] | None) -> np.ndarray:

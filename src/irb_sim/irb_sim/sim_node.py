@@ -40,6 +40,7 @@ from irb_model import (
     build_joint6_simulator,
     load_joint6_params,
 )
+from irb_model.errors import InputError
 from irb_model.grasp import HELD, LOST
 from irb_sim.robots import ArmRobot, Joint6Robot, SimulatedRobot
 
@@ -196,7 +197,7 @@ class SimNode(StoppableNode):
         self.rate: float = p['rate']
         self.joints: list[str] = p['joints']
         if not self.arm_mode and sorted(self.joints) != sorted(SIMULATED_JOINTS):
-            raise ValueError(f'joints must list the simulated joints {list(SIMULATED_JOINTS)} once each, '
+            raise InputError(f'joints must list the simulated joints {list(SIMULATED_JOINTS)} once each, '
                              f'got {self.joints}')
         self.duration: float = p['duration']
         self.handshake_period: float = p['handshake_period']
@@ -227,7 +228,7 @@ class SimNode(StoppableNode):
                                       '' if p['payload'] == 'empty' else p['payload'], p['initial_positions'],
                                       measurement, config.seed)
             except (ValueError, OSError) as error:
-                raise ValueError(f'robot {first["robot"]}: {error}') from None
+                raise InputError(f'robot {first["robot"]}: {error}') from None
         else:
             self.robot = Joint6Robot(build_joint6_simulator(config), p['hold_positions'])
         self.sim = self.robot.sim
@@ -307,12 +308,12 @@ class SimNode(StoppableNode):
     # -- parameters ---------------------------------------------------------------------------------------------
     def _on_parameter_change(self, changes: dict[str, Any]) -> None:
         if 'effort_limit' in changes and self.arm_mode:  # every check before anything changes
-            raise ValueError("effort_limit applies to the joint-6 model; a robot's limits are its description's")
+            raise InputError("effort_limit applies to the joint-6 model; a robot's limits are its description's")
         if 'payload' in changes and not self.arm_mode:
-            raise ValueError('payload is set at start-up for joint 6 (its grasp model); with robot it can change')
+            raise InputError('payload is set at start-up for joint 6 (its grasp model); with robot it can change')
         if 'payload' in changes:
             name = str(changes['payload'])
-            self.robot.attach('' if name == 'empty' else name)  # ValueError for an unknown payload
+            self.robot.attach('' if name == 'empty' else name)  # InputError for an unknown payload
             self.payload = name
             self.get_logger().info(f'payload now {name} at t = {self.sim.time:.3f} s')
         if 'effort_limit' in changes:
