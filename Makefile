@@ -10,7 +10,7 @@ STAMP := $(VENV)/.setup-done
 # Message packages not on PyPI (tf2_msgs), generated into .venv by tools/build_msgs.sh after the pip installs.
 MSGS_STAMP := $(VENV)/.msgs-done
 MSGS_SOURCES := tools/build_msgs.sh $(wildcard tools/msgs/tf2_msgs/*.* tools/msgs/tf2_msgs/msg/*.msg)
-PACKAGES := irb_model irb_common irb_sim irb_ident irb_control irb_driver
+PACKAGES := irb_model irb_common irb_sim irb_bags irb_ident irb_control irb_driver
 
 .PHONY: setup demo test check faults bench lint clean
 

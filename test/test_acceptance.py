@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from irb_ident.acceptance import AcceptancePolicy, Evidence, assess, prediction_difference, relative_changes
-from irb_ident.identify import JointSignals, identify, judge
+from irb_ident.thesis.identify import JointSignals, identify, judge
 
 NAMES = ('a', 'b', 'c')
 

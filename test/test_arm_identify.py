@@ -10,18 +10,19 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from irb_ident import arm_cli  # noqa: F401  (the command's module imports cleanly)
-from irb_ident.arm_estimators import consistent, ols, realisation_problems, wls
-from irb_ident.arm_identify import METRIC_BAND, identify_arm, split
-from irb_ident.arm_iv import ClosedLoop, instrumental
-from irb_ident.arm_processing import ArmSignals, ProcessingOptions, SignalError, regression
-from irb_ident.bag_import import motor_csv
-from irb_ident.bags import write_arm_bag
-from irb_ident.cli_identify import main as identify_main
+from irb_bags.bags import write_arm_bag
+from irb_bags.csv_import import motor_csv
+from irb_ident.arm import pipeline as arm_cli  # noqa: F401  (the command's module imports cleanly)
+from irb_ident.arm.estimators import consistent, ols, realisation_problems, wls
+from irb_ident.arm.identify import METRIC_BAND, identify_arm, split
+from irb_ident.arm.iv import ClosedLoop, instrumental
+from irb_ident.arm.processing import ArmSignals, ProcessingOptions, SignalError, regression
+from irb_ident.cli.identify import main as identify_main
 from irb_ident.experiment import track
 from irb_model.arm_plant import ArmPlant
 from irb_model.control import PdController
 from irb_model.regressor import BaseParameters, StandardModel, random_states, realisability
+from irb_model.resources import config_path
 from irb_model.robots import load_robot
 from irb_model.simulator import MeasurementOptions, PlantSimulator
 from irb_model.urdf import with_dynamics
@@ -322,14 +323,15 @@ def test_the_command_end_to_end(tmp_path, irb140, clean_run, capsys) -> None:
 
 
 def test_designed_excitation_run_and_iv_from_the_command_line(tmp_path, capsys) -> None:
-    """The user's route: the shipped IRB 140 excitation (config/excitations/irb140.yaml, irb-excite --design) run
-    on the simulated arm by irb-excite into a bag, identified by irb-identify --estimator iv (its loop from the
+    """The user's route: the shipped IRB 140 excitation (irb_ident's excitations/irb140.yaml, irb-excite --design)
+    run on the simulated arm by irb-excite into a bag, identified by irb-identify --estimator iv (its loop from the
     bag's excitation.yaml): the held-out torque of the moving rows within 1.2x WLS's on every joint (IV trades a
     little variance for no bias), the instruments' loop refused without the trajectory file."""
-    from irb_ident.cli_excite import main as excite_main
+    from irb_ident.cli.excite import main as excite_main
 
     bag = tmp_path / 'run'
-    assert excite_main(['--trajectory', 'config/excitations/irb140.yaml', '--bag', str(bag), '--periods', '2',
+    assert excite_main(['--trajectory', str(config_path('irb_ident', 'excitations/irb140.yaml')), '--bag', str(bag),
+                        '--periods', '2',
                         '--torque-noise', '0.3', '--position-noise', '1e-5', '--seed', '2']) == 0
     capsys.readouterr()
     reports = {}

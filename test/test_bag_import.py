@@ -1,4 +1,4 @@
-"""irb-bag import (irb_ident.bag_import): CSV joint logs into bags. The standard form round trip is exact; the
+"""irb-bag import (irb_bags.csv_import): CSV joint logs into bags. The standard form round trip is exact; the
 motor-side conversion is checked against the transmission's algebra written out by hand; the real Stäubli TX40
 run (data/tx40) imports with the README's numbers; every bad input is one line naming the file and data row."""
 
@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from irb_ident import bag_cli
-from irb_ident.bag_import import CsvError, joint_csv, motor_csv, motor_to_joint, parse_offsets, read_table
-from irb_ident.bags import read_arm_run
+from irb_bags import cli as bag_cli
+from irb_bags.bags import read_arm_run
+from irb_bags.csv_import import CsvError, joint_csv, motor_csv, motor_to_joint, parse_offsets, read_table
 from irb_model.robots import load_robot
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -55,7 +55,7 @@ def tx40_import(out: Path, capsys, offsets: str = '0,-pi/2,pi/2,0,0,0') -> tuple
 
 
 def test_the_import_is_ros_free() -> None:
-    code = ('import sys, irb_ident.bag_import as m; m.motor_csv; import irb_model.robots; '
+    code = ('import sys, irb_bags.csv_import as m; m.motor_csv; import irb_model.robots; '
             'sys.exit("rclpy" in sys.modules)')
     assert subprocess.run([sys.executable, '-c', code], timeout=60).returncode == 0
 

@@ -1,6 +1,6 @@
 """Run bags: offline and live bags read back identically by our reader and two independent ones; kill -9 and
 truncation recovery; damaged bags give one-line errors; chunk CRCs, validated recovery; header-stamp gaps (and
-a stalled recorder reporting them); bags holding two runs (irb_ident.bags, recorder_node, irb-bag)."""
+a stalled recorder reporting them); bags holding two runs (irb_bags.bags, recorder_node, irb-bag)."""
 
 from __future__ import annotations
 
@@ -26,11 +26,8 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from std_srvs.srv import Trigger
 
-from irb_common.diagnostics import OK, WARN
-from irb_common.observer import Observer
-from irb_common.processes import find_executable
-from irb_ident import bag_cli
-from irb_ident.bags import (
+from irb_bags import cli as bag_cli
+from irb_bags.bags import (
     COMMANDS,
     DEFAULT_FLUSH_PERIOD,
     GAP_FACTOR,
@@ -56,7 +53,10 @@ from irb_ident.bags import (
     stamp_runs,
     write_run_bag,
 )
-from irb_ident.recorder_node import DEFAULT_QUEUE_DEPTH, PUBLISHER_DEPTH, RESEND_DELAY, STALL_BOUND
+from irb_bags.recorder_node import DEFAULT_QUEUE_DEPTH, PUBLISHER_DEPTH, RESEND_DELAY, STALL_BOUND
+from irb_common.diagnostics import OK, WARN
+from irb_common.observer import Observer
+from irb_common.processes import find_executable
 from irb_model import JOINT_NAMES
 
 RATE = 1000.0
@@ -162,7 +162,7 @@ def observer(ros_context):
 
 # -- offline ----------------------------------------------------------------------------------------------------
 def test_bags_module_is_ros_free() -> None:
-    code = 'import sys, irb_ident.bags, irb_ident.bag_cli; sys.exit("rclpy" in sys.modules)'
+    code = 'import sys, irb_bags.bags, irb_bags.cli; sys.exit("rclpy" in sys.modules)'
     assert subprocess.run([sys.executable, '-c', code], timeout=60).returncode == 0
 
 
@@ -479,7 +479,7 @@ def two_run_bag(path: Path, lengths: tuple[int, ...] = (2000, 3000), handshake: 
 
 def test_two_runs_are_split_at_the_restart(tmp_path, capsys, caplog) -> None:
     bag = two_run_bag(tmp_path / 'two')
-    with caplog.at_level(logging.WARNING, logger='irb_ident.bags'):
+    with caplog.at_level(logging.WARNING, logger='irb_bags.bags'):
         run = read_joint_run(bag)  # the longest: run 1, 3000 samples
     assert run.run == 1 and len(run) == 3000 and [(r.start, r.stop) for r in run.runs] == [(0, 2000), (2000, 5000)]
     assert np.array_equal(run.q, 1000.0 + np.arange(3000)) and np.array_equal(np.round(run.t * NS),

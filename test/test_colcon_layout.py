@@ -77,7 +77,7 @@ def test_every_executable_resolves_like_ros2_run_and_answers_help(install: Path)
     assert found == {'sim_node': 'irb_sim', 'pd_node': 'irb_control', 'pbrc_node': 'irb_control',
                      'reference_node': 'irb_control', 'irb-experiments': 'irb_control',
                      'irb_compose': 'irb_common',
-                     'irb_trigger': 'irb_common', 'irb-bag': 'irb_ident', 'recorder_node': 'irb_ident',
+                     'irb_trigger': 'irb_common', 'irb-bag': 'irb_bags', 'recorder_node': 'irb_bags',
                      'ident_node': 'irb_ident', 'excitation_node': 'irb_ident', 'irb-excite': 'irb_ident',
                      'irb-identify': 'irb_ident', 'irb-robot': 'irb_model', 'egm_driver_node': 'irb_driver',
                      'irb-fake-egm': 'irb_driver'}

@@ -260,16 +260,16 @@ def test_the_codec_session_and_fake_controller_do_not_import_ros() -> None:
 
 
 def test_the_real_robot_workflow_identifies_the_arm_from_the_torque_log(tmp_path) -> None:
-    """The fake controller runs the IRB 140's designed excitation (config/excitations/irb140.yaml) through the
+    """The fake controller runs the IRB 140's designed excitation (irb_ident/config/excitations/irb140.yaml) through the
     session; the joint log is stamped on another clock (12.345 s apart) and written as a bag; merge_torque finds
     the offset (to a tenth of the 4 ms step: the parabola through the correlation peak) and puts the torque log in;
     irb-identify's arm identification on the merged bag then explains the torque to 5 % RMS on every joint of
     the held-out last 30 % (the log is the model's own torque plus 0.05 N m noise: what remains is that noise,
     the 250 Hz sampling and the velocity estimate)."""
-    from irb_ident.arm_cli import identify_arm_bag
-    from irb_ident.bags import write_arm_bag
-    from irb_ident.excitation_file import load_trajectory
-    from irb_ident.torque_merge import merge_torque
+    from irb_bags.bags import write_arm_bag
+    from irb_bags.torque_merge import merge_torque
+    from irb_ident.arm.pipeline import identify_arm_bag
+    from irb_ident.arm.trajectory_file import load_trajectory
     from irb_model.resources import config_path
     from irb_model.robots import load_robot
 
@@ -311,8 +311,8 @@ def test_the_real_robot_workflow_identifies_the_arm_from_the_torque_log(tmp_path
 def test_merge_torque_refuses_a_torque_log_of_another_run(tmp_path) -> None:
     """A torque log that is noise against this joint log (no alignment explains it) is refused in one line, and a
     log missing a joint is named."""
-    from irb_ident.bags import BagError, write_arm_bag
-    from irb_ident.torque_merge import merge_torque
+    from irb_bags.bags import BagError, write_arm_bag
+    from irb_bags.torque_merge import merge_torque
     from irb_model.robots import load_robot
 
     arm = load_robot('irb140')

@@ -180,7 +180,7 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path) -> None:
     torque has no gravity in it, at 17 %)."""
     import json
 
-    from irb_ident.excitation_file import load_trajectory
+    from irb_ident.arm.trajectory_file import load_trajectory
     from irb_model.resources import config_path
 
     design = config_path('irb_ident', 'excitations/irb140.yaml')

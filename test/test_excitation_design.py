@@ -1,4 +1,4 @@
-"""The whole-arm excitation design (irb_ident.excitation_design), its trajectory file and irb-excite --robot.
+"""The whole-arm excitation design (irb_ident.arm.design), its trajectory file and irb-excite --robot.
 
 Every tolerance comes from the maths: a function f with |f''| <= M sampled every dt can exceed the largest of its
 samples between them by at most M dt^2 / 8 (a parabola through the peak), so a check at 1 kHz bounds a 4 kHz
@@ -13,10 +13,8 @@ import numpy as np
 import pytest
 import yaml
 
-from irb_ident.bags import read_arm_run
-from irb_ident.cli_excite import main as excite_main
-from irb_ident.excitation import FourierSeries
-from irb_ident.excitation_design import (
+from irb_bags.bags import read_arm_run
+from irb_ident.arm.design import (
     DesignLimits,
     ExcitationProblem,
     check,
@@ -25,7 +23,9 @@ from irb_ident.excitation_design import (
     single_sine_excitation,
     single_threaded_blas,
 )
-from irb_ident.excitation_file import ExcitationTrajectory, TrajectoryError, load_trajectory
+from irb_ident.arm.trajectory_file import ExcitationTrajectory, TrajectoryError, load_trajectory
+from irb_ident.cli.excite import main as excite_main
+from irb_ident.excitation import FourierSeries
 from irb_model.regressor import BaseParameters, StandardModel, random_states
 from irb_model.robots import load_robot
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import yaml
 
-from irb_ident.bags import read_arm_run
-from irb_ident.cli_excite import main as excite_main
-from irb_ident.excitation_design import DesignLimits, design_excitation
-from irb_ident.excitation_file import ExcitationTrajectory
+from irb_bags.bags import read_arm_run
+from irb_ident.arm.design import DesignLimits, design_excitation
+from irb_ident.arm.trajectory_file import ExcitationTrajectory
+from irb_ident.cli.excite import main as excite_main
 from irb_model.robots import load_robot
 
 

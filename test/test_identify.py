@@ -9,7 +9,7 @@ import pytest
 
 from irb_ident.excitation import MotionLimits, fourier_excitation, multisine, regressor_condition, single_sine
 from irb_ident.experiment import run_excitation
-from irb_ident.identify import JointSignals, identify, power_spectrum, suggest_cutoff, zero_phase_lowpass
+from irb_ident.thesis.identify import JointSignals, identify, power_spectrum, suggest_cutoff, zero_phase_lowpass
 from irb_model import CableTubeOptions, Joint6Params, Joint6Plant, Joint6SimConfig, MeasurementOptions
 from irb_model.control import PdController
 from irb_model.params import PARAMETER_NAMES, load_joint6_params
@@ -149,7 +149,7 @@ def test_spectrum_cutoff_and_zero_phase_filter() -> None:
 
 
 def test_online_rls_equals_batch_least_squares() -> None:
-    from irb_ident.rls import OnlineJoint6Identifier
+    from irb_ident.thesis.rls import OnlineJoint6Identifier
 
     signals = excite(TABLE_3_2, fourier_excitation(2 * math.pi / 5, 5, MotionLimits.of_sine(1.0, 2.0)), seed=4,
                      duration=10.0, measurement=MeasurementOptions(1e-4, 1e-2, 0.0, 0.0, 0.5))

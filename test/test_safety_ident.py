@@ -12,9 +12,9 @@ import fault_table
 import numpy as np
 import pytest
 
-from irb_ident.bag_import import CsvError, motor_csv
-from irb_ident.bags import BagError, write_arm_bag
-from irb_ident.torque_merge import GAIN_BAND, MAX_GAP, MIN_OVERLAP, merge_torque, read_torque_log
+from irb_bags.bags import BagError, write_arm_bag
+from irb_bags.csv_import import CsvError, motor_csv
+from irb_bags.torque_merge import GAIN_BAND, MAX_GAP, MIN_OVERLAP, merge_torque, read_torque_log
 from irb_model.robots import load_robot
 
 STEP = 0.004  # s: the EGM cycle, the step of both logs
@@ -163,7 +163,7 @@ def test_merge_torque_refuses_a_log_in_the_wrong_unit(tmp_path, irb140, capsys) 
     accepted = merge_torque(bag, scaled, tmp_path / 'accepted', irb140, accept_gain=True)
     assert np.allclose(accepted.gains, 0.01, rtol=1e-2) and (tmp_path / 'accepted').exists()
     # the command: exit 2 with the one line, or merged with --accept-gain and the gains in its summary
-    from irb_ident.bag_cli import main as bag_main
+    from irb_bags.cli import main as bag_main
     command = ['merge-torque', str(bag), str(scaled), '--robot', 'irb140', '--out']
     assert bag_main([*command, str(tmp_path / 'cli')]) == 2 and not (tmp_path / 'cli').exists()
     assert bag_main([*command, str(tmp_path / 'cli'), '--accept-gain']) == 0
@@ -209,9 +209,9 @@ def test_a_joint_moving_only_by_its_noise_is_refused(tmp_path, irb140, capsys) -
     it naming joint_3 (its position spread is its noise: ratio ~1, against MIN_MOTION_TO_NOISE), irb-identify
     --out exits 2 with one line and writes nothing. The same record with joint 3 moving and the same noise on
     every joint, and the real TX40 record, pass."""
-    from irb_ident.arm_processing import MIN_MOTION_TO_NOISE, ArmSignals, SignalError, motion_to_noise
-    from irb_ident.cli_identify import main as identify_main
-    from irb_ident.excitation_file import load_trajectory
+    from irb_ident.arm.processing import MIN_MOTION_TO_NOISE, ArmSignals, SignalError, motion_to_noise
+    from irb_ident.arm.trajectory_file import load_trajectory
+    from irb_ident.cli.identify import main as identify_main
     from irb_model.resources import config_path
 
     trajectory = load_trajectory(config_path('irb_ident', 'excitations/irb140.yaml'), irb140)  # cond 10
@@ -251,7 +251,7 @@ def test_a_joint_moving_only_by_its_noise_is_refused(tmp_path, irb140, capsys) -
 
 def _designed_run(arm, rate: float, duration: float) -> tuple[np.ndarray, ...]:
     """t, q, qd, qdd of the shipped IRB 140 excitation (irb-excite --design, cond 10) and its exact torque."""
-    from irb_ident.excitation_file import load_trajectory
+    from irb_ident.arm.trajectory_file import load_trajectory
     from irb_model.resources import config_path
 
     trajectory = load_trajectory(config_path('irb_ident', 'excitations/irb140.yaml'), arm)
@@ -269,8 +269,8 @@ def test_an_arm_model_is_judged_against_the_one_a_controller_holds(irb140) -> No
     against its frictionless URDF (joints 1-3 judged, the wrist not: the URDF predicts < 2 % of its effort limit
     there) is accepted; another robot's model is no previous model of this arm."""
     from irb_ident.acceptance import MAX_SCALE, assess
-    from irb_ident.arm_identify import change_evidence, identify_arm
-    from irb_ident.arm_processing import ArmSignals, ProcessingOptions
+    from irb_ident.arm.identify import change_evidence, identify_arm
+    from irb_ident.arm.processing import ArmSignals, ProcessingOptions
 
     arm = irb140.with_drives(stribeck_static=irb140.drives.coulomb.copy())  # the identified model has no Stribeck
     t, q, _, _, tau = _designed_run(arm, 250.0, 20.0)

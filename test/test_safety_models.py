@@ -108,7 +108,7 @@ def test_every_model_load_refuses_an_unphysical_urdf_in_one_line(tmp_path) -> No
 def test_irb_identify_refuses_an_unphysical_robot_in_one_line(tmp_path, capsys) -> None:
     """irb-identify --robot with the negative-mass URDF: exit 2 and one line naming link_2 and its mass (it had
     said only "Matrix is not positive definite"); the robot is judged before the bag is read."""
-    from irb_ident.cli_identify import main
+    from irb_ident.cli.identify import main
 
     edit, named = UNPHYSICAL['negative mass']
     robot = edited_urdf(tmp_path, 'negative.urdf', edit)

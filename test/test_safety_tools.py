@@ -21,10 +21,8 @@ import numpy as np
 import pytest
 from fault_table import record
 
-from irb_common.outputs import DIRECTORY, FILE, OutputError, check_output, whole_output
-from irb_common.processes import find_executable
-from irb_ident import bag_cli
-from irb_ident.bags import (
+from irb_bags import cli as bag_cli
+from irb_bags.bags import (
     JOINT_STATES,
     MAX_STAMP_NS,
     BagError,
@@ -34,12 +32,14 @@ from irb_ident.bags import (
     recover_bag,
     write_arm_bag,
 )
-from irb_ident.cli_identify import main as identify_main
-from irb_ident.identify import DEFAULT_LAMBDA
+from irb_common.outputs import DIRECTORY, FILE, OutputError, check_output, whole_output
+from irb_common.processes import find_executable
+from irb_ident.cli.identify import main as identify_main
+from irb_ident.thesis.identify import DEFAULT_LAMBDA
 
 ROOT = Path(__file__).resolve().parent.parent
 TX40_URDF = ROOT / 'data' / 'tx40' / 'tx40.urdf'
-DESIGN = ROOT / 'config' / 'excitations' / 'irb140.yaml'
+DESIGN = ROOT / 'src' / 'irb_ident' / 'config' / 'excitations' / 'irb140.yaml'
 NS = 1_000_000_000
 
 
@@ -216,7 +216,7 @@ def test_the_bag_writer_fails_in_one_line_and_leaves_a_recoverable_file(tmp_path
     every message flushed before, which recover_bag rebuilds."""
     script = f'''
 import resource, numpy as np
-from irb_ident.bags import BagError, BagWriter, joint_state_cdr
+from irb_bags.bags import BagError, BagWriter, joint_state_cdr
 resource.setrlimit(resource.RLIMIT_FSIZE, (65536, 65536))
 writer = BagWriter({str(tmp_path / "live")!r}, flush_period=0.0).open()
 writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
@@ -250,7 +250,7 @@ print('flushed', writer.flushed['/joint_states'], 'written', writer.counts['/joi
 @pytest.fixture(scope='module')
 def arm_run(tmp_path_factory) -> Path:
     """The designed IRB 140 excitation, one 10 s period on the simulated arm at 1 kHz (irb-excite)."""
-    from irb_ident.cli_excite import main as excite_main
+    from irb_ident.cli.excite import main as excite_main
 
     bag = tmp_path_factory.mktemp('arm') / 'run'
     assert excite_main(['--trajectory', str(DESIGN), '--periods', '1', '--bag', str(bag)]) == 0
@@ -311,7 +311,7 @@ def test_identify_out_on_a_full_disk_leaves_the_old_file(arm_run, tmp_path) -> N
     # joint 6 with --report: its 0.5 kB YAML fits, the report's PNGs (tens of kB) do not: neither is written
     import matplotlib.font_manager  # noqa: F401  (its font cache is built here, not in the limited child)
 
-    from irb_ident.cli_excite import main as excite_main
+    from irb_ident.cli.excite import main as excite_main
 
     bag = tmp_path / 'joint6'
     assert excite_main(['--excitation', 'multisine', '--duration', '10', '--seed', '1', '--out', str(bag)]) == 0
@@ -348,7 +348,7 @@ def test_a_too_short_record_says_why_and_the_minimum(arm_run, tmp_path, capsys) 
     count = BaseParameters.of(StandardModel(load_robot('irb140'))).count
     assert code == 2 and len(errors) == 1 and 'the record is too short' in errors[0], errors
     assert f'the {count} base parameters need rank {count}' in errors[0] and not out.exists(), errors
-    from irb_ident.cli_excite import main as excite_main
+    from irb_ident.cli.excite import main as excite_main
     assert excite_main(['--duration', '0.5', '--seed', '1', '--out', str(tmp_path / 'j6')]) == 0
     capsys.readouterr()
     assert identify_main([str(tmp_path / 'j6')]) == 2

@@ -13,11 +13,11 @@ import pytest
 from fault_table import record
 from sensor_msgs.msg import JointState
 
+from irb_bags.bags import JOINT_STATES, recover_bag
 from irb_common.diagnostics import ERROR
 from irb_common.observer import Observer
 from irb_common.processes import find_executable
 from irb_common.qos import STREAM_QOS
-from irb_ident.bags import JOINT_STATES, recover_bag
 
 LIMIT = 256 * 1024  # bytes: about 900 JointState messages of six joints (291 bytes a record)
 STEP_NS = 2_000_000  # 500 Hz

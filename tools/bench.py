@@ -184,9 +184,9 @@ def bench_floor(round_trips: int, domain_id: int) -> float:
 
 def bench_identification(duration: float, repeats: int = 3) -> tuple[float, float, float]:
     """(end-to-end s, floor s, ratio), each the best of `repeats`."""
-    from irb_ident.bags import read_joint_run
-    from irb_ident.cli_excite import main as excite
-    from irb_ident.identify import JointSignals, identify, regression
+    from irb_bags.bags import read_joint_run
+    from irb_ident.cli.excite import main as excite
+    from irb_ident.thesis.identify import JointSignals, identify, regression
 
     bag = Path(tempfile.mkdtemp(prefix='irb-bench-')) / 'fourier-100s'
     with open(os.devnull, 'w') as sink:
@@ -217,11 +217,11 @@ def bench_identification(duration: float, repeats: int = 3) -> tuple[float, floa
 def bench_arm_identification(duration: float, repeats: int = 2) -> tuple[float, float, float]:
     """Whole-arm identification of a `duration` s, 1 kHz, six-joint bag (issue 10): (end to end [s], floor [s],
     ratio). Floor: read the bag, build the base regressor with Pinocchio on every sample, one least-squares
-    solve. End to end: irb_ident.arm_identify.identify_arm (filters, lag search, parallel decimation, WLS) on the
+    solve. End to end: irb_ident.arm.identify.identify_arm (filters, lag search, parallel decimation, WLS) on the
     same bag, reading included. The bag holds torques of the IRB 140's inverse dynamics along smooth motion."""
-    from irb_ident.arm_identify import identify_arm
-    from irb_ident.arm_processing import ArmSignals
-    from irb_ident.bags import read_arm_run, write_arm_bag
+    from irb_bags.bags import read_arm_run, write_arm_bag
+    from irb_ident.arm.identify import identify_arm
+    from irb_ident.arm.processing import ArmSignals
     from irb_model.regressor import BaseParameters, StandardModel
     from irb_model.robots import load_robot
 
@@ -252,8 +252,8 @@ def bench_arm_identification(duration: float, repeats: int = 2) -> tuple[float, 
 
 def bench_latency(duration: float, domain_id: int, robot: str = '') -> dict[str, float]:
     """pbrc_node (joint 6, or with `robot` the whole arm: robot:=NAME, the defaults of
-    config/pbrc_node_irb140.yaml) and tools/latency.py playing the robot, two processes: p50 / p99 / max [ms],
-    lost cycles, cycles, lost [%], all-zero (fault) answers."""
+    irb_control/config/pbrc_node_irb140.yaml) and tools/latency.py playing the robot, two processes: p50 / p99 /
+    max [ms], lost cycles, cycles, lost [%], all-zero (fault) answers."""
     log = Path(tempfile.mkdtemp(prefix='irb-bench-'))
     probe = [sys.executable, str(Path(__file__).with_name('latency.py')), '--duration', str(duration)]
     probe += ['--robot', robot] if robot else []
@@ -327,8 +327,8 @@ def bench_bags(repeats: int = 3) -> list[tuple[str, float, float]]:
     """(label, seconds, floor seconds) for reading a 45000-message six-joint bag and importing the TX40 CSVs."""
     from mcap.reader import make_reader
 
-    from irb_ident.bag_cli import main as bag_main
-    from irb_ident.bags import read_arm_run, write_arm_bag
+    from irb_bags.bags import read_arm_run, write_arm_bag
+    from irb_bags.cli import main as bag_main
 
     rng = np.random.default_rng(4)
     n = 45_000
@@ -374,8 +374,8 @@ def bench_bags(repeats: int = 3) -> list[tuple[str, float, float]]:
 
 
 def bench_gap_tracking(stamps: int = 100_000) -> float:
-    """recorder_node's per-message gap check (irb_ident.bags.GapTracker.add) in us a stamp, 1 % of them lost."""
-    from irb_ident.bags import GapTracker
+    """recorder_node's per-message gap check (irb_bags.bags.GapTracker.add) in us a stamp, 1 % of them lost."""
+    from irb_bags.bags import GapTracker
 
     rng = np.random.default_rng(11)
     kept = np.delete(np.arange(stamps) * 1_000_000, rng.choice(stamps, stamps // 100, replace=False)).tolist()

@@ -8,7 +8,7 @@
    the e/m/t/b scenarios, eNFC and el5k5, against a PD + gravity baseline; the broom at 0.8 rad/s is lost
    without reference_node's limiter and held with it. Every case is sim_node + reference_node + pbrc_node
    (or pd_node) composed in one process over DDS, lockstep.
-4. The whole arm (`--no-arm` skips it): the simulated IRB 140 excited along config/excitations/irb140.yaml
+4. The whole arm (`--no-arm` skips it): the simulated IRB 140 excited along src/irb_ident/config/excitations/irb140.yaml
    (irb-excite, sensor and torque noise, 30 s), identified from that bag (irb-identify --model arm), then its
    pick-and-place cycle (5 kg part, irb_control/arm_scenarios.py) under PBRC with the identified model against
    computed torque and PD + gravity (equal gains, and stiff) with the same model (irb-experiments --arm).
@@ -66,8 +66,8 @@ def whole_arm(out: Path, jobs: int) -> None:
     )
 
     out.mkdir(parents=True, exist_ok=True)
-    print('4/4 the whole IRB 140: irb-excite --trajectory config/excitations/irb140.yaml (30 s), irb-identify '
-          '--model arm, then its pick-and-place cycle', flush=True)
+    print('4/4 the whole IRB 140: irb-excite --trajectory irb_ident/config/excitations/irb140.yaml (30 s), '
+          'irb-identify --model arm, then its pick-and-place cycle', flush=True)
     try:
         identified = identify_robot('irb140', out)
     except RuntimeError as error:

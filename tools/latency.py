@@ -8,8 +8,8 @@ max [ms] and the lost cycles with their share.
 
 Without --robot, pbrc_node controls joint 6 (its default): the reference holds joint_6 at 0.2 rad, states are
 the six joints at 0 and every command must carry 1 value. With --robot NAME (pbrc_node started with
-robot:=NAME, e.g. --params-file config/pbrc_node_irb140.yaml), the reference holds every joint of that arm at its
-resting pose (0 rad, clipped into the description's position limits), states are that pose at rest and every
+robot:=NAME, e.g. --params-file irb_control/config/pbrc_node_irb140.yaml), the reference holds every joint of that
+arm at its resting pose (0 rad, clipped into the description's position limits), states are that pose at rest and every
 command must carry one value per joint (6 for the IRB robots). The hold lasts the whole run (pbrc_node zeroes
 its output once a reference ended more than reference_timeout ago). Answers that are all zeros (pbrc_node's
 fault answer: no reference, stale state, ...) are counted and reported; commands of the wrong size fail the run.

@@ -1,4 +1,4 @@
-"""Write config/robots/<name>.yaml: the ABB IRB descriptions with NOMINAL dynamics (issue 9, docs/robots.md).
+"""Write irb_model/config/robots/<name>.yaml: the ABB IRB descriptions with NOMINAL dynamics (issue 9, docs/robots.md).
 
 Kinematics, working ranges, maximum speeds, catalogue masses and rated payloads are ABB's figures as quoted in
 ../shared/notes/irb-robots.md. No inertial, drive or friction data of these robots is public, so everything else
@@ -265,7 +265,7 @@ def to_yaml(r: dict) -> str:
         out += ['  # Joint 6: thesis Table 3.2 (J = 1/ku = 1.70 kg m^2, m l = k3/ku = 4.84 kg m) cannot be SI for a',
                 "  # 6 kg-class wrist (its torque unit was the thesis robot's own); the nominal values here are SI",
                 '  # and much smaller. Table 3.2 stays the default of the one-joint thesis model',
-                '  # (config/irb140_joint6_table3_2.yaml).']
+                '  # (src/irb_model/config/irb140_joint6_table3_2.yaml).']
     out.append(f"links:  # nominal A1-A3 (solids: docs/robots.md; shared density {r['density']:.0f} kg/m^3); com in "
                'the link frame, inertia [ixx, iyy, izz, ixy, ixz, iyz] about the com, link-frame axes')
     for b in r['links']:
@@ -313,7 +313,7 @@ def describe(name: str) -> tuple[dict, dict]:
 
 def main() -> None:
     """Write the five files (deterministic) and print the summary."""
-    (ROOT / 'config' / 'robots').mkdir(parents=True, exist_ok=True)
+    (ROOT / 'src' / 'irb_model' / 'config' / 'robots').mkdir(parents=True, exist_ok=True)
     print(f"{'robot':16} {'mass check [kg]':>24} {'':7}" + ''.join(f'{f"j{k}":>9}' for k in range(1, 7)))
     for name in ROBOTS:
         r, s = describe(name)
@@ -323,7 +323,7 @@ def main() -> None:
         assert back == {**{k: v for k, v in r.items() if k not in ('mass_note', 'density')},
                         'nominal_dynamics': True, 'transmission': 'identity'}, f'{name}: the YAML does not read back'
         assert abs(total - r['catalogue_mass']) < 1e-9, f'{name}: the masses do not add up'
-        (ROOT / 'config' / 'robots' / f'{name}.yaml').write_text(text)
+        (ROOT / 'src' / 'irb_model' / 'config' / 'robots' / f'{name}.yaml').write_text(text)
         shares = ' '.join(f"{100 * m / total:.0f}" for m in [r['base_mass']] + [b['mass'] for b in r['links']])
         cols = ('effort', 'gear_ratio', 'rotor_inertia')
         rows = [s['static'], s['M_jj'], *([j[k] for j in r['joints']] for k in cols)]

@@ -4,8 +4,6 @@ import os
 from setuptools import find_packages, setup
 
 PACKAGE = 'irb_common'
-# The workspace-level config/ folder holds the YAML parameter files; they are installed to share/PACKAGE/config.
-CONFIG_DIR = os.path.join('..', '..', 'config')
 
 setup(
     name=PACKAGE,
@@ -14,8 +12,6 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [os.path.join('resource', PACKAGE)]),
         (os.path.join('share', PACKAGE), ['package.xml']),
-        (os.path.join('share', PACKAGE, 'config'), [
-        ]),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -4,8 +4,9 @@ import os
 from setuptools import find_packages, setup
 
 PACKAGE = 'irb_control'
-# The workspace-level config/ folder holds the YAML parameter files; they are installed to share/PACKAGE/config.
-CONFIG_DIR = os.path.join('..', '..', 'config')
+# Everything under this package's config/ is installed to share/PACKAGE/config/, sub-folders kept.
+CONFIG_FILES = [(os.path.join('share', PACKAGE, folder), sorted(os.path.join(folder, name) for name in names))
+                for folder, _, names in sorted(os.walk('config')) if names]
 
 setup(
     name=PACKAGE,
@@ -14,12 +15,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [os.path.join('resource', PACKAGE)]),
         (os.path.join('share', PACKAGE), ['package.xml']),
-        (os.path.join('share', PACKAGE, 'config'), [
-            os.path.join(CONFIG_DIR, 'pd_node.yaml'),
-            os.path.join(CONFIG_DIR, 'pbrc_node.yaml'),
-            os.path.join(CONFIG_DIR, 'pbrc_node_irb140.yaml'),
-            os.path.join(CONFIG_DIR, 'reference_node.yaml'),
-        ]),
+        *CONFIG_FILES,
     ],
     install_requires=['setuptools'],
     zip_safe=True,

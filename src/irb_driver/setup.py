@@ -4,6 +4,9 @@ import os
 from setuptools import find_packages, setup
 
 PACKAGE = 'irb_driver'
+# Everything under this package's config/ is installed to share/PACKAGE/config/, sub-folders kept.
+CONFIG_FILES = [(os.path.join('share', PACKAGE, folder), sorted(os.path.join(folder, name) for name in names))
+                for folder, _, names in sorted(os.walk('config')) if names]
 
 setup(
     name=PACKAGE,
@@ -13,6 +16,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [os.path.join('resource', PACKAGE)]),
         (os.path.join('share', PACKAGE), ['package.xml']),
+        *CONFIG_FILES,
     ],
     install_requires=['setuptools'],
     zip_safe=True,

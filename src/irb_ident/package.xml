@@ -9,6 +9,7 @@
 
   <exec_depend>irb_model</exec_depend>
   <exec_depend>irb_common</exec_depend>
+  <exec_depend>irb_bags</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

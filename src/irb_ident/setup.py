@@ -4,8 +4,9 @@ import os
 from setuptools import find_packages, setup
 
 PACKAGE = 'irb_ident'
-# The workspace-level config/ folder holds the YAML parameter files; they are installed to share/PACKAGE/config.
-CONFIG_DIR = os.path.join('..', '..', 'config')
+# Everything under this package's config/ is installed to share/PACKAGE/config/, sub-folders kept.
+CONFIG_FILES = [(os.path.join('share', PACKAGE, folder), sorted(os.path.join(folder, name) for name in names))
+                for folder, _, names in sorted(os.walk('config')) if names]
 
 setup(
     name=PACKAGE,
@@ -14,8 +15,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [os.path.join('resource', PACKAGE)]),
         (os.path.join('share', PACKAGE), ['package.xml']),
-        (os.path.join('share', PACKAGE, 'config'), [
-        ]),
+        *CONFIG_FILES,
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -26,12 +26,10 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'irb-bag = irb_ident.bag_cli:main',
-            'recorder_node = irb_ident.recorder_node:main',
             'ident_node = irb_ident.ident_node:main',
             'excitation_node = irb_ident.excitation_node:main',
-            'irb-excite = irb_ident.cli_excite:main',
-            'irb-identify = irb_ident.cli_identify:main',
+            'irb-excite = irb_ident.cli.excite:main',
+            'irb-identify = irb_ident.cli.identify:main',
         ],
     },
 )

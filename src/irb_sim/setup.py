@@ -1,12 +1,12 @@
 """ament_python packaging for irb_sim (built by colcon or pip)."""
-import glob
 import os
 
 from setuptools import find_packages, setup
 
 PACKAGE = 'irb_sim'
-# The workspace-level config/ folder holds the YAML parameter files; they are installed to share/PACKAGE/config.
-CONFIG_DIR = os.path.join('..', '..', 'config')
+# Everything under this package's config/ is installed to share/PACKAGE/config/, sub-folders kept.
+CONFIG_FILES = [(os.path.join('share', PACKAGE, folder), sorted(os.path.join(folder, name) for name in names))
+                for folder, _, names in sorted(os.walk('config')) if names]
 
 setup(
     name=PACKAGE,
@@ -15,10 +15,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', [os.path.join('resource', PACKAGE)]),
         (os.path.join('share', PACKAGE), ['package.xml']),
-        (os.path.join('share', PACKAGE, 'config'), [
-            os.path.join(CONFIG_DIR, 'sim_node.yaml'),
-            *sorted(glob.glob(os.path.join(CONFIG_DIR, 'sim_node_*.yaml'))),  # one per robot
-        ]),
+        *CONFIG_FILES,
     ],
     install_requires=['setuptools'],
     zip_safe=True,

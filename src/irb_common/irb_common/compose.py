@@ -19,7 +19,7 @@ KNOWN_NODES = {
     'pbrc_node': 'irb_control.pbrc_node:PbrcNode',
     'reference_node': 'irb_control.reference_node:ReferenceNode',
     'excitation_node': 'irb_ident.excitation_node:ExcitationNode',
-    'recorder_node': 'irb_ident.recorder_node:RecorderNode',
+    'recorder_node': 'irb_bags.recorder_node:RecorderNode',
     'ident_node': 'irb_ident.ident_node:IdentNode',
 }
 

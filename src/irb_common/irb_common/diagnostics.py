@@ -8,11 +8,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
+from irb_common import topics
+
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 
 def diagnostics_publisher(node: Node) -> Publisher:
-    return node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+    return node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
 
 
 def publish_status(node: Node, publisher: Publisher, name: str, hardware_id: str, level: bytes, message: str,

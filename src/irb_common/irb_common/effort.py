@@ -12,7 +12,9 @@ from rclpy.duration import Duration
 from rclpy.publisher import Publisher
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-COMMAND_TOPIC = '/effort_controller/commands'
+from irb_common import topics
+
+COMMAND_TOPIC = topics.COMMAND
 UNSOLICITED = 'unsolicited'
 
 

@@ -15,6 +15,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from irb_common import topics
 from irb_common.effort import COMMAND_TOPIC
 from irb_common.qos import CONTROL_QOS, STREAM_QOS
 
@@ -39,9 +40,9 @@ class Observer:
         self.diagnostic_stamps: list[float] = []  # wall-clock header stamps, one per status
         self.commands: list[list[float]] = []
         self.clock_ns: list[int] = []
-        self.node.create_subscription(JointState, '/joint_states', self._on_state, STREAM_QOS)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
-        self.node.create_subscription(Clock, '/clock', lambda m: self.clock_ns.append(
+        self.node.create_subscription(JointState, topics.JOINT_STATES, self._on_state, STREAM_QOS)
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, 10)
+        self.node.create_subscription(Clock, topics.CLOCK, lambda m: self.clock_ns.append(
             m.clock.sec * 1_000_000_000 + m.clock.nanosec), STREAM_QOS)
         self.node.create_subscription(Float64MultiArray, COMMAND_TOPIC,
                                       lambda m: self.commands.append(list(m.data)), CONTROL_QOS)

@@ -4,7 +4,7 @@ the identified models made the way a user makes them, the table, results.csv and
 Each (robot, cycle) is one task: the cycle is planned once and every controller runs on it in the same process
 (ROS-free: the PlantSimulator sim_node wraps and the laws pbrc_node and the baselines use, stepped in one loop
 at 1 kHz with the simulator's noise); `jobs` tasks run at once. The identified model of a robot, unless given,
-comes from `irb-excite --trajectory config/excitations/<robot>.yaml` (three periods, sensor and torque noise,
+comes from `irb-excite --trajectory irb_ident/config/excitations/<robot>.yaml` (three periods, sensor and torque noise,
 the nominal arm with Stribeck friction as the true plant) and `irb-identify --model arm --out`.
 """
 
@@ -234,7 +234,8 @@ def arm_main(args) -> int:  # noqa: ANN001 - irb-experiments' parsed arguments
         identified[robot] = Path(path)
     for robot in robots:
         if robot not in identified:
-            print(f'identifying {robot}: irb-excite --trajectory config/excitations/{CYCLES[robot].robot}.yaml, '
+            print(f'identifying {robot}: irb-excite --trajectory '
+                  f'irb_ident/config/excitations/{CYCLES[robot].robot}.yaml, '
                   'irb-identify --model arm', flush=True)
             try:
                 identified[robot] = identify_robot(robot, out)

@@ -214,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
                      help='comma-separated (default all: ' + ', '.join(CONTROLLERS).replace('%', '%%') + ')')
     arm.add_argument('--identified-arm', action='append', metavar='ROBOT=URDF',
                      help='an identified model (irb-identify --model arm --out); default: identified here from '
-                          'config/excitations/<robot>.yaml')
+                          'src/irb_ident/config/excitations/<robot>.yaml')
     arm.add_argument('--sweep', action='store_true', help='also run PD + gravity at every bandwidth of the sweep')
     args = parser.parse_args(argv)
     if not 1 <= args.jobs <= 8:

@@ -14,6 +14,7 @@ import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from irb_common import topics
 from irb_common.effort import COMMAND_TOPIC, send_final_zero
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, STREAM_QOS
@@ -95,7 +96,7 @@ class PdNode(StoppableNode):
         size = len(self.arm_joints) if self.arm_law else 1
         self.command.layout.dim = [MultiArrayDimension(label=labels, size=size, stride=size)]
         self.publisher = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STREAM_QOS)
-        self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, CONTROL_QOS)
         if self.arm_law is not None:
             self.get_logger().info(f'PD on {p["robot"]} joints {", ".join(self.arm_joints)}: bandwidth '
                                    f'{p["arm.bandwidth"]:g} Hz, gravity={"on" if p["gravity_compensation"] else "off"}')

@@ -12,6 +12,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from irb_common import topics
 from irb_common.diagnostics import OK, WARN, diagnostics_publisher, publish_status
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, REFERENCE_QOS
@@ -25,7 +26,7 @@ from irb_model.trajectories import HoldReference, PointToPoint, Reference, SineR
 if TYPE_CHECKING:  # Pinocchio is imported by the arm's path only
     from irb_model.arm import ArmModel
 
-REFERENCE_TOPIC = '/reference_node/reference'
+REFERENCE_TOPIC = topics.REFERENCE
 
 SUMMARY = f"""\
 Publishes one reference trajectory (trajectory_msgs/JointTrajectory: positions, velocities and
@@ -196,7 +197,7 @@ class ReferenceNode(StoppableNode):
         self.start_requested = p['autostart']
         self.started = False
         self.publisher = self.create_publisher(JointTrajectory, REFERENCE_TOPIC, REFERENCE_QOS)
-        self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, CONTROL_QOS)
         self.create_service(Trigger, '~/start', self._on_start)
         self.diag_pub = diagnostics_publisher(self)
         self.create_timer(1.0, self._publish_diagnostics)

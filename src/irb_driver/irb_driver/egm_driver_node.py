@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
+from irb_common import topics
 from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
 from irb_common.effort import COMMAND_TOPIC
 from irb_common.hardware import CommandMode, CommandRejectedError
@@ -35,7 +36,7 @@ _POINT_BYTES = 4 + 4 + 4 + 4 + 8
 
 SUMMARY = """\
 Talks EGM (ABB's UDP protocol, proto/egm.proto) with a robot controller running a joint EGM session
-(config/rapid/: EGMSetupUC, EGMActJoint, EGMRunJoint), or with irb-fake-egm. It listens on UDP
+(src/irb_driver/config/rapid/: EGMSetupUC, EGMActJoint, EGMRunJoint), or with irb-fake-egm. It listens on UDP
 bind_address:port and talks to one controller only, controller_address (and controller_port; 0: whichever port it
 sends from, one source per session): every EgmRobot it sends is answered at once with one EgmSensor (joint position
 and speed references) and published as /joint_states (positions in rad from the feedback; velocities estimated by a
@@ -150,11 +151,11 @@ class EgmDriverNode(StoppableNode):
         self.silent_reported = False
         self.stopping = threading.Event()
         self.hold_left = p['hold_cycles']
-        self.state_pub = self.create_publisher(JointState, '/joint_states', STREAM_QOS)
+        self.state_pub = self.create_publisher(JointState, topics.JOINT_STATES, STREAM_QOS)
         self.state = JointState(name=list(self.joints))
         # raw: an oversized trajectory is refused by its size before rclpy spends time (and the GIL) reading it
         self.create_subscription(JointTrajectory, p['reference_topic'], self._on_trajectory, REFERENCE_QOS, raw=True)
-        self.create_subscription(JointState, '/robot_joint_command', self._on_joint_command, CONTROL_QOS)
+        self.create_subscription(JointState, topics.ROBOT_COMMAND, self._on_joint_command, CONTROL_QOS)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_effort, CONTROL_QOS)
         self.diag_pub = diagnostics_publisher(self)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)

@@ -25,7 +25,7 @@ only when all four checks pass; each refusal says why in one line:
    the joint's effort limit (RMS; the caller gives the floor in N m); a joint below it is not judged (a URDF
    without friction predicts next to nothing on a wrist: there is no scale to compare). A torque log in another
    unit (x 0.01, x 1000) or side (the gear ratio, 30-150) scales every prediction by 10 or more; what a model
-   error does is measured (irb_ident.torque_merge: up to 2.6, the IRB 140's wrist with an unknown 5 kg load;
+   error does is measured (irb_bags.torque_merge: up to 2.6, the IRB 140's wrist with an unknown 5 kg load;
    the real TX40 identified against its frictionless URDF 1.75, 1.12, 1.02 on joints 1-3), so MAX_SCALE = 4 keeps
    1.5x above the one and 2.5x below the other. A relative change in the torque would refuse every first
    identification of a real arm against its catalogue model (the TX40: 69-99 % on every joint).

@@ -4,7 +4,7 @@ All are sums of sinusoids q_d(t) = offset + sum_k A_k sin(w_k t + phi_k), so pos
 acceleration have closed forms and scale together: fitting to position / velocity / acceleration limits is one
 scale factor. `FourierSeries` is the periodic finite Fourier series of Swevers et al. (1997) for n joints;
 `fourier_excitation` is its one-joint case with the coefficients chosen to minimise the condition number of the
-joint-6 regressor (eq. 3.11). The whole arm's design is irb_ident.excitation_design.
+joint-6 regressor (eq. 3.11). The whole arm's design is irb_ident.arm.design.
 """
 
 from __future__ import annotations

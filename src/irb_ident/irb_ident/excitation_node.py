@@ -12,6 +12,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from irb_common import topics
 from irb_common.effort import COMMAND_TOPIC, send_final_zero
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import CONTROL_QOS, REFERENCE_QOS, STREAM_QOS
@@ -71,7 +72,7 @@ class ArmExcitation:
     """The whole-arm mode: a trajectory file's reference for its joints and the arm's PD + gravity (ROS-free)."""
 
     def __init__(self, path: str, robot: str, bandwidth: float, damping: float, feedforward: bool) -> None:
-        from irb_ident.excitation_file import load_trajectory
+        from irb_ident.arm.trajectory_file import load_trajectory
         from irb_model.robots import load_robot
         self.arm = load_robot(robot or load_trajectory(path).robot)
         self.trajectory = load_trajectory(path, self.arm)
@@ -114,10 +115,10 @@ class ExcitationNode(StoppableNode):
         self.law = PdController(p['kp'], p['kd'], p['effort_limit'], gravity) if p['close_loop'] else None
         self.start_requested = p['autostart']
         self.start_stamp: int | None = None  # ns of the state at which the excitation began
-        self.reference_pub = self.create_publisher(JointTrajectory, '/excitation/reference', REFERENCE_QOS)
+        self.reference_pub = self.create_publisher(JointTrajectory, topics.EXCITATION_REFERENCE, REFERENCE_QOS)
         # A command publisher only when this node is the controller: the simulator refuses two (issue 8 case 8).
         self.command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STREAM_QOS) if self.law else None
-        self.create_subscription(JointState, '/joint_states', self._on_state, CONTROL_QOS)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, CONTROL_QOS)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
         self.trajectory = JointTrajectory(joint_names=[self.joint])
@@ -139,9 +140,9 @@ class ExcitationNode(StoppableNode):
         self.start_requested = p['autostart']
         self.start_stamp = None
         self.offset = 'the start pose'
-        self.reference_pub = self.create_publisher(JointTrajectory, '/excitation/reference', REFERENCE_QOS)
+        self.reference_pub = self.create_publisher(JointTrajectory, topics.EXCITATION_REFERENCE, REFERENCE_QOS)
         self.command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STREAM_QOS) if self.law else None
-        self.create_subscription(JointState, '/joint_states', self._on_arm_state, CONTROL_QOS)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_arm_state, CONTROL_QOS)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
         self.trajectory = JointTrajectory(joint_names=list(arm.joints))

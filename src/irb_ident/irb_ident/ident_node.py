@@ -15,18 +15,19 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
+from irb_bags.bags import latest_bag, read_joint_run
+from irb_common import topics
 from irb_common.diagnostics import OK, WARN, diagnostics_publisher, publish_status
 from irb_common.parameters import ParamSpec, check_writable_file, declare_parameters
 from irb_common.qos import STREAM_QOS
 from irb_common.remote_parameters import RemoteParameters
 from irb_common.runner import StoppableNode, run_node
 from irb_ident.acceptance import AcceptancePolicy, assess
-from irb_ident.arm_cli import headline, identify_arm_bag
-from irb_ident.arm_estimators import ESTIMATORS
-from irb_ident.arm_identify import change_evidence
-from irb_ident.bags import latest_bag, read_joint_run
-from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
-from irb_ident.rls import OnlineJoint6Identifier
+from irb_ident.arm.estimators import ESTIMATORS
+from irb_ident.arm.identify import change_evidence
+from irb_ident.arm.pipeline import headline, identify_arm_bag
+from irb_ident.thesis.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
+from irb_ident.thesis.rls import OnlineJoint6Identifier
 from irb_model import JOINT_NAMES
 from irb_model.arm import ArmModel
 from irb_model.errors import InputError
@@ -117,7 +118,7 @@ class IdentNode(StoppableNode):
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_subscription(JointState, '/joint_states', self._on_state, STREAM_QOS)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, STREAM_QOS)
         self.create_timer(self.p['publish_period'], self._publish_online)
         self.online: OnlineJoint6Identifier | None = None
         self.running = False
@@ -234,7 +235,7 @@ class IdentNode(StoppableNode):
                             f'{lines[1]}; {lines[2]}')
 
     def _estimate_arm(self, response: Trigger.Response) -> Trigger.Response:
-        """~/estimate with model arm: irb_ident.arm_cli.identify_arm_bag (the command's pipeline) on the bag."""
+        """~/estimate with model arm: irb_ident.arm.pipeline.identify_arm_bag (the command's pipeline) on the bag."""
         started = time.monotonic()
         out = Path(self.p['model_out']).expanduser() if self.p['model_out'] else None
         force = self.p['force_apply']

@@ -17,7 +17,7 @@ from irb_model.urdf import description_urdf
 
 DESCRIPTION = """\
 commands:
-  list               the robot names (files config/robots/NAME.yaml)
+  list               the robot names (files src/irb_model/config/robots/NAME.yaml)
   show NAME          kinematics, limits, nominal dynamics, drives and payloads of NAME as tables
   urdf NAME [--out]  the URDF of NAME (ROS-Industrial frames base_link, link_1..link_6, flange, tool0; inertials,
                      limits, simple visual geometry, drive data); stdout, or --out FILE

@@ -1,6 +1,6 @@
 """Robot descriptions: the constant data of an arm (kinematics, limits, nominal dynamics), read from YAML.
 
-One file per robot in `config/robots/NAME.yaml` (see docs/robots.md for the schema and the provenance of every
+One file per robot in `irb_model/config/robots/NAME.yaml` (see docs/robots.md for the schema and the provenance of every
 number). A description is plain data: `irb_model.urdf` turns it into a URDF, `irb_model.arm` into a dynamics
 model. Errors are `DescriptionError` with one line naming the file and the key.
 """
@@ -142,7 +142,7 @@ def _joint(entry: Mapping[str, Any], where: str) -> JointDescription:
 
 
 def parse_description(data: Any, source: str = 'description') -> RobotDescription:
-    """A RobotDescription from the YAML mapping of config/robots/NAME.yaml (schema: docs/robots.md)."""
+    """A RobotDescription from the YAML mapping of src/irb_model/config/robots/NAME.yaml (schema: docs/robots.md)."""
     if not isinstance(data, Mapping):
         raise DescriptionError(f'{source}: expected a mapping')
     dh = data.get('dh')

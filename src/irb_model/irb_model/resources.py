@@ -12,21 +12,26 @@ import yaml
 
 from irb_model.errors import InputError
 
+SOURCE_TREE = Path(__file__).resolve().parents[2]  # src/ of a checkout (editable installs)
+
+
+def config_folders(package: str, folder: str = '') -> list[Path]:
+    """The existing `config/<folder>` directories of `package`, in lookup order: every prefix on
+    AMENT_PREFIX_PATH (a colcon install: share/PACKAGE/config), the Python prefix (a pip install puts data_files
+    there), then the package's own `src/PACKAGE/config` of a checkout. The one resolver of installed files."""
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p] + [sys.prefix]
+    candidates = [Path(prefix) / 'share' / package / 'config' / folder for prefix in prefixes]
+    candidates.append(SOURCE_TREE / package / 'config' / folder)
+    return [candidate for candidate in candidates if candidate.is_dir()]
+
 
 def config_path(package: str, file_name: str) -> Path:
-    """Return the path of `config/<file_name>` owned by `package`.
-
-    Looked up, in order: every prefix on AMENT_PREFIX_PATH (a colcon install), the Python prefix (a pip install
-    puts data_files there), then the source tree's top-level config/ (editable installs and checkouts).
-    """
-    candidates = [Path(p) / 'share' / package / 'config' / file_name
-                  for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
-    candidates.append(Path(sys.prefix) / 'share' / package / 'config' / file_name)
-    candidates.append(Path(__file__).resolve().parents[3] / 'config' / file_name)
-    for candidate in candidates:
-        if candidate.is_file():
-            return candidate
-    searched = '\n  '.join(str(c) for c in candidates)
+    """The path of `config/<file_name>` owned by `package`, the first found in config_folders' order
+    (FileNotFoundError naming the places searched)."""
+    for folder in config_folders(package):
+        if (folder / file_name).is_file():
+            return folder / file_name
+    searched = '\n  '.join(str(folder) for folder in config_folders(package)) or '(no config folder of the package)'
     raise FileNotFoundError(f'config file {file_name!r} of package {package!r} not found; searched:\n  {searched}')
 
 

@@ -1,6 +1,6 @@
 """The robots the suite knows, by name, and loading any arm: `list_robots()`, `load_robot(name_or_urdf_path)`.
 
-Names are the files `config/robots/NAME.yaml` (irb140, irb1600_6_12, irb1600_10_145, irb4600_60_205,
+Names are the files `src/irb_model/config/robots/NAME.yaml` (irb140, irb1600_6_12, irb1600_10_145, irb4600_60_205,
 irb4600_40_255); a path to a `.urdf` file loads that arm instead. Both give an `irb_model.arm.ArmModel`.
 """
 
@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import xml.etree.ElementTree as ElementTree
 from collections.abc import Sequence
 from pathlib import Path
@@ -16,7 +15,7 @@ from pathlib import Path
 from irb_model.arm import STANDARD_GRAVITY_VECTOR, ArmModel, LoadData, load_urdf
 from irb_model.description import RobotDescription, read_description
 from irb_model.errors import InputError
-from irb_model.resources import MAX_MODEL_BYTES, read_regular_file
+from irb_model.resources import MAX_MODEL_BYTES, config_folders, read_regular_file
 from irb_model.urdf import description_urdf
 from irb_model.validation import load_problems, mass_problem, one_line
 
@@ -24,11 +23,8 @@ ROBOTS_FOLDER = 'robots'
 
 
 def _robot_folders() -> list[Path]:
-    """Where description files live: installed share/irb_model/config/robots, then the source tree's config/."""
-    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p] + [sys.prefix]
-    folders = [Path(p) / 'share' / 'irb_model' / 'config' / ROBOTS_FOLDER for p in prefixes]
-    folders.append(Path(__file__).resolve().parents[3] / 'config' / ROBOTS_FOLDER)
-    return [folder for folder in folders if folder.is_dir()]
+    """Where description files live: irb_model's src/irb_model/config/robots (resources.config_folders)."""
+    return config_folders('irb_model', ROBOTS_FOLDER)
 
 
 def list_robots() -> list[str]:

@@ -8,13 +8,13 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
+from irb_bags.bags import BagError, bag_info, format_bag_info, recover_bag
+from irb_bags.csv_import import JointSamples, joint_csv, motor_csv, parse_offsets
 from irb_common.outputs import DIRECTORY, OutputError, check_output
-from irb_ident.bag_import import JointSamples, joint_csv, motor_csv, parse_offsets
-from irb_ident.bags import BagError, bag_info, format_bag_info, recover_bag
 
 DESCRIPTION = """\
 Run bags are rosbag2 directories (metadata.yaml version 9, MCAP storage), as recorder_node, irb-excite and
-irb-bag import write them. Installed with colcon, run it as: ros2 run irb_ident irb-bag COMMAND ...
+irb-bag import write them. Installed with colcon, run it as: ros2 run irb_bags irb-bag COMMAND ...
 
 commands:
   info DIR                  topics with their types, message counts and rates; duration, start and end
@@ -45,7 +45,7 @@ commands:
   merge-torque BAG TORQUE.csv --robot NAME|URDF --out BAG2
                             the real-robot workflow (docs/egm_driver.md): a joint log recorded from
                             egm_driver_node (no efforts) and the controller's motor-torque log (CSV time,
-                            joint, torque: config/rapid/TorqueLog.mod, irb-fake-egm --torque-log) aligned in
+                            joint, torque: irb_driver/config/rapid/TorqueLog.mod, irb-fake-egm --torque-log) aligned in
                             time by cross-correlating the logged torque with the robot model's torque along
                             the joint log, written as one run bag for irb-identify --model arm. Refused: a
                             log with gaps over 50 ms, duplicated or backward rows, one that does not correlate
@@ -140,7 +140,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == 'info':
             sys.stdout.write(format_bag_info(bag_info(args.bag)))
         elif args.command == 'merge-torque':
-            from irb_ident.torque_merge import merge_torque
+            from irb_bags.torque_merge import merge_torque
             from irb_model.robots import load_robot
             try:
                 arm = load_robot(args.robot)

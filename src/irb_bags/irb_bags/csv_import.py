@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from irb_ident.bags import MAX_STAMP_NS, BagError, write_arm_bag
+from irb_bags.bags import MAX_STAMP_NS, BagError, write_arm_bag
 from irb_model.errors import InputError
 
 _NS = 1_000_000_000

@@ -20,7 +20,7 @@ Format (docs/excitation.md), one YAML mapping:
 
 Loading checks the structure (one line naming the file and the key), that the series is at rest at t = 0, and
 with an arm that its joints match, that `limits` lie within the arm's own limits and that the trajectory keeps
-them on a fine grid (irb_ident.excitation_design.check).
+them on a fine grid (irb_ident.arm.design.check).
 """
 
 from __future__ import annotations
@@ -34,8 +34,8 @@ import numpy as np
 import yaml
 
 from irb_common.outputs import FILE, whole_output
+from irb_ident.arm.design import Design, DesignLimits, check
 from irb_ident.excitation import FourierSeries, MotionLimits
-from irb_ident.excitation_design import Design, DesignLimits, check
 from irb_model.arm import ArmModel
 from irb_model.errors import InputError
 from irb_model.resources import read_yaml

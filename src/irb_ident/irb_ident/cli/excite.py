@@ -12,17 +12,17 @@ from pathlib import Path
 
 import numpy as np
 
+from irb_bags.bags import whole_bag, write_arm_bag, write_run_bag
 from irb_common.outputs import DIRECTORY, FILE, check_output
-from irb_ident.bags import whole_bag, write_arm_bag, write_run_bag
-from irb_ident.excitation import EXCITATIONS, SumOfSines, make_excitation
-from irb_ident.excitation_design import (
+from irb_ident.arm.design import (
     DesignLimits,
     design_excitation,
     figures,
     single_sine_excitation,
     stderr_progress,
 )
-from irb_ident.excitation_file import ExcitationTrajectory, load_trajectory
+from irb_ident.arm.trajectory_file import ExcitationTrajectory, load_trajectory
+from irb_ident.excitation import EXCITATIONS, SumOfSines, make_excitation
 from irb_ident.experiment import nominal_feedforward, run_excitation, track
 from irb_model import PAYLOADS, CableTubeOptions, Joint6Plant, Joint6SimConfig, MeasurementOptions, PlantDivergedError
 from irb_model.control import PdController

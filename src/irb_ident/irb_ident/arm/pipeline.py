@@ -1,4 +1,4 @@
-"""`irb-identify BAG --model arm`: the whole-arm identification of irb_ident.arm_identify from the command line,
+"""`irb-identify BAG --model arm`: the whole-arm identification of irb_ident.arm.identify from the command line,
 with its validation table, JSON, plots and the identified model file."""
 
 from __future__ import annotations
@@ -13,16 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
+from irb_bags.bags import read_arm_run
 from irb_common.outputs import DIRECTORY, FILE, check_output, whole_output
 from irb_ident.acceptance import AcceptancePolicy, Evidence, Verdict, assess
-from irb_ident.arm_estimators import ESTIMATORS, consistent
-from irb_ident.arm_identify import ArmIdentification, identify_arm, split
-from irb_ident.arm_iv import ClosedLoop
-from irb_ident.arm_processing import ArmSignals, ProcessingOptions, regression
-from irb_ident.bags import read_arm_run
-from irb_ident.excitation_file import load_trajectory
+from irb_ident.arm.estimators import ESTIMATORS, consistent
+from irb_ident.arm.identify import ArmIdentification, identify_arm, split
+from irb_ident.arm.iv import ClosedLoop
+from irb_ident.arm.processing import ArmSignals, ProcessingOptions, regression
+from irb_ident.arm.trajectory_file import load_trajectory
 from irb_ident.experiment import nominal_feedforward
-from irb_ident.report import finite_json
+from irb_ident.thesis.report import finite_json
 from irb_model.arm import ArmModel
 from irb_model.control import PdController
 from irb_model.errors import InputError

@@ -1,7 +1,7 @@
 """Whole-arm identification, end to end and ROS-free: record -> regression -> estimate -> validation -> model.
 
-`identify_arm` runs irb_ident.arm_processing (filtering, lag, parallel decimation, resting rows) on the training
-part, one estimator of irb_ident.arm_estimators, and the same processing (with the training's lag) on the
+`identify_arm` runs irb_ident.arm.processing (filtering, lag, parallel decimation, resting rows) on the training
+part, one estimator of irb_ident.arm.estimators, and the same processing (with the training's lag) on the
 held-out part; metrics per joint are the torque RMSE [N m] and the relative RMSE (RMSE / RMS of the measured
 torque) at the rate of the processed rows (`rate_hz`).
 """
@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from irb_ident.acceptance import CONDITION_BAD, MODEL_SHARE, Evidence
-from irb_ident.arm_estimators import POORLY_IDENTIFIED, Estimate, condition, estimate, realisation_problems
-from irb_ident.arm_iv import ClosedLoop, instrumental
-from irb_ident.arm_processing import ArmSignals, ProcessingOptions, Regression, SignalError, regression
+from irb_ident.arm.estimators import POORLY_IDENTIFIED, Estimate, condition, estimate, realisation_problems
+from irb_ident.arm.iv import ClosedLoop, instrumental
+from irb_ident.arm.processing import ArmSignals, ProcessingOptions, Regression, SignalError, regression
 from irb_model.arm import ArmModel
 from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters, StandardModel
@@ -155,7 +155,7 @@ def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | No
     """Identify the base parameters of `arm` from `signals`, validate on `validation` (held out). `coupling`:
     irb_model.regressor.StandardModel's ('free' gives a coupled wrist's paths their own friction and inertia;
     the same model as 'tied' for an arm without coupling). Estimator 'iv' needs the experiment's `loop` on the
-    grid of `signals` (irb_ident.arm_iv)."""
+    grid of `signals` (irb_ident.arm.iv)."""
     say = progress or (lambda message: None)
     options = options or ProcessingOptions()
     standard = StandardModel(arm, stribeck=stribeck, coupling=coupling)

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from irb_ident.arm_estimators import Estimate, consistent
-from irb_ident.arm_processing import ArmSignals, ProcessingOptions, Regression, regression
+from irb_ident.arm.estimators import Estimate, consistent
+from irb_ident.arm.processing import ArmSignals, ProcessingOptions, Regression, regression
 from irb_ident.experiment import track
 from irb_model.arm import ArmModel
 from irb_model.arm_plant import ArmPlant

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from irb_ident.identify import svf_coefficients
+from irb_ident.thesis.identify import svf_coefficients
 from irb_model.errors import InputError
 from irb_model.params import PARAMETER_NAMES, STANDARD_GRAVITY, Joint6Params
 

@@ -3,7 +3,7 @@
 Subscriptions are raw (the CDR bytes as received are written, never re-serialized: see the shared notes),
 reliable with a deep queue. Runs start and stop with the std_srvs/Trigger services ~/start and ~/stop, or with
 `autostart` and `duration`. The bag is flushed to disk every `flush_period` s, so kill -9 loses at most that
-much (irb_ident.bags); a clean stop or shutdown closes the bag (MCAP summary, metadata.yaml).
+much (irb_bags.bags); a clean stop or shutdown closes the bag (MCAP summary, metadata.yaml).
 
 Stalls. While the recorder is stopped (SIGSTOP, a VM pause, a swapped-out process) nothing reaches it: a
 reliable keep-last publisher holds its last `depth` messages for it and resends them once the recorder asks
@@ -14,7 +14,7 @@ queued some: up to about 500 more). Measured with sim_node at 1 kHz, 2 runs each
 at 1.0 s), 1.2 s 119-192, 2.0 s 508-1180, 3.0 s 2018-2022. The subscriptions keep 2000 (`queue_depth`): the
 publishers' 1000 plus 1 s of new messages while the recorder catches up. What is lost cannot be prevented
 here, only reported: the header stamps of stamped topics (JointState, JointTrajectory) are checked message
-by message (irb_ident.bags GapTracker: a step > 1.5 median steps is a gap), and every gap is logged (WARN),
+by message (irb_bags.bags GapTracker: a step > 1.5 median steps is a gap), and every gap is logged (WARN),
 counted in /diagnostics (WARN) and in the ~/stop reply.
 
 A bag that cannot be written (a full disk, a file-size limit) ends the run, not the node: the writer's file is
@@ -38,10 +38,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
-from irb_common.parameters import ParamSpec, declare_parameters
-from irb_common.runner import StoppableNode, run_node
-from irb_ident.bags import (
+from irb_bags.bags import (
     DEFAULT_FLUSH_PERIOD,
     TOPICS,
     TYPESTORE,
@@ -51,6 +48,9 @@ from irb_ident.bags import (
     header_stamp_ns,
     is_stamped,
 )
+from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
+from irb_common.parameters import ParamSpec, declare_parameters
+from irb_common.runner import StoppableNode, run_node
 from irb_model.errors import InputError
 
 HOUSEKEEPING_PERIOD = 0.05  # s of wall time: flushes of a stream that has stopped, the duration check
@@ -342,7 +342,7 @@ class RecorderNode(StoppableNode):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(RecorderNode, 'irb_ident', 'recorder_node', SUMMARY, parameter_specs(), argv)
+    return run_node(RecorderNode, 'irb_bags', 'recorder_node', SUMMARY, parameter_specs(), argv)
 
 
 if __name__ == '__main__':

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from irb_ident.identify import Identification, power_spectrum
+from irb_ident.thesis.identify import Identification, power_spectrum
 from irb_model.joint6 import Joint6Plant
 from irb_model.params import PARAMETER_NAMES, Joint6Params
 

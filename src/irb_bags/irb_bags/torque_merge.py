@@ -1,7 +1,8 @@
 """The controller's motor-torque log merged into a joint log (ROS-free): the real-robot identification workflow.
 
 An ABB controller streams joint positions over EGM but no torque; a RAPID background task logs the motor torque
-test signals (config/rapid/TorqueLog.mod; irb-fake-egm writes the same file) as CSV rows `time, joint, torque`
+test signals (irb_driver/config/rapid/TorqueLog.mod; irb-fake-egm writes the same file) as CSV rows
+`time, joint, torque`
 on the controller's clock. The joint log (a bag recorded from egm_driver_node's /joint_states) runs on the PC's
 clock. The two clocks differ by an unknown offset, found here by cross-correlation:
 
@@ -55,10 +56,10 @@ from typing import Any
 
 import numpy as np
 
+from irb_bags.bags import BagError, read_arm_run, write_arm_bag
+from irb_bags.csv_import import CsvError, csv_rows
 from irb_ident.acceptance import MAX_SCALE, MODEL_SHARE, scales
-from irb_ident.arm_processing import EDGE_CYCLES
-from irb_ident.bag_import import CsvError, csv_rows
-from irb_ident.bags import BagError, read_arm_run, write_arm_bag
+from irb_ident.arm.processing import EDGE_CYCLES
 
 
 @dataclass(frozen=True)

@@ -9,12 +9,12 @@ import sys
 from contextlib import ExitStack
 from pathlib import Path
 
+from irb_bags.bags import read_joint_run
 from irb_common.outputs import DIRECTORY, FILE, check_output, whole_output
-from irb_ident import arm_cli
 from irb_ident.acceptance import AcceptancePolicy
-from irb_ident.bags import read_joint_run
-from irb_ident.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
-from irb_ident.report import finite_json, summary_table, write_report
+from irb_ident.arm import pipeline as arm_cli
+from irb_ident.thesis.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
+from irb_ident.thesis.report import finite_json, summary_table, write_report
 from irb_model import JOINT_NAMES
 from irb_model.errors import InputError
 from irb_model.params import load_joint6_params, save_joint6_params

@@ -1,4 +1,4 @@
-"""Estimators of the whole arm's base parameters from y = W_b theta_b (irb_ident.arm_processing), ROS-free.
+"""Estimators of the whole arm's base parameters from y = W_b theta_b (irb_ident.arm.processing), ROS-free.
 
 - `ols`: least squares on the column-scaled W_b (thesis eq. 3.18 for n joints).
 - `wls`: weighted least squares, each joint's rows divided by that joint's residual standard deviation from an
@@ -8,7 +8,7 @@
   rotor inertia, viscous and Coulomb friction positive (exp), solved by scipy.optimize.least_squares on the WLS
   criterion; a weak prior (the model's own values) settles the standard parameters the data cannot see.
 Each gives the base estimate, its covariance sigma_j^2 (W^T W)^-1 (widened by the residual's colour, as
-irb_ident.identify.variance_inflation does for joint 6), standard deviations and relative standard deviations.
+irb_ident.thesis.identify.variance_inflation does for joint 6), standard deviations and relative standard deviations.
 """
 
 from __future__ import annotations
@@ -20,12 +20,12 @@ import numpy as np
 import pinocchio as pin
 import scipy.optimize
 
-from irb_ident.arm_processing import Regression
-from irb_ident.identify import variance_inflation
+from irb_ident.arm.processing import Regression
+from irb_ident.thesis.identify import variance_inflation
 from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters, StandardModel, realisability, realisable_block
 
-ESTIMATORS = ('ols', 'wls', 'consistent', 'iv')  # iv: irb_ident.arm_iv (needs the experiment's loop)
+ESTIMATORS = ('ols', 'wls', 'consistent', 'iv')  # iv: irb_ident.arm.iv (needs the experiment's loop)
 POORLY_IDENTIFIED = 0.2  # relative standard deviation above which a base parameter is reported poorly identified
 PRIOR_WEIGHT = 1e-3  # the prior's pull, relative to the data, on a standard parameter's deviation from its prior
 INFLATION_LAGS = 10
@@ -237,7 +237,7 @@ def estimate(regression: Regression, estimator: str, prior: np.ndarray | None = 
         return wls(regression)
     if estimator == 'consistent':
         return consistent(regression, prior)
-    raise InputError(f'unknown estimator {estimator!r}; known here: ols, wls, consistent (iv: irb_ident.arm_iv)')
+    raise InputError(f'unknown estimator {estimator!r}; known here: ols, wls, consistent (iv: irb_ident.arm.iv)')
 
 
 def standard_realisation(base: BaseParameters, theta_base: np.ndarray, prior: np.ndarray) -> np.ndarray:

@@ -1,0 +1,1 @@
+"""The whole-arm method: processing, estimators, instrumental variables, identification, excitation design."""

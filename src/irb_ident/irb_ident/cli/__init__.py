@@ -1,0 +1,1 @@
+"""The commands irb-identify and irb-excite."""
