@@ -110,6 +110,27 @@ def unknown_parameters(nodes: Iterable[Node]) -> list[str]:
     return problems
 
 
+def refuse_parameters(node: Node, names: Iterable[str], reason: str) -> None:
+    """InputError in one line when a start-up override (-p or a params file) sets one of `names`, parameters the
+    node does not declare in this configuration (e.g. those of its other back-end); `reason` ends the line:
+    "NAME applies REASON"."""
+    given = [name for name in names if name in node._parameter_overrides]
+    if given:
+        raise InputError(f'{", ".join(given)} {"apply" if len(given) > 1 else "applies"} {reason}')
+
+
+def help_choices(args: Sequence[str]) -> dict[str, str]:
+    """The NAME:=VALUE arguments of a --help call (bare, or after -p): `node --help robot:=irb140` asks for the
+    parameters that apply with that value."""
+    choices = {}
+    for i, arg in enumerate(args):
+        bare = ':=' in arg and not arg.startswith('-') and (i == 0 or args[i - 1] not in ('-r', '--remap'))
+        if bare:
+            name, value = arg.split(':=', 1)
+            choices[name] = value
+    return choices
+
+
 def check_params_files(args: Sequence[str]) -> None:
     """InputError in one line when a --params-file is missing, not a regular file (a FIFO is never opened),
     unreadable or not a YAML mapping (rcl would raise a multi-line RCLError)."""

@@ -13,7 +13,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from irb_common.parameters import ParamSpec, check_params_files, format_help, unknown_parameters
+from irb_common.parameters import ParamSpec, check_params_files, format_help, help_choices, unknown_parameters
 from irb_model.errors import InputError
 
 
@@ -27,16 +27,23 @@ class StoppableNode(Node):
 
 
 def run_node(factory: Callable[[], StoppableNode], package: str, executable: str, summary: str,
-             specs: Sequence[ParamSpec],
+             specs: Sequence[ParamSpec] | Callable[[dict[str, str]], Sequence[ParamSpec]],
              argv: Sequence[str] | None = None, extra_help: str = '') -> int:
     """Run a node until Ctrl-C, SIGTERM, rclpy shutdown or `node.finished`; return the exit code.
 
-    `--help` prints the parameter table; other arguments before `--ros-args` are refused (exit 2).
+    `--help` prints the parameter table; other arguments before `--ros-args` are refused (exit 2). `specs` may be
+    a function of the NAME:=VALUE arguments given with --help (`--help robot:=irb140`, or `-p robot:=irb140`
+    after --ros-args): the parameters that apply with those values (an InputError: one line, exit 2).
     """
     args = list(sys.argv if argv is None else argv)
     ros_start = args.index('--ros-args') if '--ros-args' in args else len(args)
     if any(a in ('-h', '--help') for a in args[1:ros_start]):
-        sys.stdout.write(format_help(package, executable, summary, specs, extra_help))
+        try:
+            table = specs(help_choices(args[1:])) if callable(specs) else specs
+        except InputError as error:
+            sys.stderr.write(f'{executable}: {error}\n')
+            return 2
+        sys.stdout.write(format_help(package, executable, summary, table, extra_help))
         return 0
     unknown = list(args[1:ros_start])
     if unknown:
