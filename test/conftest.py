@@ -1,16 +1,23 @@
-"""Fixtures: a ROS_DOMAIN_ID of its own for each test, an rclpy context on it, node processes always stopped."""
+"""Fixtures and lanes. A ROS_DOMAIN_ID of its own for each test, an rclpy context on it, node processes always
+stopped; `run_process` for a test that starts a child process. A test that uses any of PROCESS_FIXTURES (directly
+or through another fixture) is marked `integration`; `make check` runs the rest, the unit lane, and fails a unit
+test that starts a process from the project's code anyway (see docs/tests.md#lanes)."""
 
 from __future__ import annotations
 
 import fcntl
 import os
-from collections.abc import Iterator
+import shlex
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 import rclpy
 from rclpy.context import Context
 
+from irb_common.observer import Observer
 from irb_common.processes import NodeProcess
 
 # Tests take ids 1-89 (the demo uses 95, the benchmarks 97). Each id is claimed with an exclusive lock file, so
@@ -53,6 +60,22 @@ def ros_context(domain_id: int) -> Iterator[Context]:
 
 
 @pytest.fixture
+def observer(ros_context: Context) -> Iterator[Observer]:
+    """An Observer node (irb_common.observer) on the test's context: /joint_states, commands, /diagnostics."""
+    obs = Observer(ros_context)
+    yield obs
+    obs.close()
+
+
+@pytest.fixture(scope='module')
+def irb140():
+    """The IRB 140 description as load_robot gives it (irb_model/config/robots/irb140.yaml)."""
+    from irb_model.robots import load_robot
+
+    return load_robot('irb140')
+
+
+@pytest.fixture
 def launch(domain_id: int, tmp_path) -> Iterator:
     """launch(executable, parameters) starts a node process on the test's domain; all are stopped afterwards."""
     started: list[NodeProcess] = []
@@ -69,20 +92,74 @@ def launch(domain_id: int, tmp_path) -> Iterator:
         process.stop()
 
 
+@pytest.fixture(scope='session')
+def run_process() -> Callable[..., subprocess.CompletedProcess]:
+    """subprocess.run, for a test (or a fixture of any scope) that runs a child process: a CLI, colcon, a
+    `python -c` import check. Using it puts the test in the integration lane."""
+    return subprocess.run
+
+
 DDS_FIXTURES = {'domain_id', 'ros_context', 'launch'}
+PROCESS_FIXTURES = DDS_FIXTURES | {'run_process'}
 
 
 def pytest_configure(config) -> None:
     config.addinivalue_line('markers', 'faults: fault-injection cases (make faults); each records a table row')
-    config.addinivalue_line('markers', 'integration: starts nodes or a ROS context over DDS (set from the fixtures '
-                            'a test uses); `make check` runs the others, the unit lane')
+    config.addinivalue_line('markers', 'integration: starts nodes, a ROS context over DDS or a child process (set '
+                            'from the fixtures a test uses); `make check` runs the others, the unit lane')
+    pass  # GUARD-OFF subprocess.Popen._execute_child = _noting_our_starts(subprocess.Popen._execute_child)
 
 
+@pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(items) -> None:
-    """Mark every test that uses a DDS fixture `integration`: the unit lane is `-m "not integration"`."""
+    """Mark every test that uses a DDS or process fixture `integration`: the unit lane is `-m "not integration"`."""
     for item in items:
-        if DDS_FIXTURES & set(getattr(item, 'fixturenames', ())):
+        if PROCESS_FIXTURES & set(getattr(item, 'fixturenames', ())):
             item.add_marker('integration')
+
+
+# The unit lane's guard: a process started from the project's code (test/, src/, tools/; not a library's own,
+# such as ctypes running ldconfig) while a unit test runs fails that test if it otherwise passed.
+_REPOSITORY = Path(__file__).resolve().parents[1]
+_UNIT_TEST: list[str | None] = [None]  # node id of the unit test being set up or run, else None
+_STARTS: dict[str, list[str]] = {}  # node id -> the command lines it started
+
+
+def _started_by_the_project() -> bool:
+    frame = sys._getframe(2)
+    while frame is not None and frame.f_code.co_filename == subprocess.__file__:
+        frame = frame.f_back
+    path = Path(frame.f_code.co_filename) if frame is not None else Path('/')
+    return path.is_relative_to(_REPOSITORY) and not path.is_relative_to(_REPOSITORY / '.venv')
+
+
+def _noting_our_starts(execute_child: Callable) -> Callable:
+    def noted(self, args, *rest, **options):
+        if _UNIT_TEST[0] is not None and _started_by_the_project():
+            command = args if isinstance(args, str | bytes | os.PathLike) else shlex.join(map(str, args))
+            _STARTS.setdefault(_UNIT_TEST[0], []).append(str(command))
+        return execute_child(self, args, *rest, **options)
+
+    return noted
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item) -> None:
+    _UNIT_TEST[0] = None if item.get_closest_marker('integration') else item.nodeid
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item, call):
+    report = yield
+    if call.when == 'call':
+        _UNIT_TEST[0] = None
+        started = _STARTS.pop(item.nodeid, [])
+        if started and report.passed:
+            report.outcome = 'failed'
+            report.longrepr = (f'{item.nodeid} is a unit test (no process fixture) but started a child process: '
+                               f'{"; ".join(started)[:500]}. Run it with the run_process fixture (conftest.py), '
+                               'which puts the test in the integration lane.')
+    return report
 
 
 def pytest_terminal_summary(terminalreporter) -> None:
