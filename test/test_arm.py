@@ -218,7 +218,7 @@ def test_a_coupled_wrist_transmission_reflects_the_rotors_through_it() -> None:
     assert np.array_equal(again.drives.coupling, coupling)
 
 
-def test_irb_robot_command(tmp_path) -> None:
+def test_irb_robot_command(tmp_path, run_process) -> None:
     import subprocess
     import sys
     from pathlib import Path
@@ -226,7 +226,7 @@ def test_irb_robot_command(tmp_path) -> None:
     exe = str(Path(sys.executable).parent / 'irb-robot')
 
     def run(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run([exe, *args], capture_output=True, text=True, timeout=60)
+        return run_process([exe, *args], capture_output=True, text=True, timeout=60)
 
     assert run('list').stdout.split() == sorted(ROBOTS)
     shown = run('show', 'irb140')
