@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 import sys
 from pathlib import Path
 
@@ -25,7 +24,7 @@ from irb_sim.robots import ArmRobot
 BIN = Path(sys.executable).parent
 
 
-def test_joint_6_of_the_arm_identifies_as_eq_3_11(tmp_path) -> None:
+def test_joint_6_of_the_arm_identifies_as_eq_3_11(tmp_path, run_process) -> None:
     # A 4 kg tool with its centre 60 mm below and 4 mm beside the joint-6 axis makes gravity as visible against
     # inertia as in the thesis (k3 g / qdd about 0.5; with the 0.8 kg gripper 5 mm off the axis it is 0.02 and
     # the SVF method's own error on k3 is 1.5 %, on eq. 3.11 simulated directly as well). Eq. 3.11 has no
@@ -51,8 +50,8 @@ def test_joint_6_of_the_arm_identifies_as_eq_3_11(tmp_path) -> None:
     # reaction J6 qdd6 <= 0.3 kg m^2 x 15.5 rad/s^2 against M44 w^2 (w = 2 pi 50 Hz): below 1e-4 rad.
     assert max(held) < 1e-4
     bag = write_run_bag(tmp_path / 'arm-joint6', t, q, qd, u)
-    result = subprocess.run([str(BIN / 'irb-identify'), str(bag), '--model', 'joint6', '--json'],
-                            capture_output=True, text=True, timeout=300)
+    result = run_process([str(BIN / 'irb-identify'), str(bag), '--model', 'joint6', '--json'],
+                         capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     estimate = json.loads(result.stdout)['theta2']
     for name in PARAMETER_NAMES:
