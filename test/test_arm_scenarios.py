@@ -18,15 +18,9 @@ from irb_control.arm_scenarios import (
     run_cycle,
 )
 from irb_control.pbrc import ArmPbrcModel
-from irb_model.robots import load_robot
 from irb_model.simulator import MeasurementOptions
 
 QUIET = MeasurementOptions()  # no noise: the bounds below are about the model error alone
-
-
-@pytest.fixture(scope='module')
-def irb140():
-    return load_robot('irb140')
 
 
 @pytest.fixture(scope='module')
@@ -147,11 +141,10 @@ def test_grinding_deflects_the_tool_by_the_process_force_over_the_stiffness(irb1
     assert np.median(result.path_error[grinding]) >= 0.5 * smallest
 
 
-def test_irb_experiments_arm_writes_the_table_and_refuses_unknown_names(tmp_path, irb140) -> None:
+def test_irb_experiments_arm_writes_the_table_and_refuses_unknown_names(tmp_path, irb140, run_process) -> None:
     """irb-experiments --arm with a given model: table.txt with the row and the verdict line, results.csv with
     one row per controller; an unknown robot or controller is one line, exit code non-zero."""
     import csv
-    import subprocess
 
     from irb_common.processes import find_executable
 
@@ -159,8 +152,8 @@ def test_irb_experiments_arm_writes_the_table_and_refuses_unknown_names(tmp_path
     model.write_text(irb140.urdf())
     command = [find_executable('irb-experiments'), '--arm', '--robots', 'irb140', '--cycles', 'pick_and_place',
                '--identified-arm', f'irb140={model}', '--out', str(tmp_path / 'out'), '--no-plots', '--jobs', '1']
-    done = subprocess.run([*command, '--controllers', 'pbrc-identified,pd-equal'], capture_output=True, text=True,
-                          timeout=600)
+    done = run_process([*command, '--controllers', 'pbrc-identified,pd-equal'], capture_output=True, text=True,
+                       timeout=600)
     assert done.returncode == 0, done.stdout + done.stderr
     table = (tmp_path / 'out' / 'table.txt').read_text()
     assert 'irb140   pick_and_place  pbrc-identified' in table and 'target >= 10x: met' in table
@@ -169,5 +162,5 @@ def test_irb_experiments_arm_writes_the_table_and_refuses_unknown_names(tmp_path
     assert [r['controller'] for r in rows] == ['pbrc-identified', 'pd-equal']
     assert float(rows[0]['rms_path_error_m']) <= 1e-4 and rows[0]['payload_lost_at_s'] == ''
     for bad, message in (('--controllers', 'pbrc-magic'), ('--robots', 'irb999')):
-        refused = subprocess.run([*command, bad, message], capture_output=True, text=True, timeout=120)
+        refused = run_process([*command, bad, message], capture_output=True, text=True, timeout=120)
         assert refused.returncode != 0 and 'unknown' in refused.stderr + refused.stdout, refused.stderr
