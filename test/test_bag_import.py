@@ -7,7 +7,6 @@ from __future__ import annotations
 import hashlib
 import math
 import re
-import subprocess
 import sys
 from pathlib import Path
 
@@ -54,10 +53,10 @@ def tx40_import(out: Path, capsys, offsets: str = '0,-pi/2,pi/2,0,0,0') -> tuple
                    capsys=capsys)
 
 
-def test_the_import_is_ros_free() -> None:
+def test_the_import_is_ros_free(run_process) -> None:
     code = ('import sys, irb_bags.csv_import as m; m.motor_csv; import irb_model.robots; '
             'sys.exit("rclpy" in sys.modules)')
-    assert subprocess.run([sys.executable, '-c', code], timeout=60).returncode == 0
+    assert run_process([sys.executable, '-c', code], timeout=60).returncode == 0
 
 
 # -- the standard form ------------------------------------------------------------------------------------------
@@ -100,7 +99,7 @@ def test_standard_form_without_velocities(tmp_path) -> None:
 
 
 # -- the motor-side conversion ----------------------------------------------------------------------------------
-def test_the_tx40_description_knows_its_transmission() -> None:
+def test_the_tx40_description_knows_its_transmission(run_process) -> None:
     arm = load_robot(TX40_URDF)
     expected = np.eye(6)
     expected[5, 4] = 1.0  # qm6 = 32 (q5 + q6)
@@ -111,8 +110,8 @@ def test_the_tx40_description_knows_its_transmission() -> None:
     taum = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
     assert np.array_equal(transmission.T @ taum, [32.0, 64.0, 135.0, -192.0, 45 * 5 + 32 * 6, 192.0])
     # The file is what tools/tx40_description.py writes from the vendored files (and they are unchanged).
-    check = subprocess.run([sys.executable, str(ROOT / 'tools' / 'tx40_description.py'), '--check'],
-                           capture_output=True, text=True, timeout=60)
+    check = run_process([sys.executable, str(ROOT / 'tools' / 'tx40_description.py'), '--check'],
+                        capture_output=True, text=True, timeout=60)
     assert check.returncode == 0, check.stdout + check.stderr
     for line in (TX40 / 'SHA256SUMS').read_text().splitlines():
         digest, name = line.split()
