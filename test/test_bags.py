@@ -9,7 +9,6 @@ import logging
 import os
 import shutil
 import signal
-import subprocess
 import sys
 import time
 import zlib
@@ -153,17 +152,10 @@ def recorder_count(observer: Observer, topic: str = JOINT_STATES) -> int:
     return int({kv.key: kv.value for kv in mine[-1].values}[f'messages {topic}']) if mine else -1
 
 
-@pytest.fixture
-def observer(ros_context):
-    obs = Observer(ros_context)
-    yield obs
-    obs.close()
-
-
 # -- offline ----------------------------------------------------------------------------------------------------
-def test_bags_module_is_ros_free() -> None:
+def test_bags_module_is_ros_free(run_process) -> None:
     code = 'import sys, irb_bags.bags, irb_bags.cli; sys.exit("rclpy" in sys.modules)'
-    assert subprocess.run([sys.executable, '-c', code], timeout=60).returncode == 0
+    assert run_process([sys.executable, '-c', code], timeout=60).returncode == 0
 
 
 def test_offline_round_trip_is_exact(tmp_path) -> None:
@@ -379,13 +371,12 @@ def test_bad_bags_give_one_line_errors(kind, message, info_refuses, tmp_path, ca
         assert code == 0 and 'topics:' in out, err
 
 
-def test_cli_in_a_process_errors_without_traceback(tmp_path) -> None:
+def test_cli_in_a_process_errors_without_traceback(tmp_path, run_process) -> None:
     bag = damaged_bag('corrupt', tmp_path)
-    result = subprocess.run([find_executable('irb-bag'), 'info', str(bag)], capture_output=True, text=True,
-                            timeout=60)
+    result = run_process([find_executable('irb-bag'), 'info', str(bag)], capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and result.stdout == ''
     assert result.stderr.count('\n') == 1 and 'Traceback' not in result.stderr, result.stderr
-    usage = subprocess.run([find_executable('irb-bag'), 'frobnicate'], capture_output=True, text=True, timeout=60)
+    usage = run_process([find_executable('irb-bag'), 'frobnicate'], capture_output=True, text=True, timeout=60)
     assert usage.returncode == 2 and usage.stderr.count('\n') == 1
 
 
