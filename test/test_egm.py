@@ -249,13 +249,12 @@ def test_the_fake_controller_follows_the_session_without_a_jump() -> None:
     assert np.allclose(torque, arm.inverse_dynamics(fake.q, fake.qd, np.zeros(6)), atol=1e-6)
 
 
-def test_the_codec_session_and_fake_controller_do_not_import_ros() -> None:
-    import subprocess
+def test_the_codec_session_and_fake_controller_do_not_import_ros(run_process) -> None:
     import sys
 
     code = ('import sys, irb_driver.egm, irb_driver.session, irb_driver.fake_controller; '
             'print(any(m.startswith("rclpy") for m in sys.modules))')
-    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
+    result = run_process([sys.executable, '-c', code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == 'False'
 
 
