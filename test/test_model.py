@@ -225,10 +225,9 @@ def test_parameter_files(tmp_path) -> None:
         build_joint6_simulator(Joint6SimConfig(params=TABLE_3_2.replace(ku=-0.5)))
 
 
-def test_irb_model_does_not_import_ros() -> None:
-    import subprocess
+def test_irb_model_does_not_import_ros(run_process) -> None:
     import sys
 
     code = 'import sys, irb_model, irb_model.trajectories; print(any(m.startswith("rclpy") for m in sys.modules))'
-    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
+    result = run_process([sys.executable, '-c', code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == 'False'
