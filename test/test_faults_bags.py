@@ -11,7 +11,6 @@ runs the many-offset loops; the CLIs run as processes for a handful of cases.
 from __future__ import annotations
 
 import shutil
-import subprocess
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
@@ -208,7 +207,7 @@ def test_two_runs_are_read_split(base) -> None:
            lost='0 messages', bound='runs split at the stamp that goes back')
 
 
-def test_the_clis_exit_2_with_one_line(base) -> None:
+def test_the_clis_exit_2_with_one_line(base, run_process) -> None:
     flipped = damage(base['bag'], base['root'] / 'cli-flipped', [base['size'] // 2])
     empty = base['root'] / 'cli-empty'
     shutil.copytree(base['bag'], empty)
@@ -216,7 +215,7 @@ def test_the_clis_exit_2_with_one_line(base) -> None:
     cases = [(['info', str(flipped)], 2), (['recover', str(flipped)], 0), (['info', str(empty)], 2),
              (['recover', str(empty)], 2), (['info', str(two_run_bag(base['root'] / 'cli-two'))], 0)]
     for args, code in cases:
-        result = subprocess.run([find_executable('irb-bag'), *args], capture_output=True, text=True, timeout=120)
+        result = run_process([find_executable('irb-bag'), *args], capture_output=True, text=True, timeout=120)
         assert result.returncode == code and 'Traceback' not in result.stderr, (args, result.stderr)
         if code:
             assert result.stdout == '' and result.stderr.count('\n') == 1, (args, result.stderr)
