@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -26,12 +27,14 @@ CONFIG = Path(__file__).resolve().parent.parent / 'src' / 'irb_control' / 'confi
 TABLE_3_2 = load_joint6_params()
 
 
-def run_cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([str(BIN / args[0]), *args[1:]], capture_output=True, text=True, timeout=300)
+@pytest.fixture(scope='module')
+def run_cli(run_process) -> Callable[..., subprocess.CompletedProcess]:
+    """run_cli('irb-excite', ARG...): one of the venv's commands in a process, its output captured."""
+    return lambda *args: run_process([str(BIN / args[0]), *args[1:]], capture_output=True, text=True, timeout=300)
 
 
 @pytest.fixture(scope='module')
-def fourier_bag(tmp_path_factory) -> Path:
+def fourier_bag(tmp_path_factory, run_cli) -> Path:
     bag = tmp_path_factory.mktemp('bags') / 'fourier'
     result = run_cli('irb-excite', '--excitation', 'fourier', '--duration', '20', '--seed', '5', '--cable',
                      '--position-noise', '1e-4', '--velocity-noise', '1e-2', '--out', str(bag))
@@ -40,7 +43,7 @@ def fourier_bag(tmp_path_factory) -> Path:
     return bag
 
 
-def test_cli_replicates_the_thesis_two_command_workflow(tmp_path) -> None:
+def test_cli_replicates_the_thesis_two_command_workflow(tmp_path, run_cli) -> None:
     bag = tmp_path / 'sine'
     assert run_cli('irb-excite', '--duration', '20', '--seed', '1', '--out', str(bag)).returncode == 0
     out = tmp_path / 'params.yaml'
@@ -64,7 +67,7 @@ def test_cli_replicates_the_thesis_two_command_workflow(tmp_path) -> None:
     lambda d: ((d / 'junk').mkdir(), (d / 'junk' / 'metadata.yaml').write_text('rosbag2_bagfile_information: [')
                )[0] or d / 'junk',
 ], ids=['missing', 'empty-dir', 'corrupt-metadata'])
-def test_cli_errors_are_one_line(tmp_path, make_bad) -> None:
+def test_cli_errors_are_one_line(tmp_path, make_bad, run_cli) -> None:
     result = run_cli('irb-identify', str(make_bad(tmp_path)))
     assert result.returncode == 2
     errors = [line for line in result.stderr.splitlines() if not line.startswith('  ')]  # not progress lines
@@ -86,7 +89,7 @@ def _call(node, executor, service: str, timeout: float = 60.0, detail=lambda: ''
 
 @pytest.mark.faults
 def test_estimate_service_refuses_an_implausible_estimate_then_applies_it_when_forced(
-        launch, ros_context: Context, fourier_bag) -> None:
+        launch, ros_context: Context, fourier_bag, run_cli) -> None:
     """The cable tube biases k1 about 5x (see test_identify): against pd_node's Table 3.2 that is a change far
     above the policy's 50 %, so the estimate is refused, not published, not applied; forced, it is applied."""
     cli = json.loads(run_cli('irb-identify', str(fourier_bag), '--json').stdout)
@@ -230,7 +233,7 @@ def test_online_rls_over_dds_converges_to_the_offline_estimate(launch, ros_conte
 
 
 @pytest.mark.faults
-def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path) -> None:
+def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path, run_cli) -> None:
     from irb_bags.bags import COMMANDS, TOPICS, BagWriter, float64_array_cdr, write_run_bag
 
     t = np.arange(5000) * 1e-3
@@ -255,7 +258,7 @@ def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path) -> N
 
 
 @pytest.mark.faults
-def test_cli_on_a_bag_holding_two_runs(tmp_path, fourier_bag) -> None:
+def test_cli_on_a_bag_holding_two_runs(tmp_path, fourier_bag, run_cli) -> None:
     """Issue 8 case 9: sim_node restarted during a recording (stamps go back to 0). irb-identify reads the longest
     run and says so; --run picks one, --segment counts within it."""
     from irb_bags.bags import JOINT_STATES, TOPICS, BagWriter, joint_state_cdr, read_joint_run
