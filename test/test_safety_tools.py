@@ -15,6 +15,7 @@ import resource
 import subprocess
 import sys
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -71,13 +72,18 @@ def leftovers(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir() if '.partial' in p.name)
 
 
-def limited(command: list[str], limit: int, timeout: float = 300.0) -> subprocess.CompletedProcess:
-    """`command` with every file it writes limited to `limit` bytes (RLIMIT_FSIZE: EFBIG past it)."""
-    def limit_files() -> None:
-        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+@pytest.fixture(scope='module')
+def limited(run_process) -> Callable[..., subprocess.CompletedProcess]:
+    """limited(command, limit): `command` with every file it writes limited to `limit` bytes (RLIMIT_FSIZE: EFBIG
+    past it)."""
+    def run(command: list[str], limit: int, timeout: float = 300.0) -> subprocess.CompletedProcess:
+        def limit_files() -> None:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
-    env = {**os.environ, 'PYTHONDONTWRITEBYTECODE': '1', 'MPLBACKEND': 'Agg'}
-    return subprocess.run(command, capture_output=True, text=True, timeout=timeout, preexec_fn=limit_files, env=env)
+        env = {**os.environ, 'PYTHONDONTWRITEBYTECODE': '1', 'MPLBACKEND': 'Agg'}
+        return run_process(command, capture_output=True, text=True, timeout=timeout, preexec_fn=limit_files, env=env)
+
+    return run
 
 
 # -- case 18: header stamps, time units, the transmission ------------------------------------------------------
@@ -210,7 +216,7 @@ def test_whole_output_directories_and_the_checks(tmp_path) -> None:
 
 
 @pytest.mark.faults
-def test_the_bag_writer_fails_in_one_line_and_leaves_a_recoverable_file(tmp_path) -> None:
+def test_the_bag_writer_fails_in_one_line_and_leaves_a_recoverable_file(tmp_path, run_process) -> None:
     """recorder_node's writer (BagWriter, flushed every message here) on a file-size limit of 64 kB: the write
     that meets it and the close (no room for the summary) raise BagError, never an OSError; the file holds
     every message flushed before, which recover_bag rebuilds."""
@@ -232,8 +238,8 @@ except BagError as error:
     print('close:', type(error).__name__, error)
 print('flushed', writer.flushed['/joint_states'], 'written', writer.counts['/joint_states'])
 '''
-    result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, timeout=120,
-                            env={**os.environ, 'PYTHONDONTWRITEBYTECODE': '1'})
+    result = run_process([sys.executable, '-c', script], capture_output=True, text=True, timeout=120,
+                         env={**os.environ, 'PYTHONDONTWRITEBYTECODE': '1'})
     assert result.returncode == 0 and 'Traceback' not in result.stderr, result.stderr
     lines = result.stdout.splitlines()
     assert lines[0].startswith('write: BagError ') and 'File too large' in lines[0], lines
@@ -258,7 +264,7 @@ def arm_run(tmp_path_factory) -> Path:
 
 
 @pytest.mark.faults
-def test_bag_tools_on_a_full_disk_leave_nothing_and_a_retry_works(arm_run, tmp_path) -> None:
+def test_bag_tools_on_a_full_disk_leave_nothing_and_a_retry_works(arm_run, tmp_path, limited, run_process) -> None:
     """irb-bag import, recover and merge-torque under a 64 kB file-size limit (their bags: 0.3-3 MB): exit 2,
     one line saying the disk (file-size limit) is full, no output, no temporary, no folder that blocks the
     retry, which then succeeds; irb-excite's bag likewise."""
@@ -281,7 +287,7 @@ def test_bag_tools_on_a_full_disk_leave_nothing_and_a_retry_works(arm_run, tmp_p
         line = one_error_line(full.stderr, 'irb-bag: ')
         assert full.returncode == 2 and re.search('file too large', line, re.IGNORECASE), (name, line)
         assert not out.exists() and leftovers(tmp_path) == [], (name, sorted(p.name for p in tmp_path.iterdir()))
-        retry = subprocess.run([*command, str(out)], capture_output=True, text=True, timeout=300)
+        retry = run_process([*command, str(out)], capture_output=True, text=True, timeout=300)
         assert retry.returncode == 0, (name, retry.stderr)
         assert len(read_arm_run(out, require_velocity=False).t) >= len(k), name
     out = tmp_path / 'excite-bag'  # irb-excite: a 2 s joint-6 run, 2000 x 3 messages (about 0.6 MB)
@@ -296,7 +302,7 @@ def test_bag_tools_on_a_full_disk_leave_nothing_and_a_retry_works(arm_run, tmp_p
 
 
 @pytest.mark.faults
-def test_identify_out_on_a_full_disk_leaves_the_old_file(arm_run, tmp_path) -> None:
+def test_identify_out_on_a_full_disk_leaves_the_old_file(arm_run, tmp_path, limited, run_process) -> None:
     """irb-identify --model arm --out (a 13 kB URDF) under a 4 kB file-size limit: exit 2, one line; the old
     --out file is as it was (not a 0-byte or half URDF), no temporary left. Joint 6 with --out and --report:
     both or neither."""
@@ -322,8 +328,8 @@ def test_identify_out_on_a_full_disk_leaves_the_old_file(arm_run, tmp_path) -> N
     assert full.returncode == 2 and len(errors) == 1 and 'file too large' in errors[0], full.stderr
     assert errors[0].startswith(f'irb-identify: {tmp_path / "report"}: cannot be written'), errors
     assert not params.exists() and not (tmp_path / 'report').exists() and leftovers(tmp_path) == []
-    retry = subprocess.run([find_executable('irb-identify'), str(bag), '--out', str(params), '--report',
-                            str(tmp_path / 'report')], capture_output=True, text=True, timeout=300)
+    retry = run_process([find_executable('irb-identify'), str(bag), '--out', str(params), '--report',
+                         str(tmp_path / 'report')], capture_output=True, text=True, timeout=300)
     assert retry.returncode == 0 and params.is_file() and (tmp_path / 'report' / 'summary.md').is_file(), retry.stderr
     record('offline tools', 'irb-identify --out, --out + --report on a full disk (RLIMIT_FSIZE 4 kB)', 2,
            'exit 2, one line; the previous file unchanged, neither output written; the retry writes both',
