@@ -28,18 +28,18 @@ def ros2_run_resolve(package: str, executable: str, ament_prefix_path: str) -> P
 
 
 @pytest.fixture(scope='module')
-def install(tmp_path_factory) -> Path:
+def install(tmp_path_factory, run_process) -> Path:
     root = tmp_path_factory.mktemp('colcon')
-    result = subprocess.run([COLCON, '--log-base', 'log', 'build', '--base-paths', str(SOURCES),
-                             '--build-base', 'build', '--install-base', 'install'],
-                            cwd=root, capture_output=True, text=True, timeout=600)
+    result = run_process([COLCON, '--log-base', 'log', 'build', '--base-paths', str(SOURCES),
+                          '--build-base', 'build', '--install-base', 'install'],
+                         cwd=root, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout + result.stderr
     return root / 'install'
 
 
-def test_colcon_lists_every_package_as_ament_python() -> None:
-    result = subprocess.run([COLCON, 'list', '--base-paths', str(SOURCES)], capture_output=True, text=True,
-                            timeout=120, check=True)
+def test_colcon_lists_every_package_as_ament_python(run_process) -> None:
+    result = run_process([COLCON, 'list', '--base-paths', str(SOURCES)], capture_output=True, text=True,
+                         timeout=120, check=True)
     listed = {line.split()[0]: line.split()[-1] for line in result.stdout.splitlines() if line.strip()}
     assert set(listed) == set(PACKAGES)
     assert all(kind == '(ros.ament_python)' for kind in listed.values()), listed
