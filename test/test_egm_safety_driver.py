@@ -71,13 +71,6 @@ def _report(observer: Observer, wait: float = 5.0) -> dict[str, str]:
     return observer.latest_report('egm_driver_node', wait=wait)
 
 
-@pytest.fixture
-def observer(ros_context):
-    obs = Observer(ros_context)
-    yield obs
-    obs.close()
-
-
 @pytest.mark.faults
 def test_nothing_but_the_controller_moves_the_robot(launch, observer) -> None:
     port = _free_port()
