@@ -27,13 +27,6 @@ RATE = 1000.0
 WATCHDOG = 0.1  # s, sim_node's watchdog_timeout in these runs
 
 
-@pytest.fixture
-def observer(ros_context):
-    obs = Observer(ros_context)
-    yield obs
-    obs.close()
-
-
 def _held_then_zero(efforts: np.ndarray) -> tuple[int, int, bool]:
     """Around the longest run of zero torque in one state per step: how many steps the last command before it
     held (one value repeated), how long the zeros lasted, and whether a command came back after them."""
