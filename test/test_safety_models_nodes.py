@@ -19,7 +19,6 @@ from rclpy.parameter import Parameter as NodeParameter
 from test_safety_models import LINK_2_MASS, edited_urdf, inertial_set, unblock_fifo
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from irb_common.observer import Observer
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.qos import REFERENCE_QOS
 from irb_control.reference_node import REFERENCE_TOPIC
@@ -32,13 +31,6 @@ START = np.array([0.0, 0.3, -0.3, 0.0, 0.5, 0.0])  # joint_2 and joint_3 off the
 # the six-joint lockstep test of test_pbrc_node_arm.py); held at rest with the simulator's own model it moves
 # only by the handshake's first step. A controller that stops answering lets joint_2 fall (1.63 rad in the probe).
 HELD = 1e-3  # rad
-
-
-@pytest.fixture
-def observer(ros_context):
-    obs = Observer(ros_context)
-    yield obs
-    obs.close()
 
 
 def _double(x: float) -> ParameterValue:
