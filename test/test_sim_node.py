@@ -20,13 +20,6 @@ TABLE_3_2 = load_joint6_params()
 DT = 1e-3
 
 
-@pytest.fixture
-def observer(ros_context):
-    obs = Observer(ros_context)
-    yield obs
-    obs.close()
-
-
 def wait_for_states(observer: Observer, process, count: int = 1, timeout: float = 30.0) -> None:
     ok = observer.spin_until(lambda: len(observer.states) >= count, timeout)
     assert ok, f'no /joint_states within {timeout} s; node output:\n{process.output()}'
