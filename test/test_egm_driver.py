@@ -15,7 +15,6 @@ import subprocess
 import time
 
 import numpy as np
-import pytest
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -30,13 +29,6 @@ def _free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(('127.0.0.1', 0))
         return sock.getsockname()[1]
-
-
-@pytest.fixture
-def observer(ros_context):
-    obs = Observer(ros_context)
-    yield obs
-    obs.close()
 
 
 def _fake(port: int, duration: float, *options: str, log=None) -> subprocess.Popen:
