@@ -9,7 +9,6 @@ import re
 import time
 
 import numpy as np
-import pytest
 import yaml
 from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -17,7 +16,6 @@ from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from irb_common.observer import Observer
 from irb_common.qos import REFERENCE_QOS
 from irb_control.reference_node import REFERENCE_TOPIC
 from irb_model import JOINT_NAMES
@@ -46,13 +44,6 @@ def _trajectory(duration: float, step: float = 0.01) -> JointTrajectory:
                                                time_from_start=Duration(sec=nanoseconds // 1_000_000_000,
                                                                         nanosec=nanoseconds % 1_000_000_000)))
     return msg
-
-
-@pytest.fixture
-def observer(ros_context):
-    obs = Observer(ros_context)
-    yield obs
-    obs.close()
 
 
 def test_six_joint_pbrc_tracks_in_lockstep(launch, observer, tmp_path) -> None:
