@@ -11,19 +11,12 @@ import pinocchio as pin
 import pytest
 import yaml
 
-from irb_common.observer import Observer, real_time_drift
+from irb_common.observer import real_time_drift
 from irb_model import JOINT_NAMES
 from irb_model.arm_plant import END_STOP_FREQUENCY
 from irb_model.robots import load_robot
 
 IRB140 = load_robot('irb140')
-
-
-@pytest.fixture
-def observer(ros_context):
-    obs = Observer(ros_context)
-    yield obs
-    obs.close()
 
 
 def test_real_time_arm_without_commands_falls_onto_its_end_stops(launch, observer) -> None:
