@@ -23,16 +23,10 @@ from irb_model.cartesian import (
 from irb_model.grasp import GraspOptions, flange_load_force
 from irb_model.limits import MotionLimitSet, time_scaling
 from irb_model.regressor import random_states
-from irb_model.robots import load_robot
 from irb_model.trajectories import TimeScaled
 
 BENT = np.array([0.1, 0.4, 0.2, 0.3, math.pi / 2 - 0.6, -0.2])  # a pose away from singularities
 PART = LoadData(5.0, (0.1, 0.02, -0.03), (0.01, 0.012, 0.009, 0.0, 0.0, 0.0))
-
-
-@pytest.fixture(scope='module')
-def irb140():
-    return load_robot('irb140')
 
 
 def test_inverse_kinematics_finds_the_pose_and_refuses_the_unreachable(irb140) -> None:
