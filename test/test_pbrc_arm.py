@@ -64,11 +64,6 @@ def _arm_reference(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             -amplitude * (frequencies**2 * np.sin(angle)).sum(axis=1))
 
 
-@pytest.fixture(scope='module')
-def irb140():
-    return load_robot('irb140')
-
-
 def _run(arm, controller, duration: float = 6.0) -> np.ndarray:
     sim = PlantSimulator(ArmPlant(arm), 1e-3, arm.limits['effort'], None, 0, *_arm_reference(0.0)[:2])
     run = run_closed_loop(sim, controller, _arm_reference, duration)
