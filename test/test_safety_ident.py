@@ -22,11 +22,6 @@ CLOCKS = 123.456  # s: the joint log's clock minus the controller's
 TX40 = 'data/tx40'
 
 
-@pytest.fixture(scope='module')
-def irb140():
-    return load_robot('irb140')
-
-
 def _motion(arm, s: np.ndarray, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """q, qd, qdd at motion times s [s]: per joint three sines of incommensurate frequencies in 0.1-0.7 Hz
     (`seed` draws them), 0.1-0.2 rad each, about the middle of the working range: no period within minutes, so
