@@ -162,7 +162,7 @@ def test_malformed_messages_of_every_subscribed_type(launch, observer) -> None:
     """Every topic a node subscribes gets wrong sizes, NaN/inf, absurd values and undecodable CDR bytes: each
     node stays up, counts or answers safely, and no non-finite or unbounded torque is ever sent."""
     sim = launch('sim_node', {'diagnostics_period': 0.2})
-    pbrc = launch('pbrc_node', {'effort_limit': 50.0})
+    pbrc = launch('pbrc_node', {'effort_limit': [50.0]})
     ident = launch('ident_node', {})
     node = observer.node
     commands = node.create_publisher(Float64MultiArray, '/effort_controller/commands', STREAM_QOS)

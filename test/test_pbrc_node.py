@@ -16,10 +16,139 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from irb_common.observer import Observer
 from irb_common.qos import REFERENCE_QOS, STREAM_QOS
+from irb_control import pbrc_node
+from irb_control.cli_experiments import case_parameters
+from irb_control.experiments import Case
 from irb_control.reference_node import REFERENCE_TOPIC
-from irb_model import JOINT_NAMES, load_joint6_params
+from irb_model import JOINT_NAMES, load_joint6_params, save_joint6_params
+from irb_model.errors import InputError
+from irb_model.resources import config_path
+from irb_model.robots import load_robot
 
 TABLE_3_2 = load_joint6_params()
+
+
+# -- parameters, in process: what a start-up or a run-time change is refused with (one line each) -------------------
+def _help(capsys, *args: str) -> dict[str, str]:
+    """pbrc_node --help ARGS: {parameter: its default as printed}."""
+    assert pbrc_node.main(['pbrc_node', '--help', *args]) == 0
+    lines = capsys.readouterr().out.split('\nparameters:\n')[1].splitlines()
+    return {name.split()[0]: default.split('default ')[1].split('; range')[0]
+            for name, default in zip(lines[::2], lines[1::2], strict=True)}
+
+
+def test_help_lists_the_parameters_of_the_chosen_model(capsys) -> None:
+    """--help = joint 6 (one value per gain and limit: the thesis's, k1..ku of Table 3.2); --help robot:=irb140
+    (or -p after --ros-args) = that arm (six of each: its description's limits, adaptation and load data); an
+    unknown robot: one line, exit 2."""
+    joint6 = _help(capsys)
+    assert {'joint', 'k1', 'ku'} <= joint6.keys() and not {'adaptation', 'payload.mass'} & joint6.keys()
+    assert [joint6[n] for n in ('lambda1', 'lambda2', 'K')] == ['[2.0]', '[1.0]', '[2.0]']  # the thesis's gains
+    assert joint6['effort_limit'] == '[150.0]' and joint6['velocity_limit'] == '[6.0]' and joint6['ku'] == repr(
+        TABLE_3_2.ku)
+    arm = load_robot('irb140')
+    for args in (('robot:=irb140',), ('--ros-args', '-p', 'robot:=irb140')):
+        table = _help(capsys, *args)
+        assert {'adaptation', 'payload.mass', 'payload.inertia'} <= table.keys()
+        assert not {'joint', 'k1', 'ku'} & table.keys() and not any(n.startswith('arm.') for n in table)
+        assert table['K'] == repr([pbrc_node.ARM_GAINS['K']] * 6) and table['effort_limit'] == repr(
+            arm.limits['effort'].tolist())
+    assert pbrc_node.main(['pbrc_node', '--help', 'robot:=irb9999']) == 2
+    assert capsys.readouterr().err.count('\n') == 1
+
+
+def test_per_joint_values_one_per_joint_within_the_description() -> None:
+    """lambda1, lambda2, K, effort_limit, velocity_limit: n values (n = 1 for joint 6, the arm's joints with a
+    robot), a wrong length named with n and the joints; with a robot each limit at most the description's."""
+    joint6 = {name: [1.0] for name in pbrc_node.PER_JOINT}
+    pbrc_node.check_per_joint(joint6, ('joint_6',))
+    with pytest.raises(InputError, match=r'^lambda2 needs 1 value, one per joint \(joint_6\), got 2$'):
+        pbrc_node.check_per_joint({**joint6, 'lambda2': [1.0, 1.0]}, ('joint_6',))
+    arm = load_robot('irb140')
+    bounds = {'effort_limit': arm.limits['effort'], 'velocity_limit': arm.limits['velocity']}
+    six = {**{name: [10.0] * 6 for name in ('lambda1', 'lambda2', 'K')}, 'effort_limit': arm.limits['effort'].tolist(),
+           'velocity_limit': arm.limits['velocity'].tolist()}
+    pbrc_node.check_per_joint(six, arm.joint_names, bounds)
+    with pytest.raises(InputError, match=r'^K needs 6 values, one per joint \(joint_1, joint_2, joint_3, joint_4, '
+                       r'joint_5, joint_6\), got 1$'):
+        pbrc_node.check_per_joint({**six, 'K': [20.0]}, arm.joint_names, bounds)
+    above = arm.limits['effort'].tolist()
+    above[5] *= 1.01
+    with pytest.raises(InputError, match=r"^effort_limit of joint_6 = 6.06 is above the description's 6$"):
+        pbrc_node.check_per_joint({**six, 'effort_limit': above}, arm.joint_names, bounds)
+
+
+def test_model_file_is_recognised_by_what_it_holds(tmp_path, monkeypatch) -> None:
+    """joint 6 takes k1..ku (a YAML; a URDF refused naming the mismatch), an arm a URDF (a YAML refused, and a
+    URDF under any file name is read as one); a FIFO is refused unopened."""
+    import os
+
+    k = tmp_path / 'k.yaml'
+    save_joint6_params(TABLE_3_2.replace(k1=0.1), k)
+    assert pbrc_node.joint6_model(str(k)) == TABLE_3_2.replace(k1=0.1) and pbrc_node.joint6_model('') == TABLE_3_2
+    urdf = tmp_path / 'arm.xml'
+    urdf.write_text(load_robot('irb140').urdf())
+    with pytest.raises(InputError, match=r"^model_file .*arm.xml holds a URDF \(an arm's model\): joint 6"):
+        pbrc_node.joint6_model(str(urdf))
+    with pytest.raises(InputError, match=r'^model_file .*k.yaml holds no URDF: robot irb140 takes a URDF'):
+        pbrc_node.check_arm_model_file(str(k), 'irb140')
+    assert pbrc_node.check_arm_model_file(str(urdf), 'irb140') == str(urdf)
+    monkeypatch.chdir(tmp_path)  # a file name without a directory is still a file, not a robot's name
+    assert pbrc_node.check_arm_model_file('arm.xml', 'irb140') == os.path.join(os.curdir, 'arm.xml')
+    fifo = tmp_path / 'fifo.yaml'
+    os.mkfifo(fifo)
+    with pytest.raises(InputError, match='not a regular file'):
+        pbrc_node.joint6_model(str(fifo))
+
+
+class _Overrides:
+    def __init__(self, *names: str) -> None:
+        self._parameter_overrides = dict.fromkeys(names)
+
+
+def test_a_parameter_of_the_other_model_is_refused() -> None:
+    """Joint 6 refuses the arm's parameters (adaptation: the joint-6 node never adapted; payload.*), an arm
+    refuses joint 6's (joint, k1..ku): one line naming them and why."""
+    pbrc_node.refuse_other_model(_Overrides('lambda1', 'k1'), '')
+    pbrc_node.refuse_other_model(_Overrides('lambda1', 'payload.mass'), 'irb140')
+    with pytest.raises(InputError, match=r"^adaptation applies to a robot's arm only \(robot:=NAME"):
+        pbrc_node.refuse_other_model(_Overrides('adaptation', 'rho'), '')
+    with pytest.raises(InputError, match=r'^joint, k1 apply to the joint-6 controller only \(robot irb140 controls'):
+        pbrc_node.refuse_other_model(_Overrides('joint', 'k1', 'K'), 'irb140')
+
+
+def _accepted(section: dict, robot: str) -> None:
+    """Every parameter of a pbrc_node section is one of the chosen model's, in range, one per joint."""
+    specs = {spec.name: spec for spec in pbrc_node.help_specs({'robot': robot})}
+    assert set(section) <= set(specs), set(section) - set(specs)
+    for name, value in section.items():
+        assert specs[name].check(value) is None, (name, value)
+    values = {**{spec.name: spec.default for spec in specs.values()}, **section}
+    arm = load_robot(robot) if robot else None
+    pbrc_node.check_per_joint(values, arm.joint_names if arm else (values['joint'],),
+                    {'effort_limit': arm.limits['effort'], 'velocity_limit': arm.limits['velocity']} if arm else None)
+
+
+def test_the_shipped_configs_and_the_experiments_set_the_parameters_of_their_model(tmp_path) -> None:
+    for name, robot in (('pbrc_node.yaml', ''), ('pbrc_node_irb140.yaml', 'irb140')):
+        section = yaml.safe_load(config_path('irb_control', name).read_text())['pbrc_node']['ros__parameters']
+        assert section.get('robot', '') == robot
+        _accepted(section, robot)
+    for case in (Case('e', 0.5), Case('el5k5', 0.5), Case('eNFC', 0.5), Case('b', 0.5, parameters='+20%',
+                                                                              robust=True)):
+        nodes, sections = case_parameters(case, TABLE_3_2, tmp_path / 'log.npz', 2, {})
+        assert nodes[-1] == 'pbrc_node'
+        _accepted(sections['pbrc_node']['ros__parameters'], '')
+    assert pbrc_node.JOINT6_LIMITS == {'effort_limit': 150.0, 'velocity_limit': 6.0}
+
+
+def test_the_refusal_path_exits_2_with_one_line(launch) -> None:
+    """The one process smoke test of a refused start-up parameter (the rules themselves are tested above)."""
+    process = launch('pbrc_node', {'adaptation': 1.0})
+    assert process.wait(timeout=120) == 2, process.output()
+    lines = [line for line in process.output().splitlines() if not line.startswith('[INFO]')]
+    assert lines == ["pbrc_node: adaptation applies to a robot's arm only (robot:=NAME, e.g. robot:=irb140); "
+                     "without robot pbrc_node controls the thesis's joint 6"], process.output()
 
 
 def closed_loop(launch, tmp_path, name: str, pbrc: dict, omega: float = 0.1, duration: float = 40.0) -> float:
@@ -42,7 +171,7 @@ def closed_loop(launch, tmp_path, name: str, pbrc: dict, omega: float = 0.1, dur
 def test_tracking_target_with_exact_parameters_and_robust_term_under_mismatch(launch, tmp_path) -> None:
     # Target of the issue: max |q~| <= 2e-4 rad at 0.1 rad/s after the transient (thesis robot: 2e-3).
     assert closed_loop(launch, tmp_path, 'exact', {}) < 2e-4
-    wrong = {'k3': TABLE_3_2.k3 * 0.8, 'ku': TABLE_3_2.ku * 1.2, 'lambda2': 2.0}
+    wrong = {'k3': TABLE_3_2.k3 * 0.8, 'ku': TABLE_3_2.ku * 1.2, 'lambda2': [2.0]}
     plain = closed_loop(launch, tmp_path, 'wrong', wrong, omega=0.5, duration=30.0)
     robust = closed_loop(launch, tmp_path, 'robust', {**wrong, 'rho': 2.0}, omega=0.5, duration=30.0)
     assert robust < 0.2 * plain, (robust, plain)
@@ -106,7 +235,8 @@ def test_safety_rejections_stale_inputs_ranges_and_shutdown(launch, ros_context)
         client = node.create_client(SetParameters, '/pbrc_node/set_parameters')
         assert client.wait_for_service(timeout_sec=10.0)
         future = client.call_async(SetParameters.Request(parameters=[Parameter(
-            name='lambda1', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0))]))
+            name='lambda1', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                                 double_array_value=[-1.0]))]))
         observer.spin_until(future.done, 10.0)
         assert not future.result().results[0].successful, 'lambda1 outside its range is refused'
 

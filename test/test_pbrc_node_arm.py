@@ -202,7 +202,7 @@ def _cycle_result(run, log) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
 
 
 def test_adaptation_lowers_the_error_cycle_after_cycle(launch, tmp_path) -> None:
-    """pbrc_node arm.adaptation = 1 with every standard parameter 20 % low (a model_file written from the
+    """pbrc_node adaptation = 1 with every standard parameter 20 % low (a model_file written from the
     description): over four 2.5 s cycles of the same motion the largest joint error of each cycle falls below the
     one before, and the last cycle's is below the non-adaptive controller's (same model, same run)."""
     from irb_control.arm_scenarios import scaled
@@ -214,7 +214,7 @@ def test_adaptation_lowers_the_error_cycle_after_cycle(launch, tmp_path) -> None
     per_cycle = {}
     for gamma in (1.0, 0.0):
         t, q, q_d, _ = _cycle_result(*_cycle_launch(launch, tmp_path, f'adapt{gamma:g}', 4 * CYCLE_TIME,
-                                                    {'model_file': str(low), 'arm.adaptation': gamma}))
+                                                    {'model_file': str(low), 'adaptation': gamma}))
         error = np.abs(q - q_d).max(axis=1)
         per_cycle[gamma] = [float(error[(t >= k * CYCLE_TIME) & (t < (k + 1) * CYCLE_TIME)].max()) for k in range(4)]
     adaptive, fixed = per_cycle[1.0], per_cycle[0.0]

@@ -107,7 +107,7 @@ def test_bad_models_and_loads_pushed_at_run_time_are_refused_and_the_arm_stays_h
         unblock_fifo(fifo)  # a node still blocked in open() (before the fix) gets its end of file
     assert change({'model_file': _text(good)}) == (True, ''), controller.output()
     good.unlink()  # a load-data or gain change uses the model held: the file is not read again
-    assert change({'payload.mass': _double(0.0), 'arm.K': _doubles([20.0] * 6)}) == (True, ''), controller.output()
+    assert change({'payload.mass': _double(0.0), 'K': _doubles([20.0] * 6)}) == (True, ''), controller.output()
     steps = len(observer.states)
     assert observer.spin_until(lambda: len(observer.states) > steps + 100, 30.0), sim.output()
     assert controller.running(), controller.output()

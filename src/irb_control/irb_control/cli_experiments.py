@@ -58,8 +58,8 @@ def case_parameters(case: Case, theta_hat: Joint6Params, log: Path, seed: int, t
     gains = case.gains()
     reference = {'trajectory': 'sine', 'amplitude': AMPLITUDE, 'omega': case.omega, 'duration': case.duration,
                  'payload': case.payload, 'limits.enabled': case.limited}
-    pbrc = {'lambda1': gains.lambda1, 'lambda2': gains.lambda2, 'K': gains.K, 'rho': case.robust_rho(theta_hat),
-            'friction_compensation': gains.friction_compensation, **theta}
+    pbrc = {'lambda1': [gains.lambda1], 'lambda2': [gains.lambda2], 'K': [gains.K],  # one joint: lists of one
+            'rho': case.robust_rho(theta_hat), 'friction_compensation': gains.friction_compensation, **theta}
     return ['sim_node', 'reference_node', 'pbrc_node'], {
         'sim_node': {'ros__parameters': sim}, 'reference_node': {'ros__parameters': reference},
         'pbrc_node': {'ros__parameters': pbrc}}
