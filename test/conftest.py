@@ -107,7 +107,7 @@ def pytest_configure(config) -> None:
     config.addinivalue_line('markers', 'faults: fault-injection cases (make faults); each records a table row')
     config.addinivalue_line('markers', 'integration: starts nodes, a ROS context over DDS or a child process (set '
                             'from the fixtures a test uses); `make check` runs the others, the unit lane')
-    pass  # GUARD-OFF subprocess.Popen._execute_child = _noting_our_starts(subprocess.Popen._execute_child)
+    subprocess.Popen._execute_child = _noting_our_starts(subprocess.Popen._execute_child)
 
 
 @pytest.hookimpl(tryfirst=True)
