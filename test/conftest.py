@@ -8,9 +8,10 @@ from __future__ import annotations
 import fcntl
 import os
 import shlex
+import socket
 import subprocess
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import pytest
@@ -18,7 +19,7 @@ import rclpy
 from rclpy.context import Context
 
 from irb_common.observer import Observer
-from irb_common.processes import NodeProcess
+from irb_common.processes import NodeProcess, find_executable
 
 # Tests take ids 1-89 (the demo uses 95, the benchmarks 97). Each id is claimed with an exclusive lock file, so
 # two pytest runs on one machine never share a domain.
@@ -99,8 +100,38 @@ def run_process() -> Callable[..., subprocess.CompletedProcess]:
     return subprocess.run
 
 
+@pytest.fixture
+def udp_port() -> int:
+    """A UDP port on 127.0.0.1 that was free a moment ago (the EGM driver's `port`)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture
+def fake_egm() -> Iterator[Callable[..., subprocess.Popen]]:
+    """fake_egm(port, start, duration, *options) starts irb-fake-egm, the robot controller's stand-in, sending to
+    127.0.0.1:port from joint positions `start` [rad] for `duration` s, its output piped (stdout, text); a fake
+    still running at the end of the test is killed."""
+    started: list[subprocess.Popen] = []
+
+    def start(port: int, start: Sequence[float], duration: float, *options: str) -> subprocess.Popen:
+        process = subprocess.Popen([find_executable('irb-fake-egm'), '--port', str(port), '--duration', str(duration),
+                                    '--start', *map(str, start), *options], stdout=subprocess.PIPE,
+                                   stderr=subprocess.STDOUT, text=True)
+        started.append(process)
+        return process
+
+    yield start
+    for process in started:
+        if process.poll() is None:
+            process.kill()
+        process.wait()
+        process.stdout.close()
+
+
 DDS_FIXTURES = {'domain_id', 'ros_context', 'launch'}
-PROCESS_FIXTURES = DDS_FIXTURES | {'run_process'}
+PROCESS_FIXTURES = DDS_FIXTURES | {'run_process', 'fake_egm'}
 
 
 def pytest_configure(config) -> None:
