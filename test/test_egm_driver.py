@@ -10,7 +10,6 @@ import csv
 import os
 import re
 import signal
-import socket
 import subprocess
 import time
 
@@ -25,22 +24,8 @@ from irb_common.qos import CONTROL_QOS
 START = [0.0, 0.2, -0.1, 0.0, 0.6, 0.0]
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(('127.0.0.1', 0))
-        return sock.getsockname()[1]
-
-
-def _fake(port: int, duration: float, *options: str, log=None) -> subprocess.Popen:
-    command = [find_executable('irb-fake-egm'), '--port', str(port), '--duration', str(duration), '--start',
-               *map(str, START), *options]
-    if log is not None:
-        command += ['--torque-log', str(log)]
-    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-
-
-def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> None:
-    port = _free_port()
+def test_the_driver_against_the_fake_controller(launch, observer, tmp_path, udp_port, fake_egm) -> None:
+    port = udp_port
     driver = launch('egm_driver_node', {'port': port, 'robot': 'irb140', 'diagnostics_period': 0.2,
                                         'realtime_priority': 10})
     assert driver.wait_for_output('EGM driver for irb140', timeout=30), driver.output()
@@ -48,7 +33,7 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> N
     policies = {os.sched_getscheduler(int(tid)) for tid in os.listdir(f'/proc/{driver.process.pid}/task')}
     assert (os.SCHED_FIFO in policies and os.SCHED_OTHER in policies) or 'not granted' in driver.output(), policies
     torque_log = tmp_path / 'torque.csv'
-    fake = _fake(port, 6.0, log=torque_log)
+    fake = fake_egm(port, START, 6.0, '--torque-log', str(torque_log))
     assert observer.spin_until(lambda: len(observer.states) > 50, 20.0), driver.output()
     # 250 Hz in rad, and no jump: without a reference the arm stays at START
     observer.states.clear()
@@ -99,8 +84,8 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> N
     observer.spin_for(0.5)
     before = _diagnostic(observer)
     observer.states.clear()
-    faulty = _fake(port, 6.0, '--drop', '0.1', '--delay', '0.05', '--reorder', '0.05', '--seqno-reset-at', '3.0',
-                   '--unknown-fields', '--motors-off-at', '5.0', '--seed', '3')
+    faulty = fake_egm(port, START, 6.0, '--drop', '0.1', '--delay', '0.05', '--reorder', '0.05', '--seqno-reset-at',
+                      '3.0', '--unknown-fields', '--motors-off-at', '5.0', '--seed', '3')
     assert observer.spin_until(lambda: faulty.poll() is not None, 30.0)  # taking the states meanwhile
     assert faulty.wait() == 0, faulty.stdout.read()
     report = faulty.stdout.read()
@@ -125,7 +110,7 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path) -> N
     # a clean stop: stopped while following a moving reference (joint_1 at 0.2 rad/s), the driver's last answers
     # ramp the speed reference to zero (0.2 rad/s in 4 steps of speed_step 0.05, within hold_cycles = 5) and hold
     # where the arm is; the controller then times out (1 s) with the arm at rest there
-    last = _fake(port, 8.0)
+    last = fake_egm(port, START, 8.0)
     assert observer.spin_until(lambda: _diagnostic(observer)['received'] > after['received'] + 100, 10.0)
     begin, position = time.monotonic(), np.array(observer.states[-1].position)
     while time.monotonic() - begin < 1.0:
@@ -163,7 +148,7 @@ def _diagnostic(observer: Observer) -> dict[str, int]:
                                                'bursts', 'unconfirmed')}
 
 
-def test_the_real_robot_workflow_end_to_end(launch, tmp_path) -> None:
+def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm) -> None:
     """docs/egm_driver.md's workflow against the fake controller: excitation_node streams the IRB 140's designed
     excitation (two 10 s periods) to egm_driver_node, recorder_node records /joint_states (no efforts: EGM has
     none), irb-fake-egm writes the controller's torque log; `irb-bag merge-torque` aligns and merges them and
@@ -177,7 +162,7 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path) -> None:
 
     design = config_path('irb_ident', 'excitations/irb140.yaml')
     start = load_trajectory(design).start.tolist()
-    port = _free_port()
+    port = udp_port
     driver = launch('egm_driver_node', {'port': port, 'robot': 'irb140', 'reference_topic': '/excitation/reference'})
     assert driver.wait_for_output('EGM driver for irb140', timeout=30), driver.output()
     recorder = launch('recorder_node', {'root': str(tmp_path / 'bags'), 'autostart': True,
@@ -186,9 +171,7 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path) -> None:
     torque_log = tmp_path / 'torque.csv'
     # The fake runs until the excitation has finished (SIGINT then, as a user stops it): both periods are recorded
     # however long excitation_node takes to start.
-    fake = subprocess.Popen([find_executable('irb-fake-egm'), '--port', str(port), '--duration', '300', '--start',
-                             *map(str, start), '--torque-log', str(torque_log), '--torque-noise', '0.05'],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    fake = fake_egm(port, start, 300, '--torque-log', str(torque_log), '--torque-noise', '0.05')
     time.sleep(0.5)  # the session starts at rest on the file's start pose; the excitation follows
     excitation = launch('excitation_node', {'trajectory': str(design), 'close_loop': False, 'autostart': True,
                                             'periods': 2})
