@@ -19,7 +19,6 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from irb_common.observer import Observer
-from irb_common.processes import find_executable
 from irb_common.qos import CONTROL_QOS, REFERENCE_QOS
 from irb_common.trajectory import trajectory_message
 from irb_driver.egm import DEGREE, encode_robot
@@ -28,18 +27,6 @@ START = [0.0, 0.2, -0.1, 0.0, 0.6, 0.0]
 RESTART = [0.0, 0.5, -0.1, 0.0, 0.6, 0.0]  # the pose the controller comes back at
 JOINTS = [f'joint_{i}' for i in range(1, 7)]
 V_MAX = 3.4906585  # rad/s, the IRB 140's joint_1 limit (description)
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(('127.0.0.1', 0))
-        return sock.getsockname()[1]
-
-
-def _fake(port: int, start, duration: float, *options: str) -> subprocess.Popen:
-    return subprocess.Popen([find_executable('irb-fake-egm'), '--port', str(port), '--duration', str(duration),
-                             '--start', *map(str, start), *options], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
 
 
 def _summary(fake: subprocess.Popen) -> dict[str, float | list[float]]:
@@ -72,14 +59,14 @@ def _report(observer: Observer, wait: float = 5.0) -> dict[str, str]:
 
 
 @pytest.mark.faults
-def test_nothing_but_the_controller_moves_the_robot(launch, observer) -> None:
-    port = _free_port()
+def test_nothing_but_the_controller_moves_the_robot(launch, observer, udp_port, fake_egm) -> None:
+    port = udp_port
     driver = launch('egm_driver_node', {'port': port, 'robot': 'irb140', 'diagnostics_period': 0.2,
                                         'max_trajectory_points': 2000})
     assert driver.wait_for_output('EGM driver for irb140', timeout=60), driver.output()
 
     # 1. the controller (its clock stepped 0.5 s back at 1.5 s) and, beside it, a second sender on the same host
-    fake = _fake(port, START, 3.0, '--clock-step-at', '1.5', '--clock-step', '-0.5')
+    fake = fake_egm(port, START, 3.0, '--clock-step-at', '1.5', '--clock-step', '-0.5')
     assert observer.spin_until(lambda: len(observer.states) > 50, 30.0), driver.output()
     intruder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     intruder.bind(('127.0.0.1', 0))
@@ -118,7 +105,7 @@ def test_nothing_but_the_controller_moves_the_robot(launch, observer) -> None:
     time.sleep(0.2)
     before = _report(observer)
     observer.states.clear()
-    fake = _fake(port, RESTART, 15.0, '--garbage-rate', '1250')
+    fake = fake_egm(port, RESTART, 15.0, '--garbage-rate', '1250')
     assert observer.spin_until(lambda: len(observer.states) > 250, 30.0), driver.output()
     assert np.abs(np.array(observer.states[-1].position) - RESTART).max() < 1e-9
 
