@@ -300,13 +300,12 @@ class PbrcNode(StoppableNode):
                               p['friction_compensation'], p['adaptation'])
             model_arm, loaded = self._controller_arm(p, reload)
             model = ArmPbrcModel(loaded, p['friction_compensation'])
-            effort_limits = np.array(p['effort_limit'], dtype=float)
             previous = getattr(self, 'controller', None)
             if load_only and previous is not None:  # new load data: what the adaptation learnt is kept
                 controller = previous.with_model(model)
             else:
-                controller = PassivityBasedController(model, gains, effort_limits)
-            self.controller, self.effort_limits, self.model_arm = controller, effort_limits, model_arm
+                controller = PassivityBasedController(model, gains, np.array(p['effort_limit'], dtype=float))
+            self.controller, self.model_arm = controller, model_arm
         else:
             check_per_joint(p, self.joints)
             gains = PbrcGains(p['lambda1'], p['lambda2'], p['K'], p['rho'], p['epsilon'],
