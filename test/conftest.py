@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 import rclpy
+import yaml
 from rclpy.context import Context
 
 from irb_common.observer import Observer
@@ -91,6 +92,19 @@ def launch(domain_id: int, tmp_path) -> Iterator:
     yield start
     for process in started:
         process.stop()
+
+
+@pytest.fixture
+def compose(launch, tmp_path) -> Callable[..., NodeProcess]:
+    """compose({node: parameters, ...}, name) starts irb_compose with those nodes in one process, in that order,
+    their parameters from one params file, tmp_path/NAME.yaml."""
+    def start(parameters: dict[str, dict], name: str = 'compose') -> NodeProcess:
+        params = tmp_path / f'{name}.yaml'
+        params.write_text(yaml.safe_dump({node: {'ros__parameters': values} for node, values in parameters.items()}))
+        return launch('irb_compose', None, name=name,
+                      extra_args=[*parameters, '--ros-args', '--params-file', str(params)])
+
+    return start
 
 
 @pytest.fixture(scope='session')
