@@ -4,7 +4,6 @@ as irb-excite --trajectory does offline."""
 from __future__ import annotations
 
 import numpy as np
-import yaml
 
 from irb_bags.bags import read_arm_run
 from irb_ident.arm.design import DesignLimits, design_excitation
@@ -13,19 +12,15 @@ from irb_ident.cli.excite import main as excite_main
 from irb_model.robots import load_robot
 
 
-def test_excitation_node_runs_a_trajectory_file_like_irb_excite(launch, tmp_path) -> None:
+def test_excitation_node_runs_a_trajectory_file_like_irb_excite(compose, tmp_path) -> None:
     arm = load_robot('irb140')
     design = design_excitation(arm, 4.0, 3, DesignLimits.of_arm(arm), samples=40, starts=1, max_iterations=20)
     path = ExcitationTrajectory.of_design('irb140', arm, design, periods=1).save(tmp_path / 'traj.yaml')
     log = tmp_path / 'run.npz'
     start = design.series.sample(0.0)[0][0].tolist()
-    params = tmp_path / 'params.yaml'
-    params.write_text(yaml.safe_dump({
-        'sim_node': {'ros__parameters': {'robot': 'irb140', 'mode': 'lockstep', 'duration': 4.0,
-                                         'initial_positions': start, 'trajectory_log': str(log)}},
-        'excitation_node': {'ros__parameters': {'trajectory': str(path), 'autostart': True}}}))
-    run = launch('irb_compose', None, extra_args=['sim_node', 'excitation_node', '--ros-args', '--params-file',
-                                                  str(params)])
+    run = compose({'sim_node': {'robot': 'irb140', 'mode': 'lockstep', 'duration': 4.0, 'initial_positions': start,
+                                'trajectory_log': str(log)},
+                   'excitation_node': {'trajectory': str(path), 'autostart': True}})
     assert run.wait(timeout=120) == 0, run.output()
     assert 'lockstep stalls 0' in run.output() and 'periods of 4 s' in run.output()
     bag = tmp_path / 'offline'
