@@ -9,7 +9,6 @@ import time
 import numpy as np
 import pinocchio as pin
 import pytest
-import yaml
 
 from irb_common.observer import real_time_drift
 from irb_model import JOINT_NAMES
@@ -55,25 +54,21 @@ def test_real_time_arm_without_commands_falls_onto_its_end_stops(launch, observe
     assert 'end stop: joint_3 beyond the working range' in sim.output()
 
 
-def _lockstep_run(launch, tmp_path, name: str) -> dict[str, np.ndarray]:
+def _lockstep_run(compose, tmp_path, name: str) -> dict[str, np.ndarray]:
     log = tmp_path / f'{name}.npz'
-    params = tmp_path / f'{name}.yaml'
-    params.write_text(yaml.safe_dump({
-        'sim_node': {'ros__parameters': {'robot': 'irb140', 'mode': 'lockstep', 'duration': 2.0, 'seed': 11,
-                                         'trajectory_log': str(log), 'noise.position_std': 1e-5,
-                                         'noise.velocity_std': 1e-4, 'noise.torque_std': 0.05}},
-        'pd_node': {'ros__parameters': {'robot': 'irb140', 'gravity_compensation': True,
-                                        'arm.positions': [0.3, 0.2, -0.2, 0.5, 0.4, 1.0]}}}))
-    run = launch('irb_compose', None, name=name, extra_args=['sim_node', 'pd_node', '--ros-args', '--params-file',
-                                                            str(params)])
+    run = compose({'sim_node': {'robot': 'irb140', 'mode': 'lockstep', 'duration': 2.0, 'seed': 11,
+                                'trajectory_log': str(log), 'noise.position_std': 1e-5, 'noise.velocity_std': 1e-4,
+                                'noise.torque_std': 0.05},
+                   'pd_node': {'robot': 'irb140', 'gravity_compensation': True,
+                               'arm.positions': [0.3, 0.2, -0.2, 0.5, 0.4, 1.0]}}, name)
     assert run.wait(timeout=120) == 0, run.output()
     assert 'lockstep stalls 0' in run.output()
     with np.load(log) as data:
         return {key: data[key] for key in ('t', 'q', 'qd', 'q_measured', 'effort')}
 
 
-def test_lockstep_arm_runs_are_bit_identical_and_the_pd_reaches_its_set_points(launch, tmp_path) -> None:
-    first, second = (_lockstep_run(launch, tmp_path, name) for name in ('a', 'b'))
+def test_lockstep_arm_runs_are_bit_identical_and_the_pd_reaches_its_set_points(compose, tmp_path) -> None:
+    first, second = (_lockstep_run(compose, tmp_path, name) for name in ('a', 'b'))
     for key in first:
         assert np.array_equal(first[key], second[key]), key
     assert first['q'].shape == (2001, 6)
