@@ -9,7 +9,6 @@ import time
 import numpy as np
 import pytest
 import scipy.linalg
-import yaml
 from std_msgs.msg import Float64MultiArray
 
 from irb_common.effort import unsolicited_zero
@@ -107,14 +106,10 @@ def test_lockstep_runs_are_identical_for_a_seed(launch, tmp_path) -> None:
     assert not np.array_equal(first['effort'], np.zeros_like(first['effort'])), 'the controller acted'
 
 
-def test_composed_lockstep_equals_two_processes(launch, tmp_path) -> None:
+def test_composed_lockstep_equals_two_processes(launch, compose, tmp_path) -> None:
     separate = _pd_run(launch, tmp_path / 'separate.npz', seed=3, name='separate')
     log = tmp_path / 'composed.npz'
-    params = tmp_path / 'params.yaml'
-    params.write_text(yaml.safe_dump({'sim_node': {'ros__parameters': {**_true_plant(3), 'trajectory_log': str(log)}},
-                                      'pd_node': {'ros__parameters': PD_SINE}}))
-    composed = launch('irb_compose', None, name='compose',
-                      extra_args=['sim_node', 'pd_node', '--ros-args', '--params-file', str(params)])
+    composed = compose({'sim_node': {**_true_plant(3), 'trajectory_log': str(log)}, 'pd_node': PD_SINE})
     assert composed.wait(timeout=120) == 0, composed.output()
     with np.load(log) as data:
         for key in ('t', 'q', 'qd', 'q_measured', 'qd_measured', 'effort'):
