@@ -151,16 +151,12 @@ def test_the_refusal_path_exits_2_with_one_line(launch) -> None:
                      "without robot pbrc_node controls the thesis's joint 6"], process.output()
 
 
-def closed_loop(launch, tmp_path, name: str, pbrc: dict, omega: float = 0.1, duration: float = 40.0) -> float:
+def closed_loop(compose, tmp_path, name: str, pbrc: dict, omega: float = 0.1, duration: float = 40.0) -> float:
     """sim_node (lockstep) + excitation_node (reference only) + pbrc_node composed; max |q~| after 20 s."""
     log = tmp_path / f'{name}.npz'
-    params = tmp_path / f'{name}.yaml'
-    params.write_text(yaml.safe_dump({
-        'sim_node': {'ros__parameters': {'mode': 'lockstep', 'duration': duration, 'trajectory_log': str(log)}},
-        'excitation_node': {'ros__parameters': {'close_loop': False, 'autostart': True, 'omega': omega}},
-        'pbrc_node': {'ros__parameters': {'reference_topic': '/excitation/reference', **pbrc}}}))
-    run = launch('irb_compose', None, name=name, extra_args=['sim_node', 'excitation_node', 'pbrc_node',
-                                                             '--ros-args', '--params-file', str(params)])
+    run = compose({'sim_node': {'mode': 'lockstep', 'duration': duration, 'trajectory_log': str(log)},
+                   'excitation_node': {'close_loop': False, 'autostart': True, 'omega': omega},
+                   'pbrc_node': {'reference_topic': '/excitation/reference', **pbrc}}, name)
     assert run.wait(timeout=240) == 0, run.output()
     with np.load(log) as data:
         t, q = data['t'], data['q']
@@ -168,12 +164,12 @@ def closed_loop(launch, tmp_path, name: str, pbrc: dict, omega: float = 0.1, dur
     return float(np.max(np.abs(error[t > 20.0])))
 
 
-def test_tracking_target_with_exact_parameters_and_robust_term_under_mismatch(launch, tmp_path) -> None:
+def test_tracking_target_with_exact_parameters_and_robust_term_under_mismatch(compose, tmp_path) -> None:
     # Target of the issue: max |q~| <= 2e-4 rad at 0.1 rad/s after the transient (thesis robot: 2e-3).
-    assert closed_loop(launch, tmp_path, 'exact', {}) < 2e-4
+    assert closed_loop(compose, tmp_path, 'exact', {}) < 2e-4
     wrong = {'k3': TABLE_3_2.k3 * 0.8, 'ku': TABLE_3_2.ku * 1.2, 'lambda2': [2.0]}
-    plain = closed_loop(launch, tmp_path, 'wrong', wrong, omega=0.5, duration=30.0)
-    robust = closed_loop(launch, tmp_path, 'robust', {**wrong, 'rho': 2.0}, omega=0.5, duration=30.0)
+    plain = closed_loop(compose, tmp_path, 'wrong', wrong, omega=0.5, duration=30.0)
+    robust = closed_loop(compose, tmp_path, 'robust', {**wrong, 'rho': 2.0}, omega=0.5, duration=30.0)
     assert robust < 0.2 * plain, (robust, plain)
 
 
@@ -288,24 +284,20 @@ def test_a_long_reference_goes_out_in_windows_on_one_time_grid(launch, ros_conte
         observer.close()
 
 
-def _windowed_run(launch, tmp_path, horizon: float) -> np.ndarray:
+def _windowed_run(compose, tmp_path, horizon: float) -> np.ndarray:
     log = tmp_path / f'h{horizon:g}.npz'
-    params = tmp_path / f'h{horizon:g}.yaml'
-    params.write_text(yaml.safe_dump({
-        'sim_node': {'ros__parameters': {'mode': 'lockstep', 'duration': 6.0, 'trajectory_log': str(log)}},
-        'reference_node': {'ros__parameters': {'omega': 0.5, 'duration': 7.0, 'horizon': horizon}},
-        'pbrc_node': {'ros__parameters': {}}}))
-    run = launch('irb_compose', None, name=f'h{horizon:g}', extra_args=[
-        'sim_node', 'reference_node', 'pbrc_node', '--ros-args', '--params-file', str(params)])
+    run = compose({'sim_node': {'mode': 'lockstep', 'duration': 6.0, 'trajectory_log': str(log)},
+                   'reference_node': {'omega': 0.5, 'duration': 7.0, 'horizon': horizon}, 'pbrc_node': {}},
+                  f'h{horizon:g}')
     assert run.wait(timeout=120) == 0, run.output()
     assert 'lockstep stalls 0' in run.output()
     with np.load(log) as data:
         return data['q']
 
 
-def test_a_windowed_reference_drives_the_loop_exactly_as_one_message(launch, tmp_path) -> None:
+def test_a_windowed_reference_drives_the_loop_exactly_as_one_message(compose, tmp_path) -> None:
     """Closed loop over DDS: a 7 s reference in 2 s windows (4 messages, switching at 1, 2, 3 ... s) gives the
     bit-identical trajectory of the same reference in one message."""
-    one, windows = _windowed_run(launch, tmp_path, 60.0), _windowed_run(launch, tmp_path, 2.0)
+    one, windows = _windowed_run(compose, tmp_path, 60.0), _windowed_run(compose, tmp_path, 2.0)
     assert np.array_equal(one, windows)
     assert np.max(np.abs(one - (math.pi / 2) * np.sin(0.5 * np.arange(len(one)) * 1e-3))[3000:]) < 1e-2
