@@ -9,7 +9,6 @@ import re
 import time
 
 import numpy as np
-import yaml
 from builtin_interfaces.msg import Duration
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -46,7 +45,7 @@ def _trajectory(duration: float, step: float = 0.01) -> JointTrajectory:
     return msg
 
 
-def test_six_joint_pbrc_tracks_in_lockstep(launch, observer, tmp_path) -> None:
+def test_six_joint_pbrc_tracks_in_lockstep(compose, observer, tmp_path) -> None:
     """The composed sim_node (robot irb140, lockstep, 4 s) + pbrc_node (robot irb140, default gains 10/10/20):
     max |q~| after the first second below 1e-3 rad on every joint. The ROS-free run of the same law measured
     2.5e-4 (test_pbrc_arm.py); the reference here is 10 ms points extended with their q' and q'' in between
@@ -54,13 +53,9 @@ def test_six_joint_pbrc_tracks_in_lockstep(launch, observer, tmp_path) -> None:
     publisher = observer.node.create_publisher(JointTrajectory, REFERENCE_TOPIC, REFERENCE_QOS)
     publisher.publish(_trajectory(5.0))  # latched: the controller gets it when it subscribes
     log = tmp_path / 'run.npz'
-    params = tmp_path / 'params.yaml'
-    params.write_text(yaml.safe_dump({
-        'sim_node': {'ros__parameters': {'robot': 'irb140', 'mode': 'lockstep', 'duration': 4.0, 'seed': 3,
-                                         'trajectory_log': str(log), 'initial_positions': START.tolist()}},
-        'pbrc_node': {'ros__parameters': {'robot': 'irb140'}}}))
-    run = launch('irb_compose', None, extra_args=['sim_node', 'pbrc_node', '--ros-args', '--params-file',
-                                                 str(params)])
+    run = compose({'sim_node': {'robot': 'irb140', 'mode': 'lockstep', 'duration': 4.0, 'seed': 3,
+                                'trajectory_log': str(log), 'initial_positions': START.tolist()},
+                   'pbrc_node': {'robot': 'irb140'}})
     deadline = 120.0
     while run.process.poll() is None and deadline > 0:
         observer.spin_for(0.2)
@@ -140,22 +135,18 @@ def test_arm_safety_load_data_and_model_file(launch, observer, tmp_path) -> None
     assert controller.stop() == 0 and 'Traceback' not in controller.output()
 
 
-def test_reference_node_drives_the_arm_through_waypoints(launch, tmp_path) -> None:
+def test_reference_node_drives_the_arm_through_waypoints(launch, compose, tmp_path) -> None:
     """reference_node robot:=irb140 (minimum-jerk moves through two six-joint waypoints) + pbrc_node + sim_node,
     composed, lockstep: while the reference dwells at the second waypoint the arm is there within 1e-3 rad on
     every joint. Moves of 0.2 s are slowed by the limiter, which names the binding joint."""
     first, second = START.tolist(), [0.5, 0.5, -0.1, 0.6, 0.2, 1.0]
     log = tmp_path / 'run.npz'
-    params = tmp_path / 'params.yaml'
-    params.write_text(yaml.safe_dump({
-        'sim_node': {'ros__parameters': {'robot': 'irb140', 'mode': 'lockstep', 'duration': 3.0,
-                                         'trajectory_log': str(log), 'initial_positions': first}},
-        'reference_node': {'ros__parameters': {'robot': 'irb140', 'trajectory': 'point_to_point',
-                                               'arm.waypoints': first + second, 'move_time': 2.0, 'dwell': 0.5,
-                                               'duration': 6.0}},
-        'pbrc_node': {'ros__parameters': {'robot': 'irb140'}}}))
-    run = launch('irb_compose', None, extra_args=['sim_node', 'reference_node', 'pbrc_node', '--ros-args',
-                                                 '--params-file', str(params)])
+    run = compose({'sim_node': {'robot': 'irb140', 'mode': 'lockstep', 'duration': 3.0, 'trajectory_log': str(log),
+                                'initial_positions': first},
+                   'reference_node': {'robot': 'irb140', 'trajectory': 'point_to_point',
+                                      'arm.waypoints': first + second, 'move_time': 2.0, 'dwell': 0.5,
+                                      'duration': 6.0},
+                   'pbrc_node': {'robot': 'irb140'}})
     assert run.wait(timeout=120) == 0, run.output()
     assert 'within all limits' in run.output(), run.output()
     with np.load(log) as data:
@@ -176,20 +167,17 @@ CYCLE_WAYPOINTS = ([0.0, 0.3, -0.3, 0.0, 0.5, 0.0], [0.6, 0.6, 0.0, 0.5, 0.9, 0.
 CYCLE_TIME = 2.5  # s: two 1 s moves and two 0.25 s dwells
 
 
-def _cycle_launch(launch, tmp_path, name: str, duration: float, pbrc: dict):
+def _cycle_launch(compose, tmp_path, name: str, duration: float, pbrc: dict):
     """sim_node + reference_node (the two waypoints, cycled) + pbrc_node, composed, lockstep, started: (the
     process, its trajectory log path)."""
-    log, params = tmp_path / f'{name}.npz', tmp_path / f'{name}.yaml'
+    log = tmp_path / f'{name}.npz'
     first, second = CYCLE_WAYPOINTS
-    params.write_text(yaml.safe_dump({
-        'sim_node': {'ros__parameters': {'robot': 'irb140', 'mode': 'lockstep', 'duration': duration,
-                                         'trajectory_log': str(log), 'initial_positions': first}},
-        'reference_node': {'ros__parameters': {'robot': 'irb140', 'trajectory': 'point_to_point',
-                                               'arm.waypoints': first + second, 'move_time': 1.0, 'dwell': 0.25,
-                                               'duration': duration + 2.0}},
-        'pbrc_node': {'ros__parameters': {'robot': 'irb140', **pbrc}}}))
-    return launch('irb_compose', None, extra_args=['sim_node', 'reference_node', 'pbrc_node', '--ros-args',
-                                                  '--params-file', str(params)]), log
+    return compose({'sim_node': {'robot': 'irb140', 'mode': 'lockstep', 'duration': duration,
+                                 'trajectory_log': str(log), 'initial_positions': first},
+                    'reference_node': {'robot': 'irb140', 'trajectory': 'point_to_point',
+                                       'arm.waypoints': first + second, 'move_time': 1.0, 'dwell': 0.25,
+                                       'duration': duration + 2.0},
+                    'pbrc_node': {'robot': 'irb140', **pbrc}}, name), log
 
 
 def _cycle_result(run, log) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
@@ -201,7 +189,7 @@ def _cycle_result(run, log) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
     return t, q, PointToPoint(tuple(map(tuple, CYCLE_WAYPOINTS)), 1.0, 0.25).sample(t)[0], run.output()
 
 
-def test_adaptation_lowers_the_error_cycle_after_cycle(launch, tmp_path) -> None:
+def test_adaptation_lowers_the_error_cycle_after_cycle(compose, tmp_path) -> None:
     """pbrc_node adaptation = 1 with every standard parameter 20 % low (a model_file written from the
     description): over four 2.5 s cycles of the same motion the largest joint error of each cycle falls below the
     one before, and the last cycle's is below the non-adaptive controller's (same model, same run)."""
@@ -213,7 +201,7 @@ def test_adaptation_lowers_the_error_cycle_after_cycle(launch, tmp_path) -> None
     low.write_text(with_dynamics(arm.urdf(), scaled(arm, 0.8)))
     per_cycle = {}
     for gamma in (1.0, 0.0):
-        t, q, q_d, _ = _cycle_result(*_cycle_launch(launch, tmp_path, f'adapt{gamma:g}', 4 * CYCLE_TIME,
+        t, q, q_d, _ = _cycle_result(*_cycle_launch(compose, tmp_path, f'adapt{gamma:g}', 4 * CYCLE_TIME,
                                                     {'model_file': str(low), 'adaptation': gamma}))
         error = np.abs(q - q_d).max(axis=1)
         per_cycle[gamma] = [float(error[(t >= k * CYCLE_TIME) & (t < (k + 1) * CYCLE_TIME)].max()) for k in range(4)]
@@ -222,7 +210,7 @@ def test_adaptation_lowers_the_error_cycle_after_cycle(launch, tmp_path) -> None
     assert adaptive[-1] < fixed[-1], (adaptive, fixed)
 
 
-def test_a_payload_attached_in_motion_stays_within_the_lyapunov_bound(launch, observer, tmp_path) -> None:
+def test_a_payload_attached_in_motion_stays_within_the_lyapunov_bound(compose, observer, tmp_path) -> None:
     """While the arm moves, the simulated arm picks up its 6 kg rated payload (sim_node payload:=rated at run
     time) and then pbrc_node gets the load data (payload.*): between the two the law lacks the payload's torque
     d = ID_loaded - ID_empty, so by arm_scenarios.lyapunov_bound (lambda2 = lambda1 = 10, K' = 20 M_ii(0)) every
@@ -233,7 +221,7 @@ def test_a_payload_attached_in_motion_stays_within_the_lyapunov_bound(launch, ob
     from irb_model.robots import payload_data
 
     duration = 4 * CYCLE_TIME
-    run, log = _cycle_launch(launch, tmp_path, 'pick', duration, {})
+    run, log = _cycle_launch(compose, tmp_path, 'pick', duration, {})
     load = payload_data('irb140', 'rated')
     # The clients are matched before the arm moves: the lockstep run goes as fast as the CPU allows, so only
     # the requests' round trips, not discovery, fall between 0.6 s and the changes.
