@@ -923,6 +923,8 @@ def _bag_errors(directory: Path) -> Iterator[None]:
     """Turn what rosbags raises on a damaged bag into a BagError (with what recover can do about it)."""
     try:
         yield
+    except BagError:  # already one line about this bag (a BagError is a ValueError, one of _READ_ERRORS)
+        raise
     except _READ_ERRORS as error:
         raise BagError(f'{directory}: unreadable bag ({_one_line(error)}); {_recover_hint(directory)}') from None
 
