@@ -33,8 +33,8 @@ What is refused (BagError, one line), because a wrong log would reach a model an
   unrelated log cannot correlate by chance over a short edge) compete, and the lag is the one of the largest
   r sqrt(overlap) (the correlation's significance: a periodic excitation correlates as well one period off, over
   a shorter overlap). A log longer, shorter or partly overlapping the joint log aligns; the overlap is reported;
-- a gain outside GAIN_BAND (1/MAX_SCALE .. MAX_SCALE, 0.25 .. 4; irb_ident.acceptance, whose check of an arm
-  model against the controller's uses the same band): per joint, the least-squares gain g = <m, l> / <m, m> of
+- a gain outside GAIN_BAND (1/MAX_SCALE .. MAX_SCALE, 0.25 .. 4; irb_model.torque_scale, whose band the check of an
+  arm model against the controller's uses too): per joint, the least-squares gain g = <m, l> / <m, m> of
   the logged torque l on the model's torque m over the overlap (the filter's edges left out). Model errors move
   g by what the model misses: the real TX40 against its URDF without friction gives 2.05, 1.08, 1.33 on joints
   1-3; an IRB 140 with links 30 % heavier and a 5 kg load (83 % of its rated payload) unknown to the model gives
@@ -43,7 +43,7 @@ What is refused (BagError, one line), because a wrong log would reach a model an
   largest model error measured and 2.5x below the smallest unit factor. `accept_gain` merges such a log anyway
   (the gains are reported).
 A joint is judged (correlation, gain) only where the model's torque RMS along the log is at least MODEL_SHARE
-(2 %, irb_ident.acceptance) of its effort limit: a URDF without friction predicts next to nothing on a wrist
+(2 %, irb_model.torque_scale) of its effort limit: a URDF without friction predicts next to nothing on a wrist
 (TX40: 0.4, 0.2, 0 %), where neither a shape nor a scale can be compared.
 """
 
@@ -58,8 +58,8 @@ import numpy as np
 
 from irb_bags.bags import BagError, read_arm_run, write_arm_bag
 from irb_bags.csv_import import CsvError, csv_rows
-from irb_ident.acceptance import MAX_SCALE, MODEL_SHARE, scales
-from irb_ident.arm.processing import EDGE_CYCLES
+from irb_model.torque_scale import MAX_SCALE, MODEL_SHARE, scales
+from irb_model.zero_phase import EDGE_CYCLES
 
 
 @dataclass(frozen=True)

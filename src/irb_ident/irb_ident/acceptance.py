@@ -45,10 +45,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from irb_model.errors import InputError
+from irb_model.torque_scale import MAX_SCALE, scales
 
 CONDITION_BAD = 200.0  # cond of the column-normalised regressor beyond which the data is not persistently exciting
-MAX_SCALE = 4.0  # a joint's predicted torque may scale against the previous model's by up to this factor (check 4)
-MODEL_SHARE = 0.02  # a model predicting an RMS torque below this share of a joint's effort limit is not judged there
 
 
 @dataclass(frozen=True)
@@ -124,15 +123,6 @@ def relative_changes(phi: np.ndarray, y: np.ndarray, theta: np.ndarray, previous
         scale = np.maximum(np.abs(previous), significance)
         changes = np.abs(theta - previous) / scale
     return np.where(np.isfinite(scale) & (scale > 0), changes, np.where(theta == previous, 0.0, np.inf))
-
-
-def scales(reference: np.ndarray, other: np.ndarray) -> np.ndarray:
-    """The least-squares gain g of `other` on `reference` along axis 0, <reference, other> / <reference,
-    reference> per column (NaN where the reference is zero)."""
-    reference, other = np.asarray(reference, float), np.asarray(other, float)
-    energy = np.sum(reference**2, axis=0)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        return np.where(energy > 0, np.sum(reference * other, axis=0) / np.where(energy > 0, energy, 1.0), np.nan)
 
 
 def group_scales(evidence: Evidence, theta: np.ndarray, previous: np.ndarray) -> np.ndarray:

@@ -14,13 +14,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from irb_ident.acceptance import CONDITION_BAD, MODEL_SHARE, Evidence
+from irb_ident.acceptance import CONDITION_BAD, Evidence
 from irb_ident.arm.estimators import POORLY_IDENTIFIED, Estimate, condition, estimate, realisation_problems
 from irb_ident.arm.iv import ClosedLoop, instrumental
 from irb_ident.arm.processing import ArmSignals, ProcessingOptions, Regression, SignalError, regression
 from irb_model.arm import ArmModel
 from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters, StandardModel
+from irb_model.torque_scale import MODEL_SHARE
 
 METRIC_BAND = 0.4  # held-out torques are low-passed at the q cut-off, at most this fraction of the rate
 

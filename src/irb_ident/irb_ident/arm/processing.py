@@ -34,14 +34,13 @@ import numpy as np
 import scipy.ndimage
 import scipy.signal
 
+from irb_ident.signals import CUTOFF_FACTOR, lowpass, motion_cutoff
 from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters
+from irb_model.zero_phase import EDGE_CYCLES
 
-CUTOFF_FACTOR = 20.0  # default q cut-off / position bandwidth
 MIN_MOTION_TO_NOISE = 10.0  # a joint whose position spread is below this many times its sample noise is not
 # excited (ArmSignals.from_record; motion_to_noise)
-EDGE_CYCLES = 4.0  # dropped at each end, per zero-phase filter: this many periods of its cut-off (a 4th-order
-# Butterworth's impulse response has died out to < 1e-3 of its peak by then)
 
 
 class SignalError(InputError):
@@ -198,30 +197,6 @@ def motion_to_noise(q: np.ndarray) -> np.ndarray:
         return np.where(noise > 0, spread / np.where(noise > 0, noise, 1.0), np.inf)
 
 
-def lowpass(x: np.ndarray, cutoff: float, rate: float, order: int = 4) -> np.ndarray:
-    """Zero-phase Butterworth low-pass along axis 0."""
-    sos = scipy.signal.butter(order, cutoff, fs=rate, output='sos')
-    return scipy.signal.sosfiltfilt(sos, x, axis=0)
-
-
-def motion_cutoff(q: np.ndarray, rate: float, share: float = 0.99) -> float:
-    """20x the position bandwidth of the fastest joint (about 10x its velocity's for smooth excitations), at most
-    0.4x the rate: the bandwidth is the frequency below which `share` of the power of the position lies (mean
-    removed, Hann window against leakage). The position's spectrum, not the velocity's: differentiated sensor
-    noise is white and would push a velocity-based bandwidth to the Nyquist rate."""
-    window = np.hanning(len(q))
-    freqs = np.fft.rfftfreq(len(q), 1.0 / rate)
-    best = 0.0
-    for column in q.T:
-        power = np.abs(np.fft.rfft((column - column.mean()) * window)) ** 2
-        total = float(np.sum(power[1:]))
-        if total <= 0.0:
-            continue
-        cumulative = np.cumsum(power[1:]) / total
-        best = max(best, float(freqs[1:][min(np.searchsorted(cumulative, share), len(cumulative) - 1)]))
-    return min(CUTOFF_FACTOR * best, 0.4 * rate) if best > 0 else 0.4 * rate
-
-
 def derivatives(q: np.ndarray, rate: float, cutoff: float, order: int = 4) -> tuple[np.ndarray, ...]:
     """(q, qd, qdd) band-limited: zero-phase low-pass of q, then central differences."""
     smooth = lowpass(q, cutoff, rate, order)
@@ -285,7 +260,7 @@ def regression(signals: ArmSignals, base: BaseParameters, options: ProcessingOpt
         signals = signals.averaged(int(round(options.period_s * signals.rate)))
     rate, n = signals.rate, len(signals.joint_names)
     positions, stale = refresh_stale(signals.q)
-    cutoff = options.cutoff_hz or motion_cutoff(positions, rate)
+    cutoff = options.cutoff_hz or motion_cutoff(positions, 1.0 / rate, CUTOFF_FACTOR, window=True)
     if cutoff >= 0.5 * rate:
         raise SignalError(f'cutoff {cutoff:g} Hz must be below half the sampling rate ({rate / 2:g} Hz)')
     q, qd, qdd = derivatives(positions, rate, cutoff, options.order)
