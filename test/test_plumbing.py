@@ -68,3 +68,41 @@ def test_an_unanswered_idempotent_request_is_sent_again() -> None:
     once = _LossyClient(lose=1, answer='estimated')
     assert call_service(once, object(), once.spin, timeout=0.3, resend_after=None) is None
     assert once.requests == 1 and once.removed == 1
+
+
+class _TimerNode:
+    """The two node calls ResendingCall makes; `run` fires the timer on a simulated clock of `period` steps."""
+
+    def __init__(self) -> None:
+        self.now, self.callback, self.destroyed = 0.0, None, 0
+
+    def create_timer(self, period: float, callback):
+        self.period, self.callback = period, callback
+        return 'timer'
+
+    def destroy_timer(self, timer) -> None:
+        self.destroyed += 1
+
+    def run(self, client: _LossyClient, seconds: float) -> None:
+        for _ in range(round(seconds / self.period)):
+            self.now += self.period
+            self.callback()
+            client.spin(0.0)
+
+
+def test_a_node_call_is_resent_until_answered_and_reports_once() -> None:
+    """ResendingCall (a node's own callbacks): one lost response, resent after resend_after, the answer reported
+    once; sent once and unanswered, None reported once at the timeout; the timer destroyed both times."""
+    from irb_common.services import ResendingCall
+
+    node, client, answers = _TimerNode(), _LossyClient(lose=1, answer='applied'), []
+    ResendingCall(node, client, object(), answers.append, timeout=5.0, resend_after=0.5, period=0.05,
+                  clock=lambda: node.now)
+    node.run(client, 2.0)
+    assert answers == ['applied to request 2'] and client.requests == 2
+    assert client.removed == 1 and node.destroyed == 1
+    node, client, answers = _TimerNode(), _LossyClient(lose=1, answer='applied'), []
+    ResendingCall(node, client, object(), answers.append, timeout=1.0, resend_after=None, period=0.05,
+                  clock=lambda: node.now)
+    node.run(client, 2.0)
+    assert answers == [None] and client.requests == 1 and client.removed == 1 and node.destroyed == 1

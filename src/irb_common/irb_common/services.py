@@ -53,6 +53,50 @@ def call_service(client: Any, request: Any, spin: Spin, timeout: float, resend_a
     return None
 
 
+class ResendingCall:
+    """call_service for a node's own callbacks, which must not block: `request` is sent once the service is
+    ready, sent again every `resend_after` s while unanswered (None: once), and `on_answer` is called exactly once,
+    with the first response, or with None after `timeout` s (the wait for the service included). A node timer of
+    `period` s drives it; the unanswered requests are withdrawn and the timer destroyed at the end."""
+
+    def __init__(self, node: Any, client: Any, request: Any, on_answer: Callable[[Any], None], timeout: float,
+                 resend_after: float | None = 2.0, period: float = 0.05,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.node, self.client, self.request, self.on_answer = node, client, request, on_answer
+        self.resend_after, self.clock = resend_after, clock
+        self.deadline = clock() + timeout
+        self.futures: list[Any] = []
+        self.sent = -float('inf')
+        self.finished = False
+        self.timer = node.create_timer(period, self.tick)
+
+    def tick(self) -> None:
+        """Send, resend or give up (the timer's callback)."""
+        if self.finished:
+            return
+        now = self.clock()
+        if now >= self.deadline:
+            self._finish(None)
+        elif not self.futures and self.client.service_is_ready() or (
+                self.futures and self.resend_after is not None and now - self.sent >= self.resend_after):
+            future = self.client.call_async(self.request)
+            self.futures.append(future)
+            self.sent = now
+            future.add_done_callback(self._on_done)
+
+    def _on_done(self, future: Any) -> None:
+        if not self.finished and future.result() is not None:
+            self._finish(future.result())
+
+    def _finish(self, response: Any) -> None:
+        self.finished = True
+        for future in self.futures:
+            if not future.done():
+                self.client.remove_pending_request(future)
+        self.node.destroy_timer(self.timer)
+        self.on_answer(response)
+
+
 def executor_spin(executor: Any) -> Spin:
     """A Spin for an executor the caller spins itself."""
     def spin(seconds: float) -> None:
