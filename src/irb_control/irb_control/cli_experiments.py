@@ -95,7 +95,7 @@ def run_case(case: Case, theta_hat: Joint6Params, runs: Path, domain_id: int, se
                       float(speed[-1]) if speed else math.nan)
 
 
-def identify_arm(out: Path) -> Path:
+def identify_joint6_from_an_excitation(out: Path) -> Path:
     """The identified arm when none is given: a 20 s Fourier excitation with sensor and torque noise
     (irb-excite), identified by irb-identify (the same tools a user runs)."""
     bag, params = out / 'identification-bag', out / 'identified.yaml'
@@ -236,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     if not cases:
         parser.error(f'no case matches --only {args.only!r}')
     args.out.mkdir(parents=True, exist_ok=True)
-    identified_file = args.identified or identify_arm(args.out)
+    identified_file = args.identified or identify_joint6_from_an_excitation(args.out)
     try:
         identified = load_joint6_params(identified_file)
     except (OSError, ValueError) as error:
