@@ -96,8 +96,8 @@ def run_case(case: Case, theta_hat: Joint6Params, runs: Path, domain_id: int, se
 
 
 def identify_joint6_from_an_excitation(out: Path) -> Path:
-    """The identified arm when none is given: a 20 s Fourier excitation with sensor and torque noise
-    (irb-excite), identified by irb-identify (the same tools a user runs)."""
+    """Joint 6's k1..ku (a YAML file) when none are given: a 20 s Fourier excitation of the simulated joint with
+    sensor and torque noise (irb-excite), identified by irb-identify (the same tools a user runs)."""
     bag, params = out / 'identification-bag', out / 'identified.yaml'
     steps = [[find_executable('irb-excite'), '--excitation', 'fourier', '--duration', '20', '--seed', '1',
               '--position-noise', '1e-5', '--velocity-noise', '1e-3', '--torque-noise', '0.05', '--out', str(bag)],
