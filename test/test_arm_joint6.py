@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from irb_bags.bags import write_run_bag
+from irb_bags import write_run_bag
 from irb_model import Joint6Plant
 from irb_model.arm import LoadData
 from irb_model.arm_plant import joint6_parameters

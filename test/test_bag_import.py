@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from irb_bags import cli as bag_cli
-from irb_bags.bags import read_arm_run
+from irb_bags import read_arm_run
 from irb_bags.csv_import import CsvError, joint_csv, motor_csv, motor_to_joint, parse_offsets, read_table
 from irb_model.robots import load_robot
 

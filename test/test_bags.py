@@ -1,6 +1,6 @@
 """Run bags: offline and live bags read back identically by our reader and two independent ones; kill -9 and
 truncation recovery; damaged bags give one-line errors; chunk CRCs, validated recovery; header-stamp gaps (and
-a stalled recorder reporting them); bags holding two runs (irb_bags.bags, recorder_node, irb-bag)."""
+a stalled recorder reporting them); bags holding two runs (irb_bags, recorder_node, irb-bag)."""
 
 from __future__ import annotations
 
@@ -25,16 +25,11 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from std_srvs.srv import Trigger
 
-from irb_bags import cli as bag_cli
-from irb_bags.bags import (
+from irb_bags import (
     COMMANDS,
-    DEFAULT_FLUSH_PERIOD,
-    GAP_FACTOR,
     JOINT_STATES,
-    MIN_STEPS,
     REFERENCE,
     TOPICS,
-    TYPESTORE,
     BagError,
     BagWriter,
     Gap,
@@ -42,17 +37,18 @@ from irb_bags.bags import (
     bag_info,
     float64_array_cdr,
     header_stamp_ns,
-    is_stamped,
     joint_state_cdr,
-    joint_trajectory_cdr,
     latest_bag,
     read_joint_run,
     recover_bag,
     stamp_gaps,
-    stamp_runs,
     write_run_bag,
 )
+from irb_bags import cli as bag_cli
+from irb_bags.cdr import TYPESTORE, is_stamped, joint_trajectory_cdr
 from irb_bags.recorder_node import DEFAULT_QUEUE_DEPTH, PUBLISHER_DEPTH, RESEND_DELAY, STALL_BOUND
+from irb_bags.stamps import GAP_FACTOR, MIN_STEPS, stamp_runs
+from irb_bags.writer import DEFAULT_FLUSH_PERIOD
 from irb_common.diagnostics import OK, WARN
 from irb_common.observer import Observer
 from irb_common.processes import find_executable
@@ -153,8 +149,13 @@ def recorder_count(observer: Observer, topic: str = JOINT_STATES) -> int:
 
 
 # -- offline ----------------------------------------------------------------------------------------------------
-def test_bags_module_is_ros_free(run_process) -> None:
-    code = 'import sys, irb_bags.bags, irb_bags.cli; sys.exit("rclpy" in sys.modules)'
+def test_bags_package_is_ros_free_but_the_recorder(run_process) -> None:
+    code = ('import importlib, pkgutil, sys, irb_bags\n'
+            'names = [m.name for m in pkgutil.iter_modules(irb_bags.__path__) if m.name != "recorder_node"]\n'
+            'assert {"cdr", "read", "recover", "cli", "csv_import", "torque_merge"} <= set(names), names\n'
+            'for name in names:\n'
+            '    importlib.import_module(f"irb_bags.{name}")\n'
+            'sys.exit("rclpy" in sys.modules)')
     assert run_process([sys.executable, '-c', code], timeout=60).returncode == 0
 
 
@@ -470,7 +471,7 @@ def two_run_bag(path: Path, lengths: tuple[int, ...] = (2000, 3000), handshake: 
 
 def test_two_runs_are_split_at_the_restart(tmp_path, capsys, caplog) -> None:
     bag = two_run_bag(tmp_path / 'two')
-    with caplog.at_level(logging.WARNING, logger='irb_bags.bags'):
+    with caplog.at_level(logging.WARNING, logger='irb_bags.read'):
         run = read_joint_run(bag)  # the longest: run 1, 3000 samples
     assert run.run == 1 and len(run) == 3000 and [(r.start, r.stop) for r in run.runs] == [(0, 2000), (2000, 5000)]
     assert np.array_equal(run.q, 1000.0 + np.arange(3000)) and np.array_equal(np.round(run.t * NS),

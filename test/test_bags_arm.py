@@ -1,4 +1,4 @@
-"""Arm bags: n joints' /joint_states written with write_arm_bag and read back with read_arm_run (irb_bags.bags):
+"""Arm bags: n joints' /joint_states written with write_arm_bag and read back with read_arm_run (irb_bags):
 exact round trips, messages of other shapes, runs, read_joint_run as the one-joint view, one-line errors, speed."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from irb_bags.bags import (
+from irb_bags import (
     JOINT_STATES,
     TOPICS,
     BagError,

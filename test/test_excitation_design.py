@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from irb_bags.bags import read_arm_run
+from irb_bags import read_arm_run
 from irb_ident.arm.design import (
     DesignLimits,
     ExcitationProblem,

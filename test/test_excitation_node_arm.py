@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from irb_bags.bags import read_arm_run
+from irb_bags import read_arm_run
 from irb_ident.arm.design import DesignLimits, design_excitation
 from irb_ident.arm.trajectory_file import ExcitationTrajectory
 from irb_ident.cli.excite import main as excite_main

@@ -22,7 +22,7 @@ from fault_table import record
 from mcap.reader import make_reader
 from test_bags import chunk_offsets, chunked_bag, damage, two_run_bag
 
-from irb_bags.bags import JOINT_STATES, BagError, bag_info, read_joint_run, recover_bag
+from irb_bags import JOINT_STATES, BagError, bag_info, read_joint_run, recover_bag
 from irb_common.processes import find_executable
 
 pytestmark = pytest.mark.faults

@@ -15,7 +15,7 @@ from std_msgs.msg import Float64MultiArray
 from test_arm_identify import _simulate, irb140  # noqa: F401  (irb140: the module fixture, the arm without Stribeck)
 from test_ident_nodes import _call, _set_parameters
 
-from irb_bags.bags import write_arm_bag
+from irb_bags import write_arm_bag
 from irb_model.regressor import BaseParameters, StandardModel, random_states
 from irb_model.robots import load_robot
 from irb_model.urdf import with_dynamics

@@ -130,7 +130,7 @@ def test_estimate_service_refuses_an_implausible_estimate_then_applies_it_when_f
 def test_a_resting_record_never_reaches_a_running_controller(launch, ros_context: Context, tmp_path) -> None:
     """Issue 8 case 1: a recording of a resting joint (cond = inf) must not change pbrc_node's parameters."""
 
-    from irb_bags.bags import write_run_bag
+    from irb_bags import write_run_bag
 
     t = np.arange(5000) * 1e-3
     rng = np.random.default_rng(8)
@@ -234,7 +234,7 @@ def test_online_rls_over_dds_converges_to_the_offline_estimate(launch, ros_conte
 
 @pytest.mark.faults
 def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path, run_cli) -> None:
-    from irb_bags.bags import COMMANDS, TOPICS, BagWriter, float64_array_cdr, write_run_bag
+    from irb_bags import COMMANDS, TOPICS, BagWriter, float64_array_cdr, write_run_bag
 
     t = np.arange(5000) * 1e-3
     resting = write_run_bag(tmp_path / 'resting', t, np.full_like(t, 0.2), np.zeros_like(t), np.full_like(t, 5.0))
@@ -261,7 +261,7 @@ def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path, run_
 def test_cli_on_a_bag_holding_two_runs(tmp_path, fourier_bag, run_cli) -> None:
     """Issue 8 case 9: sim_node restarted during a recording (stamps go back to 0). irb-identify reads the longest
     run and says so; --run picks one, --segment counts within it."""
-    from irb_bags.bags import JOINT_STATES, TOPICS, BagWriter, joint_state_cdr, read_joint_run
+    from irb_bags import JOINT_STATES, TOPICS, BagWriter, joint_state_cdr, read_joint_run
     from irb_model import JOINT_NAMES
 
     excitation = read_joint_run(fourier_bag)

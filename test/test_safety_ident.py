@@ -12,7 +12,7 @@ import fault_table
 import numpy as np
 import pytest
 
-from irb_bags.bags import BagError, write_arm_bag
+from irb_bags import BagError, write_arm_bag
 from irb_bags.csv_import import CsvError, motor_csv
 from irb_bags.torque_merge import GAIN_BAND, MAX_GAP, MIN_OVERLAP, merge_torque, read_torque_log
 from irb_model.robots import load_robot

@@ -13,7 +13,7 @@ from rclpy.experimental import EventsExecutor
 from test_ident_nodes import _call, _set_parameters
 from test_safety_ident import _designed_run
 
-from irb_bags.bags import write_arm_bag
+from irb_bags import write_arm_bag
 from irb_common.remote_parameters import RemoteParameters
 from irb_model.robots import load_robot
 from irb_model.urdf import with_dynamics

@@ -22,8 +22,7 @@ import numpy as np
 import pytest
 from fault_table import record
 
-from irb_bags import cli as bag_cli
-from irb_bags.bags import (
+from irb_bags import (
     JOINT_STATES,
     MAX_STAMP_NS,
     BagError,
@@ -33,6 +32,7 @@ from irb_bags.bags import (
     recover_bag,
     write_arm_bag,
 )
+from irb_bags import cli as bag_cli
 from irb_common.outputs import DIRECTORY, FILE, OutputError, check_output, whole_output
 from irb_common.processes import find_executable
 from irb_ident.cli.identify import main as identify_main
@@ -222,7 +222,7 @@ def test_the_bag_writer_fails_in_one_line_and_leaves_a_recoverable_file(tmp_path
     every message flushed before, which recover_bag rebuilds."""
     script = f'''
 import resource, numpy as np
-from irb_bags.bags import BagError, BagWriter, joint_state_cdr
+from irb_bags import BagError, BagWriter, joint_state_cdr
 resource.setrlimit(resource.RLIMIT_FSIZE, (65536, 65536))
 writer = BagWriter({str(tmp_path / "live")!r}, flush_period=0.0).open()
 writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')

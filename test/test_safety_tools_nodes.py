@@ -13,7 +13,7 @@ import pytest
 from fault_table import record
 from sensor_msgs.msg import JointState
 
-from irb_bags.bags import JOINT_STATES, recover_bag
+from irb_bags import JOINT_STATES, recover_bag
 from irb_common.diagnostics import ERROR
 from irb_common.observer import Observer
 from irb_common.processes import find_executable

@@ -184,7 +184,7 @@ def bench_floor(round_trips: int, domain_id: int) -> float:
 
 def bench_identification(duration: float, repeats: int = 3) -> tuple[float, float, float]:
     """(end-to-end s, floor s, ratio), each the best of `repeats`."""
-    from irb_bags.bags import read_joint_run
+    from irb_bags import read_joint_run
     from irb_ident.cli.excite import main as excite
     from irb_ident.thesis.identify import JointSignals, identify, regression
 
@@ -219,7 +219,7 @@ def bench_arm_identification(duration: float, repeats: int = 2) -> tuple[float, 
     ratio). Floor: read the bag, build the base regressor with Pinocchio on every sample, one least-squares
     solve. End to end: irb_ident.arm.identify.identify_arm (filters, lag search, parallel decimation, WLS) on the
     same bag, reading included. The bag holds torques of the IRB 140's inverse dynamics along smooth motion."""
-    from irb_bags.bags import read_arm_run, write_arm_bag
+    from irb_bags import read_arm_run, write_arm_bag
     from irb_ident.arm.identify import identify_arm
     from irb_ident.arm.processing import ArmSignals
     from irb_model.regressor import BaseParameters, StandardModel
@@ -327,7 +327,7 @@ def bench_bags(repeats: int = 3) -> list[tuple[str, float, float]]:
     """(label, seconds, floor seconds) for reading a 45000-message six-joint bag and importing the TX40 CSVs."""
     from mcap.reader import make_reader
 
-    from irb_bags.bags import read_arm_run, write_arm_bag
+    from irb_bags import read_arm_run, write_arm_bag
     from irb_bags.cli import main as bag_main
 
     rng = np.random.default_rng(4)
@@ -374,8 +374,8 @@ def bench_bags(repeats: int = 3) -> list[tuple[str, float, float]]:
 
 
 def bench_gap_tracking(stamps: int = 100_000) -> float:
-    """recorder_node's per-message gap check (irb_bags.bags.GapTracker.add) in us a stamp, 1 % of them lost."""
-    from irb_bags.bags import GapTracker
+    """recorder_node's per-message gap check (irb_bags.stamps.GapTracker.add) in us a stamp, 1 % of them lost."""
+    from irb_bags import GapTracker
 
     rng = np.random.default_rng(11)
     kept = np.delete(np.arange(stamps) * 1_000_000, rng.choice(stamps, stamps // 100, replace=False)).tolist()

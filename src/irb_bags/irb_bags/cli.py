@@ -8,8 +8,10 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from irb_bags.bags import BagError, bag_info, format_bag_info, recover_bag
+from irb_bags.check import bag_info, format_bag_info
 from irb_bags.csv_import import JointSamples, joint_csv, motor_csv, parse_offsets
+from irb_bags.errors import BagError
+from irb_bags.recover import recover_bag
 from irb_common.outputs import DIRECTORY, OutputError, check_output
 
 DESCRIPTION = """\

@@ -37,7 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
-from irb_bags.bags import MAX_STAMP_NS, BagError, write_arm_bag
+from irb_bags.cdr import MAX_STAMP_NS
+from irb_bags.errors import BagError
+from irb_bags.offline import write_arm_bag
 from irb_model.errors import InputError
 
 _NS = 1_000_000_000

@@ -3,19 +3,18 @@
 Subscriptions are raw (the CDR bytes as received are written, never re-serialized: see the shared notes),
 reliable with a deep queue. Runs start and stop with the std_srvs/Trigger services ~/start and ~/stop, or with
 `autostart` and `duration`. The bag is flushed to disk every `flush_period` s, so kill -9 loses at most that
-much (irb_bags.bags); a clean stop or shutdown closes the bag (MCAP summary, metadata.yaml).
+much (irb_bags.writer); a clean stop or shutdown closes the bag (MCAP summary, metadata.yaml).
 
 Stalls. While the recorder is stopped (SIGSTOP, a VM pause, a swapped-out process) nothing reaches it: a
 reliable keep-last publisher holds its last `depth` messages for it and resends them once the recorder asks
 again (a round trip after it resumes, measured 0-0.2 s), older ones are gone. The suite's publishers keep
 1000 (irb_common.qos.STREAM_QOS: 1.0 s at 1 kHz), so a stall of up to STALL_BOUND (0.8 s) loses nothing and a
 stall of S s loses up to (S + 0.2 s) x 1 kHz - 1000 messages (fewer when Fast DDS's shared-memory transport
-queued some: up to about 500 more). Measured with sim_node at 1 kHz, 2 runs each: 0.3-1.0 s lost 0 (once 4
-at 1.0 s), 1.2 s 119-192, 2.0 s 508-1180, 3.0 s 2018-2022. The subscriptions keep 2000 (`queue_depth`): the
-publishers' 1000 plus 1 s of new messages while the recorder catches up. What is lost cannot be prevented
-here, only reported: the header stamps of stamped topics (JointState, JointTrajectory) are checked message
-by message (irb_bags.bags GapTracker: a step > 1.5 median steps is a gap), and every gap is logged (WARN),
-counted in /diagnostics (WARN) and in the ~/stop reply.
+queued some: up to about 500 more; the measured losses are in docs/bags.md). The subscriptions keep 2000
+(`queue_depth`): the publishers' 1000 plus 1 s of new messages while the recorder catches up. What is lost
+cannot be prevented here, only reported: the header stamps of stamped topics (JointState, JointTrajectory) are
+checked message by message (irb_bags.stamps GapTracker: a step > 1.5 median steps is a gap), and every gap is
+logged (WARN), counted in /diagnostics (WARN) and in the ~/stop reply.
 
 A bag that cannot be written (a full disk, a file-size limit) ends the run, not the node: the writer's file is
 closed without its summary (what the last flush put on disk stays there, readable by `irb-bag recover`), the
@@ -38,16 +37,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from irb_bags.bags import (
-    DEFAULT_FLUSH_PERIOD,
-    TOPICS,
-    TYPESTORE,
-    BagError,
-    BagWriter,
-    GapTracker,
-    header_stamp_ns,
-    is_stamped,
-)
+from irb_bags.cdr import TOPICS, TYPESTORE, header_stamp_ns, is_stamped
+from irb_bags.errors import BagError
+from irb_bags.stamps import GapTracker
+from irb_bags.writer import DEFAULT_FLUSH_PERIOD, BagWriter
 from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
 from irb_common.parameters import ParamSpec, declare_parameters
 from irb_common.runner import StoppableNode, run_node

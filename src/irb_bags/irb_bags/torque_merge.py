@@ -56,8 +56,10 @@ from typing import Any
 
 import numpy as np
 
-from irb_bags.bags import BagError, read_arm_run, write_arm_bag
 from irb_bags.csv_import import CsvError, csv_rows
+from irb_bags.errors import BagError
+from irb_bags.offline import write_arm_bag
+from irb_bags.read import read_arm_run
 from irb_model.torque_scale import MAX_SCALE, MODEL_SHARE, scales
 from irb_model.zero_phase import EDGE_CYCLES
 
