@@ -67,9 +67,10 @@ lint: setup
 test: lint
 	$(BIN)/python -m pytest --durations=20 test
 
-# The unit lane: every test that starts no node and opens no ROS context (conftest marks the others integration).
+# The unit lane: ROS-free tests in this process; conftest marks integration every test that uses a DDS fixture or
+# starts a child process (run_process, fake_egm), and fails a unit test that starts one anyway (docs/tests.md).
 check: lint
-	$(BIN)/python -m pytest -m "not integration" --durations=10 test
+	$(BIN)/python -m pytest -m "not integration" --durations=15 test
 
 faults: setup
 	$(BIN)/python -m pytest -m faults test
