@@ -10,15 +10,14 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from irb_bags.bags import write_arm_bag
+from irb_bags import write_arm_bag
 from irb_bags.csv_import import motor_csv
-from irb_ident.arm import pipeline as arm_cli  # noqa: F401  (the command's module imports cleanly)
 from irb_ident.arm.estimators import consistent, ols, realisation_problems, wls
 from irb_ident.arm.identify import METRIC_BAND, identify_arm, split
 from irb_ident.arm.iv import ClosedLoop, instrumental
 from irb_ident.arm.processing import ArmSignals, ProcessingOptions, SignalError, regression
 from irb_ident.cli.identify import main as identify_main
-from irb_ident.experiment import track
+from irb_ident.simulated_run import track
 from irb_model.arm_plant import ArmPlant
 from irb_model.control import PdController
 from irb_model.regressor import BaseParameters, StandardModel, random_states, realisability
@@ -57,7 +56,7 @@ def _loop(arm) -> ClosedLoop:
 
 
 def _simulate(arm, measurement: MeasurementOptions | None = None, seed: int = 1) -> tuple[np.ndarray, ...]:
-    """The arm under _loop (irb_ident.experiment.track, as irb-excite runs it): t, measured q, applied torque
+    """The arm under _loop (irb_ident.simulated_run.track, as irb-excite runs it): t, measured q, applied torque
     (the torque held over the step before each sample, as a drive reports it)."""
     loop = _loop(arm)
     sim = PlantSimulator(ArmPlant(arm), 1.0 / RATE, arm.limits['effort'], measurement, seed, loop.reference[0][0],

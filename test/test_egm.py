@@ -267,8 +267,8 @@ def test_the_real_robot_workflow_identifies_the_arm_from_the_torque_log(tmp_path
     the 250 Hz sampling and the velocity estimate)."""
     from irb_bags import write_arm_bag
     from irb_bags.torque_merge import merge_torque
-    from irb_ident.arm.pipeline import identify_arm_bag
     from irb_ident.arm.trajectory_file import load_trajectory
+    from irb_ident.pipeline import ArmSpec, identify_bag
     from irb_model.resources import config_path
     from irb_model.robots import load_robot
 
@@ -303,7 +303,7 @@ def test_the_real_robot_workflow_identifies_the_arm_from_the_torque_log(tmp_path
     fake.write_torque_log(torque_csv, joints)
     report = merge_torque(bag, torque_csv, tmp_path / 'merged', arm)
     assert abs(report.offset - offset) < 0.1 * fake.cycle and report.correlation > 0.9, report
-    result, _, _ = identify_arm_bag(tmp_path / 'merged', arm, holdout=0.3)
+    result = identify_bag(tmp_path / 'merged', ArmSpec(arm, holdout=0.3), judge=False).result
     assert max(result.validation_metrics.rel_rmse) < 0.05, result.validation_metrics
 
 

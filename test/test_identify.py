@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from irb_ident.excitation import MotionLimits, fourier_excitation, multisine, regressor_condition, single_sine
-from irb_ident.experiment import run_excitation
-from irb_ident.thesis.identify import JointSignals, identify, power_spectrum, suggest_cutoff, zero_phase_lowpass
+from irb_ident.signals import SUGGESTED_FACTOR, lowpass, motion_cutoff, power_spectrum
+from irb_ident.simulated_run import run_excitation
+from irb_ident.thesis.identify import JointSignals, identify
 from irb_model import CableTubeOptions, Joint6Params, Joint6Plant, Joint6SimConfig, MeasurementOptions
 from irb_model.control import PdController
 from irb_model.params import PARAMETER_NAMES, load_joint6_params
@@ -135,14 +136,14 @@ def test_spectrum_cutoff_and_zero_phase_filter() -> None:
     x = np.sin(2 * np.pi * 0.5 * t)
     freqs, power = power_spectrum(x, dt)
     assert freqs[np.argmax(power)] == pytest.approx(0.5, abs=1 / (len(t) * dt))
-    assert suggest_cutoff(np.cos(2 * np.pi * 0.5 * t), dt) == pytest.approx(5.0, abs=0.1)
+    assert motion_cutoff(np.cos(2 * np.pi * 0.5 * t), dt, SUGGESTED_FACTOR) == pytest.approx(5.0, abs=0.1)
     noisy = x + 0.1 * np.random.default_rng(0).standard_normal(len(t))
-    smooth = zero_phase_lowpass(noisy, 5.0, dt)
+    smooth = lowpass(noisy, 5.0, 1 / dt)
     # Zero phase: the filtered clean sine keeps its phase (a causal 4th-order Butterworth at 5 Hz would lag it
     # by about 0.26 rad; one sample of lag is 2 pi 0.5 Hz 1 ms = 3.1e-3 rad).
     middle = slice(2000, -2000)
     s, c = np.sin(2 * np.pi * 0.5 * t[middle]), np.cos(2 * np.pi * 0.5 * t[middle])
-    clean = zero_phase_lowpass(x, 5.0, dt)[middle]
+    clean = lowpass(x, 5.0, 1 / dt)[middle]
     assert abs(math.atan2(clean @ c, clean @ s)) < 1e-4
     # White noise of std 0.1 over 500 Hz of bandwidth keeps about 5/500 of its power below a 5 Hz cutoff.
     assert np.std((smooth - x)[middle]) < 2 * 0.1 * math.sqrt(5.0 / 500.0)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -15,18 +14,19 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
-from irb_bags import latest_bag, read_joint_run
+from irb_bags import latest_bag
 from irb_common import topics
 from irb_common.diagnostics import OK, WARN, diagnostics_publisher, publish_status
+from irb_common.outputs import FILE, check_output
 from irb_common.parameters import ParamSpec, check_writable_file, declare_parameters
 from irb_common.qos import STREAM_QOS
 from irb_common.remote_parameters import RemoteParameters
 from irb_common.runner import StoppableNode, run_node
-from irb_ident.acceptance import AcceptancePolicy, assess
+from irb_ident.acceptance import AcceptancePolicy
 from irb_ident.arm.estimators import ESTIMATORS
-from irb_ident.arm.identify import change_evidence
-from irb_ident.arm.pipeline import headline, identify_arm_bag
-from irb_ident.thesis.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
+from irb_ident.arm.report import headline
+from irb_ident.pipeline import ArmSpec, Joint6Spec, assess_outcome, identify_bag, write_outcome
+from irb_ident.thesis.identify import DEFAULT_LAMBDA
 from irb_ident.thesis.rls import OnlineJoint6Identifier
 from irb_model import JOINT_NAMES
 from irb_model.arm import ArmModel
@@ -56,7 +56,7 @@ plausibility against the model it would replace: `previous_model`, a robot name 
 holds now, its model_file, or with model_file '' its description (its robot parameter, else this node's robot);
 every joint's predicted torque along the record may scale against that model's by at most
 acceptance.max_scale), publishes the base parameters on ~/estimate (labelled with their names), writes the
-identified URDF to `model_out` (a candidate file beside it, renamed when accepted), and pushes its path to the
+identified URDF to `model_out` (only when accepted; whole or not at all), and pushes its path to the
 string parameter model_file of `apply_to` (the whole-arm controller). A refused model is neither published,
 written nor pushed, unless `force_apply`. ~/start etc. are joint-6 only."""
 
@@ -207,26 +207,29 @@ class IdentNode(StoppableNode):
             raise InputError(f'{what} {source} cannot be read as a model: {error}') from None
 
     def _on_estimate(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """~/estimate: irb_ident.pipeline.identify_bag on the bag (the command's pipeline), judged against the
+        model it would replace (read after the identification)."""
         if self.arm is not None:
             return self._estimate_arm(response)
         started = time.monotonic()
         try:
             bag = self._bag()
-            run = read_joint_run(bag, self.p['joint'])
-            result = identify(JointSignals.from_record(run.t, run.q, run.qd, run.u), lam=self.p['lambda'])
+            model = Joint6Spec(self.p['joint'], self.p['lambda'], estimate=self.p['estimate'])
+            outcome = identify_bag(bag, model, judge=False)
             previous, source = self._previous()
-            estimate, label, verdict = judge(result, self.p['estimate'], previous, self._policy())
+            outcome = assess_outcome(outcome, previous, self._policy())
         except Exception as error:  # noqa: BLE001 - a service must answer, never take the node down
             return self._failed(response, error)
+        result, estimate, verdict = outcome.result, outcome.estimate, outcome.verdict
         values = ', '.join(f'{n} = {getattr(estimate, n):.6g}' for n in PARAMETER_NAMES)
         exciting = 'persistently exciting' if result.persistently_exciting else 'NOT persistently exciting'
         lines = [f'{bag}: {result.n_samples} samples, cond {result.condition:.3g} ({exciting}), '
-                 f'sigma^2 {result.sigma2:.3g}, fit {result.fit_percent:.1f} %', f'{label}: {values}',
+                 f'sigma^2 {result.sigma2:.3g}, fit {result.fit_percent:.1f} %', f'{outcome.label}: {values}',
                  f'acceptance (previous model: {source}): {verdict.summary()}']
-        lines += [f'warning: {w}' for w in [*run.warnings, *result.warnings]]
+        lines += [f'warning: {w}' for w in [*outcome.warnings, *result.warnings]]
         usable = verdict.accepted or self.p['force_apply']
         if usable:
-            self.estimate_pub.publish(labelled(list(estimate.as_tuple()), list(PARAMETER_NAMES)))
+            self.estimate_pub.publish(labelled(*outcome.published))
             lines.append(self._apply(estimate) + ('' if verdict.accepted else ' (FORCED: force_apply is true)'))
         else:
             lines.append('not published, not applied (force_apply overrides)')
@@ -235,38 +238,30 @@ class IdentNode(StoppableNode):
                             f'{lines[1]}; {lines[2]}')
 
     def _estimate_arm(self, response: Trigger.Response) -> Trigger.Response:
-        """~/estimate with model arm: irb_ident.arm.pipeline.identify_arm_bag (the command's pipeline) on the bag."""
+        """~/estimate with model arm: irb_ident.pipeline.identify_bag on the bag, judged against the model it would
+        replace (read first); model_out written only when accepted (or forced)."""
         started = time.monotonic()
         out = Path(self.p['model_out']).expanduser() if self.p['model_out'] else None
         force = self.p['force_apply']
-        candidate = None
         try:
             bag = self._bag()
             previous, source = self._previous_arm()
-            # judged against the previous model before it takes model_out's name (a candidate file beside it)
-            candidate = out.with_name(f'.{out.name}.candidate') if out is not None and previous is not None else out
-            result, verdict, written = identify_arm_bag(
-                bag, self.arm, self.p['estimator'], self.p['holdout'] or None, policy=self._policy(), judge=True,
-                out=candidate, force=force, progress=lambda message: self.get_logger().debug(message))
-            if previous is not None and verdict.accepted:
-                # the estimate's predictions (the file's consistent fit of the same data predicts like it)
-                verdict = assess(*change_evidence(result, result.estimate.theta, previous), self._policy())
-            if written and candidate != out:
-                written = verdict.accepted or force
-                if written:
-                    os.replace(candidate, out)
+            if out is not None:
+                check_output(out, FILE)  # before the bag is read
+            model = ArmSpec(self.arm, self.p['estimator'], self.p['holdout'] or None)
+            outcome = identify_bag(bag, model, for_file=out is not None, previous=previous, policy=self._policy(),
+                                   progress=lambda message: self.get_logger().debug(message))
+            written = out is not None and write_outcome(outcome, out, force)
         except Exception as error:  # noqa: BLE001 - a service must answer, never take the node down
             return self._failed(response, error)
-        finally:
-            if candidate is not None and candidate != out and candidate.exists():
-                candidate.unlink()
+        result, verdict = outcome.result, outcome.verdict
         lines = [f'{bag}: {headline(result)}', result.metrics_table()]
         lines += [f'warning: {w}' for w in result.warnings]
         lines.append(f'acceptance: {verdict.summary()}; previous model: {source}')
         usable = verdict.accepted or force
         forced = '' if verdict.accepted else ' (FORCED: force_apply is true)'
         if usable:
-            self.estimate_pub.publish(labelled(list(result.estimate.theta), list(result.base.names)))
+            self.estimate_pub.publish(labelled(*outcome.published))
             if written:
                 lines.append(f'wrote the identified model to {out}{forced}')
                 lines.append(self._push([Parameter(name='model_file', value=ParameterValue(

@@ -7,8 +7,8 @@
   positive definite by construction (log-Cholesky, Rucker and Wensing 2022: Pinocchio's LogCholeskyParameters),
   rotor inertia, viscous and Coulomb friction positive (exp), solved by scipy.optimize.least_squares on the WLS
   criterion; a weak prior (the model's own values) settles the standard parameters the data cannot see.
-Each gives the base estimate, its covariance sigma_j^2 (W^T W)^-1 (widened by the residual's colour, as
-irb_ident.thesis.identify.variance_inflation does for joint 6), standard deviations and relative standard deviations.
+Each gives the base estimate, its covariance sigma_j^2 (W^T W)^-1 (widened by the residual's colour:
+irb_ident.signals.variance_inflation, as for joint 6), standard deviations and relative standard deviations.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import pinocchio as pin
 import scipy.optimize
 
 from irb_ident.arm.processing import Regression
-from irb_ident.thesis.identify import variance_inflation
+from irb_ident.signals import variance_inflation
 from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters, StandardModel, realisability, realisable_block
 

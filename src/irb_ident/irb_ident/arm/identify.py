@@ -209,6 +209,25 @@ def _warnings(outcome: ArmIdentification, options: ProcessingOptions) -> list[st
     return found
 
 
+def too_short(arm: ArmModel, signals: ArmSignals, options: ProcessingOptions | None, stribeck: bool,
+              coupling: str, error: Exception) -> InputError:
+    """The cause of a fit that failed on a rank-deficient regression (np.linalg's 'Matrix is not positive
+    definite' in the consistent fit from a wild least-squares start): the rows and rank that the filters' edges
+    and decimation leave of the record against the base parameters, which need rank = their number."""
+    base = BaseParameters.of(StandardModel(arm, stribeck=stribeck, coupling=coupling))
+    train = regression(signals, base, options or ProcessingOptions())
+    rank = int(np.linalg.matrix_rank(train.w)) if len(train.y) else 0
+    duration = len(signals) / signals.rate
+    if rank >= base.count:
+        return InputError(f'the fit failed ({error}) on {len(signals)} samples ({duration:.3g} s at '
+                          f'{signals.rate:.6g} Hz, {len(train.y)} regression rows of rank {rank})')
+    return InputError(f'the record is too short to identify {arm.name or "the arm"}: {len(signals)} samples '
+                      f'({duration:.3g} s at {signals.rate:.6g} Hz) leave {len(train.y)} regression rows after the '
+                      f'filters\' edges, decimation to {train.rate:.4g} Hz and the resting rows, of rank {rank}; '
+                      f'the {base.count} base parameters need rank {base.count} (at least {base.count} rows of '
+                      'moving joints; in practice several periods of a designed excitation: irb-excite --design)')
+
+
 def same_arm(a: ArmModel, b: ArmModel) -> bool:
     """The same joints and kinematics (joint placements within 1e-9): models of one robot."""
     return (tuple(a.joint_names) == tuple(b.joint_names)

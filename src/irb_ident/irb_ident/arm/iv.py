@@ -14,12 +14,14 @@ which diverges for an arm under gravity), the twin runs the experiment's own loo
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from irb_ident.arm.estimators import Estimate, consistent
 from irb_ident.arm.processing import ArmSignals, ProcessingOptions, Regression, regression
-from irb_ident.experiment import track
+from irb_ident.arm.trajectory_file import load_trajectory
+from irb_ident.simulated_run import nominal_feedforward, track
 from irb_model.arm import ArmModel
 from irb_model.arm_plant import ArmPlant
 from irb_model.control import PdController
@@ -39,7 +41,7 @@ class ClosedLoop:
 
 
 def simulate_loop(arm: ArmModel, loop: ClosedLoop, q0: np.ndarray) -> np.ndarray:
-    """q (N, n) of `arm` under `loop`, noise-free (irb_ident.experiment.track, the loop irb-excite runs), from q0
+    """q (N, n) of `arm` under `loop`, noise-free (irb_ident.simulated_run.track, the loop irb-excite runs), from q0
     with the reference's initial speed."""
     sim = PlantSimulator(ArmPlant(arm), float(loop.t[1] - loop.t[0]), arm.limits['effort'], None, 0, q0,
                          loop.reference[1][0])
@@ -76,3 +78,25 @@ def instrumental(data: Regression, signals: ArmSignals, loop: ClosedLoop, option
     joints = measured.joint[rows]
     sigma = np.array([np.sqrt(np.mean(residual[joints == j] ** 2)) for j in range(standard.n)])
     return Estimate('iv', theta, covariance, sigma)
+
+
+@dataclass(frozen=True)
+class LoopSpec:
+    """The closed loop an excitation bag was recorded under (irb-excite --trajectory): the trajectory file
+    (None: BAG/excitation.yaml) and the PD + gravity of the robot's nominal model at `bandwidth` [Hz]."""
+
+    trajectory: Path | None = None
+    bandwidth: float = 5.0
+    damping: float = 1.0
+    feedforward: bool = False
+
+    def closed_loop(self, arm: ArmModel, bag: Path, samples: int, rate: float, first: int = 0) -> ClosedLoop:
+        """The loop on the grid of `samples` samples at `rate` from sample `first` of the bag."""
+        path = self.trajectory or Path(bag) / 'excitation.yaml'
+        if not path.is_file():
+            raise InputError(f'--estimator iv needs the excitation that ran: no {path} (give --trajectory FILE)')
+        trajectory = load_trajectory(path, arm, rate)
+        t = (first + np.arange(samples)) / rate
+        reference = trajectory.sample(t)
+        feedforward = nominal_feedforward(arm, reference) if self.feedforward else None
+        return ClosedLoop(PdController.from_bandwidth(arm, self.bandwidth, self.damping), t, reference, feedforward)

@@ -3,9 +3,10 @@
 The thesis filtered one joint's signals with a state-variable filter (eq. 3.12-3.17); for the arm the field's
 practice (Gautier's IDIM-LS; notes: identification-anchors.md) is, in order:
 
-1. zero-phase Butterworth low-pass of q at `cutoff` (default: 20x the motion bandwidth, the frequency below which
-   99 % of the position's power lies), then qd and qdd by central differences of the filtered q (band-limited
-   differentiation: no phase lag, noise above the cut-off removed);
+1. zero-phase Butterworth low-pass of q at `cutoff` (irb_ident.signals.lowpass; default: the cut-off rule of
+   irb_ident.signals.motion_cutoff, CUTOFF_FACTOR = 20x the bandwidth of q, the frequency below which 99 % of the
+   position's power lies, at most 0.4x the rate), then qd and qdd by central differences of the filtered q
+   (band-limited differentiation: no phase lag, noise above the cut-off removed);
 2. W(q, qd, qdd) on every sample, reduced to the base columns (irb_model.regressor);
 3. the time lag between torque and position (logs often stamp them a few ms apart): the integer shift d that
    minimises the least-squares residual of tau[k + d] on W[k], refined by a parabola through its neighbours, then
@@ -108,7 +109,7 @@ class ArmSignals:
 
 @dataclass(frozen=True)
 class ProcessingOptions:
-    """cutoff_hz: low-pass of q before differentiation (None: 10x the motion bandwidth, at most 0.4 x rate);
+    """cutoff_hz: low-pass of q before differentiation (None: 20x the bandwidth of q, at most 0.4 x rate: step 1);
     rate_hz: rate after parallel decimation (None: the lower of the record's and 5 x the cut-off... see
     `decimation`); rest_speed: drives slower than this [rad/s, joint side] drop their rows; lag_s: the torque's
     delay behind q (None: estimated within +-max_lag_s; 0: none); period_s: average over periods of this length

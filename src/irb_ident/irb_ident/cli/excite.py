@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from irb_bags.bags import whole_bag, write_arm_bag, write_run_bag
+from irb_bags import whole_bag, write_arm_bag, write_run_bag
 from irb_common.outputs import DIRECTORY, FILE, check_output
 from irb_ident.arm.design import (
     DesignLimits,
@@ -23,7 +23,7 @@ from irb_ident.arm.design import (
 )
 from irb_ident.arm.trajectory_file import ExcitationTrajectory, load_trajectory
 from irb_ident.excitation import EXCITATIONS, SumOfSines, make_excitation
-from irb_ident.experiment import nominal_feedforward, run_excitation, track
+from irb_ident.simulated_run import nominal_feedforward, run_excitation, track
 from irb_model import PAYLOADS, CableTubeOptions, Joint6Plant, Joint6SimConfig, MeasurementOptions, PlantDivergedError
 from irb_model.control import PdController
 from irb_model.errors import InputError

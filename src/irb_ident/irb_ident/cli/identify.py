@@ -1,4 +1,5 @@
-"""irb-identify: identify the joint-6 parameters of eq. 3.11 (thesis chapter 3), or the whole arm, from a bag."""
+"""irb-identify: identify the joint-6 parameters of eq. 3.11 (thesis chapter 3), or the whole arm, from a bag
+(irb_ident.pipeline: bag -> estimate -> verdict -> file)."""
 
 from __future__ import annotations
 
@@ -9,15 +10,71 @@ import sys
 from contextlib import ExitStack
 from pathlib import Path
 
-from irb_bags import read_joint_run
 from irb_common.outputs import DIRECTORY, FILE, check_output, whole_output
 from irb_ident.acceptance import AcceptancePolicy
-from irb_ident.arm import pipeline as arm_cli
-from irb_ident.thesis.identify import DEFAULT_LAMBDA, JointSignals, identify, judge
-from irb_ident.thesis.report import finite_json, summary_table, write_report
+from irb_ident.arm.estimators import ESTIMATORS
+from irb_ident.arm.iv import LoopSpec
+from irb_ident.arm.processing import ProcessingOptions
+from irb_ident.arm.report import headline
+from irb_ident.pipeline import (
+    ArmSpec,
+    Joint6Spec,
+    Outcome,
+    assess_outcome,
+    identify_bag,
+    write_outcome,
+    write_outcome_report,
+)
+from irb_ident.thesis.identify import DEFAULT_LAMBDA
+from irb_ident.thesis.report import summary_table
 from irb_model import JOINT_NAMES
 from irb_model.errors import InputError
-from irb_model.params import load_joint6_params, save_joint6_params
+from irb_model.params import Joint6Params, load_joint6_params
+
+EXIT_REFUSED = 3
+
+ARM_HELP = """\
+--model arm identifies every joint of the arm of --robot (a name of irb-robot list, or a URDF): per link the
+10 inertial parameters, per drive rotor inertia, viscous and Coulomb friction and an offset (--stribeck adds the
+Stribeck excess), reduced to base parameters by QR. Processing: zero-phase low-pass of q (--cutoff, default 20x
+the bandwidth of q, below which 99 % of its power lies, at most 0.4x the rate) and band-limited derivatives, the
+torque lag removed (estimated within +-20 ms, or --lag), parallel decimation (--rate), rows of resting drives
+dropped (--rest-speed). --holdout F or --validate BAG2 gives held-out torque RMSE per joint. --out writes a URDF
+with the identified dynamics (from the physically consistent estimate) that load_robot and the controllers load.
+
+Outputs: --out and --report are checked before the bag is read (--out: a file name in a writable directory, an
+existing file is replaced; --report: a directory that does not exist yet, or an empty one) and each is written
+under a temporary name and renamed when complete, so a failure (a full disk) leaves neither a partial file nor
+a 0-byte URDF; the old --out stays as it was. A record too short to determine the base parameters (a
+regressor of lower rank than their number after the filters' edges and decimation) is refused with that
+cause."""
+
+
+def _add_arm_arguments(parser: argparse.ArgumentParser) -> None:
+    arm = parser.add_argument_group('whole arm (--model arm)')
+    arm.add_argument('--robot', help='robot name (irb-robot list) or URDF path (required with --model arm)')
+    arm.add_argument('--estimator', choices=ESTIMATORS, default='wls', help='base-parameter estimator (default wls)')
+    arm.add_argument('--holdout', type=float, metavar='F', help='validate on the last fraction F of the record')
+    arm.add_argument('--validate', type=Path, metavar='BAG2', help='validate on another bag')
+    arm.add_argument('--stribeck', action='store_true', help='add a Stribeck column per drive (vs of the model)')
+    arm.add_argument('--coupling', choices=('free', 'tied'), default='free',
+                     help="a coupled wrist's paths (motor i into joint j): own rotor inertia and friction (free, "
+                          "default) or the motor's own values (tied); no effect without coupling")
+    arm.add_argument('--cutoff', type=float, metavar='HZ', help='low-pass of q before differentiation')
+    arm.add_argument('--rate', type=float, metavar='HZ', help='rate after parallel decimation (default 5x cutoff)')
+    arm.add_argument('--lag', type=float, metavar='S', help='torque delay behind q [s] (default: estimated)')
+    arm.add_argument('--rest-speed', type=float, default=ProcessingOptions.rest_speed, metavar='RAD_S',
+                     help=f'drop rows of drives slower than this (default {ProcessingOptions.rest_speed:g} rad/s)')
+    arm.add_argument('--period', type=float, metavar='S', help='average over excitation periods of S seconds')
+    arm.add_argument('--trajectory', type=Path, metavar='FILE',
+                     help='--estimator iv: the excitation that ran (default BAG/excitation.yaml, which irb-excite '
+                          'writes); its time 0 is the bag\'s first sample')
+    arm.add_argument('--loop-bandwidth', type=float, default=5.0, metavar='HZ',
+                     help='--estimator iv: the PD + gravity bandwidth that ran (irb-excite --bandwidth, default 5)')
+    arm.add_argument('--loop-damping', type=float, default=1.0, help='--estimator iv: its damping ratio (default 1)')
+    arm.add_argument('--loop-feedforward', action='store_true',
+                     help='--estimator iv: the run added the nominal feed-forward (irb-excite --feedforward)')
+
 
 DESCRIPTION = """\
 Reads /joint_states of JOINT from BAG (a rosbag2 MCAP directory from recorder_node or irb-excite), builds the
@@ -35,12 +92,10 @@ Outputs are checked before the bag is read: --out must name a file in a writable
 is replaced), --report a directory that does not exist yet (or is empty). Each is written under a temporary
 name beside it and renamed when complete: a failure (a full disk) leaves no partial or empty file.
 
-""" + '\n\n' + arm_cli.ARM_HELP + """
+""" + '\n\n' + ARM_HELP + """
 
 exit codes: 0 done; 2 bad input (missing/corrupt bag, bad option); 3 --out refused by the acceptance policy
 (nothing written; the reasons are on stderr)."""
-
-EXIT_REFUSED = arm_cli.EXIT_REFUSED
 
 
 def _segment(text: str | None) -> tuple[int | None, int | None]:
@@ -88,64 +143,95 @@ def parser() -> argparse.ArgumentParser:
                    help='largest accepted prediction change against --previous, share of ||y|| '
                         f'(default {defaults.max_change:g})')
     p.add_argument('--reference', type=Path, help='true parameters (YAML) to show beside the estimates')
-    arm_cli.add_arguments(p)
+    _add_arm_arguments(p)
     return p
+
+
+def _spec(args: argparse.Namespace) -> Joint6Spec | ArmSpec:
+    """What the options ask identify_bag for (InputError, SignalError for a bad option)."""
+    if args.model == 'joint6':
+        if not (math.isfinite(args.lam) and args.lam > 0):
+            raise InputError(f'--lambda must be > 0, got {args.lam}')
+        return Joint6Spec(args.joint, args.lam, args.lowpass, not args.no_theta2, args.estimate)
+    if not args.robot:
+        raise InputError('--model arm needs --robot NAME|URDF')
+    options = ProcessingOptions(cutoff_hz=args.cutoff, rate_hz=args.rate, rest_speed=args.rest_speed,
+                                lag_s=args.lag, period_s=args.period)
+    return ArmSpec(args.robot, args.estimator, args.holdout, args.validate, args.stribeck, args.coupling, options,
+                   LoopSpec(args.trajectory, args.loop_bandwidth, args.loop_damping, args.loop_feedforward))
+
+
+def _print_table(args: argparse.Namespace, outcome: Outcome, written: bool, reference: Joint6Params | None) -> None:
+    """The readable answer: joint 6's summary table (beside `reference`), the arm's headline and tables."""
+    verdict, result = outcome.verdict, outcome.result
+    forced = '' if verdict is None or verdict.accepted else ' (forced)'
+    if not outcome.is_arm:
+        print(summary_table(result, reference))
+        print(f'\nacceptance of {outcome.label}: {verdict.summary()}')
+        if written:
+            print(f'wrote {outcome.label} to {args.out}{forced}')
+        return
+    print(headline(result))
+    print()
+    print(result.metrics_table())
+    print()
+    width = max(len(n) for n in result.base.names)
+    for row in result.base_table():
+        print(f'{row["name"]:<{width}} {row["value"]:>12.5g} +- {row["std"]:<9.2g} ({100 * row["rel_std"]:5.1f} %)'
+              f'   = {row["combines"]}')
+    if result.base.unidentifiable():
+        print(f'\nno effect on the torques (not identifiable): {", ".join(result.base.unidentifiable())}')
+    if result.warnings:
+        print('\nwarnings:\n' + '\n'.join(f'  - {w}' for w in result.warnings))
+    if verdict is not None:
+        print(f'\nacceptance of the model for --out: {verdict.summary()}')
+    if written:
+        print(f'wrote the identified model to {args.out} (load_robot({str(args.out)!r})){forced}')
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    quiet = args.json
 
     def say(message: str) -> None:
-        if not quiet:
+        if not args.json:
             print(f'  {message} ...', file=sys.stderr, flush=True)
 
-    if args.model == 'arm':
-        try:
-            return arm_cli.run(args)
-        except (InputError, OSError) as error:
-            print(f'irb-identify: {error}', file=sys.stderr)
-            return 2
     try:
-        if not (math.isfinite(args.lam) and args.lam > 0):
-            raise InputError(f'--lambda must be > 0, got {args.lam}')
+        model = _spec(args)
         if args.out is not None:
             check_output(args.out, FILE)
         if args.report is not None:
             check_output(args.report, DIRECTORY, replace_empty=True)
-        say(f'reading {args.bag}')
-        run = read_joint_run(args.bag, args.joint, run=args.run)
-        signals = JointSignals.from_record(run.t, run.q, run.qd, run.u, args.segment)
-        result = identify(signals, lam=args.lam, lowpass_hz=args.lowpass, with_theta2=not args.no_theta2,
-                          progress=say)
-        reference = load_joint6_params(args.reference) if args.reference else None
-        previous = load_joint6_params(args.previous) if args.previous else None
         policy = AcceptancePolicy(args.max_condition, args.max_split_half, args.max_change)
-        estimate, label, verdict = judge(result, args.estimate, previous, policy)
-        write = args.out is not None and (verdict.accepted or args.force)
+        if isinstance(model, Joint6Spec):
+            outcome = identify_bag(args.bag, model, args.run, args.segment, judge=False, progress=say)
+            reference = load_joint6_params(args.reference) if args.reference else None
+            previous = load_joint6_params(args.previous) if args.previous else None
+            outcome = assess_outcome(outcome, previous, policy)
+        else:  # the arm's estimate is judged for --out only
+            reference = None
+            judged = args.out is not None
+            outcome = identify_bag(args.bag, model, args.run, args.segment, for_file=judged, judge=judged,
+                                   policy=policy, progress=say)
+        verdict = outcome.verdict
+        written = args.out is not None and (verdict.accepted or args.force)
         with ExitStack() as outputs:  # --report and --out both or neither: renamed when both are complete
             if args.report:
                 folder = outputs.enter_context(whole_output(args.report, DIRECTORY, replace_empty=True))
-                files = write_report(result, folder, f'{args.bag.name} ({args.joint})')
+                files = write_outcome_report(outcome, folder)
                 say(f'report: {len(files)} files in {args.report}')
-            if write:
-                forced = '' if verdict.accepted else f' FORCED, {verdict.summary()}'
-                save_joint6_params(estimate, outputs.enter_context(whole_output(args.out, FILE)),
-                                   comment=f'irb-identify {args.bag} ({label}{forced}); eq. 3.11 parameters')
+            if written:
+                write_outcome(outcome, outputs.enter_context(whole_output(args.out, FILE)), args.force)
     except (InputError, OSError) as error:
         print(f'irb-identify: {error}', file=sys.stderr)
         return 2
-    acceptance = {'accepted': verdict.accepted, 'reasons': list(verdict.reasons), **verdict.figures}
     if args.json:
-        print(json.dumps(finite_json({**result.as_json(), 'bag': str(args.bag), 'joint': args.joint,
-                                  'acceptance': acceptance, 'written_estimate': label if write else None})))
+        print(json.dumps(outcome.as_json(args.out if written else None)))
     else:
-        print(summary_table(result, reference))
-        print(f'\nacceptance of {label}: {verdict.summary()}')
-        if write:
-            print(f'wrote {label} to {args.out}' + ('' if verdict.accepted else ' (forced)'))
-    if args.out is not None and not write:
-        print(f'irb-identify: {args.out} not written: {label} {verdict.summary()} (--force writes it anyway)',
+        _print_table(args, outcome, written, reference)
+    if args.out is not None and not written:
+        label = '' if outcome.is_arm else f'{outcome.label} '
+        print(f'irb-identify: {args.out} not written: {label}{verdict.summary()} (--force writes it anyway)',
               file=sys.stderr)
         return EXIT_REFUSED
     return 0

@@ -7,7 +7,7 @@ Eq. 3.16 prints xi_5 = +F g cos q; eq. 3.11 has -k4 g cos q, so the column must 
 k4 (with the printed sign the estimate would be -k4). We implement the sign eq. 3.11 requires.
 
 Sample convention: a JointState record's effort at t_k is the torque applied over [t_(k-1), t_k) (see
-irb_ident.experiment); the regression pairs each state with the torque acting after it, u(t_k) = effort[k+1].
+irb_ident.simulated_run); the regression pairs each state with the torque acting after it, u(t_k) = effort[k+1].
 
 theta2 (thesis §3.2: "an estimated model is created, using phi and u ... an alternative estimate") is read here
 as the instrumental-variable estimate of Söderström and Stoica (IDIM-IV): the model with theta1 is simulated
@@ -29,6 +29,7 @@ import scipy.optimize
 import scipy.signal
 
 from irb_ident.acceptance import CONDITION_BAD, AcceptancePolicy, Evidence, Verdict, assess, normalised_condition
+from irb_ident.signals import SUGGESTED_FACTOR, lowpass, motion_cutoff, residual_whiteness, variance_inflation
 from irb_model.errors import InputError
 from irb_model.integrator import integrate
 from irb_model.joint6 import Joint6Plant
@@ -146,58 +147,9 @@ def verify(theta: Joint6Params, signals: JointSignals, qdd_measured: np.ndarray)
                         float(fit) if np.isfinite(fit) else math.nan)
 
 
-def power_spectrum(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """One-sided power spectrum |X(f)|^2 / N of the mean-removed signal (thesis §2.9); frequencies in Hz."""
-    x = np.asarray(x, dtype=float) - np.mean(x)
-    spectrum = np.fft.rfft(x)
-    return np.fft.rfftfreq(len(x), dt), (np.abs(spectrum) ** 2) / len(x)
-
-
-def suggest_cutoff(qd: np.ndarray, dt: float, share: float = 0.99, factor: float = 10.0) -> float:
-    """A low-pass cutoff [Hz]: `factor` x the frequency below which `share` of the velocity's power lies
-    (the motion bandwidth), capped at 0.4 x the sampling rate (thesis §2.8; identification anchors)."""
-    freqs, power = power_spectrum(qd, dt)
-    total = float(np.sum(power[1:]))
-    if len(freqs) < 2 or total <= 0.0:  # the joint did not move
-        return 0.4 / dt
-    cumulative = np.cumsum(power[1:]) / total
-    bandwidth = float(freqs[1:][min(np.searchsorted(cumulative, share), len(cumulative) - 1)])
-    return min(factor * bandwidth, 0.4 / dt) if bandwidth > 0 else 0.4 / dt
-
-
-def zero_phase_lowpass(x: np.ndarray, cutoff: float, dt: float, order: int = 4) -> np.ndarray:
-    """Butterworth low-pass applied forward and backward (no phase lag)."""
-    sos = scipy.signal.butter(order, cutoff, fs=1.0 / dt, output='sos')
-    return scipy.signal.sosfiltfilt(sos, x)
-
-
 def filtered_derivative(x: np.ndarray, dt: float, cutoff: float) -> np.ndarray:
-    """d/dt of the zero-phase low-passed signal (central differences)."""
-    return np.gradient(zero_phase_lowpass(x, cutoff, dt), dt)
-
-
-def variance_inflation(residual: np.ndarray, lags: int) -> float:
-    """1 + 2 sum_k (1 - k/L) rho_k: how much a coloured residual inflates the variance of LS estimates over the
-    white-noise formula (Bartlett window over the filter's memory). The SVF colours the equation error, so
-    sigma^2 (Phi^T Phi)^-1 alone understates the spread of theta by far."""
-    e = residual - residual.mean()
-    denominator = float(e @ e)
-    if denominator == 0.0 or lags < 1:
-        return 1.0
-    rho = np.array([e[:-k] @ e[k:] / denominator for k in range(1, lags + 1)])
-    weights = 1.0 - np.arange(1, lags + 1) / (lags + 1)
-    return max(1.0, float(1.0 + 2.0 * np.sum(weights * rho)))
-
-
-def residual_whiteness(residual: np.ndarray, lags: int = 20) -> float:
-    """Share of normalised autocorrelations at lags 1..`lags` inside the 95 % band +-1.96/sqrt(N); a white
-    residual gives about 0.95."""
-    e = residual - residual.mean()
-    denominator = float(e @ e)
-    if denominator == 0.0:
-        return 1.0
-    r = np.array([e[:-k] @ e[k:] / denominator for k in range(1, lags + 1)])
-    return float(np.mean(np.abs(r) <= 1.96 / math.sqrt(len(e))))
+    """d/dt of the zero-phase low-passed signal (irb_ident.signals.lowpass; central differences)."""
+    return np.gradient(lowpass(x, cutoff, 1.0 / dt), dt)
 
 
 @dataclass
@@ -290,7 +242,7 @@ def identify(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STAN
     if lowpass_hz is not None:
         if not 0 < lowpass_hz < 0.5 / dt:
             raise InputError(f'low-pass cutoff must be in (0, {0.5 / dt:g}) Hz, got {lowpass_hz!r}')
-        signals = JointSignals(signals.t, *(zero_phase_lowpass(x, lowpass_hz, dt)
+        signals = JointSignals(signals.t, *(lowpass(x, lowpass_hz, 1.0 / dt)
                                             for x in (signals.q, signals.qd, signals.u)))
     skip = round((20.0 / lam if transient is None else transient) / dt)
     d = len(PARAMETER_NAMES)
@@ -367,7 +319,7 @@ def identify(signals: JointSignals, lam: float = DEFAULT_LAMBDA, g: float = STAN
         else:
             warnings.append('theta2: the simulated model diverged on the measured torque; no IV estimate')
 
-    cutoff = suggest_cutoff(signals.qd, dt)
+    cutoff = motion_cutoff(signals.qd, dt, SUGGESTED_FACTOR)
     outcome = Identification(theta1, theta2, theta_bounded, sigma2, sigma2_theta2, condition, condition_raw, std,
                              n, lam, cutoff, residual_whiteness(residual), math.nan, None, warnings, signals,
                              regressand=y, regressor=phi)

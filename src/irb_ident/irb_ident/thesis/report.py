@@ -2,27 +2,16 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 
-from irb_ident.thesis.identify import Identification, power_spectrum
+from irb_ident.signals import power_spectrum
+from irb_ident.thesis.identify import Identification
 from irb_model.joint6 import Joint6Plant
 from irb_model.params import PARAMETER_NAMES, Joint6Params
 
 UNITS = {'k1': 'rad/s^2', 'k2': '1/s', 'k3': '1/m', 'k4': '1/m', 'ku': 'rad/(N m s^2)'}
-
-
-def finite_json(value):
-    """`value` (nested dicts and lists) with non-finite floats as None: JSON has no inf or NaN."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: finite_json(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [finite_json(v) for v in value]
-    return value
 
 
 def summary_table(result: Identification, reference: Joint6Params | None = None) -> str:

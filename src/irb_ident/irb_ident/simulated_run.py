@@ -1,4 +1,5 @@
-"""Offline excitation experiment: the plant tracks a reference under a baseline PD controller, no ROS graph.
+"""Simulated excitation runs (ROS-free, no ROS graph): the plant tracks an excitation reference in closed loop
+under a baseline PD controller, as irb-excite runs it and the arm's instrumental variables simulate it.
 
 Sample k is taken exactly as sim_node + pd_node do it in lockstep: the measured state at t_k is answered by
 u_k = PD(state_k, reference(t_k)), which the plant holds over [t_k, t_k+1). The record follows JointState's
@@ -22,7 +23,7 @@ Reference = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 @dataclass(frozen=True)
 class ExcitationRecord:
-    """What a recording of the experiment holds: stamps t [s], measured q [rad], q' [rad/s], effort u [N m]
+    """What a recording of the run holds: stamps t [s], measured q [rad], q' [rad/s], effort u [N m]
     (JointState convention), and the reference q_d, q_d', q_d''."""
 
     t: np.ndarray
