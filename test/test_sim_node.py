@@ -1,22 +1,29 @@
-"""sim_node and pd_node as real processes over DDS, each test on its own ROS_DOMAIN_ID."""
+"""sim_node and pd_node as real processes over DDS, each test on its own ROS_DOMAIN_ID; sim_node's parameter
+checks, --help and trajectory logs in process."""
 
 from __future__ import annotations
 
 import math
 import signal
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.linalg
+import yaml
 from std_msgs.msg import Float64MultiArray
 
 from irb_common.effort import unsolicited_zero
 from irb_common.observer import Observer, real_time_drift
 from irb_model import JOINT_NAMES, Joint6Plant, PlantSimulator, load_joint6_params
+from irb_model.errors import InputError
+from irb_sim.backends import ArmBackend, Joint6Backend, declare_from, resolve
+from irb_sim.sim_node import main as sim_node_main
 
 TABLE_3_2 = load_joint6_params()
 DT = 1e-3
+CONFIG = Path(__file__).resolve().parents[1] / 'src' / 'irb_sim' / 'config'  # the shipped sim_node*.yaml
 
 
 def wait_for_states(observer: Observer, process, count: int = 1, timeout: float = 30.0) -> None:
@@ -270,14 +277,125 @@ def test_shutdown_is_clean_and_controller_leaves_zero(launch, observer, sig) -> 
         assert 'Traceback' not in text and 'terminate called' not in text, text
 
 
-@pytest.mark.parametrize(('parameters', 'message'), [
-    ({'rate': 0.0}, 'rate'), ({'joints': ['joint_1']}, 'joints'), ({'payload': 'anvil'}, 'payload'),
-    ({'k2': -1.0}, 'k2'), ({'mode': 'fast'}, 'mode')])
-def test_bad_parameters_exit_with_a_clear_error(launch, parameters, message) -> None:
-    sim = launch('sim_node', parameters)
+@pytest.mark.parametrize(('given', 'message'), [
+    ({'rate': 0.0}, 'rate = 0.0 is outside [1, 10000]'), ({'joints': ['joint_1']}, "joints = 'joint_1' is not one"),
+    ({'payload': 'anvil'}, "payload = 'anvil' is not one of empty"), ({'k2': -1.0}, 'k2 = -1.0 is outside'),
+    ({'mode': 'fast'}, "mode = 'fast' is not one of realtime | lockstep"),
+    ({'hold_positions': [0.0] * 4}, 'hold_positions needs 5 values'),
+    ({'joints': ['joint_6', 'joint_6']}, "joints must list the simulated joints ['joint_6'] once each"),
+    ({'robot': 'irb140', 'joints': ['joint_7']}, "joints = 'joint_7' is not one of joint_1"),
+    ({'robot': 'irb140', 'cable.enabled': True},
+     'cable.enabled applies to the joint-6 simulator only (robot:=irb140 simulates the whole arm)'),
+    ({'robot': 'irb140', 'k1': 0.1, 'effort_limit': 10.0}, 'effort_limit, k1 apply to the joint-6 simulator only'),
+    ({'initial_positions': [0.0] * 6}, 'initial_positions applies to the whole-arm simulator only'),
+    ({'tf_rate': 10.0}, 'tf_rate applies to the whole-arm simulator only'),
+], ids=['rate', 'joints', 'payload', 'k2', 'mode', 'hold-length', 'joints-twice', 'arm-joints', 'arm-cable',
+        'arm-two', 'joint6-initial-positions', 'joint6-tf-rate'])
+def test_bad_parameters_are_refused_in_one_line(given, message) -> None:
+    """The checks sim_node runs at start-up (irb_sim.backends.resolve), on a plain mapping: in range, of this
+    back-end, a combination it can simulate."""
+    with pytest.raises(InputError) as refused:
+        resolve(declare_from(given), given)
+    assert message in str(refused.value) and '\n' not in str(refused.value), str(refused.value)
+
+
+def test_arm_combinations_are_checked_against_the_description() -> None:
+    given = {'robot': 'irb140', 'initial_positions': [0.0, 0.0, 2.0, 0.0, 0.0, 0.0]}  # joint 3 beyond +50 deg
+    backend, values = resolve(declare_from(given), given)
+    with pytest.raises(InputError, match='robot irb140: initial_positions outside the working range of joint_3'):
+        backend.build(values)
+    given = {'robot': 'no_such_robot'}
+    backend, values = resolve(declare_from(given), given)
+    with pytest.raises(InputError, match='robot no_such_robot'):
+        backend.build(values)
+
+
+def test_defaults_select_the_back_end_and_its_parameters() -> None:
+    joint6, values = resolve(declare_from({}), ())
+    assert isinstance(joint6, Joint6Backend) and values['joints'] == ['joint_6']
+    assert (values['k1'], values['ku'], values['payload']) == (TABLE_3_2.k1, TABLE_3_2.ku, 'empty')
+    assert 'initial_positions' not in values and 'tf_rate' not in values
+    arm, values = resolve(declare_from({'robot': 'irb140', 'rate': 500}), ('robot', 'rate'))
+    assert isinstance(arm, ArmBackend) and values['joints'] == list(JOINT_NAMES)
+    assert values['rate'] == 500.0 and isinstance(values['rate'], float)  # an integer literal for a float
+    assert 'effort_limit' not in values and 'cable.enabled' not in values and 'model_file' not in values
+    assert {'payload', 'noise.torque_std', 'seed', 'watchdog_timeout'} <= set(values)
+
+
+def _flat(parameters: dict, prefix: str = '') -> dict:
+    """A params file's nested groups as the dotted names rclpy gives them (cable: {enabled: x} -> cable.enabled)."""
+    flat = {}
+    for key, value in parameters.items():
+        if isinstance(value, dict):
+            flat |= _flat(value, f'{prefix}{key}.')
+        else:
+            flat[f'{prefix}{key}'] = value
+    return flat
+
+
+@pytest.mark.parametrize('config', sorted(p.name for p in CONFIG.glob('sim_node*.yaml')))
+def test_shipped_config_files_build_their_robot(config) -> None:
+    given = _flat(yaml.safe_load((CONFIG / config).read_text())['sim_node']['ros__parameters'])
+    backend, values = resolve(declare_from(given), given)
+    robot = backend.build(values)
+    assert isinstance(backend, ArmBackend) == (config != 'sim_node.yaml')
+    assert robot.joints == tuple(values['joints'])
+
+
+def _help(capsys, *args: str) -> str:
+    assert sim_node_main(['sim_node', '--help', *args]) == 0
+    return capsys.readouterr().out
+
+
+def test_help_lists_the_common_parameters_and_those_of_the_chosen_back_end(capsys) -> None:
+    joint6 = _help(capsys)
+    arm = _help(capsys, 'robot:=irb140')
+    assert arm == _help(capsys, '--ros-args', '-p', 'robot:=irb140')
+
+    def names(text: str) -> set[str]:
+        table = text.split('parameters:\n', 1)[1].split('\n\n', 1)[0]
+        return {line.split()[0] for line in table.splitlines() if line[2] != ' '}
+
+    common = {'robot', 'mode', 'rate', 'joints', 'duration', 'watchdog_timeout', 'noise.position_std', 'seed',
+              'publish_clock', 'diagnostics_period', 'handshake_period', 'handshake_settle',
+              'lockstep_stall_timeout', 'trajectory_log', 'payload'}
+    assert common <= names(joint6) and common <= names(arm)
+    assert {'k1', 'ku', 'g', 'model_file', 'cable.enabled', 'grasp.enabled', 'stribeck.static_level',
+            'hold_positions', 'initial_position', 'effort_limit'} <= names(joint6) - names(arm)
+    assert names(arm) - names(joint6) == {'initial_positions', 'tf_rate'}
+    assert 'sim_node --help robot:=irb140' in joint6 and 'docs/arm.md' in arm
+
+
+def test_trajectory_logs_of_both_back_ends(tmp_path) -> None:
+    """The joint-6 log is the arm's for n = 1 (1-D columns) plus the grasp's slip and payload_lost."""
+    for given, n in (({'payload': 'broom', 'seed': 1}, 1), ({'robot': 'irb140', 'seed': 1}, 6)):
+        backend, values = resolve(declare_from(given), given)
+        robot = backend.build(values)
+        rows = [robot.log_row()]
+        for _ in range(3):
+            robot.step(None)
+            rows.append(robot.log_row())
+        backend.save_log(tmp_path / 'log.npz', rows, rate=1000.0, mode='lockstep', payload=values['payload'])
+        with np.load(tmp_path / 'log.npz') as data:
+            assert np.array_equal(data['t'], [0.0, 1e-3, 2e-3, 3e-3])
+            for key in ('q', 'qd', 'q_measured', 'qd_measured', 'effort'):
+                assert data[key].shape == ((4,) if n == 1 else (4, n)), key
+            assert float(data['rate']) == 1000.0 and str(data['mode']) == 'lockstep'
+            if n == 1:
+                assert data['payload_lost'].dtype == bool and not data['payload_lost'].any()
+                assert data['slip'].shape == (4,) and str(data['payload']) == 'broom'
+            else:
+                assert list(data['joint_names']) == list(JOINT_NAMES) and str(data['robot']) == 'irb140'
+            assert np.array_equal(data['q'][-1], robot.sim.position)
+
+
+def test_a_parameter_of_the_other_back_end_stops_the_process_with_one_line(launch) -> None:
+    """The refusal path as a process: exit code 2, one line on stderr, no run."""
+    sim = launch('sim_node', {'robot': 'irb140', 'cable.enabled': True})
     assert sim.wait(timeout=30) == 2
-    text = sim.output()
-    assert message in text and 'Traceback' not in text, text
+    errors = [line for line in sim.output().splitlines() if not line.startswith('[INFO]')]
+    assert errors == ['sim_node: cable.enabled applies to the joint-6 simulator only (robot:=irb140 simulates '
+                      'the whole arm)'], sim.output()
 
 
 @pytest.mark.faults

@@ -26,6 +26,7 @@ from irb_model import JOINT_NAMES
 from irb_model.arm import ArmModel
 from irb_model.arm_plant import ArmPlant
 from irb_model.errors import InputError
+from irb_model.grasp import LOST, GraspedPayloadPlant
 from irb_model.robots import load_robot, payload_data
 from irb_model.simulator import MeasurementOptions, PlantSimulator
 
@@ -55,6 +56,7 @@ class Joint6Robot:
         self.hold_positions = [float(x) for x in hold_positions]
         self.zeros = [0.0] * len(self.hold_positions)
         self.measured = sim.measure()
+        self.grasp = sim.plant if isinstance(sim.plant, GraspedPayloadPlant) else None
 
     def step(self, efforts: Sequence[float] | None) -> None:
         self.sim.step(0.0 if efforts is None else efforts[0])
@@ -65,7 +67,11 @@ class Joint6Robot:
         return self.hold_positions + [q], self.zeros + [qd], self.zeros + [self.sim.applied_effort]
 
     def log_row(self) -> tuple[float, ...]:
-        return (self.sim.time, self.sim.position, self.sim.velocity, *self.measured, self.sim.applied_effort)
+        """t, q, q dot, measured q, q dot, applied effort (the arm's row for n = 1), then grasp slip, lost."""
+        slip = self.grasp.slip if self.grasp is not None else 0.0
+        lost = 1.0 if self.grasp is not None and self.grasp.phase == LOST else 0.0
+        return (self.sim.time, self.sim.position, self.sim.velocity, *self.measured, self.sim.applied_effort, slip,
+                lost)
 
     def problems(self) -> list[str]:
         return []
