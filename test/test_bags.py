@@ -34,6 +34,7 @@ from irb_bags import (
     BagWriter,
     Gap,
     GapTracker,
+    JointRun,
     bag_info,
     float64_array_cdr,
     header_stamp_ns,
@@ -110,13 +111,14 @@ def read_with_mcap(bag: Path, joint: str = 'joint_6') -> tuple[Counter, np.ndarr
     return counts, np.array(stamps), np.array(positions)
 
 
-def assert_readers_agree(bag: Path) -> Counter:
-    """rosbags AnyReader, mcap + mcap_ros2, bag_info and read_joint_run see the same messages."""
+def assert_readers_agree(bag: Path, run: JointRun | None = None) -> Counter:
+    """rosbags AnyReader, mcap + mcap_ros2, bag_info and read_joint_run see the same messages (`run`: what
+    read_joint_run(bag) gave the caller already; read here without it)."""
     by_rosbags = counts_by_rosbags(bag)
     by_mcap, stamps, positions = read_with_mcap(bag)
     assert by_rosbags == by_mcap
     assert {topic: entry['count'] for topic, entry in bag_info(bag)['topics'].items() if entry['count']} == by_mcap
-    run = read_joint_run(bag)
+    run = read_joint_run(bag) if run is None else run
     first = np.concatenate([[True], np.diff(stamps) != 0])  # read_joint_run drops repeated stamps
     assert len(run) + run.repeated_stamps == by_mcap[JOINT_STATES]
     assert np.array_equal(np.round(run.t * NS), stamps[first]) and np.array_equal(run.q, positions[first])
@@ -303,7 +305,7 @@ def test_truncated_mcap_is_recoverable(tmp_path, capsys) -> None:
         # A prefix of the run, value for value, with no gap.
         assert np.array_equal(np.round(back.t * NS), np.round(run['t'][:m] * NS))
         assert np.array_equal(back.q, run['q'][:m]) and np.array_equal(back.u, run['u'][:m])
-        counts = assert_readers_agree(recovered)
+        counts = assert_readers_agree(recovered, back)
         assert abs(counts[COMMANDS] - counts[JOINT_STATES]) <= 1
     code, _, err = run_cli('recover', str(tmp_path / f'cut-{size - 10}'), capsys=capsys)
     assert code == 2 and 'exists already' in err and err.count('\n') == 1
@@ -697,7 +699,7 @@ def test_live_recording_matches_the_simulator(launch, observer, tmp_path, capsys
     rows = [truth[step] for step in steps]
     assert np.array_equal(run.q, q[rows]) and np.array_equal(run.qd, qd[rows]) and np.array_equal(run.u, effort[rows])
     assert run.rate == pytest.approx(RATE)
-    counts = assert_readers_agree(bag)
+    counts = assert_readers_agree(bag, run)
     assert_commands_stream_with_the_states(log_times(bag))
     assert f'{COMMANDS} {counts[COMMANDS]}' in stopped.message, 'the recorder wrote every command it counted'
     assert f'{JOINT_STATES} {counts[JOINT_STATES]}' in stopped.message
@@ -745,7 +747,7 @@ def test_kill_9_loses_at_most_the_flush_period(launch, observer, tmp_path) -> No
     # the messages came. (The flush comes every flush_period of wall time, so that is what a kill can lose.)
     flushed = observer.latest_report('recorder_node')
     lost_seen = seen_stamp / NS - run.t[-1]  # reported: what this process had seen and the bag lacks
-    counts = assert_readers_agree(recovered)
+    counts = assert_readers_agree(recovered, run)
     for topic in (JOINT_STATES, COMMANDS):
         assert counts[topic] >= int(flushed[f'flushed {topic}']) > 0, (topic, counts, flushed)
     assert_commands_stream_with_the_states(log_times(recovered))

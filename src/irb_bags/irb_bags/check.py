@@ -17,11 +17,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
-from rosbags.highlevel import AnyReader
 
 from irb_bags.cdr import NS, TYPESTORE, header_stamp_ns, is_stamped
-from irb_bags.directory import bag_directory, bag_errors, recover_hint
+from irb_bags.directory import bag_directory, bag_errors, read_metadata, recover_hint, rosbags_reader
 from irb_bags.errors import BagError
 from irb_bags.layout import undecodable
 from irb_bags.mcap_scan import DamageError, McapScan, by_channel
@@ -82,7 +80,7 @@ def _check_mcap(directory: Path, file: Path, tallies: dict[str, TopicTally]) -> 
 def _check_index(directory: Path, tallies: dict[str, TopicTally]) -> None:
     """BagError unless what rosbags reads through the MCAP index (and read_joint_run with it) is the data."""
     indexed: dict[str, TopicTally] = {}
-    with bag_errors(directory), AnyReader([directory], default_typestore=TYPESTORE) as reader:
+    with bag_errors(directory), rosbags_reader(directory) as reader:
         for connection in reader.connections:
             indexed.setdefault(connection.topic, TopicTally(connection.msgtype))
         for connection, log_time, raw in reader.messages():
@@ -120,7 +118,7 @@ def bag_info(path: str | Path) -> dict[str, Any]:
     without messages."""
     directory = bag_directory(path)
     with bag_errors(directory):
-        metadata = yaml.safe_load((directory / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        metadata = read_metadata(directory)
         files = [directory / Path(str(name)).name for name in metadata.get('relative_file_paths', [])]
     if not files or not all(file.is_file() for file in files):
         raise BagError(f'{directory}: metadata.yaml names {", ".join(f.name for f in files) or "no"} file(s), '

@@ -2,9 +2,11 @@
 
 A bag is a rosbag2 directory with metadata.yaml (`bag_directory`; a directory with an .mcap file but no
 metadata.yaml is an interrupted recording). Messages are read through rosbags (`read_topic`: the MCAP index, in
-log-time order). Whatever rosbags, mcap and the YAML parser raise on a damaged bag becomes one BagError
-(`bag_errors`) saying what `irb-bag recover` can do about it (`recover_hint`: it is suggested only when an
-intact chunk is left to rebuild from).
+log-time order) with rosbags' rosbag2 reader (`rosbags_reader`), after rosbags' AnyReader has accepted the bag's
+message definitions (each parses and hashes to its digest: once per distinct set of definitions, as that check
+parses them into a new typestore, most of the cost of opening a small bag). Whatever rosbags, mcap and the YAML
+parser raise on a damaged bag becomes one BagError (`bag_errors`) saying what `irb-bag recover` can do about it
+(`recover_hint`: it is suggested only when an intact chunk is left to rebuild from).
 """
 
 from __future__ import annotations
@@ -13,11 +15,12 @@ import struct
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
+from typing import Any
 
 import yaml
 from mcap.exceptions import McapError
 from rosbags.highlevel import AnyReader, AnyReaderError
-from rosbags.rosbag2 import ReaderError
+from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.serde import SerdeError
 from rosbags.typesys import TypesysError
 
@@ -30,6 +33,10 @@ from irb_bags.mcap_scan import McapScan
 READ_ERRORS = (AnyReaderError, ReaderError, SerdeError, TypesysError, McapError, yaml.YAMLError, OSError,
                struct.error, ValueError, KeyError, TypeError, IndexError, EOFError, OverflowError, MemoryError,
                AssertionError)
+_YAML_LOADER = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)  # libyaml's parser when PyYAML has it (the same
+# safe loading, ten times faster)
+_ACCEPTED_DEFINITIONS: dict[tuple[Any, ...], None] = {}  # the sets of message definitions AnyReader has accepted
+_MOST_DEFINITIONS = 64  # sets kept (a bag of the suite has one of a few)
 
 
 def bag_directory(path: str | Path) -> Path:
@@ -78,10 +85,32 @@ def bag_errors(directory: Path) -> Iterator[None]:
         raise BagError(f'{directory}: unreadable bag ({one_line(error)}); {recover_hint(directory)}') from None
 
 
+def read_metadata(directory: Path) -> dict[str, Any]:
+    """The rosbag2_bagfile_information of a bag's metadata.yaml; OSError, yaml.YAMLError, KeyError or TypeError
+    when it cannot be read."""
+    return yaml.load((directory / 'metadata.yaml').read_text(), Loader=_YAML_LOADER)['rosbag2_bagfile_information']
+
+
+@contextmanager
+def rosbags_reader(directory: Path) -> Iterator[Reader]:
+    """rosbags' rosbag2 reader of bag `directory`, open, once rosbags' AnyReader accepts the bag's message
+    definitions (the connections' types, definitions and digests, in order: what AnyReader checks besides opening
+    this reader). That check runs once per distinct set of definitions; READ_ERRORS when the bag is unreadable."""
+    with Reader(directory) as reader:
+        definitions = tuple((c.msgtype, c.msgdef, c.digest) for c in reader.connections)
+        if definitions not in _ACCEPTED_DEFINITIONS:
+            with AnyReader([directory], default_typestore=TYPESTORE):
+                pass
+            if len(_ACCEPTED_DEFINITIONS) >= _MOST_DEFINITIONS:
+                _ACCEPTED_DEFINITIONS.clear()
+            _ACCEPTED_DEFINITIONS[definitions] = None
+        yield reader
+
+
 def read_topic(path: str | Path, topic: str) -> list[bytes]:
     """The CDR bytes of every message on `topic`, in log-time order."""
     directory = bag_directory(path)
-    with bag_errors(directory), AnyReader([directory], default_typestore=TYPESTORE) as reader:
+    with bag_errors(directory), rosbags_reader(directory) as reader:
         connections = [c for c in reader.connections if c.topic == topic]
         if not connections:
             topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'

@@ -20,12 +20,11 @@ import yaml
 from mcap.reader import make_reader
 from mcap.records import Message
 from mcap_ros2.decoder import DecoderFactory
-from rosbags.highlevel import AnyReader
 from rosbags.rosbag2.metadata import parse_qos
 
 from irb_bags.cdr import TYPESTORE
 from irb_bags.check import TopicTally
-from irb_bags.directory import READ_ERRORS
+from irb_bags.directory import READ_ERRORS, read_metadata, rosbags_reader
 from irb_bags.errors import BagError, one_line
 from irb_bags.layout import undecodable
 from irb_bags.mcap_scan import PAST_END, DamageError, McapScan, by_channel
@@ -163,7 +162,7 @@ class _Salvage:
 def _listed_counts(directory: Path) -> dict[str, int] | None:
     """The message count per topic that a bag's metadata.yaml lists; None without a readable one."""
     try:
-        metadata = yaml.safe_load((directory / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        metadata = read_metadata(directory)
         return {str(entry['topic_metadata']['name']): int(entry['message_count'])
                 for entry in sorted(metadata['topics_with_message_count'], key=lambda e: e['topic_metadata']['name'])}
     except (*READ_ERRORS, AttributeError):
@@ -181,7 +180,7 @@ def _verify_recovered(target: Path, kept: dict[str, TopicTally], shown: Path) ->
                 for _, channel, message, _ in reader.iter_decoded_messages(log_time_order=False):
                     found.setdefault(channel.topic, TopicTally(kept[channel.topic].msgtype)).add(
                         message.log_time, message.data)
-        with AnyReader([target], default_typestore=TYPESTORE):
+        with rosbags_reader(target):
             pass
     except READ_ERRORS as error:
         raise BagError(f'{shown}: the recovered bag does not read back ({one_line(error)}), so nothing was '
