@@ -79,6 +79,14 @@ def clean_run(irb140):
 
 
 @pytest.fixture(scope='module')
+def clean_ols(irb140, clean_run):
+    """identify_arm on the noise-free run, OLS, default processing: its training regression is the one
+    irb_ident.arm.processing.regression builds from the record with the default options."""
+    t, q, tau = clean_run
+    return identify_arm(irb140, ArmSignals.from_record(t, q, tau, irb140.joint_names), estimator='ols')
+
+
+@pytest.fixture(scope='module')
 def tx40_signals():
     samples = motor_csv(f'{TX40}/pos_read_data.csv', f'{TX40}/curr_data.csv', f'{TX40}/tx40.urdf', 5000.0,
                         np.array([0.0, -np.pi / 2, np.pi / 2, 0.0, 0.0, 0.0]))
@@ -139,13 +147,11 @@ def test_base_parameters_count_and_combinations() -> None:
     assert np.allclose(computed, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
 
 
-def test_noise_free_simulation_recovers_the_base_parameters(irb140, clean_run) -> None:
+def test_noise_free_simulation_recovers_the_base_parameters(irb140, clean_ols) -> None:
     """The simulated IRB 140 (RK4 at 1 kHz, PD + gravity, no noise): the base parameters within 0.1 % in the norm
     (||theta_b - theta_b,true|| <= 1e-3 ||theta_b,true||); the lag found is the half sample by which the torque
     reported at a sample (held over the step before it: zero-order hold) trails the state, within 0.1 sample."""
-    t, q, tau = clean_run
-    signals = ArmSignals.from_record(t, q, tau, irb140.joint_names)
-    result = identify_arm(irb140, signals, estimator='ols')
+    result = clean_ols
     truth = result.base.values(StandardModel(irb140).values())
     assert np.linalg.norm(result.estimate.theta - truth) <= 1e-3 * np.linalg.norm(truth)
     # and one by one: every base parameter that carries at least 1 % of the torques (|theta_i| >= s_i, the
@@ -192,8 +198,8 @@ def test_held_out_error_at_the_noise_floor(irb140) -> None:
     # torque up to the q cut-off, which band-limited q cannot predict (at 1e-3 rad/s joint 2 measured 1.22x).
     t, q, tau = _simulate(irb140, MeasurementOptions(2e-6, 1e-4, 1e-6, 1e-5, sigma), seed=3)
     train, held_out = split(ArmSignals.from_record(t, q, tau, irb140.joint_names), 0.3)
-    for estimator in ('ols', 'wls'):
-        result = identify_arm(irb140, train, held_out, estimator=estimator)
+    first = identify_arm(irb140, train, held_out, estimator='ols')
+    for estimator, result in (('ols', first), ('wls', first.with_estimator('wls'))):
         band = min(result.train.cutoff, METRIC_BAND * result.train.rate)  # the held-out torque filter
         floor = _filtered_noise_std(sigma, band, RATE)
         rmse = np.array(result.validation_moving_metrics.rmse)
@@ -208,8 +214,8 @@ def test_real_tx40_beats_the_other_toolbox_held_out(tx40_signals) -> None:
     arm, train, held_out = tx40_signals
     # FIGAROH's own processing choices for this record (its TX40_config.yaml): q low-passed at 100 Hz, 500 Hz
     options = ProcessingOptions(cutoff_hz=100.0, rate_hz=500.0, rest_speed=0.0)
-    for estimator in ('wls', 'consistent'):
-        result = identify_arm(arm, train, held_out, estimator=estimator, options=options)
+    first = identify_arm(arm, train, held_out, estimator='wls', options=options)
+    for estimator, result in (('wls', first), ('consistent', first.with_estimator('consistent'))):
         assert math.isclose(result.validation_metrics.rate_hz, 500.0)
         relative = np.array(result.validation_metrics.rel_rmse)
         assert np.all(relative < FIGAROH_HELD_OUT), (estimator, relative.round(3))
@@ -217,13 +223,11 @@ def test_real_tx40_beats_the_other_toolbox_held_out(tx40_signals) -> None:
         assert (problems == []) == (estimator == 'consistent'), problems
 
 
-def test_consistent_estimate_fits_like_wls_when_the_data_allow(irb140, clean_run) -> None:
+def test_consistent_estimate_fits_like_wls_when_the_data_allow(clean_ols) -> None:
     """On noise-free data the realisable optimum is (nearly) the truth: the consistent estimate predicts the
     torques as well as WLS (within 1 %) and is realisable; OLS and WLS, two projections of the same y, predict
-    within twice the OLS residual of each other."""
-    t, q, tau = clean_run
-    base = BaseParameters.of(StandardModel(irb140))
-    data = regression(ArmSignals.from_record(t, q, tau, irb140.joint_names), base)
+    within twice the OLS residual of each other (on the regression of the noise-free run, default processing)."""
+    base, data = clean_ols.base, clean_ols.train
     a, b, c = ols(data), wls(data), consistent(data)
     scale = np.linalg.norm(data.y)
     assert np.linalg.norm(data.w @ (a.theta - b.theta)) <= 2 * np.linalg.norm(data.y - data.w @ a.theta)

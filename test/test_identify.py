@@ -78,23 +78,22 @@ def test_single_sine_is_far_less_exciting_than_a_fourier_series_of_the_same_enve
     assert np.max(np.abs(qdd)) <= limits.acceleration * 1.0001
     realistic = dict(cable=CableTubeOptions(), measurement=MeasurementOptions(1e-4, 1e-2, 1e-5, 0.0, 0.5))
 
-    def study(excitation) -> tuple[float, float]:
-        conditions, errors = [], []
-        for seed in range(3):
-            result = identify(excite(TABLE_3_2, excitation, seed=seed, **realistic), verification=False)
-            conditions.append(result.condition)
-            # k1 and k4 are swamped by the cable tube's bias for any excitation; judge k2, k3, ku.
-            errors.append(np.max(relative_errors(result.theta1, TABLE_3_2)[[1, 2, 4]]))
-        return float(np.median(conditions)), float(np.median(errors))
+    def study(excitation) -> tuple[float, float, list]:
+        results = [identify(excite(TABLE_3_2, excitation, seed=seed, **realistic), verification=False)
+                   for seed in range(3)]
+        conditions = [result.condition for result in results]
+        # k1 and k4 are swamped by the cable tube's bias for any excitation; judge k2, k3, ku.
+        errors = [np.max(relative_errors(result.theta1, TABLE_3_2)[[1, 2, 4]]) for result in results]
+        return float(np.median(conditions)), float(np.median(errors)), results
 
-    sine_condition, sine_error = study(sine)
-    fourier_condition, fourier_error = study(fourier)
+    sine_condition, sine_error, sine_results = study(sine)
+    fourier_condition, fourier_error, _ = study(fourier)
     assert sine_condition > 10 * fourier_condition, (sine_condition, fourier_condition)
     assert sine_error > 5 * fourier_error, (sine_error, fourier_error)
     assert fourier_error < 0.1
-    # The design criterion agrees with what the experiments show, and the tool says so.
+    # The design criterion agrees with what the experiments show, and the tool says so (the sine's seed-0 run).
     assert regressor_condition(sine) > 10 * regressor_condition(fourier)
-    verdict = identify(excite(TABLE_3_2, sine, seed=0, **realistic), verification=False)
+    verdict = sine_results[0]
     assert any('exciting' in w for w in verdict.warnings), verdict.warnings
 
 

@@ -71,6 +71,16 @@ class ArmIdentification:
     n_samples: int
     validation_moving_metrics: JointMetrics | None = None
     warnings: list[str] = field(default_factory=list)
+    options: ProcessingOptions = field(default_factory=ProcessingOptions)  # the processing the record had
+
+    def with_estimator(self, estimator: str) -> ArmIdentification:
+        """What identify_arm with `estimator` gives on the same record and options, from this identification's
+        regressions (training and held out) without processing the record again; not 'iv', whose instruments
+        need the record and the experiment's loop (identify_arm)."""
+        if estimator == 'iv':
+            raise InputError("estimator 'iv' needs the record and the experiment's loop: identify_arm")
+        return _identified(self.arm, self.base, estimate(self.train, estimator, self.base.standard.values()),
+                           self.train, self.validation, self.n_samples, self.options)
 
     @property
     def condition(self) -> float:
@@ -177,11 +187,17 @@ def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | No
     if validation is not None:
         say('validating on the held-out part')
         held_out = regression(validation, base, validation_options(train, options))
+    return _identified(arm, base, result, train, held_out, len(signals), options)
+
+
+def _identified(arm: ArmModel, base: BaseParameters, result: Estimate, train: Regression, held_out: Regression | None,
+                samples: int, options: ProcessingOptions) -> ArmIdentification:
+    """The identification of `result` on `train`: metrics on the training and held-out rows, and warnings."""
     joints = tuple(arm.joint_names)
     outcome = ArmIdentification(arm, base, result, train, held_out, joint_metrics(train, result.theta, joints),
-                                joint_metrics(held_out, result.theta, joints) if held_out else None, len(signals),
+                                joint_metrics(held_out, result.theta, joints) if held_out else None, samples,
                                 joint_metrics(held_out.select(~held_out.resting), result.theta, joints)
-                                if held_out else None)
+                                if held_out else None, options=options)
     outcome.warnings.extend(_warnings(outcome, options))
     return outcome
 
