@@ -13,8 +13,7 @@ Two forms (docs/bags.md):
   taum . qmd = tau . qd).
 
 Every error is a `CsvError` (a BagError): one line naming the file and, for a bad cell, the data row (1-based,
-the first row after the header) and column. Parsing uses the csv module and numpy: 45000 rows of six joints in
-about 0.1 s a file.
+the first row after the header) and column. Parsing uses the csv module and numpy.
 
 Time. The bag's header stamps are builtin_interfaces/Time (int32 sec, uint32 nanosec): a time must lie in
 [0, 2^31) s (`MAX_STAMP_NS`). The `time` column's text is read exactly into whole nanoseconds (decimal, sub-ns

@@ -2,7 +2,7 @@
 
 Streams whose messages begin with a std_msgs/Header (JointState, JointTrajectory) are periodic: a step between
 header stamps longer than GAP_FACTOR (1.5) median steps is a gap (`stamp_gaps`; `GapTracker` one stamp at a
-time, as recorder_node judges them), with round(step / median) - 1 messages missing, and a stamp that goes
+time, as recorder_node judges them), with max(1, round(step / median) - 1) messages missing, and a stamp that goes
 backwards begins a new run (a restarted simulator: `stamp_runs`, `RunSpan`). Repeated stamps (sim_node's
 lockstep hand-shake re-publishes t = 0) are neither.
 """
