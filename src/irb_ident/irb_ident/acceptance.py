@@ -1,9 +1,9 @@
 """The estimate-acceptance policy: when an identified model may be written to a file or pushed into a controller.
 
 One policy, written against the linear-in-parameters regression y = Phi theta that every estimator of the suite
-solves (the joint-6 SVF regression of eq. 3.12-3.18 today, the whole-arm base-parameter regression next), so
-`irb-identify --out`, `ident_node`'s push and the six-joint identification share it. An estimate is accepted
-only when all four checks pass; each refusal says why in one line:
+solves (the joint-6 SVF regression of eq. 3.12-3.18 and the whole-arm base-parameter regression), applied by
+irb_ident.pipeline for `irb-identify --out` and `ident_node`'s push alike. An estimate is accepted only when all
+four checks pass; each refusal says why in one line:
 
 1. **Persistent excitation**: cond(Phi column-normalised) <= `max_condition`. Beyond it some parameter
    combination is barely seen by the data (a resting joint gives cond = inf) and its estimate is noise.

@@ -3,9 +3,10 @@ and the residual's autocorrelation (variance inflation, whiteness).
 
 The cut-off rule (motion_cutoff): `factor` x the bandwidth of the motion, the frequency below which `share`
 (99 %) of the signal's power lies (mean removed), at most 0.4 x the sampling rate. The whole arm low-passes q at
-CUTOFF_FACTOR = 20 x the bandwidth of q (Hann-windowed: irb_ident.arm.processing); joint 6 suggests a low-pass
-of SUGGESTED_FACTOR = 10 x the bandwidth of q dot (irb_ident.thesis.identify, thesis §2.8), with which its
-verification differentiates q dot.
+CUTOFF_FACTOR = 20 x the bandwidth of q (Hann-windowed against leakage; irb_ident.arm.processing): the
+position's spectrum, because differentiated sensor noise is white and would push a velocity's bandwidth to the
+Nyquist rate. Joint 6 suggests a low-pass of SUGGESTED_FACTOR = 10 x the bandwidth of q dot (thesis §2.8), with
+which its verification differentiates q dot (irb_ident.thesis.identify; the SVF regression itself needs none).
 """
 
 from __future__ import annotations

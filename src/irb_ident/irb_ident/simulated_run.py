@@ -18,6 +18,8 @@ import numpy as np
 from irb_model.control import PdController
 from irb_model.simulator import Joint6SimConfig, PlantSimulator, build_joint6_simulator
 
+__all__ = ['ExcitationRecord', 'nominal_feedforward', 'run_excitation', 'track']
+
 Reference = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 

@@ -3,7 +3,9 @@
 `identify_arm` runs irb_ident.arm.processing (filtering, lag, parallel decimation, resting rows) on the training
 part, one estimator of irb_ident.arm.estimators, and the same processing (with the training's lag) on the
 held-out part; metrics per joint are the torque RMSE [N m] and the relative RMSE (RMSE / RMS of the measured
-torque) at the rate of the processed rows (`rate_hz`).
+torque) at the rate of the processed rows (`rate_hz`). ArmIdentification.with_estimator gives another estimator's
+identification from the same regressions; too_short explains a fit that a short record breaks; change_evidence is
+what the acceptance policy judges an identified arm by against the model it would replace.
 """
 
 from __future__ import annotations

@@ -9,6 +9,7 @@ noise-free; its W_sim is processed exactly like the measured W (same cut-off, ra
 
 (Gautier, Janot and Vandanjon 2013, IDIM-IV). Unlike joint 6's theta_2 (open loop driven by the measured torque,
 which diverges for an arm under gravity), the twin runs the experiment's own loop, so the correction is complete.
+LoopSpec is the loop a bag was recorded under (irb-excite's trajectory file, its PD + gravity), on the record's grid.
 """
 
 from __future__ import annotations

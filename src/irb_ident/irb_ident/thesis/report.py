@@ -1,4 +1,5 @@
-"""Human-readable output of an identification: the summary table, PNG plots like the thesis figures, Markdown."""
+"""Human-readable output of a joint-6 identification: the summary table, PNG plots like the thesis figures,
+Markdown."""
 
 from __future__ import annotations
 
