@@ -12,8 +12,11 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>  <!-- torque_merge: the zero-phase filter, the FFT correlation -->
   <exec_depend>python3-yaml</exec_depend>
   <!-- pip dependencies (no rosdep keys; pinned in requirements.txt / constraints.txt): rosbags (bag writing and
        reading), mcap and mcap-ros2-support (crash recovery, independent reader in the tests). -->
