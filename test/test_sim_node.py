@@ -442,12 +442,10 @@ def test_use_sim_time_is_refused_at_run_time_and_the_simulation_goes_on(launch, 
 
     sim = launch('sim_node', {})
     wait_for_states(observer, sim)
-    client = observer.node.create_client(SetParameters, '/sim_node/set_parameters')
-    assert client.wait_for_service(timeout_sec=10.0)
-    future = client.call_async(SetParameters.Request(parameters=[Parameter('use_sim_time', value=True)
-                                                                 .to_parameter_msg()]))
-    assert observer.spin_until(future.done, 10.0)
-    result = future.result().results[0]
+    response = observer.call(SetParameters, '/sim_node/set_parameters', SetParameters.Request(
+        parameters=[Parameter('use_sim_time', value=True).to_parameter_msg()]))
+    assert response is not None, '/sim_node/set_parameters did not answer'
+    result = response.results[0]
     assert not result.successful and 'use_sim_time cannot be true' in result.reason
     observer.states.clear()
     assert observer.spin_until(lambda: len(observer.states) > 500, 10.0), 'states keep coming'

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -18,6 +19,7 @@ from std_msgs.msg import Float64MultiArray
 from irb_common import topics
 from irb_common.effort import COMMAND_TOPIC
 from irb_common.qos import CONTROL_QOS, STREAM_QOS
+from irb_common.services import call_service
 
 
 @dataclass
@@ -91,6 +93,16 @@ class Observer:
                 return True
             self.executor.spin_once(timeout_sec=0.01)
         return predicate()
+
+    def call(self, service_type: type, service: str, request: Any, timeout: float = 30.0,
+             resend_after: float | None = 2.0) -> Any:
+        """The response of `service` to `request`, or None after `timeout` s (irb_common.services.call_service:
+        resent every `resend_after` s while unanswered, for idempotent services; None sends it once)."""
+        client = self.node.create_client(service_type, service)
+        try:
+            return call_service(client, request, self.spin_for, timeout, resend_after)
+        finally:
+            self.node.destroy_client(client)
 
     def command_publisher(self, timeout: float = 10.0):
         """The command publisher, created on first use and matched with a subscriber (within `timeout`)."""
