@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +30,7 @@ from irb_common import topics
 from irb_common.diagnostics import ERROR, OK, WARN, diagnostics_publisher, publish_status
 from irb_common.effort import is_unsolicited
 from irb_common.hardware import CommandGuard, CommandMode, CommandRejectedError
-from irb_common.parameters import check_writable_file, declare_parameters, refuse_sim_time
+from irb_common.parameters import check_writable_file, declare_parameters, help_choices, refuse_sim_time
 from irb_common.qos import CONTROL_QOS, STREAM_QOS
 from irb_common.runner import StoppableNode, run_node
 from irb_model import JOINT_NAMES, GraspedPayloadPlant, PlantDivergedError
@@ -404,14 +403,9 @@ class SimNode(StoppableNode):
             f'{self.guard.stats.safe_cycles}; lockstep stalls {self.stalls}')
 
 
-def help_robot(args: Sequence[str]) -> str:
-    """The back-end a --help asks about: `robot:=NAME` among the arguments (alone or after -p), else ''."""
-    return next((a.removeprefix('robot:=') for a in args[1:] if a.startswith('robot:=')), '')
-
-
 def main(argv: list[str] | None = None) -> int:
     args = list(sys.argv if argv is None else argv)
-    robot = help_robot(args)
+    robot = help_choices(args[1:]).get('robot', '')  # `sim_node --help robot:=NAME`: that back-end's table
     return run_node(SimNode, 'irb_sim', 'sim_node', SUMMARY, help_specs(robot), args,
                     extra_help=ARM_HELP if robot else JOINT6_HELP)
 
