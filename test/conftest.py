@@ -1,7 +1,8 @@
-"""Fixtures and lanes. A ROS_DOMAIN_ID of its own for each test, an rclpy context on it, node processes always
-stopped; `run_process` for a test that starts a child process. A test that uses any of PROCESS_FIXTURES (directly
-or through another fixture) is marked `integration`; `make check` runs the rest, the unit lane, and fails a unit
-test that starts a process from the project's code anyway (see docs/tests.md#lanes)."""
+"""Shared fixtures and the two lanes. A ROS_DOMAIN_ID of its own for each test, an rclpy context on it, node
+processes always stopped, an observer node, irb_compose runs; `run_process` and `fake_egm` for a test that starts a
+child process. A test that uses any of PROCESS_FIXTURES (directly or through another fixture) is marked
+`integration`; `make check` runs the rest, the unit lane, and fails a unit test that starts a process from the
+project's code anyway (docs/tests.md#lanes)."""
 
 from __future__ import annotations
 
@@ -129,14 +130,14 @@ def fake_egm() -> Iterator[Callable[..., subprocess.Popen]]:
     still running at the end of the test is killed."""
     started: list[subprocess.Popen] = []
 
-    def start(port: int, start: Sequence[float], duration: float, *options: str) -> subprocess.Popen:
+    def run(port: int, start: Sequence[float], duration: float, *options: str) -> subprocess.Popen:
         process = subprocess.Popen([find_executable('irb-fake-egm'), '--port', str(port), '--duration', str(duration),
                                     '--start', *map(str, start), *options], stdout=subprocess.PIPE,
                                    stderr=subprocess.STDOUT, text=True)
         started.append(process)
         return process
 
-    yield start
+    yield run
     for process in started:
         if process.poll() is None:
             process.kill()
@@ -171,6 +172,7 @@ _STARTS: dict[str, list[str]] = {}  # node id -> the command lines it started
 
 
 def _started_by_the_project() -> bool:
+    """Whether the code that asked subprocess for the process (the first frame outside it) is the project's."""
     frame = sys._getframe(2)
     while frame is not None and frame.f_code.co_filename == subprocess.__file__:
         frame = frame.f_back
@@ -179,6 +181,7 @@ def _started_by_the_project() -> bool:
 
 
 def _noting_our_starts(execute_child: Callable) -> Callable:
+    """Popen._execute_child (every way subprocess starts a process), noting the command for the unit test running."""
     def noted(self, args, *rest, **options):
         if _UNIT_TEST[0] is not None and _started_by_the_project():
             command = args if isinstance(args, str | bytes | os.PathLike) else shlex.join(map(str, args))
