@@ -228,13 +228,11 @@ def test_safety_rejections_stale_inputs_ranges_and_shutdown(launch, ros_context)
         send_state(0.1, 1e300, 43)  # above velocity_limit (6 rad/s), and absurd: the message stays short
         assert observer.spin_until(lambda: observer.commands[-1] == [0.0], 2.0)
 
-        client = node.create_client(SetParameters, '/pbrc_node/set_parameters')
-        assert client.wait_for_service(timeout_sec=10.0)
-        future = client.call_async(SetParameters.Request(parameters=[Parameter(
-            name='lambda1', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
-                                                 double_array_value=[-1.0]))]))
-        observer.spin_until(future.done, 10.0)
-        assert not future.result().results[0].successful, 'lambda1 outside its range is refused'
+        response = observer.call(SetParameters, '/pbrc_node/set_parameters', SetParameters.Request(parameters=[
+            Parameter(name='lambda1', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                                           double_array_value=[-1.0]))]))
+        assert response is not None, '/pbrc_node/set_parameters did not answer'
+        assert not response.results[0].successful, 'lambda1 outside its range is refused'
 
         send_state(0.1, 0.0, 44)
         assert observer.spin_until(lambda: observer.commands[-1][0] != 0.0, 2.0)

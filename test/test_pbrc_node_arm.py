@@ -108,12 +108,10 @@ def test_arm_safety_load_data_and_model_file(launch, observer, tmp_path) -> None
                                controller.output(), 5.0), controller.output()
 
     def set_parameters(values: dict) -> list:
-        client = observer.node.create_client(SetParameters, '/pbrc_node/set_parameters')
-        assert client.wait_for_service(timeout_sec=10.0)
         request = SetParameters.Request(parameters=[Parameter(name=k, value=v) for k, v in values.items()])
-        future = client.call_async(request)
-        assert observer.spin_until(future.done, 10.0)
-        return future.result().results
+        response = observer.call(SetParameters, '/pbrc_node/set_parameters', request)
+        assert response is not None, '/pbrc_node/set_parameters did not answer'
+        return response.results
 
     def double(x: float) -> ParameterValue:
         return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=x)

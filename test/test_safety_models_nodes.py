@@ -89,15 +89,14 @@ def test_bad_models_and_loads_pushed_at_run_time_are_refused_and_the_arm_stays_h
     sim = launch('sim_node', {'robot': 'irb140', 'mode': 'lockstep', 'initial_positions': START.tolist(),
                               'trajectory_log': str(log), 'tf_rate': 0.0})
     controller = launch('pbrc_node', {'robot': 'irb140'})
-    client = observer.node.create_client(SetParametersAtomically, '/pbrc_node/set_parameters_atomically')
-    assert client.wait_for_service(timeout_sec=60.0), controller.output()
     assert observer.spin_until(lambda: len(observer.states) > 100, 60.0), sim.output() + controller.output()
 
     def change(values: dict) -> tuple[bool, str]:
-        future = client.call_async(SetParametersAtomically.Request(
-            parameters=[Parameter(name=k, value=v) for k, v in values.items()]))
-        assert observer.spin_until(future.done, 10.0), f'no answer to {values}: {controller.output()}'
-        return future.result().result.successful, future.result().result.reason
+        response = observer.call(SetParametersAtomically, '/pbrc_node/set_parameters_atomically',
+                                 SetParametersAtomically.Request(parameters=[Parameter(name=k, value=v)
+                                                                             for k, v in values.items()]))
+        assert response is not None, f'no answer to {values}: {controller.output()}'
+        return response.result.successful, response.result.reason
 
     try:
         for case, values, said in refusals:
