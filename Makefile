@@ -67,10 +67,11 @@ lint: setup
 test: lint
 	$(BIN)/python -m pytest --durations=20 test
 
-# The unit lane: ROS-free tests in this process; conftest marks integration every test that uses a DDS fixture or
+# The unit lane: ROS-free tests in process; conftest marks integration every test that uses a DDS fixture or
 # starts a child process (run_process, fake_egm), and fails a unit test that starts one anyway (docs/tests.md).
+# Two pytest-xdist workers (the machine's two cores), OpenBLAS on one thread each (no oversubscription).
 check: lint
-	$(BIN)/python -m pytest -m "not integration" --durations=15 test
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -m "not integration" -n 2 --durations=15 test
 
 faults: setup
 	$(BIN)/python -m pytest -m faults test

@@ -6,6 +6,7 @@ project's code anyway (docs/tests.md#lanes)."""
 
 from __future__ import annotations
 
+import dataclasses
 import fcntl
 import os
 import shlex
@@ -162,6 +163,9 @@ def pytest_collection_modifyitems(items) -> None:
     for item in items:
         if PROCESS_FIXTURES & set(getattr(item, 'fixturenames', ())):
             item.add_marker('integration')
+            # With pytest-xdist's --dist loadgroup (make test) the integration tests run one after another in one
+            # worker, as they do without xdist; the unit tests share the other core.
+            item.add_marker(pytest.mark.xdist_group('integration'))
 
 
 # The unit lane's guard: a process started from the project's code (test/, src/, tools/; not a library's own,
@@ -208,6 +212,23 @@ def pytest_runtest_makereport(item, call):
                                f'{"; ".join(started)[:500]}. Run it with the run_process fixture (conftest.py), '
                                'which puts the test in the integration lane.')
     return report
+
+
+def pytest_sessionfinish(session) -> None:
+    """In a pytest-xdist worker: hand the fault rows recorded here to the controller (pytest_testnodedown)."""
+    import fault_table
+
+    workeroutput = getattr(session.config, 'workeroutput', None)
+    if workeroutput is not None:
+        workeroutput['fault_rows'] = [dataclasses.astuple(row) for row in fault_table.ROWS]
+
+
+def pytest_testnodedown(node, error) -> None:
+    """In the pytest-xdist controller: the fault rows of a worker that finished join the table."""
+    import fault_table
+
+    fault_table.ROWS.extend(fault_table.FaultRow(*row) for row in getattr(node, 'workeroutput', {}).get(
+        'fault_rows', []))
 
 
 def pytest_terminal_summary(terminalreporter) -> None:

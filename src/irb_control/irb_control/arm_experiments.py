@@ -36,8 +36,9 @@ TARGET_PICK_RMS = 1e-4  # m, IRB 140 pick and place with identified parameters (
 TARGET_GRIND_MAX = 5e-4  # m, IRB 4600 grinding under the process force
 
 
-def identify_robot(robot: str, out: Path) -> Path:
-    """The identified model of `robot` (CYCLES key) by the user's tools (module docstring); reused when present."""
+def identify_robot(robot: str, out: Path, seed: int = 1) -> Path:
+    """The identified model of `robot` (CYCLES key) by the user's tools (module docstring), the excitation run's
+    noise seeded by `seed` (so a rerun identifies the same model); reused when present."""
     description = CYCLES[robot].robot
     bag, model = out / f'excite-{robot}', out / f'{robot}-identified.urdf'
     if model.is_file():
@@ -45,7 +46,7 @@ def identify_robot(robot: str, out: Path) -> Path:
     noise = ['--position-noise', '1e-5', '--velocity-noise', '1e-3', '--torque-noise', '0.05']
     steps = [[find_executable('irb-excite'), '--trajectory',
               str(config_path('irb_ident', f'excitations/{description}.yaml')), '--bag', str(bag), '--periods', '3',
-              *noise],
+              '--seed', str(seed), *noise],
              [find_executable('irb-identify'), '--model', 'arm', '--robot', description, str(bag), '--out', str(model)]]
     run_commands(steps[1:] if bag.exists() else steps)
     return model
@@ -238,7 +239,7 @@ def arm_main(args) -> int:  # noqa: ANN001 - irb-experiments' parsed arguments
                   f'irb_ident/config/excitations/{CYCLES[robot].robot}.yaml, '
                   'irb-identify --model arm', flush=True)
             try:
-                identified[robot] = identify_robot(robot, out)
+                identified[robot] = identify_robot(robot, out, args.seed)
             except RuntimeError as error:
                 raise SystemExit(f'irb-experiments: {error}') from None
         print(f'    {robot}: identified model {identified[robot]}', flush=True)

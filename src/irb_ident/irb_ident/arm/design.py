@@ -54,9 +54,9 @@ SLACK = 0.01  # margin an iterate may lack on the coarse grid and still be kept 
 def single_threaded_blas() -> Iterator[None]:
     """OpenBLAS (numpy's and scipy's copies) on one thread inside the block, as threadpoolctl would do it.
 
-    The design factorises 600 x 58 matrices thousands of times: there OpenBLAS's threading costs up to 100 times
-    the work on a busy 2-core machine (measured: a 58 x 58 SVD 99 ms threaded, under 1 ms on one thread), and
-    one thread also makes the result independent of the machine's core count."""
+    The design factorises 600 x 58 matrices thousands of times: there OpenBLAS's threading can cost many times
+    the work on a busy machine (docs/benchmarks.md), and one thread also makes the result independent of the
+    machine's core count."""
     restore = []
     maps = Path('/proc/self/maps')
     paths = sorted({line.split()[-1] for line in maps.read_text().splitlines()
