@@ -162,27 +162,21 @@ def _set_parameters(node, executor, target: str, values: dict) -> None:
     from rclpy.parameter import Parameter
 
     client = node.create_client(SetParameters, f'/{target}/set_parameters')
-    assert client.wait_for_service(timeout_sec=10.0)
     request = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-    future = client.call_async(request)
-    deadline = time.monotonic() + 30.0
-    while not future.done() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-    assert future.done(), f'/{target}/set_parameters did not answer in 30 s'
-    assert all(r.successful for r in future.result().results), future.result()
+    response = call_service(client, request, executor_spin(executor), 30.0)
+    node.destroy_client(client)
+    assert response is not None, f'/{target}/set_parameters did not answer in 30 s'
+    assert all(result.successful for result in response.results), response.results
 
 
 def _get_parameters(node, executor, target: str, names: list[str]) -> list[float]:
     from rcl_interfaces.srv import GetParameters
 
     client = node.create_client(GetParameters, f'/{target}/get_parameters')
-    assert client.wait_for_service(timeout_sec=10.0)
-    future = client.call_async(GetParameters.Request(names=names))
-    deadline = time.monotonic() + 30.0
-    while not future.done() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-    assert future.done(), f'/{target}/get_parameters did not answer in 30 s'
-    return [value.double_value for value in future.result().values]
+    response = call_service(client, GetParameters.Request(names=names), executor_spin(executor), 30.0)
+    node.destroy_client(client)
+    assert response is not None, f'/{target}/get_parameters did not answer in 30 s'
+    return [value.double_value for value in response.values]
 
 
 def test_online_rls_over_dds_converges_to_the_offline_estimate(launch, ros_context: Context, tmp_path) -> None:

@@ -22,6 +22,7 @@ from irb_common.parameters import ParamSpec, check_writable_file, declare_parame
 from irb_common.qos import STREAM_QOS
 from irb_common.remote_parameters import RemoteParameters
 from irb_common.runner import StoppableNode, run_node
+from irb_common.services import ResendingCall
 from irb_ident.acceptance import AcceptancePolicy
 from irb_ident.arm.estimators import ESTIMATORS
 from irb_ident.arm.report import headline
@@ -98,6 +99,7 @@ SPECS = [
               1.0, 1e3, read_only=False),
 ]
 TARGET_TIMEOUT = 5.0  # s: how long ~/estimate waits for apply_to's get_parameters (discovery can take seconds)
+PUSH_TIMEOUT = 10.0  # s: how long a push to apply_to waits for its answer (resent every 2 s meanwhile)
 
 
 def labelled(values: list[float], labels: list[str]) -> Float64MultiArray:
@@ -305,16 +307,19 @@ class IdentNode(StoppableNode):
             return f'not applied: /{target}/set_parameters is not available'
         request = SetParameters.Request(parameters=parameters)
 
-        def done(future) -> None:
-            results = future.result().results if future.result() else []
-            refused = [r.reason for r in results if not r.successful]
-            if refused:
+        def done(response: SetParameters.Response | None) -> None:
+            if response is None:
+                self.get_logger().error(f'{target} did not answer within {PUSH_TIMEOUT:g} s: {what} may not be '
+                                        'applied')
+            elif refused := [r.reason for r in response.results if not r.successful]:
                 self.get_logger().error(f'{target} refused {what}: {"; ".join(refused)}')
             else:
                 self.get_logger().info(f'applied {what} to {target}')
             self.destroy_client(client)
 
-        client.call_async(request).add_done_callback(done)
+        # Setting the same values twice does what once does: resent while unanswered (a response lost to
+        # discovery; irb_common.services), driven by a timer of this node's executor.
+        ResendingCall(self, client, request, done, timeout=PUSH_TIMEOUT)
         return f'applying to {target} (see the log for its answer)'
 
     # -- online -------------------------------------------------------------------------------------------------
