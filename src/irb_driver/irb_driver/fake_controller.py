@@ -24,6 +24,7 @@ import argparse
 import contextlib
 import csv
 import math
+import signal
 import socket
 import sys
 import time
@@ -260,6 +261,9 @@ def main(argv: list[str] | None = None) -> int:
                                 args.seed)
     print(f'irb-fake-egm: {arm.name} sending EgmRobot every {args.cycle * 1e3:g} ms to {args.host}:{args.port} '
           f'for {args.duration:g} s', flush=True)
+    # SIGINT ends the run (and the summary and torque log are still written) even when the fake was started with
+    # SIGINT ignored, as a shell starts a background job: Python keeps an inherited SIG_IGN.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     with contextlib.suppress(KeyboardInterrupt):
         serve(controller, args.host, args.port, args.duration)
     print(f'irb-fake-egm: {len(controller.torque_log)} cycles, {controller.answers} answers, '
