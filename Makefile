@@ -64,8 +64,13 @@ demo: setup
 lint: setup
 	$(BIN)/ruff check src test tools
 
+# Both lanes: the unit lane on both cores (as make check), then the integration lane in one process, its DDS and
+# real-time cases one after another (docs/tests.md); the fault table of out/faults/ holds the cases of both.
 test: lint
-	$(BIN)/python -m pytest --durations=20 test
+	status=0; \
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -m "not integration" -n 2 --durations=10 test || status=$$?; \
+	IRB_FAULTS_APPEND=1 $(BIN)/python -m pytest -m integration --durations=20 test || status=$$?; \
+	exit $$status
 
 # The unit lane: ROS-free tests in process; conftest marks integration every test that uses a DDS fixture or
 # starts a child process (run_process, fake_egm), and fails a unit test that starts one anyway (docs/tests.md).

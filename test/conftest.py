@@ -237,8 +237,8 @@ def pytest_terminal_summary(terminalreporter) -> None:
 
     if not fault_table.ROWS:
         return
-    text = fault_table.markdown()
-    fault_table.TABLE_PATH.parent.mkdir(parents=True, exist_ok=True)
-    fault_table.TABLE_PATH.write_text(text)
     terminalreporter.write_sep('=', f'fault injection: {len(fault_table.ROWS)} cases')
-    terminalreporter.write(text)
+    terminalreporter.write(fault_table.markdown())
+    # make test runs the unit lane, then the integration lane: with IRB_FAULTS_APPEND=1 the second session's rows
+    # join the first's, so out/faults/table.md holds every case of the make run.
+    fault_table.save(append=os.environ.get('IRB_FAULTS_APPEND') == '1')

@@ -7,10 +7,13 @@ Tests marked `faults` call `record(...)` once per case after asserting its bound
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
 TABLE_PATH = Path(__file__).resolve().parent.parent / 'out' / 'faults' / 'table.md'
+ROWS_PATH = TABLE_PATH.with_name('rows.json')  # the rows of table.md, for a later session to append to
 
 
 @dataclass(frozen=True)
@@ -36,3 +39,12 @@ def markdown() -> str:
     lines += [f'| {r.group} | {r.case} | {r.tried} | {r.outcome} | {r.lost} | {r.bound} |'
               for r in sorted(ROWS, key=lambda r: r.group)]
     return '\n'.join(lines) + '\n'
+
+
+def save(append: bool = False) -> None:
+    """Write ROWS (after those already saved, when `append`) to ROWS_PATH and the table to TABLE_PATH."""
+    if append and ROWS_PATH.is_file():
+        ROWS[:0] = [FaultRow(*row) for row in json.loads(ROWS_PATH.read_text())]
+    TABLE_PATH.parent.mkdir(parents=True, exist_ok=True)
+    ROWS_PATH.write_text(json.dumps([dataclasses.astuple(row) for row in ROWS]))
+    TABLE_PATH.write_text(markdown())
