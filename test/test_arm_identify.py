@@ -1,4 +1,4 @@
-"""Whole-arm identification (issue 10): the regressor, base parameters, processing, estimators and validation on
+"""Whole-arm identification: the regressor, base parameters, processing, estimators and validation on
 the simulated IRB 140 and on the real TX40 record, and the irb-identify --model arm command."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Tool motions and process loads of the whole arm (issue 11, items 3 and 4): inverse kinematics, straight
+"""Tool motions and process loads of the whole arm: inverse kinematics, straight
 Cartesian lines, the force a grasp must hold, the limiter with that force, the tool force in the plant and the
 payload attached at a pick."""
 

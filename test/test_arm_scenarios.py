@@ -1,4 +1,4 @@
-"""The whole-arm cycles (issue 11, items 4 and 6), ROS-free: the IRB 140's pick and place and grinding under the
+"""The whole-arm cycles, ROS-free: the IRB 140's pick and place and grinding under the
 passivity-based law and the baselines, against bounds derived from the gains and the model error."""
 
 from __future__ import annotations

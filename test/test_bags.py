@@ -558,7 +558,7 @@ def test_chunks_carry_their_crc(tmp_path) -> None:
 
 
 def test_overwritten_bytes_are_detected_and_recover_keeps_only_intact_messages(tmp_path, capsys) -> None:
-    # Issue 8, case 5: 20 random bytes overwritten. Before: info exit 0, recover exit 0 with an unreadable bag.
+    # 20 random bytes overwritten. Before: info exit 0, recover exit 0 with an unreadable bag.
     good = chunked_bag(tmp_path / 'good', 3000, per_chunk=250)
     original = set(raw_messages(good))
     size = next(good.glob('*.mcap')).stat().st_size
@@ -812,7 +812,7 @@ def test_a_stall_within_the_bound_loses_nothing(launch, observer, tmp_path) -> N
 
 @pytest.mark.faults
 def test_a_longer_stall_is_reported_as_a_gap_of_the_right_size(launch, observer, tmp_path, capsys) -> None:
-    # Issue 8, case 4: a 2 s SIGSTOP lost about 1 s of states without a word. How much a stall loses depends on
+    # A 2 s SIGSTOP lost about 1 s of states without a word. How much a stall loses depends on
     # what the middleware buffers for the stopped reader besides the publisher's PUBLISHER_DEPTH (Fast DDS's
     # shared-memory segment held a whole 2 s stall once in CI), so the stall is 5 s: 5000 states against at
     # most a few thousand buffered, certainly a loss, and every lost state must be reported.
@@ -843,6 +843,6 @@ def test_a_longer_stall_is_reported_as_a_gap_of_the_right_size(launch, observer,
     assert '[WARN]' in log and f'about {run.gaps[0].missing} messages lost' in log, log
     code, out, err = run_cli('info', str(bag), capsys=capsys)
     assert code == 0 and f'in the header stamps, about {lost} messages missing' in out, err
-    record('bags', f'SIGSTOP recorder_node {stalled:.2f} s at 1 kHz (issue 8 case 4)', 1,
+    record('bags', f'SIGSTOP recorder_node {stalled:.2f} s at 1 kHz', 1,
            'gaps reported in log, diagnostics WARN, ~/stop, irb-bag info', f'{lost} messages, all reported',
            f'1..{high:.0f}, every one reported')

@@ -1,4 +1,4 @@
-"""The EGM codec and the sensor-side session (issue 12, items 1-3), ROS-free: units at the boundary, messages
+"""The EGM codec and the sensor-side session, ROS-free: units at the boundary, messages
 built from ABB's .proto, and every safety rule of irb_driver.session, with the fake controller in the loop."""
 
 from __future__ import annotations

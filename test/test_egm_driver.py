@@ -1,4 +1,4 @@
-"""egm_driver_node against irb-fake-egm over UDP, with the ROS side over DDS (issue 12, item 6): joint states at
+"""egm_driver_node against irb-fake-egm over UDP, with the ROS side over DDS: joint states at
 the EGM rate in rad, no jump at activation, a reference followed, an out-of-range one refused, a stale one held
 without drift, torque refused, a silent controller detected, 10 % packet loss counted, delayed and reordered
 messages neither lost nor published, a seqno reset and unknown fields survived, the torque log written, and a clean

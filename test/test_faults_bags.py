@@ -130,14 +130,14 @@ def test_overwritten_bursts_cost_only_the_chunks_they_hit(base) -> None:
     chunks = chunk_offsets(base['bag'])
     outcomes = Outcomes()
     for k in range(20):
-        offsets = rng.integers(0, base['size'], 20)  # issue 8, case 5: 20 random bytes
+        offsets = rng.integers(0, base['size'], 20)  # 20 random bytes
         bag = damage(base['bag'], base['root'] / f'burst-{k}', offsets, rng)
         lost = outcomes.judge(bag, base, base['root'] / f'burst-{k}-out')
         hit = sum(any(start <= o < end for o in offsets) for start, end in chunks)
         assert (lost is None and hit == len(chunks)) or (lost is not None and lost <= hit * CHUNK_MESSAGES), (hit, lost)
         shutil.rmtree(bag)
     assert outcomes.counts['info ok'] == 0, 'a bag with 20 changed bytes is never passed as sound'
-    record(group='bags', case='20 random bytes overwritten (issue 8 case 5), 20 seeds', tried=outcomes.tried,
+    record(group='bags', case='20 random bytes overwritten, 20 seeds', tried=outcomes.tried,
            outcome=outcomes.outcome(), lost=f'the chunks hit (worst {outcomes.worst_lost} messages)',
            bound='recover loses <= the chunks hit; info never exits 0')
 

@@ -299,7 +299,7 @@ NODES = ('sim_node', 'pd_node', 'pbrc_node', 'reference_node', 'excitation_node'
 
 
 def test_every_node_refuses_unknown_parameters_and_bad_params_files(launch, tmp_path) -> None:
-    """Issue 8 cases 6 and 7 on every node: a typo from -p or from the node's params-file section, a missing
+    """On every node: a typo from -p or from the node's params-file section, a missing
     and a malformed params file: one line on stderr, exit code 2, nothing started."""
     malformed = tmp_path / 'malformed.yaml'
     malformed.write_text('node: {ros__parameters: [\n')

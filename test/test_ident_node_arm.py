@@ -43,7 +43,7 @@ def test_arm_estimate_writes_publishes_and_pushes_the_model(launch, ros_context:
     the arm's dynamics, its path pushed to apply_to's model_file; then a resting bag: success=false with the
     reason, nothing written."""
     urdf, moving, resting = arm_files
-    node = rclpy.create_node('arm_controller', context=ros_context)  # stands in for issue 11's arm controller
+    node = rclpy.create_node('arm_controller', context=ros_context)  # stands in for pbrc_node robot:=...
     node.declare_parameter('model_file', '')
     executor = EventsExecutor(context=ros_context)
     executor.add_node(node)

@@ -128,7 +128,7 @@ def test_estimate_service_refuses_an_implausible_estimate_then_applies_it_when_f
 
 @pytest.mark.faults
 def test_a_resting_record_never_reaches_a_running_controller(launch, ros_context: Context, tmp_path) -> None:
-    """Issue 8 case 1: a recording of a resting joint (cond = inf) must not change pbrc_node's parameters."""
+    """A recording of a resting joint (cond = inf) must not change pbrc_node's parameters."""
 
     from irb_bags import write_run_bag
 
@@ -235,7 +235,7 @@ def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path, run_
     result = run_cli('irb-identify', str(resting))
     assert result.returncode == 0 and 'not persistently exciting' in result.stdout, result.stdout + result.stderr
     out = tmp_path / 'p.yaml'
-    refused = run_cli('irb-identify', str(resting), '--out', str(out))  # issue 8 case 1: never written
+    refused = run_cli('irb-identify', str(resting), '--out', str(out))  # never written
     assert refused.returncode == 3 and not out.exists(), refused.stdout + refused.stderr
     assert 'not written' in refused.stderr and 'not persistently exciting' in refused.stderr
     forced = run_cli('irb-identify', str(resting), '--out', str(out), '--force')
@@ -253,7 +253,7 @@ def test_cli_on_a_resting_joint_and_on_a_bag_without_joint_states(tmp_path, run_
 
 @pytest.mark.faults
 def test_cli_on_a_bag_holding_two_runs(tmp_path, fourier_bag, run_cli) -> None:
-    """Issue 8 case 9: sim_node restarted during a recording (stamps go back to 0). irb-identify reads the longest
+    """sim_node restarted during a recording (stamps go back to 0). irb-identify reads the longest
     run and says so; --run picks one, --segment counts within it."""
     from irb_bags import JOINT_STATES, TOPICS, BagWriter, joint_state_cdr, read_joint_run
     from irb_model import JOINT_NAMES

@@ -1,4 +1,4 @@
-"""The motion limiter for n joints (issue 11, item 3, ROS-free): minimum-jerk moves through six-joint waypoints,
+"""The motion limiter for n joints (ROS-free): minimum-jerk moves through six-joint waypoints,
 slowed down until every joint's speed, acceleration and the arm's inverse-dynamics torque (with load data) fit."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The passivity-based robust controller for n joints (issue 11, item 1): Y reproduces M a + C v + g + A a + f(v)
+"""The passivity-based robust controller for n joints: Y reproduces M a + C v + g + A a + f(v)
 with the C of the skew-symmetry property, the thesis's joint-6 law is its one-joint case, and the six-joint
 closed loop on the simulated IRB 140 beats PD + gravity with the same feedback."""
 

@@ -408,7 +408,7 @@ def test_a_parameter_of_the_other_back_end_stops_the_process_with_one_line(launc
     ({}, ('--ros-args', '--params-file', 'TYPO'), 'unknown parameter watchdog_timout (did you mean watchdog_timeout?)'),
 ], ids=['typo', 'unwritable-log', 'use-sim-time', 'missing-params-file', 'malformed-yaml', 'typo-in-file'])
 def test_bad_start_up_input_is_one_line_and_exit_2(launch, tmp_path, parameters, extra, message) -> None:
-    """Issue 8 cases 2, 3, 6, 7: refused before the run starts, one line on stderr, exit code 2."""
+    """Refused before the run starts, one line on stderr, exit code 2."""
     from fault_table import record
 
     files = {'MALFORMED': 'sim_node:\n  ros__parameters: {rate: [\n',
@@ -455,7 +455,7 @@ def test_use_sim_time_is_refused_at_run_time_and_the_simulation_goes_on(launch, 
 
 @pytest.mark.faults
 def test_two_command_publishers_give_zero_torque_and_an_error(launch, observer) -> None:
-    """Issue 8 case 8: pd_node holding 1 rad plus a second publisher: the simulator refuses both (zero torque,
+    """pd_node holding 1 rad plus a second publisher: the simulator refuses both (zero torque,
     ERROR naming both); with one publisher left its commands apply again."""
     from fault_table import record
 

@@ -7,10 +7,10 @@
    verification) against the floor of reading that bag plus one numpy least-squares solve on its regressor.
 4. Closed-loop latency of pbrc_node at 1 kHz in real time over DDS (tools/latency.py plays the robot): joint 6
    and the IRB 140's six-joint controller, side by side.
-5. The whole arm (issue 9): the IRB 140 plant alone (RK4, every effect on), lockstep sim_node + pd_node's
+5. The whole arm: the IRB 140 plant alone (RK4, every effect on), lockstep sim_node + pd_node's
    six-joint PD + gravity composed in one process, and microseconds per call of the model's inverse dynamics
    and regressor beside bare Pinocchio calls on the same model.
-6. The EGM driver (issue 12): egm_driver_node answering irb-fake-egm at 250 Hz over UDP for the latency run's
+6. The EGM driver: egm_driver_node answering irb-fake-egm at 250 Hz over UDP for the latency run's
    duration: the driver's answer time (EgmRobot received -> EgmSensor sent) p50 / p99 and the answers the
    controller got later than one cycle.
 7. Bags: read_arm_run of 45000 six-joint messages against mcap's own reader iterating the same file's records
@@ -48,7 +48,7 @@ from irb_model import (
 )
 
 PLANT_TARGET = 200.0
-ARM_IDENTIFICATION_TARGET = 3.0  # x the floor (issue 10)
+ARM_IDENTIFICATION_TARGET = 3.0  # x the floor
 ARM_PLANT_TARGET = 50.0
 ARM_LOCKSTEP_TARGET = 10.0
 LOCKSTEP_TARGET = 10.0
@@ -215,7 +215,7 @@ def bench_identification(duration: float, repeats: int = 3) -> tuple[float, floa
 
 
 def bench_arm_identification(duration: float, repeats: int = 2) -> tuple[float, float, float]:
-    """Whole-arm identification of a `duration` s, 1 kHz, six-joint bag (issue 10): (end to end [s], floor [s],
+    """Whole-arm identification of a `duration` s, 1 kHz, six-joint bag: (end to end [s], floor [s],
     ratio). Floor: read the bag, build the base regressor with Pinocchio on every sample, one least-squares
     solve. End to end: irb_ident.arm.identify.identify_arm (filters, lag search, parallel decimation, WLS) on the
     same bag, reading included. The bag holds torques of the IRB 140's inverse dynamics along smooth motion."""
@@ -281,7 +281,7 @@ def latency_line(label: str, figures: dict[str, float]) -> str:
             f'p99 {ok[0]}, lost {ok[1]}{zero}')
 
 
-EGM_P99_TARGET = 1.0  # ms, EgmRobot received -> EgmSensor sent (issue 12)
+EGM_P99_TARGET = 1.0  # ms, EgmRobot received -> EgmSensor sent
 
 
 def bench_egm(duration: float, domain_id: int, priority: int = 0, garbage_rate: float = 0.0) -> str:

@@ -1,4 +1,4 @@
-"""Write irb_model/config/robots/<name>.yaml: the ABB IRB descriptions with NOMINAL dynamics (issue 9, docs/robots.md).
+"""Write irb_model/config/robots/<name>.yaml: the ABB IRB descriptions with NOMINAL dynamics (docs/robots.md).
 
 Kinematics, working ranges, maximum speeds, catalogue masses and rated payloads are ABB's figures as quoted in
 ../shared/notes/irb-robots.md. No inertial, drive or friction data of these robots is public, so everything else
@@ -244,7 +244,7 @@ JOINT_NOTES = {'effort': 'N m, nominal A5 (2 x worst static torque, or full spee
 
 def to_yaml(r: dict) -> str:
     """The description as commented YAML (schema: docs/robots.md)."""
-    out = [f"# {r['title']}: robot description (issue 9), written by tools/nominal_robots.py; do not edit by",
+    out = [f"# {r['title']}: robot description, written by tools/nominal_robots.py; do not edit by",
            '# hand: change the script and rerun it. Where every number comes from: docs/robots.md.',
            '# Kinematics, working ranges, maximum speeds, rated payload (and the catalogue mass, see its comment):',
            f'# ABB, as quoted in {NOTES}.',

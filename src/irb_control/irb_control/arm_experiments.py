@@ -32,7 +32,7 @@ from irb_control.arm_scenarios import (
 from irb_model.resources import config_path
 from irb_model.robots import load_robot
 
-TARGET_PICK_RMS = 1e-4  # m, IRB 140 pick and place with identified parameters (issue 11)
+TARGET_PICK_RMS = 1e-4  # m, IRB 140 pick and place with identified parameters
 TARGET_GRIND_MAX = 5e-4  # m, IRB 4600 grinding under the process force
 
 

@@ -116,7 +116,7 @@ class ExcitationNode(StoppableNode):
         self.start_requested = p['autostart']
         self.start_stamp: int | None = None  # ns of the state at which the excitation began
         self.reference_pub = self.create_publisher(JointTrajectory, topics.EXCITATION_REFERENCE, REFERENCE_QOS)
-        # A command publisher only when this node is the controller: the simulator refuses two (issue 8 case 8).
+        # A command publisher only when this node is the controller: the simulator refuses two.
         self.command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, STREAM_QOS) if self.law else None
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, CONTROL_QOS)
         self.create_service(Trigger, '~/start', self._on_start)

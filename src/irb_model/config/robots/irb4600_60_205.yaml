@@ -1,4 +1,4 @@
-# ABB IRB 4600-60/2.05 (60 kg / 2.05 m): robot description (issue 9), written by tools/nominal_robots.py; do not edit by
+# ABB IRB 4600-60/2.05 (60 kg / 2.05 m): robot description, written by tools/nominal_robots.py; do not edit by
 # hand: change the script and rerun it. Where every number comes from: docs/robots.md.
 # Kinematics, working ranges, maximum speeds, rated payload (and the catalogue mass, see its comment):
 # ABB, as quoted in notes: irb-robots.md.
