@@ -18,8 +18,10 @@ from irb_model.robots import load_robot
 IRB140 = load_robot('irb140')
 
 
-def test_real_time_arm_without_commands_falls_onto_its_end_stops(launch, observer) -> None:
-    sim = launch('sim_node', {'robot': 'irb140', 'diagnostics_period': 0.2, 'initial_positions': [0.0] * 6})
+def test_real_time_arm_without_commands_falls_onto_its_end_stops(launch, observer, tmp_path) -> None:
+    log = tmp_path / 'run.npz'
+    sim = launch('sim_node', {'robot': 'irb140', 'diagnostics_period': 0.2, 'initial_positions': [0.0] * 6,
+                              'trajectory_log': str(log)})
     assert observer.spin_until(lambda: len(observer.states) > 10, 30.0), sim.output()
     before = observer.latest_report('sim_node', wait=5.0)
     overruns_before, lag_before = int(before.get('overruns', 0)), float(before.get('lag', 0.0))
@@ -40,8 +42,12 @@ def test_real_time_arm_without_commands_falls_onto_its_end_stops(launch, observe
     assert np.mean(np.diff(np.array([s.stamp_ns for s in states])) == 1_000_000) > 0.99
     # Unpowered (the watchdog's zero torque) the arm falls: joint 3 swings onto its +50 deg stop. A critically
     # damped stop at f_s gives way by at most v/w_s (impact at speed v) + tau_gravity/k (the static load).
-    q = np.array([s.position for s in states])
-    velocity = np.max(np.abs(np.array([s.velocity for s in states])), axis=0)
+    # The fall is judged from the simulator's own record from t = 0 (the states reach the observer only after
+    # discovery, and this window starts after a wall-clock wait: on a slow start both can begin after the fall).
+    assert sim.stop() == 0, sim.output()
+    with np.load(log) as data:
+        fall = data['t'] <= 4.0
+        q, velocity = data['q'][fall], np.max(np.abs(data['qd'][fall]), axis=0)
     omega = 2 * math.pi * END_STOP_FREQUENCY
     stiffness = omega**2 * np.diag(IRB140.mass_matrix(np.zeros(6)))
     gravity = np.max(np.abs([IRB140.gravity(x) for x in q[::100]]), axis=0)
