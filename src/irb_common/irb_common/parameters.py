@@ -6,7 +6,7 @@ import difflib
 import math
 import os
 from array import array
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Collection, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -114,9 +114,15 @@ def refuse_parameters(node: Node, names: Iterable[str], reason: str) -> None:
     """InputError in one line when a start-up override (-p or a params file) sets one of `names`, parameters the
     node does not declare in this configuration (e.g. those of its other back-end); `reason` ends the line:
     "NAME applies REASON"."""
-    given = [name for name in names if name in node._parameter_overrides]
-    if given:
-        raise InputError(f'{", ".join(given)} {"apply" if len(given) > 1 else "applies"} {reason}')
+    refuse_given(node._parameter_overrides, names, reason)
+
+
+def refuse_given(given: Collection[str], names: Iterable[str], reason: str) -> None:
+    """refuse_parameters for the parameters `given` at start-up (a node's overrides, or a plain collection in a
+    test): InputError "NAME applies REASON" naming those of `names`, in their order, that are given."""
+    refused = [name for name in names if name in given]
+    if refused:
+        raise InputError(f'{", ".join(refused)} {"apply" if len(refused) > 1 else "applies"} {reason}')
 
 
 def help_choices(args: Sequence[str]) -> dict[str, str]:

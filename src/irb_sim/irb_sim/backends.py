@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from irb_common.parameters import ParamSpec
+from irb_common.parameters import ParamSpec, refuse_given
 from irb_model import (
     JOINT_NAMES,
     PAYLOADS,
@@ -266,14 +266,13 @@ def backend_for(robot: str) -> Backend:
 def refuse_foreign(backend: Backend, given: Iterable[str]) -> None:
     """InputError in one line when a parameter of the other back-end is given (it would do nothing)."""
     other = Joint6Backend() if isinstance(backend, ArmBackend) else ArmBackend('irb140')
-    foreign = sorted((set(given) & other.names()) - backend.names())
-    if not foreign:
-        return
-    names = f'{", ".join(foreign)} {"applies" if len(foreign) == 1 else "apply"}'
+    foreign = sorted(other.names() - backend.names())
     if isinstance(backend, ArmBackend):
-        raise InputError(f'{names} to the joint-6 simulator only (robot:={backend.robot} simulates the whole arm)')
-    raise InputError(f'{names} to the whole-arm simulator only (set robot, e.g. robot:=irb140; without it joint 6 '
-                     'of eq. 3.11 is simulated)')
+        refuse_given(set(given), foreign, f'to the joint-6 simulator only (robot:={backend.robot} simulates the '
+                     'whole arm)')
+    else:
+        refuse_given(set(given), foreign, 'to the whole-arm simulator only (set robot, e.g. robot:=irb140; without '
+                     'it joint 6 of eq. 3.11 is simulated)')
 
 
 def resolve(declare: Declare, given: Collection[str]) -> tuple[Backend, dict[str, Any]]:
