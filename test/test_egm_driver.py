@@ -29,9 +29,13 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path, udp_
     driver = launch('egm_driver_node', {'port': port, 'robot': 'irb140', 'diagnostics_period': 0.2,
                                         'realtime_priority': 10})
     assert driver.wait_for_output('EGM driver for irb140', timeout=30), driver.output()
-    # realtime_priority: the EGM thread alone runs under SCHED_FIFO, or, where that is not allowed, a warning
-    policies = {os.sched_getscheduler(int(tid)) for tid in os.listdir(f'/proc/{driver.process.pid}/task')}
-    assert (os.SCHED_FIFO in policies and os.SCHED_OTHER in policies) or 'not granted' in driver.output(), policies
+    # realtime_priority: the EGM thread runs under SCHED_FIFO at 10, the executor's thread (which holds the GIL the
+    # EGM thread needs) at 9, the middleware's threads under the default scheduler; where that is not allowed, a
+    # warning
+    tids = [int(tid) for tid in os.listdir(f'/proc/{driver.process.pid}/task')]
+    policies = {(os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority) for tid in tids}
+    assert ({(os.SCHED_FIFO, 10), (os.SCHED_FIFO, 9), (os.SCHED_OTHER, 0)} <= policies
+            or 'not granted' in driver.output()), policies
     torque_log = tmp_path / 'torque.csv'
     fake = fake_egm(port, START, 6.0, '--torque-log', str(torque_log))
     assert observer.spin_until(lambda: len(observer.states) > 50, 20.0), driver.output()
@@ -108,8 +112,8 @@ def test_the_driver_against_the_fake_controller(launch, observer, tmp_path, udp_
     stamps = np.array([s.stamp_ns for s in observer.states])
     assert stamps.size >= 900 and np.all(np.diff(stamps) > 0), 'no late message published'
     # a clean stop: stopped while following a moving reference (joint_1 at 0.2 rad/s), the driver's last answers
-    # ramp the speed reference to zero (0.2 rad/s in 4 steps of speed_step 0.05, within hold_cycles = 5) and hold
-    # where the arm is; the controller then times out (1 s) with the arm at rest there
+    # ramp the speed reference to zero (0.2 rad/s in at least 4 steps of speed_step 0.05), then hold_cycles = 5 at
+    # zero speed where the arm is; the controller then times out (1 s) with the arm at rest there
     last = fake_egm(port, START, 8.0)
     assert observer.spin_until(lambda: _diagnostic(observer)['received'] > after['received'] + 100, 10.0)
     begin, position = time.monotonic(), np.array(observer.states[-1].position)
@@ -163,7 +167,13 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm
     design = config_path('irb_ident', 'excitations/irb140.yaml')
     start = load_trajectory(design).start.tolist()
     port = udp_port
-    driver = launch('egm_driver_node', {'port': port, 'robot': 'irb140', 'reference_topic': '/excitation/reference'})
+    # the EGM loop of both sides under SCHED_FIFO where granted, as on a real robot (docs/egm_driver.md): four
+    # Python nodes share two cores here, and a controller that keeps its cycle is what the workflow assumes
+    # speed_step 0.25 rad/s a cycle (62 rad/s^2) and the servo's 200 rad/s^2, as in test_egm.py's ROS-free chain:
+    # the excitation's accelerations reach 13 rad/s^2, above what the default speed_step (0.05: 12.5 rad/s^2, less
+    # when the cycles jitter) lets the reference follow, and a reference that lags its point overshoots it
+    driver = launch('egm_driver_node', {'port': port, 'robot': 'irb140', 'reference_topic': '/excitation/reference',
+                                        'speed_step': 0.25, 'servo_acceleration': 200.0, 'realtime_priority': 10})
     assert driver.wait_for_output('EGM driver for irb140', timeout=30), driver.output()
     recorder = launch('recorder_node', {'root': str(tmp_path / 'bags'), 'autostart': True,
                                         'topics': ['/joint_states']})
@@ -171,7 +181,8 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm
     torque_log = tmp_path / 'torque.csv'
     # The fake runs until the excitation has finished (SIGINT then, as a user stops it): both periods are recorded
     # however long excitation_node takes to start.
-    fake = fake_egm(port, start, 300, '--torque-log', str(torque_log), '--torque-noise', '0.05')
+    fake = fake_egm(port, start, 300, '--torque-log', str(torque_log), '--torque-noise', '0.05',
+                    '--pos-corr-gain', '50', '--max-speed-deviation', '200', '--realtime-priority', '20')
     time.sleep(0.5)  # the session starts at rest on the file's start pose; the excitation follows
     excitation = launch('excitation_node', {'trajectory': str(design), 'close_loop': False, 'autostart': True,
                                             'periods': 2})

@@ -352,6 +352,21 @@ def test_stamps_never_go_back() -> None:
     assert stamps[150] * 1e-9 <= 1000.0 + 150 * DT + 0.0003 * 6 + 1e-9  # never ahead of the arrival
 
 
+def test_the_reference_is_sampled_at_the_controller_cycle_not_at_the_arrival() -> None:
+    """peek: the time a message stands for is its controller time plus the clock's offset, whatever its arrival
+    jitter (up to 3 ms here), and reading it leaves the clock as it was: the next stamp is the same."""
+    clock = ControllerClock()
+    controller, arrival = 10.0, 1000.0
+    assert clock.peek(round(controller * 1e9), round(arrival * 1e9)) == round(arrival * 1e9)  # before any message
+    clock.stamp(round(controller * 1e9), round(arrival * 1e9))
+    for k in range(1, 50):
+        jitter = 0.003 * ((k * 5) % 7) / 6
+        controller_ns, arrival_ns = round((controller + k * DT) * 1e9), round((arrival + k * DT + jitter) * 1e9)
+        peeked = clock.peek(controller_ns, arrival_ns)
+        assert peeked == controller_ns + round((arrival - controller) * 1e9)
+        assert clock.stamp(controller_ns, arrival_ns)[0] == peeked
+
+
 def test_the_answer_time_counts_the_wait_in_the_queue() -> None:
     """A datagram left 50 ms in the socket's queue: its arrival is the kernel's time stamp, 50 ms before it was
     read (the figure a flood of other datagrams in the queue makes grow)."""

@@ -91,8 +91,16 @@ def test_nothing_but_the_controller_moves_the_robot(launch, observer, udp_port, 
     stamps = np.array([s.stamp_ns for s in states])
     assert np.abs(positions - START).max() < 1e-9, 'only the controller\'s feedback is published'
     assert np.all(np.diff(stamps) > 0), 'stamps never go back (the controller clock stepped 0.5 s back)'
-    assert summary['moved'] < 1e-9 and summary['answers'] >= summary['cycles'] - 2, summary
+    assert summary['moved'] < 1e-9, summary
+    # every one of the controller's messages the driver received was answered unless a rule of the session names
+    # it (late, not ready, after a burst, the unconfirmed first of the session the clock step began), whatever
+    # the second sender sent; every answer sent reached the controller, and what the controller sent reached the
+    # driver, but for what localhost UDP dropped at the driver's socket (counted by the kernel) and the last cycle
     report = _report(observer)
+    unanswered = sum(int(report[key]) for key in ('late', 'not_ready', 'bursts', 'unconfirmed'))
+    assert int(report['received']) - int(report['answered']) == unanswered, report
+    assert summary['answers'] >= int(report['answered']) - 1, (summary, report)
+    assert int(report['received']) >= summary['cycles'] - _udp_drops(port) - 1, (summary, report)
     assert int(report['foreign']) == sent and report['last_foreign'].startswith('127.0.0.1:'), report
     assert 'clock went back' in report['last_session_end'], report
     fault_table.record('egm', 'egm_driver_node: a second local sender (motors off, ready 0.5 rad away, 1e6 deg, '

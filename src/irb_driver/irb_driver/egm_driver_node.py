@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
 import sys
@@ -102,10 +103,11 @@ SPECS = [
               3600.0),
     ParamSpec('max_trajectory_points', 2000, 'a trajectory with more points is refused before it is read (reading '
               'one holds the answer thread back; see docs/egm_driver.md)', '', 1, 1000000),
-    ParamSpec('hold_cycles', 5, 'answers sent at shutdown holding the last position (the speed reference ramping to '
-              'zero by speed_step per answer) before the driver stops answering', '', 0, 1000),
-    ParamSpec('realtime_priority', 0, 'SCHED_FIFO priority of the EGM thread (0: the default scheduler; needs '
-              'CAP_SYS_NICE or an rtprio limit, else a warning and the default)', '', 0, 99),
+    ParamSpec('hold_cycles', 5, 'answers sent at shutdown at zero speed, after the speed reference has ramped to '
+              'zero, before the driver stops answering', '', 0, 1000),
+    ParamSpec('realtime_priority', 0, 'SCHED_FIFO priority of the EGM thread, the executor\'s thread one below '
+              '(0: the default scheduler; needs CAP_SYS_NICE or an rtprio limit, else a warning and the default)', '',
+              0, 99),
     ParamSpec('diagnostics_period', 1.0, 'period of /diagnostics', 's', 0.05, 60.0),
 ]
 
@@ -172,6 +174,12 @@ class EgmDriverNode(StoppableNode):
         # The EGM thread answers while the executor's thread runs callbacks: both need the GIL, which Python hands
         # over every 5 ms by default, longer than a whole EGM cycle. 0.2 ms keeps the answer's wait for it short.
         sys.setswitchinterval(2e-4)
+        if p['realtime_priority'] > 1:
+            # The executor's thread holds the GIL while it runs callbacks; preempted by another process meanwhile
+            # it would hold the real-time EGM thread back with it (priority inversion: answers a cycle late, the
+            # controller's servo then jerks). It runs one level below the EGM thread; this thread only.
+            with contextlib.suppress(OSError):
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(p['realtime_priority'] - 1))
         self.thread = threading.Thread(target=self._serve, name='egm', daemon=True)
         self.thread.start()
         port = p['controller_port'] or 'any port'
@@ -206,8 +214,9 @@ class EgmDriverNode(StoppableNode):
                     continue
                 if self.stopping.is_set():  # shutdown: hold (the speed ramping to zero), then stop answering
                     self.session.hold_position()
-                else:
-                    self._sample_trajectory(received)
+                else:  # sampled at the controller's cycle, not at the arrival: the jitter of the network, the
+                    # sender and this thread stays out of the reference (it made the servo chatter at 125 Hz)
+                    self._sample_trajectory(received, self.clock.peek(_controller_ns(frame), arrival_ns))
                 answer = self.session.answer(frame, received)
                 velocities = self.session.velocities.copy()
                 late = self.session.frame is not frame
@@ -218,30 +227,30 @@ class EgmDriverNode(StoppableNode):
                 elapsed = (time.time_ns() - arrival_ns) * 1e-9 if self.kernel_stamps else time.monotonic() - received
                 self.answer_times.append(elapsed)
                 self.all_answer_times.append(elapsed)
-                if self.stopping.is_set():
-                    self.hold_left -= 1  # only answers sent count toward the hold
+                if self.stopping.is_set() and not np.any(answer[1]):
+                    self.hold_left -= 1  # only answers sent at zero speed count (the ramp's length is the cycles')
             if previous is not None:
                 self.cycle_times.append(received - previous)
             previous = received
-            self.state.header.stamp = self._stamp(frame)
+            self.state.header.stamp = self._stamp(frame, arrival_ns)
             self.state.position = list(frame.positions)
             self.state.velocity = velocities.tolist()
             self.state_pub.publish(self.state)
 
-    def _stamp(self, frame) -> Time:  # noqa: ANN001 - an irb_driver.egm.RobotFrame
+    def _stamp(self, frame, arrival_ns: int) -> Time:  # noqa: ANN001 - an irb_driver.egm.RobotFrame
         """The feedback's time on the PC's clock (link.ControllerClock: the controller's own time stamp, its
         feedback clock in us, else the header's ms, plus the lower envelope of the clocks' offset; never back).
         Stamps then step by the controller's 4 ms however the messages arrive (identification needs uniform
         samples); `lag` in /diagnostics is how much later than that each message came."""
-        controller_ns = round((frame.feedback_time or frame.controller_time) * 1e9)
-        stamp, lag = self.clock.stamp(controller_ns, self.get_clock().now().nanoseconds)
+        stamp, lag = self.clock.stamp(_controller_ns(frame), arrival_ns)
         self.lags.append(lag)
         sec, nanosec = divmod(stamp, 1_000_000_000)
         return Time(sec=sec, nanosec=nanosec)
 
-    def _sample_trajectory(self, now: float) -> None:
-        """At each cycle, the trajectory's sample becomes the session's reference (until it has ended). A new
-        session forgets it: it was meant for the robot as it was before the restart."""
+    def _sample_trajectory(self, now: float, at_ns: int) -> None:
+        """At each cycle, the trajectory's sample at `at_ns` (the message's time on the PC's clock) becomes the
+        session's reference (until it has ended). A new session forgets it: it was meant for the robot as it was
+        before the restart."""
         trajectory = self.trajectory
         if trajectory is None:
             return
@@ -249,7 +258,7 @@ class EgmDriverNode(StoppableNode):
         if ended != self.sessions_ended:
             self.sessions_ended, self.trajectory = ended, None
             return
-        now_ns = self.get_clock().now().nanoseconds
+        now_ns = at_ns
         if now_ns > trajectory.end_ns + self.p['reference_timeout'] * 1e9:
             self.trajectory = None  # ended: the session's reference goes stale and holds
             return
@@ -389,6 +398,11 @@ class EgmDriverNode(StoppableNode):
                 f'{np.percentile(times, 99):.3f} ms, max {times.max():.3f} ms over {times.size} answers; '
                 f'{np.count_nonzero(times > 1.0)} above 1 ms; lost {stats.lost}, seqno resets {stats.resets}; '
                 f'ignored {link.foreign} foreign, {link.unusable} unusable, {link.out_of_range} out of range')
+
+
+def _controller_ns(frame) -> int:  # noqa: ANN001 - an irb_driver.egm.RobotFrame
+    """The message's time on the controller's clock [ns]: its feedback clock (us) where sent, else the header's ms."""
+    return round((frame.feedback_time or frame.controller_time) * 1e9)
 
 
 def main(argv: list[str] | None = None) -> int:

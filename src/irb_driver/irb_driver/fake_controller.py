@@ -24,6 +24,7 @@ import argparse
 import contextlib
 import csv
 import math
+import os
 import signal
 import socket
 import sys
@@ -186,7 +187,6 @@ def serve(controller: FakeController, host: str, port: int, duration: float) -> 
     """Run the controller against a driver at host:port for `duration` s of real time."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(('127.0.0.1', 0))
-    sock.setblocking(False)
     start = time.monotonic()
     k = 0
     try:
@@ -201,11 +201,11 @@ def serve(controller: FakeController, host: str, port: int, duration: float) -> 
                 sock.sendto(data, (host, port))
             deadline = start + (k + 1) * controller.cycle
             while (remaining := deadline - time.monotonic()) > 0:
+                sock.settimeout(remaining)  # blocks until an answer or the next cycle is due (no polling)
                 try:
                     data, _ = sock.recvfrom(65536)
-                except BlockingIOError:
-                    time.sleep(min(remaining, 2e-4))
-                    continue
+                except TimeoutError:
+                    break
                 controller.receive(data, time.monotonic() - start)
             k += 1
     finally:
@@ -240,12 +240,17 @@ def main(argv: list[str] | None = None) -> int:
     faults.add_argument('--garbage-rate', type=float, default=0.0,
                         help='unusable datagrams a second sent beside the messages from the same port (a flood)')
     parser.add_argument('--seed', type=int, default=0, help='random seed of the faults and the torque noise')
+    parser.add_argument('--realtime-priority', type=int, default=0,
+                        help='SCHED_FIFO priority 1..99 of the cycle loop, as a real controller keeps its cycle '
+                             '(default 0: the default scheduler; not granted: a warning)')
     args = parser.parse_args(argv)
     for name in ('drop', 'delay', 'reorder'):
         if not 0.0 <= getattr(args, name) <= 1.0:
             parser.error(f'--{name} is a probability in [0, 1]')
     if not (0 < args.port < 65536 and args.cycle > 0 and args.duration > 0):
         parser.error('--port must be 1..65535, --cycle and --duration > 0')
+    if not 0 <= args.realtime_priority <= 99:
+        parser.error('--realtime-priority must be 0..99')
     from irb_model.robots import load_robot
     try:
         arm = load_robot(args.robot)
@@ -264,6 +269,12 @@ def main(argv: list[str] | None = None) -> int:
     # SIGINT ends the run (and the summary and torque log are still written) even when the fake was started with
     # SIGINT ignored, as a shell starts a background job: Python keeps an inherited SIG_IGN.
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    if args.realtime_priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.realtime_priority))
+        except OSError as error:
+            print(f'irb-fake-egm: --realtime-priority {args.realtime_priority} not granted '
+                  f'({error.strerror or error}); the default scheduler', flush=True)
     with contextlib.suppress(KeyboardInterrupt):
         serve(controller, args.host, args.port, args.duration)
     print(f'irb-fake-egm: {len(controller.torque_log)} cycles, {controller.answers} answers, '

@@ -124,6 +124,12 @@ class ControllerClock:
         self.last_controller: int | None = None
         self.last_stamp: int | None = None
 
+    def peek(self, controller_ns: int, arrival_ns: int) -> int:
+        """The stamp a message of `controller_ns` stands for with the offset as it is (`arrival_ns` before the
+        first message), the clock left unchanged: the controller cycle's time on the PC's clock, free of the jitter
+        of the message's arrival."""
+        return arrival_ns if self.offset is None else controller_ns + self.offset
+
     def stamp(self, controller_ns: int, arrival_ns: int) -> tuple[int, float]:
         """(stamp [ns], lag [s]: how much later than the lower envelope it came)."""
         delta = arrival_ns - controller_ns
