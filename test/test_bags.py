@@ -136,12 +136,10 @@ def sha256(path: Path) -> str:
 
 
 def call_trigger(observer: Observer, service: str, timeout: float = 60.0) -> Trigger.Response:
-    client = observer.node.create_client(Trigger, service)
-    assert client.wait_for_service(timeout_sec=timeout), f'no service {service}'
-    future = client.call_async(Trigger.Request())
-    assert observer.spin_until(future.done, timeout), f'{service} did not answer'
-    observer.node.destroy_client(client)
-    return future.result()
+    """The recorder's ~/start or ~/stop, resent while unanswered (both are idempotent)."""
+    response = observer.call(Trigger, service, Trigger.Request(), timeout)
+    assert response is not None, f'{service} did not answer'
+    return response
 
 
 def recorder_count(observer: Observer, topic: str = JOINT_STATES) -> int:
@@ -678,7 +676,8 @@ def test_live_recording_matches_the_simulator(launch, observer, tmp_path, capsys
     assert started.success, started.message
     bag = Path(started.message.removeprefix('recording to '))
     assert bag.parent == tmp_path / 'bags' and bag.name.startswith('rosbag2_')
-    assert not call_trigger(observer, '/recorder_node/start').success, 'one run at a time'
+    again = call_trigger(observer, '/recorder_node/start')  # one run at a time: the running one is answered
+    assert again.success and again.message == f'recording to {bag} (already)', again.message
     log = tmp_path / 'sim.npz'
     sim = launch('sim_node', {'seed': 4, 'noise.position_std': 1e-4, 'noise.velocity_std': 1e-3,
                               'publish_clock': False, 'trajectory_log': str(log)})
@@ -687,7 +686,8 @@ def test_live_recording_matches_the_simulator(launch, observer, tmp_path, capsys
     observer.spin_for(2.0)
     stopped = call_trigger(observer, '/recorder_node/stop')
     assert stopped.success and str(bag) in stopped.message, stopped.message
-    assert (bag / 'metadata.yaml').is_file()
+    assert call_trigger(observer, '/recorder_node/stop').message == f'{stopped.message} (already)'
+    assert (bag / 'metadata.yaml').is_file() and sorted((tmp_path / 'bags').iterdir()) == [bag]
     assert sim.stop() == 0
     with np.load(log) as data:
         truth = {round(t * RATE): k for k, t in enumerate(data['t'])}

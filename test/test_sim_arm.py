@@ -44,6 +44,10 @@ def test_real_time_arm_without_commands_falls_onto_its_end_stops(launch, observe
     # damped stop at f_s gives way by at most v/w_s (impact at speed v) + tau_gravity/k (the static load).
     # The fall is judged from the simulator's own record from t = 0 (the states reach the observer only after
     # discovery, and this window starts after a wall-clock wait: on a slow start both can begin after the fall).
+    # The diagnostics say so: ERROR while beyond the range (a few ms at the impact, maybe before this observer was
+    # matched), and every report from then on names the joints that hit a stop
+    assert observer.spin_until(lambda: 'joint_3' in observer.latest_diagnostic_values().get('end_stops_hit', ''),
+                               30.0), observer.latest_diagnostic_values()
     assert sim.stop() == 0, sim.output()
     with np.load(log) as data:
         fall = data['t'] <= 4.0
@@ -55,8 +59,6 @@ def test_real_time_arm_without_commands_falls_onto_its_end_stops(launch, observe
     upper, lower = IRB140.limits['upper'], IRB140.limits['lower']
     assert np.all(q.max(axis=0) <= upper + bound + 1e-9) and np.all(q.min(axis=0) >= lower - bound - 1e-9)
     assert q[:, 2].max() == pytest.approx(upper[2], abs=bound[2] + 1e-9), 'joint 3 reaches its stop'
-    reports = [d for d in observer.diagnostics if d.name.startswith('sim_node')]
-    assert any(d.level == b'\x02' and 'end stop: joint_3' in d.message for d in reports), reports[-1]
     assert 'end stop: joint_3 beyond the working range' in sim.output()
 
 

@@ -60,7 +60,9 @@ ROOT/rosbag2_YYYY_MM_DD-HH_MM_SS per run. Default topics:
 {_TOPIC_LINES}
 
 Services (std_srvs/Trigger): ~/start begins a run in a new bag directory, ~/stop closes it (MCAP summary and
-metadata.yaml written); both answer with the bag path. With autostart a run begins at start-up; with
+metadata.yaml written); both answer with the bag path. Both are idempotent, so a client may resend a request
+whose answer was lost: ~/start while recording answers the running bag, ~/stop while stopped the last stop's
+answer (one run at a time either way). With autostart a run begins at start-up; with
 duration > 0 every run stops after that long (node clock), and an autostarted timed run ends the node.
 
 Log time of a message = the node clock when it arrived (use_sim_time:=true for simulated time); messages are
@@ -143,6 +145,7 @@ class RecorderNode(StoppableNode):
         self.run_start_ns = 0
         self.runs = 0
         self.last_bag = ''
+        self.last_stop = ''  # the answer of the last ~/stop that closed a run
         self.error = ''
         self.failed: BagWriter | None = None  # the writer of a run a write error ended (its counts are reported)
         self.received = dict.fromkeys(self.types, 0)  # this run's messages per topic
@@ -260,8 +263,8 @@ class RecorderNode(StoppableNode):
                     f'{tracker.missing} messages)', throttle_duration_sec=1.0)
 
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        if self.writer is not None:
-            response.success, response.message = False, f'already recording to {self.writer.path}'
+        if self.writer is not None:  # one run at a time; a repeated request (a client resending) is answered alike
+            response.success, response.message = True, f'recording to {self.writer.path} (already)'
             return response
         try:
             path = self.start_run()
@@ -272,12 +275,13 @@ class RecorderNode(StoppableNode):
         return response
 
     def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        if self.writer is None:
-            response.success, response.message = False, 'not recording' + (
-                f' (last bag {self.last_bag})' if self.last_bag else '')
+        if self.writer is None:  # stopped already: a repeated request gets the stop's own answer again
+            response.success, response.message = (True, f'{self.last_stop} (already)') if self.last_stop else (
+                False, 'not recording' + (f' (last bag {self.last_bag})' if self.last_bag else ''))
             return response
         try:
-            response.success, response.message = True, f'stopped; {self.stop_run()}'
+            self.last_stop = f'stopped; {self.stop_run()}'
+            response.success, response.message = True, self.last_stop
         except BagError as error:
             response.success, response.message = False, str(error)
         return response

@@ -29,7 +29,7 @@ def is_unsolicited(message: Float64MultiArray) -> bool:
     return any(dim.label == UNSOLICITED for dim in message.layout.dim)
 
 
-def send_final_zero(publisher: Publisher, joints: int = 1, timeout: float = 1.0) -> None:
+def send_final_zero(publisher: Publisher, joints: int = 1, timeout: float = 3.0) -> None:
     """Publish a zero command and wait (bounded) until subscribers acknowledged it: the forward controller holds
     the last command forever, so a controller that stops must leave it at zero."""
     publisher.publish(unsolicited_zero(joints))

@@ -43,6 +43,8 @@ class SimulatedRobot(Protocol):
     def published(self) -> tuple[list[float], list[float], list[float]]: ...
     def log_row(self) -> tuple[float, ...]: ...
     def problems(self) -> list[str]: ...
+    @property
+    def stops_hit(self) -> tuple[str, ...]: ...  # the joints that have been on an end stop since the start
 
 
 class Joint6Robot:
@@ -75,6 +77,10 @@ class Joint6Robot:
 
     def problems(self) -> list[str]:
         return []
+
+    @property
+    def stops_hit(self) -> tuple[str, ...]:
+        return ()  # eq. 3.11 has no end stops
 
 
 class ArmRobot:
@@ -110,6 +116,7 @@ class ArmRobot:
         inertia = np.diag(arm.mass_matrix(np.zeros(6)))
         self.hold_kp, self.hold_kd = omega**2 * inertia, 2.0 * omega * inertia
         self.measured = self.sim.measure()
+        self._stops_hit: set[str] = set()
 
     def attach(self, payload: str) -> None:
         """Carry the description's payload `payload` at the flange from the next step on ('' = none)."""
@@ -143,4 +150,12 @@ class ArmRobot:
 
     def problems(self) -> list[str]:
         stops = self.plant.at_stops(self.sim.position)
+        if stops:
+            self._stops_hit.update(stops)
         return [f'end stop: {", ".join(stops)} beyond the working range'] if stops else []
+
+    @property
+    def stops_hit(self) -> tuple[str, ...]:
+        """The joints that have been beyond their working range (on an end stop) since the start, in joint order
+        (problems() says it only while they are: an impact lasts a few ms)."""
+        return tuple(j for j in JOINT_NAMES if j in self._stops_hit)

@@ -381,7 +381,8 @@ class SimNode(StoppableNode):
                 ('effort', self.sim.applied_effort))},
             'grasp': grasp.phase if grasp is not None else 'rigid',
             'grasp_slip': f'{grasp.slip:.6f}' if grasp is not None else '0',
-            'grasp_load': f'{grasp.load:.3f}' if grasp is not None else '0'}
+            'grasp_load': f'{grasp.load:.3f}' if grasp is not None else '0',
+            'end_stops_hit': ', '.join(self.robot.stops_hit) or 'none'}
         publish_status(self, self.diag_pub, f'sim_node: {self.backend.label}', self.backend.hardware_id, level,
                        '; '.join(problems) if problems else 'running', values)
 
