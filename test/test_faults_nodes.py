@@ -171,7 +171,19 @@ def test_malformed_messages_of_every_subscribed_type(launch, observer) -> None:
     # The observer itself subscribes to commands and states: wait for it plus sim_node; pbrc_node, ident_node.
     assert observer.spin_until(lambda: commands.get_subscription_count() >= 2 and states.get_subscription_count()
                                >= 3 and references.get_subscription_count() >= 1, 30.0), pbrc.output()
-    sent = 0
+    # the simulator's reader may match the observer's writer after the observer saw it (discovery runs both
+    # ways): a NaN command is sent until the simulator has counted one, and the count goes from there
+    def rejected() -> int:
+        return int(observer.latest_report('sim_node').get('commands_rejected', -1))
+
+    deadline = time.monotonic() + 30.0
+    while rejected() < 1 and time.monotonic() < deadline:
+        commands.publish(Float64MultiArray(data=[math.nan]))
+        observer.spin_for(0.25)
+    observer.spin_for(0.5)
+    baseline = rejected()
+    assert baseline >= 1, sim.output()
+    sent = baseline
     for _ in range(3):
         for data in _bad_commands():
             commands.publish(Float64MultiArray(data=data))
@@ -182,7 +194,7 @@ def test_malformed_messages_of_every_subscribed_type(launch, observer) -> None:
             references.publish(msg)
         observer.spin_for(0.2)
     observer.spin_until(lambda: int(observer.latest_report('sim_node').get('commands_rejected', -1)) >= sent, 20.0)
-    typed_rejected = int(observer.latest_report('sim_node')['commands_rejected'])
+    typed_rejected = int(observer.latest_report('sim_node')['commands_rejected']) - baseline
     # Undecodable CDR on each subscribed topic, from publishers of their own (a reader may stop acknowledging a
     # writer that sent it garbage): dropped by the middleware, the nodes unharmed.
     garbage = [node.create_publisher(t, topic, qos) for t, topic, qos in (

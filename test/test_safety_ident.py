@@ -15,6 +15,7 @@ import pytest
 from irb_bags import BagError, write_arm_bag
 from irb_bags.csv_import import CsvError, motor_csv
 from irb_bags.torque_merge import GAIN_BAND, MAX_GAP, MIN_OVERLAP, merge_torque, read_torque_log
+from irb_ident.arm.processing import ProcessingOptions
 from irb_model.robots import load_robot
 
 STEP = 0.004  # s: the EGM cycle, the step of both logs
@@ -93,6 +94,34 @@ def test_merge_torque_correlation_is_a_coefficient_over_the_overlap(tmp_path, ir
                        '(offset < 0.4 ms, correlation in (0.999, 1], overlap reported), the unrelated one refused '
                        '(one line)', '0',
                        f'correlation in [-1, 1]; overlap >= {MIN_OVERLAP:g} s')
+
+
+@pytest.mark.faults
+def test_a_log_with_servo_jerks_matches_in_the_model_band(tmp_path, irb140) -> None:
+    """A servo left with stale answers corrects with a jerk: torque steps far above the model's band. Here every
+    50th cycle carries +-15x the log's RMS for one sample, which pulls the full-band coefficient below the 0.5
+    threshold (r at most 1 / sqrt(1 + 15^2 / 50) = 0.43: the spikes' variance over the signal's); in the band of the
+    positions' 10 Hz low-pass the spikes (random signs: white) keep 2 x 10 Hz / 250 Hz of their power, r about
+    1 / sqrt(1 + 0.08 x 15^2 / 50) = 0.86: the log is merged (r above the 0.5 threshold). The peak of a slow
+    motion's correlation is flat (1 - r is 1e-4 one step off at 0.7 Hz), so the spikes move it by a few ms: the
+    offset is asserted within a quarter of the torque lag that identification estimates itself afterwards
+    (ProcessingOptions.max_lag_s, 20 ms), which takes up the rest."""
+    bag = _joint_bag(tmp_path, irb140, 10.0, 30.0)
+    s = np.arange(0.0, 40.0, STEP)
+    torque = _torque(irb140, s, 1)
+    rms = np.sqrt(np.mean(torque**2, axis=0))
+    jerks = np.zeros_like(torque)
+    signs = np.random.default_rng(5).choice([-1.0, 1.0], (len(s[::50]), irb140.n))  # white: no line in the band
+    jerks[::50] = 15.0 * rms * signs
+    full_band = np.mean([np.corrcoef(torque[:, j], torque[:, j] + jerks[:, j])[0, 1] for j in range(irb140.n)])
+    assert full_band < 0.5, full_band  # what the merge refused before it judged the band too
+    log = _write_log(tmp_path / 'jerky.csv', s, torque + jerks, irb140.joint_names)
+    report = merge_torque(bag, log, tmp_path / 'merged', irb140)
+    assert abs(report.offset - CLOCKS) < ProcessingOptions().max_lag_s / 4 and report.correlation > 0.5, report
+    fault_table.record('merge-torque', 'a torque log with servo jerks (a one-sample spike every 50 cycles, full-band '
+                       'r < 0.5)', 1, f'merged: correlation {report.correlation:.3f} in the model band, offset '
+                       f'within {abs(report.offset - CLOCKS) * 1e3:.2f} ms', '0',
+                       'offset < 5 ms (a quarter of the lag identification searches), r > 0.5')
 
 
 @pytest.mark.faults

@@ -13,7 +13,10 @@ clock. The two clocks differ by an unknown offset, found here by cross-correlati
   logged torque, both resampled on the torque log's own uniform grid;
 - at every lag, the correlation coefficient of the two over their overlap, averaged over the judged joints
   (lagged_correlation); the lag maximising r sqrt(overlap) (below), refined to a fraction of a sample by a
-  parabola through the peak and its neighbours.
+  parabola through the peak and its neighbours; the same for the logged torque through the positions' low-pass
+  (the model's band), and the one that correlates better gives the lag and the coefficient judged: a servo's
+  jerks after late answers, ripple and noise above the band had lowered a matching log's full-band coefficient
+  to 0.24.
 
 The model need not be right (it is what identification will correct): a nominal model's torque has the shape of
 the true one (gravity and inertia move with the path), which is all the correlation needs; a load the model does
@@ -205,26 +208,37 @@ def align(t: np.ndarray, q: np.ndarray, arm: Any, log: TorqueLog, cutoff: float 
     if not judged.any():
         raise BagError(f'the model predicts less than {MODEL_SHARE:.0%} of every joint\'s effort limit along the '
                        'joint log: no motion to align the torque log by (or a model without dynamics)')
-    correlation, overlap = lagged_correlation(predicted[:, judged], logged[:, judged])
-    # the lag is chosen by r sqrt(overlap), the correlation's significance (r sqrt(m) is about N(0, 1) for unrelated
-    # signals): at equal r the longer overlap wins, so a periodic excitation's logs, which correlate as well one
-    # period off over a shorter overlap, align at the full one
+    # the full-band log, and the log in the model's band (through the positions' zero-phase low-pass): a servo's
+    # jerks after late answers, ripple and noise above the band lower the full-band coefficient of a log that
+    # matches (0.24 measured, against 0.99 in the band); the one that correlates better gives the lag
+    in_band = sosfiltfilt(butter(2, band, fs=1.0 / step, output='sos'), logged, axis=0)
+    candidates = [_peak(*lagged_correlation(predicted[:, judged], series[:, judged]), min_overlap, step)
+                  for series in (logged, in_band)]
+    r, lag, refine, overlap = max(candidates, key=lambda candidate: candidate[0])
+    # predicted starts at grid[0] on the PC's clock, logged at log.t[0] on the controller's: predicted[k + lag] ~
+    # logged[k] means grid[0] + (k + lag) step = log.t[0] + k step + offset
+    lag -= len(logged) - 1  # predicted[k + lag] ~ logged[k]
+    offset = float(grid[0] + (lag + refine) * step - log.t[0])
+    inside = (grid >= log.t[0] + offset) & (grid <= log.t[-1] + offset)
+    measured = np.column_stack([np.interp(grid[inside] - offset, log.t, log.torque[:, j])
+                                for j in range(log.torque.shape[1])])
+    return Alignment(offset, r, overlap, scales(predicted[inside], measured), judged)
+
+
+def _peak(correlation: np.ndarray, overlap: np.ndarray, min_overlap: float, step: float) -> tuple[float, int, float,
+                                                                                           float]:
+    """(r, index, refinement, overlap [s]) of the best lag. It is chosen by r sqrt(overlap), the correlation's
+    significance (r sqrt(m) is about N(0, 1) for unrelated signals): at equal r the longer overlap wins, so a
+    periodic excitation's logs, which correlate as well one period off over a shorter overlap, align at the full
+    one; refined by a parabola through the peak and its neighbours."""
     score = np.where(overlap >= max(16, int(round(min_overlap / step))), correlation * np.sqrt(overlap), -np.inf)
     peak = int(np.argmax(score))
-    lag = peak - (len(logged) - 1)  # predicted[k + lag] ~ logged[k]
     refine = 0.0
     if 0 < peak < len(score) - 1 and np.all(np.isfinite(score[peak - 1:peak + 2])):
         left, middle, right = score[peak - 1], score[peak], score[peak + 1]
         curvature = left - 2 * middle + right
         refine = 0.5 * (left - right) / curvature if curvature < 0 else 0.0
-    # predicted starts at grid[0] on the PC's clock, logged at log.t[0] on the controller's: predicted[k + lag] ~
-    # logged[k] means grid[0] + (k + lag) step = log.t[0] + k step + offset
-    offset = float(grid[0] + (lag + refine) * step - log.t[0])
-    inside = (grid >= log.t[0] + offset) & (grid <= log.t[-1] + offset)
-    measured = np.column_stack([np.interp(grid[inside] - offset, log.t, log.torque[:, j])
-                                for j in range(log.torque.shape[1])])
-    return Alignment(offset, float(correlation[peak]), float(overlap[peak] * step), scales(predicted[inside], measured),
-                     judged)
+    return float(correlation[peak]), peak, refine, float(overlap[peak] * step)
 
 
 @dataclass(frozen=True)
