@@ -79,6 +79,16 @@ def irb140():
     return load_robot('irb140')
 
 
+@pytest.fixture(scope='module')
+def irb140_without_stribeck():
+    """The IRB 140 with Stribeck friction switched off (static = Coulomb): what an identified arm model has unless
+    --stribeck."""
+    from irb_model.robots import load_robot
+
+    arm = load_robot('irb140')
+    return arm.with_drives(stribeck_static=arm.drives.coulomb.copy())
+
+
 @pytest.fixture
 def launch(domain_id: int, tmp_path) -> Iterator:
     """launch(executable, parameters) starts a node process on the test's domain; all are stopped afterwards."""

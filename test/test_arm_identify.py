@@ -67,10 +67,9 @@ def _simulate(arm, measurement: MeasurementOptions | None = None, seed: int = 1)
 
 
 @pytest.fixture(scope='module')
-def irb140():
+def irb140(irb140_without_stribeck):
     """The IRB 140 without Stribeck friction (the identified model has none unless --stribeck)."""
-    arm = load_robot('irb140')
-    return arm.with_drives(stribeck_static=arm.drives.coulomb.copy())
+    return irb140_without_stribeck
 
 
 @pytest.fixture(scope='module')
@@ -281,10 +280,16 @@ def test_bad_records_give_one_line_errors(irb140, clean_run) -> None:
         ArmSignals.from_record(t, broken, tau, irb140.joint_names)
     with pytest.raises(SignalError, match='at least 100'):
         ArmSignals.from_record(t[:50], q[:50], tau[:50], irb140.joint_names)
+    back = t.copy()
+    back[1000:] -= 0.5
+    with pytest.raises(SignalError, match='stamps go back at sample 1000'):
+        ArmSignals.from_record(back, q, tau, irb140.joint_names)
+    # a 0.5 s hole is not refused but never bridged: two segments, their samples as they were
     jumpy = t.copy()
     jumpy[1000:] += 0.5
-    with pytest.raises(SignalError, match='not uniform in time'):
-        ArmSignals.from_record(jumpy, q, tau, irb140.joint_names)
+    split = ArmSignals.from_record(jumpy, q, tau, irb140.joint_names)
+    assert split.breaks == (1000,) and np.allclose(split.q, q, rtol=0, atol=1e-12), split.breaks
+    assert '1 gap longer than 20 steps split the record' in split.notes[0], split.notes
 
 
 def test_the_command_end_to_end(tmp_path, irb140, clean_run, capsys) -> None:

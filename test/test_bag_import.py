@@ -76,7 +76,8 @@ def test_standard_round_trip_is_exact(tmp_path, capsys) -> None:
     code, out, err = run_cli('import', csv_file, '--out', tmp_path / 'bag', capsys=capsys)
     assert code == 0 and err == '', err
     assert out.splitlines()[-1] == (f'imported 400 samples of 3 joints (shoulder, elbow, wrist), {399 / 250:.4f} s '
-                                    f'at 250 Hz, with velocities, from {csv_file}: {tmp_path / "bag"}')
+                                    f'at 250 Hz, with velocities, from {csv_file}: {tmp_path / "bag"}; stamps uniform '
+                                    '(400 samples every 4 ms)')
     run = read_arm_run(tmp_path / 'bag')
     assert run.joints == tuple(joints)
     assert np.array_equal(run.q, q) and np.array_equal(run.qd, qd) and np.array_equal(run.effort, tau)

@@ -39,6 +39,7 @@ import numpy as np
 from irb_bags.cdr import MAX_STAMP_NS
 from irb_bags.errors import BagError
 from irb_bags.offline import write_arm_bag
+from irb_bags.resample import timing
 from irb_model.errors import InputError
 
 _NS = 1_000_000_000
@@ -153,8 +154,12 @@ class JointSamples:
         """One line: samples, joints, duration, rate, velocities, origin and the output."""
         names = self.joint_names
         listed = ', '.join(names) if len(names) <= 3 else f'{names[0]} .. {names[-1]}'
+        found = timing(self.t)
+        stamps = found.summary() if found.uniform else found.summary().replace(
+            'resampled onto a uniform grid (linear): ', 'stamps kept as logged (irb-identify resamples them): ')
         return (f'imported {len(self.t)} samples of {len(names)} joints ({listed}), {self.t[-1] - self.t[0]:.4f} s '
-                f'at {self.rate:.6g} Hz, {"with" if self.qd is not None else "no"} velocities, {self.origin}: {out}')
+                f'at {self.rate:.6g} Hz, {"with" if self.qd is not None else "no"} velocities, {self.origin}: {out}; '
+                f'{stamps}')
 
 
 def exact_ns(text: str) -> int:

@@ -125,7 +125,7 @@ def _finite(value):
 
 def _arm_signals(bag: Path, joints: tuple[str, ...], run: int | None, segment: Segment) -> ArmSignals:
     record = read_arm_run(bag, joints, run=run, require_velocity=False)
-    return ArmSignals.from_record(record.t, record.q, record.effort, joints, segment)
+    return ArmSignals.from_record(record.t, record.q, record.effort, joints, segment, qd=record.qd)
 
 
 def identify_bag(bag: Path, model: Joint6Spec | ArmSpec, run: int | None = None, segment: Segment = (None, None),

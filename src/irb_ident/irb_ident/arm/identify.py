@@ -23,9 +23,10 @@ from irb_ident.arm.processing import ArmSignals, ProcessingOptions, Regression, 
 from irb_model.arm import ArmModel
 from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters, StandardModel
-from irb_model.torque_scale import MODEL_SHARE
+from irb_model.torque_scale import MODEL_SHARE, scales
 
 METRIC_BAND = 0.4  # held-out torques are low-passed at the q cut-off, at most this fraction of the rate
+SCALE_NOTE = 1.5  # a joint's measured torque this far (either way) from the nominal model's is said in the report
 
 
 @dataclass(frozen=True)
@@ -148,8 +149,7 @@ def split(signals: ArmSignals, holdout: float) -> tuple[ArmSignals, ArmSignals]:
     if not 0.0 < holdout < 1.0:
         raise SignalError(f'holdout must be a fraction in (0, 1), got {holdout!r}')
     cut = int(round(len(signals) * (1.0 - holdout)))
-    first = ArmSignals(signals.q[:cut], signals.tau[:cut], signals.rate, signals.joint_names)
-    return first, ArmSignals(signals.q[cut:], signals.tau[cut:], signals.rate, signals.joint_names)
+    return signals.part(0, cut), signals.part(cut, len(signals))
 
 
 def validation_options(train: Regression, options: ProcessingOptions) -> ProcessingOptions:
@@ -158,7 +158,8 @@ def validation_options(train: Regression, options: ProcessingOptions) -> Process
     band-limited q can predict), at most 0.4x the rate: with --cutoff 100 at 500 Hz that is FIGAROH's 100 Hz."""
     return ProcessingOptions(cutoff_hz=train.cutoff, rate_hz=train.rate, rest_speed=options.rest_speed,
                              lag_s=train.lag, order=options.order,
-                             parallel_ratio=min(1.0, METRIC_BAND * train.rate / train.cutoff), drop_resting=False)
+                             parallel_ratio=min(1.0, METRIC_BAND * train.rate / train.cutoff), drop_resting=False,
+                             velocity=train.velocity if options.velocity == 'auto' else options.velocity)
 
 
 def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | None = None,
@@ -189,7 +190,7 @@ def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | No
     if validation is not None:
         say('validating on the held-out part')
         held_out = regression(validation, base, validation_options(train, options))
-    return _identified(arm, base, result, train, held_out, len(signals), options)
+    return _with_notes(_identified(arm, base, result, train, held_out, len(signals), options), signals, validation)
 
 
 def _identified(arm: ArmModel, base: BaseParameters, result: Estimate, train: Regression, held_out: Regression | None,
@@ -201,6 +202,13 @@ def _identified(arm: ArmModel, base: BaseParameters, result: Estimate, train: Re
                                 joint_metrics(held_out.select(~held_out.resting), result.theta, joints)
                                 if held_out else None, options=options)
     outcome.warnings.extend(_warnings(outcome, options))
+    return outcome
+
+
+def _with_notes(outcome: ArmIdentification, *records: ArmSignals | None) -> ArmIdentification:
+    """The notes of the records (resampling, dead channels) first among the warnings."""
+    notes = [note for record in records if record is not None for note in record.notes]
+    outcome.warnings[:0] = list(dict.fromkeys(notes))
     return outcome
 
 
@@ -224,7 +232,30 @@ def _warnings(outcome: ArmIdentification, options: ProcessingOptions) -> list[st
     share = outcome.train.dropped_resting / max(outcome.train.dropped_resting + len(outcome.train.y), 1)
     if share > 0.2:
         found.append(f'{100 * share:.0f} % of the rows dropped: drives slower than {options.rest_speed:g} rad/s')
+    found.extend(_scale_warnings(outcome))
     return found
+
+
+def _scale_warnings(outcome: ArmIdentification) -> list[str]:
+    """A joint whose measured torque is far from what the nominal model predicts along the same motion (the
+    least-squares gain outside 1/SCALE_NOTE .. SCALE_NOTE, where the model predicts at least MODEL_SHARE of the
+    effort limit): a log in another unit, motor-side torque, or a gear ratio the description lacks."""
+    train, standard = outcome.train, outcome.base.standard
+    nominal = train.w @ outcome.base.values(standard.values())
+    limits = np.asarray(outcome.arm.limits['effort'], float)
+    far = []
+    for j, name in enumerate(outcome.arm.joint_names):
+        rows = train.joint == j
+        if not np.any(rows) or np.sqrt(np.mean(nominal[rows] ** 2)) < MODEL_SHARE * limits[j]:
+            continue
+        gain = float(scales(nominal[rows], train.y[rows]))
+        if not 1.0 / SCALE_NOTE <= gain <= SCALE_NOTE:
+            far.append(f'{name} {gain:.3g}x')
+    if not far:
+        return []
+    return [f'measured torque against the nominal model\'s along the same motion: {", ".join(far)} (outside '
+            f'{1 / SCALE_NOTE:.2g} .. {SCALE_NOTE:g}): check the log\'s unit and side (motor or joint), the gear '
+            'ratios and the payload']
 
 
 def too_short(arm: ArmModel, signals: ArmSignals, options: ProcessingOptions | None, stribeck: bool,

@@ -61,7 +61,8 @@ def instrumental(data: Regression, signals: ArmSignals, loop: ClosedLoop, option
     q_sim = simulate_loop(arm, loop, signals.q[0])
     simulated = ArmSignals(q_sim, signals.tau, signals.rate, signals.joint_names)
     same = ProcessingOptions(cutoff_hz=data.cutoff, rate_hz=data.rate, rest_speed=options.rest_speed, lag_s=data.lag,
-                             order=options.order, parallel_ratio=options.parallel_ratio, drop_resting=False)
+                             order=options.order, parallel_ratio=options.parallel_ratio, drop_resting=False,
+                             velocity='differentiated')  # the twin's simulation logs no velocity: alike for both
     instruments = regression(simulated, data.base, same)
     measured = regression(signals, data.base, same)
     rows = ~measured.resting  # the rows the fit used

@@ -28,6 +28,7 @@ designed excitation with joint 3 at rest under 1 mrad of noise).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -35,6 +36,7 @@ import numpy as np
 import scipy.ndimage
 import scipy.signal
 
+from irb_bags.resample import resample
 from irb_ident.signals import CUTOFF_FACTOR, lowpass, motion_cutoff
 from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters
@@ -42,6 +44,10 @@ from irb_model.zero_phase import EDGE_CYCLES
 
 MIN_MOTION_TO_NOISE = 10.0  # a joint whose position spread is below this many times its sample noise is not
 # excited (ArmSignals.from_record; motion_to_noise)
+VELOCITY_SOURCES = ('auto', 'logged', 'differentiated')  # where qd comes from (logged_velocity)
+LOGGED_AGREEMENT = 0.2  # a logged velocity further than this (relative RMS, in band) from the differentiated one
+# is not the position's velocity (a unit, a sign, another joint's): refused
+STUCK_SHARE = 0.9  # a torque channel equal to its previous sample this often is dead or stuck (dead_channels)
 
 
 class SignalError(InputError):
@@ -50,34 +56,53 @@ class SignalError(InputError):
 
 @dataclass(frozen=True)
 class ArmSignals:
-    """A whole-arm record: uniform samples at `rate` [Hz], q [rad] and joint torques tau [N m] as (N, n)."""
+    """A whole-arm record: uniform samples at `rate` [Hz], q [rad] and joint torques tau [N m] as (N, n); `qd` the
+    logged velocity [rad/s] where the log has one; `breaks` the samples where a new uniform segment begins (a gap
+    of the log split it there: nothing is filtered or differentiated across one); `dead` the joints whose torque
+    channel is dead or stuck (their rows are left out); `notes` what was done to the log (for the report)."""
 
     q: np.ndarray
     tau: np.ndarray
     rate: float
     joint_names: tuple[str, ...]
+    qd: np.ndarray | None = None
+    breaks: tuple[int, ...] = ()
+    dead: tuple[int, ...] = ()
+    notes: tuple[str, ...] = ()
 
     @classmethod
     def from_record(cls, t: np.ndarray, q: np.ndarray, tau: np.ndarray, joint_names: tuple[str, ...],
-                    segment: tuple[int | None, int | None] = (None, None)) -> ArmSignals:
-        """Check a record (one sample per row, uniform stamps t [s]) and keep `segment` (start, stop indices)."""
+                    segment: tuple[int | None, int | None] = (None, None),
+                    qd: np.ndarray | None = None) -> ArmSignals:
+        """Check a record (one sample per row, stamps t [s]) and keep `segment` (start, stop indices); stamps that
+        are not uniform are resampled (irb_bags.resample: gaps split the record into segments), a dead or stuck
+        torque channel is found (dead_channels)."""
         t, q, tau = (np.asarray(x, dtype=float) for x in (t, q, tau))
         n = len(joint_names)
         if q.ndim != 2 or q.shape[1] != n or tau.shape != q.shape or t.shape != (len(q),):
             raise SignalError(f'q and tau must be (N, {n}) and t (N,), got {q.shape}, {tau.shape}, {t.shape}')
+        if qd is not None:
+            qd = np.asarray(qd, dtype=float)
+            if qd.shape != q.shape or not np.all(np.isfinite(qd)):
+                qd = None  # no usable logged velocity (ROS messages may carry none): differentiated instead
         t, q, tau = t[slice(*segment)], q[slice(*segment)], tau[slice(*segment)]
+        qd = None if qd is None else qd[slice(*segment)]
         if len(t) < 100:
             raise SignalError(f'{len(t)} samples: identification needs at least 100')
         for name, array in (('t', t), ('q', q), ('tau', tau)):
             bad = np.flatnonzero(~np.all(np.isfinite(array.reshape(len(t), -1)), axis=1))
             if bad.size:
                 raise SignalError(f'{name} is not finite at sample {bad[0]} ({bad.size} samples)')
-        steps = np.diff(t)
-        step = float(np.median(steps))
-        if not step > 0 or np.any(np.abs(steps - step) > 0.5 * step):
-            worst = int(np.argmax(np.abs(steps - step)))
-            raise SignalError(f'samples are not uniform in time: step {steps[worst]:.6g} s at sample {worst} '
-                              f'against the median {step:.6g} s (gaps or repeated stamps; resample first)')
+        try:
+            timing, segments = resample(t, [q, tau] if qd is None else [q, tau, qd])
+        except InputError as error:
+            raise SignalError(str(error)) from None
+        notes = [] if timing.uniform else [timing.summary()]
+        step = timing.step
+        q, tau = (np.concatenate([piece.columns[i] for piece in segments]) for i in (0, 1))
+        if qd is not None:
+            qd = np.concatenate([piece.columns[2] for piece in segments])
+        breaks = tuple(int(b) for b in np.cumsum([len(piece.t) for piece in segments])[:-1])
         resting = [name for name, column in zip(joint_names, q.T, strict=True) if np.ptp(column) < 1e-6]
         if resting:
             raise SignalError(f'{", ".join(resting)} did not move (range < 1e-6 rad): nothing to identify '
@@ -91,20 +116,40 @@ class ArmSignals:
             raise SignalError(f'{", ".join(quiet)} {verb} only by its noise: position spread below '
                               f'{MIN_MOTION_TO_NOISE:g}x the sample noise, not excited, nothing to identify its '
                               'dynamics from (excite every joint)')
-        return cls(q, tau, 1.0 / step, tuple(joint_names))
+        dead = dead_channels(tau)
+        if len(dead) == n:
+            raise SignalError('every torque channel is dead or stuck (constant torque): nothing to identify from')
+        if dead:
+            notes.append(f'torque of {", ".join(joint_names[j] for j in dead)} dead or stuck (constant for more than '
+                         f'{100 * STUCK_SHARE:.0f} % of the samples): its rows left out')
+        return cls(q, tau, 1.0 / step, tuple(joint_names), qd, breaks, dead, tuple(notes))
 
     def __len__(self) -> int:
         return len(self.q)
 
+    def part(self, start: int, stop: int) -> ArmSignals:
+        """Samples start..stop-1, with the breaks inside them."""
+        return ArmSignals(self.q[start:stop], self.tau[start:stop], self.rate, self.joint_names,
+                          None if self.qd is None else self.qd[start:stop],
+                          tuple(b - start for b in self.breaks if start < b < stop), self.dead, self.notes)
+
+    def pieces(self) -> list[tuple[int, ArmSignals]]:
+        """(first sample, uniform segment) for each segment between the breaks."""
+        edges = [0, *self.breaks, len(self)]
+        return [(a, self.part(a, b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+
     def averaged(self, period_samples: int) -> ArmSignals:
         """The mean over the whole periods of a periodic excitation (period in samples)."""
         periods = len(self) // period_samples
+        if self.breaks:
+            raise SignalError('averaging over periods needs one uninterrupted record; the log has gaps')
         if period_samples < 10 or periods < 2:
             raise SignalError(f'averaging needs at least 2 periods of >= 10 samples, got {periods} of {period_samples}')
         shape = (periods, period_samples, -1)
         used = periods * period_samples
+        qd = None if self.qd is None else self.qd[:used].reshape(shape).mean(axis=0)
         return ArmSignals(self.q[:used].reshape(shape).mean(axis=0), self.tau[:used].reshape(shape).mean(axis=0),
-                          self.rate, self.joint_names)
+                          self.rate, self.joint_names, qd, (), self.dead, self.notes)
 
 
 @dataclass(frozen=True)
@@ -115,7 +160,7 @@ class ProcessingOptions:
     delay behind q (None: estimated within +-max_lag_s; 0: none); period_s: average over periods of this length
     first (None: no averaging)."""
 
-    cutoff_hz: float | None = None
+    cutoff_hz: float | None = None  # (velocity: 'auto', 'logged' or 'differentiated', see logged_velocity)
     rate_hz: float | None = None
     rest_speed: float = 0.02
     lag_s: float | None = None
@@ -124,8 +169,11 @@ class ProcessingOptions:
     order: int = 4
     parallel_ratio: float = 0.5
     drop_resting: bool = True
+    velocity: str = 'auto'
 
     def __post_init__(self) -> None:
+        if self.velocity not in VELOCITY_SOURCES:
+            raise SignalError(f'velocity must be one of {", ".join(VELOCITY_SOURCES)}, got {self.velocity!r}')
         for name in ('cutoff_hz', 'rate_hz', 'period_s'):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
@@ -153,6 +201,7 @@ class Regression:
     dropped_resting: int
     base: BaseParameters
     resting: np.ndarray | None = None  # per row: a drive rests or reverses there (rows kept with drop_resting off)
+    velocity: str = 'differentiated'  # where qd came from: 'logged' or 'differentiated'
 
     def rows_of(self, joint: int) -> np.ndarray:
         return np.flatnonzero(self.joint == joint)
@@ -160,7 +209,26 @@ class Regression:
     def select(self, mask: np.ndarray) -> Regression:
         return Regression(self.w[mask], self.y[mask], self.joint[mask], self.t[mask], self.rate, self.cutoff,
                           self.lag, self.dropped_resting, self.base,
-                          None if self.resting is None else self.resting[mask])
+                          None if self.resting is None else self.resting[mask], self.velocity)
+
+    @staticmethod
+    def joined(parts: list[Regression]) -> Regression:
+        """The rows of several segments' regressions (same cut-off, lag and rate) as one."""
+        first = parts[0]
+        resting = None if any(p.resting is None for p in parts) else np.concatenate([p.resting for p in parts])
+        return Regression(np.concatenate([p.w for p in parts]), np.concatenate([p.y for p in parts]),
+                          np.concatenate([p.joint for p in parts]), np.concatenate([p.t for p in parts]), first.rate,
+                          first.cutoff, first.lag, sum(p.dropped_resting for p in parts), first.base, resting,
+                          first.velocity)
+
+
+def dead_channels(tau: np.ndarray) -> tuple[int, ...]:
+    """The joints whose torque is dead or stuck: the same value (zero, or stuck at another) in more than
+    STUCK_SHARE of consecutive samples. A live channel changes from sample to sample by its noise at least; a
+    logger's quantisation repeats values now and then, far less often."""
+    tau = np.asarray(tau, dtype=float)
+    unchanged = np.mean(np.diff(tau, axis=0) == 0.0, axis=0)
+    return tuple(int(j) for j in np.flatnonzero(unchanged > STUCK_SHARE))
 
 
 def refresh_stale(q: np.ndarray) -> tuple[np.ndarray, int]:
@@ -250,8 +318,47 @@ def decimation(rate: float, cutoff: float, wanted: float | None) -> int:
     return max(1, int(round(rate / target)) if wanted is not None else int(rate // target))
 
 
+def logged_velocity(logged: np.ndarray, q: np.ndarray, differentiated: np.ndarray, rate: float, cutoff: float,
+                    options: ProcessingOptions) -> tuple[np.ndarray | None, str]:
+    """The logged velocity as the regression's qd, or (None, why not). It is low-passed at the cut-off like q and
+    delayed or advanced to the position's time (the integer shift within +-max_lag_s that best matches the
+    differentiated velocity, refined by a parabola: a drive's velocity estimate often lags). Refused when it
+    disagrees with the differentiated position by more than LOGGED_AGREEMENT (relative RMS) on a joint: a unit, a
+    sign or another joint's column. With options.velocity 'auto' it is used only where it is the quieter route:
+    white noise sigma_q on q differentiated up to the cut-off f_c puts sigma_q 2 pi f_c / sqrt(3) (in the
+    share of the band kept) into qd, white noise sigma_v on a logged qd puts sigma_v there; sigma_q and sigma_v
+    from second differences (sample_noise)."""
+    smooth = lowpass(logged, cutoff, rate, options.order)
+    reach = int(math.ceil(options.max_lag_s * rate))
+    edge = int(math.ceil(EDGE_CYCLES * rate / cutoff)) + reach
+    inner = slice(edge, len(q) - edge)
+    if inner.stop - inner.start < 10:
+        return None, 'the record is too short to compare the logged velocity with the position'
+    target = differentiated[inner]
+    errors = [float(np.sum((smooth[edge + d:len(q) - edge + d] - target) ** 2)) for d in range(-reach, reach + 1)]
+    best = int(np.argmin(errors))
+    fraction = 0.0
+    if 0 < best < len(errors) - 1:
+        left, middle, right = errors[best - 1:best + 2]
+        if left - 2 * middle + right > 0:
+            fraction = 0.5 * (left - right) / (left - 2 * middle + right)
+    aligned = shift(smooth, best - reach + fraction) if (best - reach + fraction) != 0.0 else smooth
+    scale = np.sqrt(np.mean(target**2, axis=0))
+    disagreement = np.sqrt(np.mean((aligned[inner] - target) ** 2, axis=0)) / np.where(scale > 0, scale, 1.0)
+    if np.any(disagreement > LOGGED_AGREEMENT):
+        j = int(np.argmax(disagreement))
+        return None, (f'the logged velocity of joint {j + 1} is {100 * disagreement[j]:.0f} % (RMS) away from the '
+                      'differentiated position: not its velocity (unit, sign or column?); differentiated instead')
+    if options.velocity == 'auto':
+        position_noise = sample_noise(q) * 2.0 * math.pi * cutoff / math.sqrt(3.0)
+        if np.any(sample_noise(logged) > position_noise):
+            return None, 'the differentiated position is the quieter velocity'
+    return aligned, ''
+
+
 def regression(signals: ArmSignals, base: BaseParameters, options: ProcessingOptions | None = None) -> Regression:
-    """Steps 1-6 of the module docstring."""
+    """Steps 1-6 of the module docstring, on each uniform segment of `signals` (the cut-off and lag chosen on the
+    longest, a segment too short for the filters' edges left out); the rows of dead torque channels left out."""
     options = options or ProcessingOptions()
     standard = base.standard
     if tuple(standard.arm.joint_names) != signals.joint_names:
@@ -259,12 +366,44 @@ def regression(signals: ArmSignals, base: BaseParameters, options: ProcessingOpt
                           f'{", ".join(standard.arm.joint_names)}')
     if options.period_s is not None:
         signals = signals.averaged(int(round(options.period_s * signals.rate)))
+    if signals.breaks:
+        pieces = signals.pieces()
+        longest = max(range(len(pieces)), key=lambda i: len(pieces[i][1]))
+        decided = _segment_regression(pieces[longest][1], base, options)
+        fixed = dataclasses.replace(options, cutoff_hz=decided.cutoff, lag_s=decided.lag)
+        parts = []
+        for i, (start, piece) in enumerate(pieces):
+            try:
+                part = decided if i == longest else _segment_regression(piece, base, fixed)
+            except SignalError:
+                continue  # shorter than the filters' edges: no row
+            parts.append(dataclasses.replace(part, t=part.t + start / signals.rate))
+        result = Regression.joined(parts)
+    else:
+        result = _segment_regression(signals, base, options)
+    if signals.dead:
+        result = result.select(~np.isin(result.joint, signals.dead))
+    return result
+
+
+def _segment_regression(signals: ArmSignals, base: BaseParameters, options: ProcessingOptions) -> Regression:
+    """Steps 1-5 on one uniform segment."""
+    standard = base.standard
     rate, n = signals.rate, len(signals.joint_names)
     positions, stale = refresh_stale(signals.q)
     cutoff = options.cutoff_hz or motion_cutoff(positions, 1.0 / rate, CUTOFF_FACTOR, window=True)
     if cutoff >= 0.5 * rate:
         raise SignalError(f'cutoff {cutoff:g} Hz must be below half the sampling rate ({rate / 2:g} Hz)')
     q, qd, qdd = derivatives(positions, rate, cutoff, options.order)
+    velocity = 'differentiated'
+    if signals.qd is not None and options.velocity != 'differentiated':
+        logged, why_not = logged_velocity(signals.qd, positions, qd, rate, cutoff, options)
+        if logged is not None:
+            qd, qdd, velocity = logged, np.gradient(logged, 1.0 / rate, axis=0), 'logged'
+        elif options.velocity == 'logged':
+            raise SignalError(why_not)
+    elif options.velocity == 'logged':
+        raise SignalError('velocity logged: the record has no logged velocity')
     w = base.columns(standard.regressor(q, qd, qdd)).reshape(len(q), n, -1)
     tau = signals.tau
     factor = decimation(rate, cutoff, options.rate_hz)
@@ -295,5 +434,5 @@ def regression(signals: ArmSignals, base: BaseParameters, options: ProcessingOpt
     times = np.repeat(keep / rate, n)
     joints = np.tile(np.arange(n), len(keep))
     result = Regression(w_filtered[keep].reshape(len(keep) * n, -1), tau_filtered[keep].ravel(), joints, times,
-                        out_rate, cutoff, lag, int(np.count_nonzero(~moving)), base, resting)
+                        out_rate, cutoff, lag, int(np.count_nonzero(~moving)), base, resting, velocity)
     return result.select(moving)

@@ -14,7 +14,7 @@ from irb_common.outputs import DIRECTORY, FILE, check_output, whole_output
 from irb_ident.acceptance import AcceptancePolicy
 from irb_ident.arm.estimators import ESTIMATORS
 from irb_ident.arm.iv import LoopSpec
-from irb_ident.arm.processing import ProcessingOptions
+from irb_ident.arm.processing import VELOCITY_SOURCES, ProcessingOptions
 from irb_ident.arm.report import headline
 from irb_ident.pipeline import (
     ArmSpec,
@@ -39,7 +39,11 @@ ARM_HELP = """\
 Stribeck excess), reduced to base parameters by QR. Processing: zero-phase low-pass of q (--cutoff, default 20x
 the bandwidth of q, below which 99 % of its power lies, at most 0.4x the rate) and band-limited derivatives, the
 torque lag removed (estimated within +-20 ms, or --lag), parallel decimation (--rate), rows of resting drives
-dropped (--rest-speed). --holdout F or --validate BAG2 gives held-out torque RMSE per joint. --out writes a URDF
+dropped (--rest-speed). The velocity: the log's own where it has one that agrees with q and is the quieter
+route, its lag removed, the acceleration from one differentiation of it (--velocity). Logs as they come: stamps
+that jitter are resampled onto a uniform grid (linear), gaps of more than 20 steps split the record into
+segments (never bridged), a dead or stuck torque channel leaves its joint's rows out; each said in the warnings.
+--holdout F or --validate BAG2 gives held-out torque RMSE per joint. --out writes a URDF
 with the identified dynamics (from the physically consistent estimate) that load_robot and the controllers load.
 
 Outputs: --out and --report are checked before the bag is read (--out: a file name in a writable directory, an
@@ -63,6 +67,9 @@ def _add_arm_arguments(parser: argparse.ArgumentParser) -> None:
     arm.add_argument('--cutoff', type=float, metavar='HZ', help='low-pass of q before differentiation')
     arm.add_argument('--rate', type=float, metavar='HZ', help='rate after parallel decimation (default 5x cutoff)')
     arm.add_argument('--lag', type=float, metavar='S', help='torque delay behind q [s] (default: estimated)')
+    arm.add_argument('--velocity', choices=VELOCITY_SOURCES, default=ProcessingOptions.velocity,
+                     help="qd from the log's velocity or from differentiating q (default auto: the logged one when "
+                          'the log has one that agrees with q and is the quieter of the two)')
     arm.add_argument('--rest-speed', type=float, default=ProcessingOptions.rest_speed, metavar='RAD_S',
                      help=f'drop rows of drives slower than this (default {ProcessingOptions.rest_speed:g} rad/s)')
     arm.add_argument('--period', type=float, metavar='S', help='average over excitation periods of S seconds')
@@ -156,7 +163,7 @@ def _spec(args: argparse.Namespace) -> Joint6Spec | ArmSpec:
     if not args.robot:
         raise InputError('--model arm needs --robot NAME|URDF')
     options = ProcessingOptions(cutoff_hz=args.cutoff, rate_hz=args.rate, rest_speed=args.rest_speed,
-                                lag_s=args.lag, period_s=args.period)
+                                lag_s=args.lag, period_s=args.period, velocity=args.velocity)
     return ArmSpec(args.robot, args.estimator, args.holdout, args.validate, args.stribeck, args.coupling, options,
                    LoopSpec(args.trajectory, args.loop_bandwidth, args.loop_damping, args.loop_feedforward))
 
