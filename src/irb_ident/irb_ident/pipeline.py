@@ -27,6 +27,7 @@ from irb_ident.acceptance import AcceptancePolicy, Evidence, Verdict, assess
 from irb_ident.arm.estimators import Estimate, consistent
 from irb_ident.arm.identify import ArmIdentification, change_evidence, identify_arm, split, too_short
 from irb_ident.arm.iv import LoopSpec
+from irb_ident.arm.payload import PayloadEstimate, identify_payload
 from irb_ident.arm.processing import ArmSignals, ProcessingOptions
 from irb_ident.arm.report import write_arm_report
 from irb_ident.thesis.identify import DEFAULT_LAMBDA, Identification, JointSignals, chosen_estimate, identify, judge
@@ -37,8 +38,8 @@ from irb_model.params import PARAMETER_NAMES, Joint6Params, save_joint6_params
 from irb_model.robots import load_robot
 from irb_model.urdf import with_dynamics
 
-__all__ = ['ArmSpec', 'Joint6Spec', 'Outcome', 'assess_outcome', 'identify_bag', 'write_outcome',
-           'write_outcome_report']
+__all__ = ['ArmSpec', 'Joint6Spec', 'Outcome', 'assess_outcome', 'identify_bag', 'identify_payload_bag',
+           'write_outcome', 'write_outcome_report']
 
 Segment = tuple[int | None, int | None]
 
@@ -172,6 +173,15 @@ def identify_bag(bag: Path, model: Joint6Spec | ArmSpec, run: int | None = None,
             raise too_short(arm, signals, model.options, model.stribeck, model.coupling, error) from None
         outcome = Outcome(bag, model, result, (fitted or result.estimate).estimator, fitted=fitted)
     return assess_outcome(outcome, previous, policy) if judge else outcome
+
+
+def identify_payload_bag(bag: Path, robot: str | Path | ArmModel, run: int | None = None,
+                         segment: Segment = (None, None), options: ProcessingOptions | None = None,
+                         frame: str = 'flange') -> PayloadEstimate:
+    """The part carried at `frame` in run `run` of `bag` (samples `segment`), `robot` being the arm's model
+    without it (irb_ident.arm.payload)."""
+    arm = robot if isinstance(robot, ArmModel) else load_robot(robot)
+    return identify_payload(arm, _arm_signals(bag, arm.joint_names, run, segment), frame, options)
 
 
 def assess_outcome(outcome: Outcome, previous: Joint6Params | ArmModel | None = None,

@@ -10,6 +10,8 @@ import sys
 from contextlib import ExitStack
 from pathlib import Path
 
+import yaml
+
 from irb_common.outputs import DIRECTORY, FILE, check_output, whole_output
 from irb_ident.acceptance import AcceptancePolicy
 from irb_ident.arm.estimators import ESTIMATORS
@@ -22,6 +24,7 @@ from irb_ident.pipeline import (
     Outcome,
     assess_outcome,
     identify_bag,
+    identify_payload_bag,
     write_outcome,
     write_outcome_report,
 )
@@ -119,8 +122,10 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='irb-identify', description=DESCRIPTION,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('bag', type=Path, help='bag directory')
-    p.add_argument('--model', choices=('joint6', 'arm'), default='joint6',
-                   help='joint6: eq. 3.11 for one joint (default); arm: every joint of --robot')
+    p.add_argument('--model', choices=('joint6', 'arm', 'payload'), default='joint6',
+                   help='joint6: eq. 3.11 for one joint (default); arm: every joint of --robot; payload: the part '
+                        "carried at the flange, --robot being the arm's (identified) model without it; --out writes "
+                        "pbrc_node's load-data parameters (a params file)")
     p.add_argument('--joint', choices=JOINT_NAMES, default='joint_6', help='joint to read (default joint_6)')
     p.add_argument('--run', type=int, default=None, metavar='K',
                    help='run K of a bag holding several (a simulator restarted during the recording; 0 = the '
@@ -196,6 +201,28 @@ def _print_table(args: argparse.Namespace, outcome: Outcome, written: bool, refe
         print(f'wrote the identified model to {args.out} (load_robot({str(args.out)!r})){forced}')
 
 
+def _payload(args: argparse.Namespace, say) -> int:  # noqa: ANN001 - the progress callback
+    """--model payload: the part's load data (irb_ident.arm.payload), printed, and with --out as a params file."""
+    try:
+        if not args.robot:
+            raise InputError("--model payload needs --robot NAME|URDF: the arm's model without the part")
+        if args.out is not None:
+            check_output(args.out, FILE)
+        say(f'reading {args.bag}')
+        options = ProcessingOptions(cutoff_hz=args.cutoff, rate_hz=args.rate, rest_speed=args.rest_speed)
+        found = identify_payload_bag(args.bag, args.robot, args.run, args.segment, options)
+        if args.out is not None:
+            with whole_output(args.out, FILE) as path:
+                path.write_text(yaml.safe_dump({'pbrc_node': {'ros__parameters': found.parameters()}},
+                                               default_flow_style=None))
+    except (InputError, OSError) as error:
+        print(f'irb-identify: {error}', file=sys.stderr)
+        return 2
+    print(json.dumps({**found.as_json(), 'bag': str(args.bag), 'out': None if args.out is None else str(args.out)})
+          if args.json else found.summary())
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
 
@@ -203,6 +230,8 @@ def main(argv: list[str] | None = None) -> int:
         if not args.json:
             print(f'  {message} ...', file=sys.stderr, flush=True)
 
+    if args.model == 'payload':
+        return _payload(args, say)
     try:
         model = _spec(args)
         if args.out is not None:
