@@ -176,9 +176,10 @@ def test_malformed_messages_of_every_subscribed_type(launch, observer) -> None:
     def rejected() -> int:
         return int(observer.latest_report('sim_node').get('commands_rejected', -1))
 
-    deadline = time.monotonic() + 30.0
+    deadline, handshake = time.monotonic() + 30.0, 0
     while rejected() < 1 and time.monotonic() < deadline:
         commands.publish(Float64MultiArray(data=[math.nan]))
+        handshake += 1
         observer.spin_for(0.25)
     observer.spin_for(0.5)
     baseline = rejected()
@@ -218,12 +219,12 @@ def test_malformed_messages_of_every_subscribed_type(launch, observer) -> None:
     sims = observer.reports('sim_node')
     assert typed_rejected == 3 * len(_bad_commands()), 'every malformed command was counted'
     assert sims and int(sims[-1]['commands_rejected']) == sent, 'and after the garbage too'
-    # The observer hears its own bad commands too (lengths != 1 and the three non-finite singles of each round);
-    # every other command is pbrc_node's: finite and within its effort_limit.
+    # The observer hears its own bad commands too (lengths != 1, the three non-finite singles of each round and the
+    # handshake's NaNs); every other command is pbrc_node's: finite and within its effort_limit.
     singles = [command[0] for command in observer.commands if len(command) == 1]
     finite = [u for u in singles if math.isfinite(u)]
     assert len(finite) > 100 and all(abs(u) <= 50.0 for u in finite)
-    assert len(singles) - len(finite) <= 4 * 3, 'no non-finite command but the test\'s own'
+    assert len(singles) - len(finite) <= 4 * 3 + handshake, 'no non-finite command but the test\'s own'
     stamps = [s.stamp_ns for s in observer.states if len(s.name) == 6 and s.effort]
     assert len(stamps) > 1000, 'the simulator kept publishing'
     record('nodes', 'malformed messages on every subscribed topic (commands, states, references; NaN/inf, sizes, '
