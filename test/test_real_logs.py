@@ -143,4 +143,5 @@ def test_a_jittered_csv_log_goes_through_import_and_identify_as_written(tmp_path
                           '--estimator', 'ols', '--json']) == 0
     report = json.loads(capsys.readouterr().out)
     assert any('resampled onto a uniform grid (linear)' in w for w in report['warnings']), report['warnings']
+    assert report['velocity'] in ('logged', 'differentiated')
     assert max(report['validation_moving']['rel_rmse']) < 0.05, report['validation_moving']

@@ -113,7 +113,7 @@ class ArmIdentification:
             'robot': self.arm.name, 'estimator': self.estimate.estimator, 'n_samples': self.n_samples,
             'n_base': self.base.count, 'n_standard': self.base.standard.p, 'cond': self.condition,
             'cond_unscaled': self.condition_unscaled, 'log_det': self.log_det(),
-            'cutoff_hz': self.train.cutoff, 'lag_s': self.train.lag,
+            'cutoff_hz': self.train.cutoff, 'lag_s': self.train.lag, 'velocity': self.train.velocity,
             'base_parameters': self.base_table(),
             'unidentifiable': list(self.base.unidentifiable()),
             'train': self.train_metrics.as_json(),
