@@ -79,11 +79,12 @@ def _rows(arm: ArmModel, signals: ArmSignals, options: ProcessingOptions) -> tup
     w = standard.regressor(q, qd, qdd).reshape(len(q), n, -1)
     predicted = w @ standard.values()
     link = w[:, :, 10 * (n - 1):10 * n]
-    parallel = min(options.parallel_ratio * cutoff, 0.4 * rate / decimation(rate, cutoff, options.rate_hz))
+    factor = decimation(rate, cutoff, options.rate_hz)
+    parallel = min(options.parallel_ratio * cutoff, 0.4 * rate / factor)
     link = lowpass(link.reshape(len(q), -1), parallel, rate, options.order).reshape(link.shape)
     left = lowpass(signals.tau - predicted, parallel, rate, options.order)
     edge = int(math.ceil(EDGE_CYCLES * rate * (1.0 / cutoff + 1.0 / parallel)))
-    keep = np.arange(edge, len(q) - edge, decimation(rate, cutoff, options.rate_hz))
+    keep = np.arange(edge, len(q) - edge, factor)
     moving = np.abs(qd[keep]) >= options.rest_speed  # (rows, n): a resting drive's friction is not the part's
     alive = np.ones(n, bool)
     alive[list(signals.dead)] = False
