@@ -11,9 +11,10 @@ practice (Gautier's IDIM-LS; notes: identification-anchors.md) is, in order:
 3. the time lag between torque and position (logs often stamp them a few ms apart): the integer shift d that
    minimises the least-squares residual of tau[k + d] on W[k], refined by a parabola through its neighbours, then
    tau resampled by d (linear interpolation) so both describe the same instants;
-4. parallel decimation: the same zero-phase low-pass applied to every column of W_b and to tau, then both
-   downsampled by the same factor (so the fit compares like with like), and the filters' edge samples dropped
-   (EDGE_CYCLES periods of each cut-off);
+4. parallel decimation: tau low-passed at the cut-off as q was, then the same zero-phase low-pass applied to
+   every column of W_b and to tau, both downsampled by the same factor (so the fit compares like with like: the
+   terms linear in the motion pass the same filters on both sides, whatever the motion's spectrum, a servo's
+   jerks included), and the filters' edge samples dropped (EDGE_CYCLES periods of each cut-off);
 5. rows of joints whose drives rest or reverse (|motor speed| < `rest_speed`, widened by one period of the
    parallel filter, which spreads what happens there) are dropped: sign(qd) is the sign of noise there, a drive
    sticks while it reverses, and a Coulomb column filled with either biases every estimate;
@@ -423,8 +424,11 @@ def _segment_regression(signals: ArmSignals, base: BaseParameters, options: Proc
         lag = options.lag_s
     if lag != 0.0:
         tau = shift(tau, lag * rate)
+    # tau through the same filters as W's q (the cut-off, then the parallel filter): the terms linear in the
+    # motion (inertia, viscous friction) then match exactly whatever the motion's spectrum; with the parallel
+    # filter alone a servo's jerks left 8-19 % of held-out error to the true model itself (parallel at the cut-off)
     w_filtered = lowpass(w.reshape(len(q), -1), parallel, rate, options.order).reshape(w.shape)
-    tau_filtered = lowpass(tau, parallel, rate, options.order)
+    tau_filtered = lowpass(lowpass(tau, cutoff, rate, options.order), parallel, rate, options.order)
     edge = int(math.ceil(EDGE_CYCLES * rate * (1.0 / cutoff + 1.0 / parallel) + abs(lag) * rate))
     keep = np.arange(edge, len(q) - edge, factor)
     if len(keep) < 10:
