@@ -11,7 +11,8 @@ forward, the speed change capped as `MaxSpeedDeviation` caps it [rad/s^2 here]).
 at the last speed until `comm_timeout` (RAPID's \\CommTimeout), then stops the session (MCI stopped, speed
 ramped to zero). It also writes the motor-torque test-signal log a RAPID background task would (TestSignRead of
 signal 4002 per axis at the EGM rate) as CSV (time [s], joint, torque [N m]): the torque is the arm model's
-inverse dynamics along the motion (irb_model.arm, with its friction), plus white noise.
+inverse dynamics along the motion (irb_model.arm, with its friction), plus white noise, one row per cycle at the
+cycle's middle (the acceleration is constant over a cycle: t - cycle/2, with the state there).
 
 Faults for tests (each a probability per message, or a time): drop, delay (held back one cycle), reorder (swap
 with the next), seqno reset at a time, unknown protobuf fields appended, motors off from a time, the controller's
@@ -126,13 +127,17 @@ class FakeController:
         step = self.servo.max_speed_deviation * dt
         new_velocity = velocity + np.clip(wanted - velocity, -step, step)
         acceleration = (new_velocity - velocity) / dt
+        # the torque of this cycle's constant acceleration, logged at the cycle's middle with the state there: at
+        # t itself the acceleration jumps, and a sample taken there with either side's would sit half a cycle off
+        # (2 ms, what the alignment found once the servo jerked)
+        middle = self.q + 0.5 * velocity * dt + 0.125 * acceleration * dt**2, 0.5 * (velocity + new_velocity)
+        torque = self.arm.inverse_dynamics(*middle, acceleration)
         self.q = self.q + 0.5 * (velocity + new_velocity) * dt
         self.qd = new_velocity
         self.top_speed = np.maximum(self.top_speed, np.abs(new_velocity))
-        torque = self.arm.inverse_dynamics(self.q, self.qd, acceleration)
         if self.servo.torque_noise > 0:
             torque = torque + self.servo.torque_noise * self.rng.standard_normal(len(torque))
-        self.torque_log.append((t, torque))
+        self.torque_log.append((t - 0.5 * dt, torque))
         if t >= self.faults.seqno_reset_at and not self._reset_done:
             self.seqno, self._reset_done = 0, True
         else:
