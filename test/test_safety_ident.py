@@ -75,7 +75,8 @@ def test_merge_torque_correlation_is_a_coefficient_over_the_overlap(tmp_path, ir
         report = merge_torque(bag, log, tmp_path / f'merged {name}', irb140)
         assert abs(report.offset - CLOCKS) < 0.1 * STEP, (name, report)
         assert 0.999 < report.correlation <= 1.0, (name, report)
-        assert abs(report.overlap - overlap) <= 2 * STEP, (name, report)
+        # the last sample is at stop - STEP; a sample at either end may fall on either side of the refined offset
+        assert abs(report.overlap - (overlap - STEP)) <= STEP + 1e-9, (name, report)
     # a periodic excitation (the designed one, 10 s period): one period off, the logs overlap by half and correlate
     # as well; the full overlap must win (it did not when the lag maximised r alone)
     t, q, qd, _, tau = _designed_run(irb140, 1.0 / STEP, 21.0)

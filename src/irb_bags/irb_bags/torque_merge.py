@@ -77,6 +77,7 @@ class TorqueLog:
 
 
 MAX_GAP = 0.05  # s: the longest step of the torque log interpolated over (module docstring)
+FRACTION_STEPS = 20  # the offset is refined on a grid of 1/20 of the torque log's step (_fraction)
 
 
 def read_torque_log(path: str | Path, joints: tuple[str, ...], max_gap: float = MAX_GAP) -> TorqueLog:
@@ -214,15 +215,41 @@ def align(t: np.ndarray, q: np.ndarray, arm: Any, log: TorqueLog, cutoff: float 
     in_band = sosfiltfilt(butter(2, band, fs=1.0 / step, output='sos'), logged, axis=0)
     candidates = [_peak(*lagged_correlation(predicted[:, judged], series[:, judged]), min_overlap, step)
                   for series in (logged, in_band)]
-    r, lag, refine, overlap = max(candidates, key=lambda candidate: candidate[0])
+    best = int(np.argmax([candidate[0] for candidate in candidates]))
+    r, lag, _, overlap = candidates[best]
     # predicted starts at grid[0] on the PC's clock, logged at log.t[0] on the controller's: predicted[k + lag] ~
     # logged[k] means grid[0] + (k + lag) step = log.t[0] + k step + offset
     lag -= len(logged) - 1  # predicted[k + lag] ~ logged[k]
+    refine = _fraction(predicted[:, judged], (logged, in_band)[best][:, judged], lag)
     offset = float(grid[0] + (lag + refine) * step - log.t[0])
     inside = (grid >= log.t[0] + offset) & (grid <= log.t[-1] + offset)
     measured = np.column_stack([np.interp(grid[inside] - offset, log.t, log.torque[:, j])
                                 for j in range(log.torque.shape[1])])
     return Alignment(offset, r, overlap, scales(predicted[inside], measured), judged)
+
+
+def _fraction(predicted: np.ndarray, logged: np.ndarray, lag: int, resolution: int = FRACTION_STEPS) -> float:
+    """The fraction f in [-1, 1] of a sample that best refines the integer `lag` (predicted[k + lag + f] ~
+    logged[k]): the mean correlation over the joints of predicted[k + lag] with logged at k - f (linear
+    interpolation) on a grid of `resolution` steps a sample, refined by a parabola through the best and its
+    neighbours. A parabola through the integer lags' correlations was biased by a tenth of a sample when the true
+    offset lay between two samples (a torque logged at the cycle's middle) and the signals had sharp content."""
+    k = np.arange(max(0, -lag) + 1, min(len(logged), len(predicted) - lag) - 1)
+    if len(k) < 16:
+        return 0.0
+    fractions = np.linspace(-1.0, 1.0, 2 * resolution + 1)
+    index = np.arange(len(logged), dtype=float)
+    a = _normalised(predicted[k + lag])
+    scores = np.array([np.mean(np.sum(a * _normalised(np.column_stack([np.interp(k - f, index, column)
+                                                                       for column in logged.T])), axis=0))
+                       for f in fractions])
+    best = int(np.argmax(scores))
+    if 0 < best < len(scores) - 1:
+        left, middle, right = scores[best - 1:best + 2]
+        curvature = left - 2 * middle + right
+        if curvature < 0:
+            return float(fractions[best] + 0.5 * (left - right) / curvature * (fractions[1] - fractions[0]))
+    return float(fractions[best])
 
 
 def _peak(correlation: np.ndarray, overlap: np.ndarray, min_overlap: float, step: float) -> tuple[float, int, float,
