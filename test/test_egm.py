@@ -258,13 +258,19 @@ def test_the_codec_session_and_fake_controller_do_not_import_ros(run_process) ->
     assert result.stdout.strip() == 'False'
 
 
-def test_the_real_robot_workflow_identifies_the_arm_from_the_torque_log(tmp_path) -> None:
+@pytest.mark.parametrize('stall_share', [0.0, 0.005])
+def test_the_real_robot_workflow_identifies_the_arm_from_the_torque_log(tmp_path, stall_share: float) -> None:
     """The fake controller runs the IRB 140's designed excitation (irb_ident/config/excitations/irb140.yaml) through the
     session; the joint log is stamped on another clock (12.345 s apart) and written as a bag; merge_torque finds
     the offset (to a tenth of the 4 ms step: the parabola through the correlation peak) and puts the torque log in;
     irb-identify's arm identification on the merged bag then explains the torque to 5 % RMS on every joint of
     the held-out last 30 % (the log is the model's own torque plus 0.05 N m noise: what remains is that noise,
-    the 250 Hz sampling and the velocity estimate)."""
+    the 250 Hz sampling and the velocity estimate).
+
+    With `stall_share` of the cycles starting a stall of the PC's side (2-30 cycles without answers, as a loaded
+    machine gives them: the controller coasts on its last reference, then its servo jerks back at its 200 rad/s^2),
+    the same 5 %: the jerks are the arm's real motion and its torque, which the model explains when the torque
+    passes the same filters as the position (before that rule a loaded run's held-out error was 12-26 %)."""
     from irb_bags import write_arm_bag
     from irb_bags.torque_merge import merge_torque
     from irb_ident.arm.trajectory_file import load_trajectory
@@ -283,15 +289,18 @@ def test_the_real_robot_workflow_identifies_the_arm_from_the_torque_log(tmp_path
                                        speed_step=0.25, servo_acceleration=200.0))
     offset, times, positions, velocities = 12.345, [], [], []
     steps = round(2 * trajectory.period / fake.cycle)
+    rng, stalled_until, stalls = np.random.default_rng(11), -1, 0
     for k in range(steps + 1):
         t = k * fake.cycle
         q_d, qd_d, _ = trajectory.sample(np.array([t]))
         if k:
             session.set_reference(q_d[0], qd_d[0], t)
+        if k > stalled_until and rng.random() < stall_share:
+            stalled_until, stalls = k + int(rng.integers(2, 31)), stalls + 1
         for _, data in fake.tick(t):
             frame = parse_robot(data)
             answer = session.answer(frame, t)
-            if answer is not None:
+            if answer is not None and k > stalled_until:
                 fake.receive(encode_sensor(k, t, *answer), t)
             times.append(t + offset)
             positions.append(frame.positions)
@@ -304,6 +313,7 @@ def test_the_real_robot_workflow_identifies_the_arm_from_the_torque_log(tmp_path
     report = merge_torque(bag, torque_csv, tmp_path / 'merged', arm)
     assert abs(report.offset - offset) < 0.1 * fake.cycle and report.correlation > 0.9, report
     result = identify_bag(tmp_path / 'merged', ArmSpec(arm, holdout=0.3), judge=False).result
+    assert (stalls > 10) == (stall_share > 0), stalls
     assert max(result.validation_metrics.rel_rmse) < 0.05, result.validation_metrics
 
 

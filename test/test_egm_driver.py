@@ -199,5 +199,7 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm
     identify = subprocess.run([find_executable('irb-identify'), '--model', 'arm', '--robot', 'irb140', str(merged),
                                '--holdout', '0.3', '--json'], capture_output=True, text=True, timeout=300)
     assert identify.returncode == 0, identify.stdout + identify.stderr
-    held_out = json.loads(identify.stdout)['validation']['rel_rmse']
-    assert max(held_out) < 0.10, held_out
+    report = json.loads(identify.stdout)
+    held_out = report['validation']['rel_rmse']
+    assert max(held_out) < 0.10, (held_out, report.get('velocity'), report.get('warnings'), merge.stdout,
+                                  fake.stdout.read(), driver.output()[-3000:])
