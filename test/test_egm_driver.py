@@ -156,9 +156,10 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm
     """docs/egm_driver.md's workflow against the fake controller: excitation_node streams the IRB 140's designed
     excitation (two 10 s periods) to egm_driver_node, recorder_node records /joint_states (no efforts: EGM has
     none), irb-fake-egm writes the controller's torque log; `irb-bag merge-torque` aligns and merges them and
-    `irb-identify --model arm` on the merged bag explains the held-out last 30 % of the torque to 10 % RMS on
-    every joint (the ROS-free run of the same chain, test_egm.py, reaches 5 %; one period here left joint 1, whose
-    torque has no gravity in it, at 17 %)."""
+    `irb-identify --model arm` on the merged bag explains the held-out last 30 % of the torque to 5 % RMS on
+    every joint, the bound of the ROS-free run of the same chain (test_egm.py), stalls of the PC's side included:
+    on a loaded machine late answers make the controller's servo jerk, which is the arm's real motion and torque
+    (measured under a CPU hog: 1.7-2.8 %; 12-26 % before the torque passed the position's filters too)."""
     import json
 
     from irb_ident.arm.trajectory_file import load_trajectory
@@ -201,5 +202,5 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm
     assert identify.returncode == 0, identify.stdout + identify.stderr
     report = json.loads(identify.stdout)
     held_out = report['validation']['rel_rmse']
-    assert max(held_out) < 0.10, (held_out, report.get('velocity'), report.get('warnings'), merge.stdout,
+    assert max(held_out) < 0.05, (held_out, report.get('velocity'), report.get('warnings'), merge.stdout,
                                   fake.stdout.read(), driver.output()[-3000:])
