@@ -49,7 +49,37 @@ def test_jittered_stamps_are_resampled_within_the_linear_bound() -> None:
     assert np.all(np.abs(segment.columns[0] - truth).max(axis=1) <= bound)
     on_samples = np.isin(np.round(grid, 9), np.round(t, 9))
     assert np.allclose(segment.columns[0][on_samples], truth[on_samples], rtol=0, atol=1e-9)
-    assert 'resampled onto a uniform grid (linear)' in found.summary()
+    assert 'resampled onto a uniform grid: ' in found.summary()
+
+
+def test_smooth_columns_are_fitted_by_local_quadratics() -> None:
+    """A column flagged smooth goes through the least-squares quadratic of the 7 nearest samples: a quadratic
+    comes back exactly (to rounding) at every grid time across the 9 ms steps, where a line errs by h^2 / 8 f'';
+    on the 2 Hz sine its error is bounded by the cubic Taylor term over the window, f''' W^3 / 6 times the sum of
+    the fit's weights' magnitudes (at most 2 here), W the widest span of 7 consecutive samples."""
+    rng = np.random.default_rng(4)
+    t = _jittered_stamps(rng, 5.0)
+    quadratic = (0.3 + 2.0 * t - 1.5 * t**2)[:, None]
+    sine = np.sin(OMEGA * t)[:, None]
+    _, (segment,) = resample(t, [quadratic, sine, sine], smooth=(True, True, False))
+    grid = segment.t
+    assert np.allclose(segment.columns[0][:, 0], 0.3 + 2.0 * grid - 1.5 * grid**2, rtol=0, atol=1e-9)
+    fitted, linear = (np.abs(column[:, 0] - np.sin(OMEGA * grid)).max() for column in segment.columns[1:])
+    widest = float(np.max(t[6:] - t[:-6]))
+    assert fitted < 2 * OMEGA**3 * widest**3 / 6 and linear > 5 * fitted, (fitted, linear, widest)
+
+
+def test_a_record_without_a_piece_has_a_break_where_it_was() -> None:
+    """ArmSignals.without (a time fold's training part): the samples before and after, a break at the seam and
+    the breaks after it moved back by the piece's length."""
+    from irb_ident.arm.processing import ArmSignals
+
+    q = np.arange(1000.0)[:, None] * [1.0, 1.0]
+    signals = ArmSignals(q, q, 1000.0, ('joint_1', 'joint_2'), None, (800,))
+    rest = signals.without(200, 400)
+    assert len(rest) == 800 and rest.breaks == (200, 600)
+    assert rest.q[199, 0] == 199.0 and rest.q[200, 0] == 400.0
+    assert signals.without(0, 300).breaks == (500,) and signals.without(700, 1000).breaks == ()
 
 
 def test_a_gap_splits_the_record_and_is_never_bridged() -> None:

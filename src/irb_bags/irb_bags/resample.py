@@ -8,15 +8,17 @@ for longer. Identification differentiates and filters on a uniform grid, so:
    never bridged: an interpolation across a long hole invents motion and torque (the torque merge measured
    63 N m across a 4 s hole); a segment shorter than `min_samples` nominal steps is left out (said in the report);
 3. a repeated stamp (step 0: a row written twice) keeps its last row;
-4. within a segment every column is interpolated linearly onto the uniform grid t0 + k step. Its error, at most
-   h^2 q'' / 8 inside a step h, lasts the step: it lies at the step's time scale, far above the cut-off the
-   identification low-passes at, which removes it. A cubic spline, tried first, errs less on a smooth signal
-   but overshoots a step of the torque (Coulomb friction jumps where a joint reverses) and carries the noise of
-   densely spaced samples across a long step (held-out error 2-4x that of a uniform log, against 1.0-1.4x
-   linearly, for the IRB 140's excitation logged at 1 kHz with 5 % of the steps 2-9 ms long).
+4. within a segment the columns go onto the uniform grid t0 + k step: a torque linearly (its error, at most
+   h^2 tau'' / 8 inside a step h, lasts the step, far above the cut-off identification low-passes at, and a line
+   does not overshoot a step of the torque: Coulomb friction jumps where a joint reverses); the columns flagged
+   smooth (positions, velocities: identification differentiates them) by a least-squares quadratic through the
+   LOCAL_POINTS nearest samples at each grid time, which bends with the signal across a long step. Measured on
+   the IRB 140's excitation logged at 1 kHz with 5 % of the steps 2-9 ms long, held-out error at a 20 Hz metric
+   band against a uniform log of as many samples: 1.15-1.37x; positions linearly 1.06-1.69x; an interpolating
+   cubic spline 1.5-2.2x (it carries the noise of densely spaced samples across a long step).
 
-A record whose steps are all within UNIFORM_TOLERANCE (1 %) of the nominal one is used as it is: no sample is
-changed.
+A record, or a segment between gaps, whose steps are all within UNIFORM_TOLERANCE (1 %) of the nominal one is
+used as it is: no sample is changed.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from irb_model.errors import InputError
 MAX_GAP_STEPS = 20.0  # a step longer than this many nominal steps splits the record (is never bridged)
 UNIFORM_TOLERANCE = 0.01  # steps within this fraction of the nominal one: the record is uniform as it is
 MIN_SEGMENT_SAMPLES = 100  # a segment shorter than this many nominal steps is left out
+LOCAL_POINTS = 7  # samples in each local quadratic fit of a smooth column (_local_quadratic)
 
 
 @dataclass(frozen=True)
@@ -69,7 +72,7 @@ class Timing:
             parts.append(f'{self.short_segments} segment{"s" if self.short_segments > 1 else ""} shorter than '
                          f'{MIN_SEGMENT_SAMPLES} samples left out '
                          f'({self.short_samples} samples)')
-        return 'resampled onto a uniform grid (linear): ' + '; '.join(parts)
+        return 'resampled onto a uniform grid: ' + '; '.join(parts)
 
 
 @dataclass(frozen=True)
@@ -112,10 +115,29 @@ def _linear(t: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
     return np.column_stack([np.interp(grid, t, column) for column in flat.T]).reshape((len(grid), *values.shape[1:]))
 
 
+def _local_quadratic(t: np.ndarray, values: np.ndarray, grid: np.ndarray, points: int = LOCAL_POINTS) -> np.ndarray:
+    """`values` (N, ...) at stamps t, at `grid`: at each grid time the least-squares quadratic through the
+    `points` nearest samples (a Savitzky-Golay fit on the samples as they were stamped). Across a long step it
+    bends with the signal, where a straight line errs by h^2 q'' / 8, and it does not carry the noise of dense
+    samples across the step as an interpolating spline does."""
+    flat = values.reshape(len(t), -1)
+    count = min(points, len(t))
+    first = np.clip(np.searchsorted(t, grid) - count // 2, 0, len(t) - count)
+    window = first[:, None] + np.arange(count)
+    scale = float(np.median(np.diff(t))) or 1.0
+    offsets = (t[window] - grid[:, None]) / scale
+    design = np.stack([np.ones_like(offsets), offsets, offsets**2], axis=2)  # (G, count, 3)
+    weights = np.linalg.pinv(design)[:, 0, :]  # the fit's value at the grid time, as weights on the samples
+    return np.einsum('gk,gkc->gc', weights, flat[window]).reshape((len(grid), *values.shape[1:]))
+
+
 def resample(t: np.ndarray, columns: Sequence[np.ndarray], max_gap: float = MAX_GAP_STEPS,
-             min_samples: int = MIN_SEGMENT_SAMPLES) -> tuple[Timing, list[Segment]]:
+             min_samples: int = MIN_SEGMENT_SAMPLES,
+             smooth: Sequence[bool] = ()) -> tuple[Timing, list[Segment]]:
     """The record (stamps t [s], columns of len(t) rows each) as uniform segments, and its timing. A uniform
-    record (Timing.uniform) comes back as one segment with its own samples, unchanged."""
+    record (Timing.uniform) comes back as one segment with its own samples, unchanged. Columns flagged in `smooth`
+    (a position, a velocity) are fitted by local quadratics, the others (a torque) interpolated linearly (module
+    docstring, step 4)."""
 
     t = np.asarray(t, dtype=float)
     columns = [np.asarray(c, dtype=float) for c in columns]
@@ -135,9 +157,14 @@ def resample(t: np.ndarray, columns: Sequence[np.ndarray], max_gap: float = MAX_
         if count < max(min_samples, 4) or stop - start < 4:
             short, short_samples = short + 1, short_samples + count
             continue
-        grid = t[start] + step * np.arange(count)
         piece = t[start:stop]
-        segments.append(Segment(grid, tuple(_linear(piece, c[start:stop], grid) for c in columns)))
+        if np.all(np.abs(np.diff(piece) - step) <= UNIFORM_TOLERANCE * step):  # a uniform segment: as it is
+            segments.append(Segment(piece, tuple(c[start:stop] for c in columns)))
+            continue
+        grid = t[start] + step * np.arange(count)
+        flags = (list(smooth) + [False] * len(columns))[:len(columns)]
+        segments.append(Segment(grid, tuple((_local_quadratic if flag else _linear)(piece, c[start:stop], grid)
+                                            for c, flag in zip(columns, flags, strict=True))))
     found = dataclasses.replace(found, short_segments=short, short_samples=short_samples)
     if not segments:
         raise InputError(f'no segment of at least {min_samples} samples between the gaps: {found.summary()}')
