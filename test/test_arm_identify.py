@@ -13,7 +13,7 @@ import scipy.signal
 from irb_bags import write_arm_bag
 from irb_bags.csv_import import motor_csv
 from irb_ident.arm.estimators import consistent, ols, realisation_problems, wls
-from irb_ident.arm.identify import METRIC_BAND, identify_arm, split
+from irb_ident.arm.identify import identify_arm, joint_metrics, split
 from irb_ident.arm.iv import ClosedLoop, instrumental
 from irb_ident.arm.processing import ArmSignals, ProcessingOptions, SignalError, regression
 from irb_ident.cli.identify import main as identify_main
@@ -177,49 +177,80 @@ def test_a_torque_lag_is_found_and_removed(irb140, clean_run) -> None:
     assert ignored.train_metrics.rmse[1] > 10 * result.train_metrics.rmse[1], 'the lag costs accuracy when ignored'
 
 
-def _filtered_noise_std(sigma: float, cutoff: float, rate: float, order: int = 4) -> float:
-    """The standard deviation of white noise sigma after the zero-phase Butterworth low-pass the processing
-    applies to the torque: sigma sqrt(sum h_k^2), h the forward-backward impulse response."""
+def _filtered_noise_std(sigma: float, cutoffs: tuple[float, ...], rate: float, order: int = 4) -> float:
+    """The standard deviation of white noise sigma after the zero-phase Butterworth low-passes at `cutoffs` in
+    cascade (the processing's filters of the torque): sigma sqrt(sum h_k^2), h the cascade's impulse response."""
     impulse = np.zeros(20001)
     impulse[10000] = 1.0
-    sos = scipy.signal.butter(order, cutoff, fs=rate, output='sos')
-    return sigma * float(np.sqrt(np.sum(scipy.signal.sosfiltfilt(sos, impulse) ** 2)))
+    for cutoff in cutoffs:
+        impulse = scipy.signal.sosfiltfilt(scipy.signal.butter(order, cutoff, fs=rate, output='sos'), impulse)
+    return sigma * float(np.sqrt(np.sum(impulse**2)))
 
 
 def test_held_out_error_at_the_noise_floor(irb140) -> None:
     """Sensor noise (1e-5 rad, encoder 1e-6 rad) and 0.5 N m white torque noise: the held-out torque RMSE of every
-    joint, on the rows where its drives move (a reversing drive sticks, which the Coulomb model cannot say), within
-    1.2x the noise that survives the processing's low-pass (and not below 0.9x: no fit can
-    predict noise), and WLS no worse than 1.05x OLS."""
+    joint, on the rows where its drives move (a reversing drive sticks, which the Coulomb model cannot say), at the
+    default 20 Hz metric band, within 1.2x of the noise floor and not below 0.9x of it (no fit can predict noise),
+    and WLS no worse than 1.05x OLS. The floor is the true model's own held-out error on the same rows: the
+    torque noise that survives the metric's filters (the q cut-off's low-pass at 2 x 20 Hz, then the parallel
+    filter at 20 Hz: sigma sqrt(sum h^2) of the cascade's impulse response; the truth is not below 0.9x of it)
+    plus what the position noise differentiated up to 40 Hz puts into the prediction."""
     sigma = 0.5
-    # 2e-6 rad position noise, 1e-6 rad steps (a 20-bit motor encoder behind a 120:1 gear resolves 5e-8 rad):
-    # differentiated twice it adds ~0.01 N m. Velocity noise 1e-4 rad/s: the PD's kd turns it into white command
-    # torque up to the q cut-off, which band-limited q cannot predict (at 1e-3 rad/s joint 2 measured 1.22x).
+    # 2e-6 rad position noise, 1e-6 rad steps (a 20-bit motor encoder behind a 120:1 gear resolves 5e-8 rad).
+    # Velocity noise 1e-4 rad/s: the PD's kd turns it into white command torque up to the q cut-off, which
+    # band-limited q cannot predict (at 1e-3 rad/s joint 2 measured 1.22x).
     t, q, tau = _simulate(irb140, MeasurementOptions(2e-6, 1e-4, 1e-6, 1e-5, sigma), seed=3)
     train, held_out = split(ArmSignals.from_record(t, q, tau, irb140.joint_names), 0.3)
     first = identify_arm(irb140, train, held_out, estimator='ols')
+    band = first.validation.band
+    assert band == pytest.approx(ProcessingOptions().metric_band_hz)
+    torque_floor = _filtered_noise_std(sigma, (2 * band, band), RATE)
+    standard = StandardModel(irb140)
+    moving = first.validation.select(~first.validation.resting)
+    truth = joint_metrics(moving, first.base.values(standard.values()), irb140.joint_names)
+    floor = np.array(truth.rmse)
+    assert np.all(floor >= 0.9 * torque_floor), (floor, torque_floor)
     for estimator, result in (('ols', first), ('wls', first.with_estimator('wls'))):
-        band = min(result.train.cutoff, METRIC_BAND * result.train.rate)  # the held-out torque filter
-        floor = _filtered_noise_std(sigma, band, RATE)
         rmse = np.array(result.validation_moving_metrics.rmse)
         assert np.all(rmse <= 1.2 * floor) and np.all(rmse >= 0.9 * floor), (estimator, rmse, floor)
+    assert np.all(np.array(first.with_estimator('wls').validation_moving_metrics.rmse)
+                  <= 1.05 * np.array(first.validation_moving_metrics.rmse))
 
 
 def test_real_tx40_beats_the_other_toolbox_held_out(tx40_signals) -> None:
-    """The real Stäubli TX40 record (motor side, coupled wrist), FIGAROH's split, metrics at its 500 Hz on every
-    held-out row: the relative RMSE below FIGAROH's on every joint, for WLS and for the physically consistent
-    estimate (the wrist's coupling path with its own friction and inertia, as FIGAROH's three wrist columns); the
-    consistent one is realisable while WLS, realised with the URDF's other parameters, is not."""
+    """The real Stäubli TX40 record (motor side, coupled wrist), FIGAROH's split and processing settings, metrics
+    at its 100 Hz band on every held-out row: the relative RMSE below FIGAROH's on every joint, for WLS and for the
+    physically consistent estimate (the wrist's coupling path with its own friction and inertia, as FIGAROH's
+    three wrist columns); the consistent one is realisable while WLS, realised with the URDF's other parameters,
+    is not."""
     arm, train, held_out = tx40_signals
     # FIGAROH's own processing choices for this record (its TX40_config.yaml): q low-passed at 100 Hz, 500 Hz
-    options = ProcessingOptions(cutoff_hz=100.0, rate_hz=500.0, rest_speed=0.0)
+    options = ProcessingOptions(cutoff_hz=100.0, rate_hz=500.0, rest_speed=0.0, metric_band_hz=100.0)
     first = identify_arm(arm, train, held_out, estimator='wls', options=options)
     for estimator, result in (('wls', first), ('consistent', first.with_estimator('consistent'))):
-        assert math.isclose(result.validation_metrics.rate_hz, 500.0)
+        assert math.isclose(result.validation_metrics.band_hz, 100.0)
         relative = np.array(result.validation_metrics.rel_rmse)
         assert np.all(relative < FIGAROH_HELD_OUT), (estimator, relative.round(3))
         problems = realisation_problems(result.base, result.estimate, result.base.standard.values())
         assert (problems == []) == (estimator == 'consistent'), problems
+
+
+def test_real_tx40_with_the_defaults_beats_the_other_toolbox_at_its_band(tx40_signals) -> None:
+    """The defaults only (no dataset-specific flag: the cut-off and whether resting rows are dropped chosen on
+    time folds of the training part), held-out error at FIGAROH's 100 Hz metric band on its split: below its
+    figures on every joint for OLS, WLS and the physically consistent estimate; the report says what was chosen
+    and why, the candidates' fold errors in the JSON."""
+    arm, train, held_out = tx40_signals
+    first = identify_arm(arm, train, held_out, 'wls', options=ProcessingOptions(metric_band_hz=100.0), choose=True)
+    assert first.validation.band == pytest.approx(100.0)
+    assert first.warnings[0].startswith('processing chosen by held-out error over 3 time folds'), first.warnings
+    choice = first.as_json()['processing_choice']
+    scores = {(c['cutoff_hz'], c['rest_speed']): c['rel_rmse'] for c in choice['candidates']}
+    assert len(scores) == 6 and scores[(choice['cutoff_hz'], choice['rest_speed'])] == min(scores.values())
+    for estimator in ('ols', 'wls', 'consistent'):
+        result = first if estimator == 'wls' else first.with_estimator(estimator)
+        relative = np.array(result.validation_metrics.rel_rmse)
+        assert np.all(relative < FIGAROH_HELD_OUT), (estimator, relative.round(3))
 
 
 def test_consistent_estimate_fits_like_wls_when_the_data_allow(clean_ols) -> None:

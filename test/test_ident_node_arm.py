@@ -59,7 +59,7 @@ def test_arm_estimate_writes_publishes_and_pushes_the_model(launch, ros_context:
         lines = response.message.splitlines()
         assert lines[0].startswith(f'{moving}: irb140: 58 base parameters, estimator consistent')
         assert 'cond ' in lines[0] and 'torque lag ' in lines[0]
-        assert '| run | rate [Hz] | ' + ' | '.join(irb140.joint_names) + ' |' in lines
+        assert '| run | band [Hz] | rate [Hz] | ' + ' | '.join(irb140.joint_names) + ' |' in lines
         assert any(line.startswith('| held out |') for line in lines), response.message
         assert any(line.startswith('acceptance: accepted (cond ') for line in lines), response.message
         assert f'wrote the identified model to {out}' in lines

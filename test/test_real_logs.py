@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from irb_bags.cli import main as bag_main
-from irb_ident.arm.identify import identify_arm, split
-from irb_ident.arm.processing import ArmSignals, ProcessingOptions, regression
+from irb_ident.arm.identify import identify_arm, joint_metrics, split
+from irb_ident.arm.processing import METRIC_BAND_HZ, ArmSignals, ProcessingOptions, regression
 from irb_ident.arm.trajectory_file import load_trajectory
 from irb_ident.cli.identify import main as identify_main
 from irb_model.regressor import BaseParameters, StandardModel
@@ -49,15 +49,16 @@ def uniform(arm, motion):
 
 
 def test_a_jittered_log_identifies_without_preprocessing(arm, motion) -> None:
-    """1 kHz with 5 % of the steps 2-9 ms long: resampled (linearly) with no preprocessing by the user and said in
-    the warnings. Against the same motion logged uniformly with as many samples (814 Hz: a jittered log holds 19 %
-    fewer rows), the held-out error of the moving rows is within 1.5x on every joint; measured 0.96-1.43x (the
-    wrist joints, at the torque noise floor, lose most): the 1.1x aimed at is not reached yet."""
+    """1 kHz with 5 % of the steps 2-9 ms long: resampled with no preprocessing by the user and said in the
+    warnings (the positions and the logged velocity by local quadratics, the torque linearly). Against the same
+    motion logged uniformly with as many samples (814 Hz: a jittered log holds 19 % fewer rows), the held-out error
+    of the moving rows at the 20 Hz metric band is within 1.5x on every joint; measured 1.15-1.37x (linear
+    interpolation of the positions too: 1.06-1.69x, a spline 1.5-2.2x): the 1.1x aimed at is not reached yet."""
     jittery = dataclasses.replace(NOISE, jitter_share=0.05)
     log = realistic_log(arm, motion, DURATION, jittery, seed=1)
     signals, jittered = _identify(arm, log)
     assert signals.rate == pytest.approx(1000.0) and not signals.breaks
-    assert any('resampled onto a uniform grid (linear)' in w for w in jittered.warnings), jittered.warnings
+    assert any('resampled onto a uniform grid' in w for w in jittered.warnings), jittered.warnings
     rate = (len(log.t) - 1) / (log.t[-1] - log.t[0])
     _, uniform = _identify(arm, realistic_log(arm, motion, DURATION, dataclasses.replace(NOISE, rate=rate), seed=1))
     ratio = np.array(jittered.validation_moving_metrics.rmse) / np.array(uniform.validation_moving_metrics.rmse)
@@ -87,6 +88,23 @@ def test_a_logged_velocity_is_used_when_it_is_the_quieter_route_and_its_lag_is_r
     _, differentiated = _identify(arm, log, ProcessingOptions(velocity='differentiated'))
     assert logged.train.velocity == 'logged' and differentiated.train.velocity == 'differentiated'
     assert np.all(np.array(logged.validation_metrics.rmse) < np.array(differentiated.validation_metrics.rmse))
+
+
+def test_at_the_20_hz_metric_band_the_fit_is_at_the_floor_the_log_leaves(arm, motion) -> None:
+    """The log with its noises (2e-5 rad, 2e-3 rad/s, 0.05 N m), at the default 20 Hz metric band: the held-out
+    error of the moving rows within 1.1x of the floor with the logged velocity, within 1.5x with the differentiated
+    one. The floor is the true model's own held-out error through the same processing: the noises the generator
+    injected, as the metric's filters leave them (at 20 Hz the position or velocity noise differentiated into the
+    prediction dominates on joints 1-3; the torque noise alone would be a tenth of it there)."""
+    log = realistic_log(arm, motion, DURATION, NOISE, seed=1)
+    truth = BaseParameters.of(StandardModel(arm)).values(StandardModel(arm).values())
+    for velocity, bound in (('logged', 1.1), ('differentiated', 1.5)):
+        _, result = _identify(arm, log, ProcessingOptions(velocity=velocity))
+        assert result.train.velocity == velocity and result.validation.band == pytest.approx(METRIC_BAND_HZ)
+        moving = result.validation.select(~result.validation.resting)
+        floor = np.array(joint_metrics(moving, truth, arm.joint_names).rmse)
+        ratio = np.array(result.validation_moving_metrics.rmse) / floor
+        assert np.all(ratio <= bound), (velocity, ratio)
 
 
 def test_a_logged_velocity_in_the_wrong_unit_is_not_used(arm, motion) -> None:
@@ -142,6 +160,6 @@ def test_a_jittered_csv_log_goes_through_import_and_identify_as_written(tmp_path
     assert identify_main([str(tmp_path / 'bag'), '--model', 'arm', '--robot', str(urdf), '--holdout', '0.3',
                           '--estimator', 'ols', '--json']) == 0
     report = json.loads(capsys.readouterr().out)
-    assert any('resampled onto a uniform grid (linear)' in w for w in report['warnings']), report['warnings']
+    assert any('resampled onto a uniform grid' in w for w in report['warnings']), report['warnings']
     assert report['velocity'] in ('logged', 'differentiated')
     assert max(report['validation_moving']['rel_rmse']) < 0.05, report['validation_moving']

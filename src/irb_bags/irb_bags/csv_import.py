@@ -156,7 +156,7 @@ class JointSamples:
         listed = ', '.join(names) if len(names) <= 3 else f'{names[0]} .. {names[-1]}'
         found = timing(self.t)
         stamps = found.summary() if found.uniform else found.summary().replace(
-            'resampled onto a uniform grid (linear): ', 'stamps kept as logged (irb-identify resamples them): ')
+            'resampled onto a uniform grid: ', 'stamps kept as logged (irb-identify resamples them): ')
         return (f'imported {len(self.t)} samples of {len(names)} joints ({listed}), {self.t[-1] - self.t[0]:.4f} s '
                 f'at {self.rate:.6g} Hz, {"with" if self.qd is not None else "no"} velocities, {self.origin}: {out}; '
                 f'{stamps}')

@@ -61,7 +61,9 @@ class ArmSpec:
     """Identify every joint of `robot` (a name load_robot knows, a URDF path or an ArmModel) with `estimator`,
     validated on the last `holdout` of the record or on the bag `validate`; `stribeck`, `coupling`: the standard
     model's columns (irb_model.regressor.StandardModel); `options`: the processing (None: the defaults); `loop`:
-    what ran, for the iv estimator (None: the bag's excitation.yaml under the default PD + gravity)."""
+    what ran, for the iv estimator (None: the bag's excitation.yaml under the default PD + gravity); `choose`:
+    without a cut-off in `options`, choose it and the rest speed by held-out error on time folds (False: the
+    spectrum rule's cut-off)."""
 
     robot: str | Path | ArmModel
     estimator: str = 'wls'
@@ -71,6 +73,7 @@ class ArmSpec:
     coupling: str = 'free'
     options: ProcessingOptions | None = None
     loop: LoopSpec | None = None
+    choose: bool = True  # no cut-off given: chosen with the rest speed on time folds (identify.choose_processing)
 
 
 @dataclass(frozen=True)
@@ -162,7 +165,7 @@ def identify_bag(bag: Path, model: Joint6Spec | ArmSpec, run: int | None = None,
             closed = (model.loop or LoopSpec()).closed_loop(arm, bag, len(signals), signals.rate, segment[0] or 0)
         try:
             result = identify_arm(arm, signals, validation, model.estimator, model.stribeck, model.options,
-                                  progress=say, coupling=model.coupling, loop=closed)
+                                  progress=say, coupling=model.coupling, loop=closed, choose=model.choose)
             fitted = None
             if for_file:
                 fitted = result.estimate

@@ -3,13 +3,15 @@
 `identify_arm` runs irb_ident.arm.processing (filtering, lag, parallel decimation, resting rows) on the training
 part, one estimator of irb_ident.arm.estimators, and the same processing (with the training's lag) on the
 held-out part; metrics per joint are the torque RMSE [N m] and the relative RMSE (RMSE / RMS of the measured
-torque) at the rate of the processed rows (`rate_hz`). ArmIdentification.with_estimator gives another estimator's
-identification from the same regressions; too_short explains a fit that a short record breaks; change_evidence is
-what the acceptance policy judges an identified arm by against the model it would replace.
+torque) at the rate of the processed rows (`rate_hz`), held-out ones at one metric band (`validation_options`).
+ArmIdentification.with_estimator gives another estimator's identification from the same regressions; too_short
+explains a fit that a short record breaks; change_evidence is what the acceptance policy judges an identified arm
+by against the model it would replace.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -20,28 +22,32 @@ from irb_ident.acceptance import CONDITION_BAD, Evidence
 from irb_ident.arm.estimators import POORLY_IDENTIFIED, Estimate, condition, estimate, realisation_problems
 from irb_ident.arm.iv import ClosedLoop, instrumental
 from irb_ident.arm.processing import ArmSignals, ProcessingOptions, Regression, SignalError, regression
+from irb_ident.signals import CUTOFF_FACTOR, motion_cutoff
 from irb_model.arm import ArmModel
 from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters, StandardModel
 from irb_model.torque_scale import MODEL_SHARE, scales
 
-METRIC_BAND = 0.4  # held-out torques are low-passed at the q cut-off, at most this fraction of the rate
+METRIC_SHARE = 0.2  # the metric band is at most this share of the record's rate (its q cut-off, twice the band,
+# then stays at 0.4x the rate, as every cut-off)
 SCALE_NOTE = 1.5  # a joint's measured torque this far (either way) from the nominal model's is said in the report
 
 
 @dataclass(frozen=True)
 class JointMetrics:
-    """Per joint (in `joints` order): torque RMSE [N m] and RMSE / RMS of the measured torque; at `rate_hz`."""
+    """Per joint (in `joints` order): torque RMSE [N m] and RMSE / RMS of the measured torque; on rows at
+    `rate_hz`, measured and predicted torque compared in the band `band_hz`."""
 
     joints: tuple[str, ...]
     rmse: tuple[float, ...]
     rel_rmse: tuple[float, ...]
     rate_hz: float
     rows: int
+    band_hz: float = math.nan
 
     def as_json(self) -> dict:
         return {'joints': list(self.joints), 'rmse': list(self.rmse), 'rel_rmse': list(self.rel_rmse),
-                'rate_hz': self.rate_hz, 'rows': self.rows}
+                'rate_hz': self.rate_hz, 'band_hz': self.band_hz, 'rows': self.rows}
 
 
 def joint_metrics(data: Regression, theta: np.ndarray, joints: tuple[str, ...]) -> JointMetrics:
@@ -57,7 +63,34 @@ def joint_metrics(data: Regression, theta: np.ndarray, joints: tuple[str, ...]) 
         scale = float(np.sqrt(np.mean(data.y[rows] ** 2)))
         rmse.append(error)
         relative.append(error / scale if scale > 0 else math.inf)
-    return JointMetrics(joints, tuple(rmse), tuple(relative), data.rate, len(data.y))
+    return JointMetrics(joints, tuple(rmse), tuple(relative), data.rate, len(data.y), data.band)
+
+
+CUTOFF_FACTORS = (1.0, 2.0, 4.0)  # candidate cut-offs: these multiples of the spectrum rule's (choose_processing)
+FOLDS = 3  # time folds of the training record the candidates are judged on
+
+
+@dataclass(frozen=True)
+class ProcessingChoice:
+    """What choose_processing chose: `options` (the cut-off and rest speed filled in) and per candidate
+    (cut-off [Hz], rest speed [rad/s]) the RMS over the folds and joints of the fold's held-out relative RMSE at
+    the metric band."""
+
+    options: ProcessingOptions
+    scores: dict[tuple[float, float], float]
+    band: float
+
+    def note(self) -> str:
+        """One line for the report: what was chosen, against what, and why."""
+        chosen = (self.options.cutoff_hz, self.options.rest_speed)
+        if not self.scores:
+            return (f'the record is too short for {FOLDS} time folds of every candidate: the spectrum rule\'s cut-off '
+                    f'{chosen[0]:.3g} Hz and rest speed {chosen[1]:g} rad/s')
+        others = ', '.join(f'{c:.3g} Hz / {r:g} rad/s {100 * e:.1f} %' for (c, r), e in self.scores.items()
+                           if (c, r) != chosen)
+        return (f'processing chosen by held-out error over {FOLDS} time folds of the training record at the '
+                f'{self.band:.3g} Hz metric band: cut-off {chosen[0]:.3g} Hz, rest speed {chosen[1]:g} rad/s '
+                f'({100 * self.scores[chosen]:.1f} % relative RMSE; {others})')
 
 
 @dataclass
@@ -75,6 +108,7 @@ class ArmIdentification:
     validation_moving_metrics: JointMetrics | None = None
     warnings: list[str] = field(default_factory=list)
     options: ProcessingOptions = field(default_factory=ProcessingOptions)  # the processing the record had
+    choice: ProcessingChoice | None = None  # how the cut-off and rest speed were chosen (identify_arm's choose)
 
     def with_estimator(self, estimator: str) -> ArmIdentification:
         """What identify_arm with `estimator` gives on the same record and options, from this identification's
@@ -121,19 +155,25 @@ class ArmIdentification:
             'validation_moving': (self.validation_moving_metrics.as_json() if self.validation_moving_metrics
                                   else None),
             'warnings': list(self.warnings),
+            'metric_band_hz': self.validation.band if self.validation is not None else None,
+            'processing_choice': None if self.choice is None else {
+                'cutoff_hz': self.choice.options.cutoff_hz, 'rest_speed': self.choice.options.rest_speed,
+                'folds': FOLDS, 'band_hz': self.choice.band,
+                'candidates': [{'cutoff_hz': c, 'rest_speed': r, 'rel_rmse': e}
+                               for (c, r), e in self.choice.scores.items()]},
         }
 
     def metrics_table(self) -> str:
         """The per-joint validation table (markdown)."""
         joints = self.train_metrics.joints
-        lines = ['| run | rate [Hz] | ' + ' | '.join(joints) + ' |', '|---|---|' + '---|' * len(joints)]
+        lines = ['| run | band [Hz] | rate [Hz] | ' + ' | '.join(joints) + ' |', '|---|---|---|' + '---|' * len(joints)]
         for label, metrics in (('training', self.train_metrics), ('held out', self.validation_metrics),
                                ('held out, drives moving', self.validation_moving_metrics)):
             if metrics is None:
                 continue
             cells = ' | '.join(f'{100 * r:.1f} % ({e:.3g} N m)' for r, e in
                                zip(metrics.rel_rmse, metrics.rmse, strict=True))
-            lines.append(f'| {label} | {metrics.rate_hz:.0f} | {cells} |')
+            lines.append(f'| {label} | {metrics.band_hz:.3g} | {metrics.rate_hz:.0f} | {cells} |')
         return '\n'.join(lines)
 
     def identified_arm(self) -> ArmModel:
@@ -152,29 +192,89 @@ def split(signals: ArmSignals, holdout: float) -> tuple[ArmSignals, ArmSignals]:
     return signals.part(0, cut), signals.part(cut, len(signals))
 
 
-def validation_options(train: Regression, options: ProcessingOptions) -> ProcessingOptions:
-    """How held-out data is processed: the training's cut-off, lag and rate, every row kept (a model must
-    predict the torque everywhere, resting or not), and the torque low-passed at the q cut-off (what the
-    band-limited q can predict), at most 0.4x the rate: with --cutoff 100 at 500 Hz that is FIGAROH's 100 Hz."""
-    return ProcessingOptions(cutoff_hz=train.cutoff, rate_hz=train.rate, rest_speed=options.rest_speed,
-                             lag_s=train.lag, order=options.order,
-                             parallel_ratio=min(1.0, METRIC_BAND * train.rate / train.cutoff), drop_resting=False,
-                             velocity=train.velocity if options.velocity == 'auto' else options.velocity)
+def metric_band(options: ProcessingOptions, rate: float) -> float:
+    """The band [Hz] held-out errors are reported in: options.metric_band_hz, at most METRIC_SHARE of the
+    record's `rate`."""
+    return min(options.metric_band_hz, METRIC_SHARE * rate)
+
+
+def validation_options(train: Regression, options: ProcessingOptions, rate: float) -> ProcessingOptions:
+    """How held-out data (a record at `rate` Hz) is processed: the training's lag and velocity route, every row
+    kept (a model must predict the torque everywhere, resting or not), and the comparison at the fixed metric band
+    B (metric_band), whatever the training's cut-off: q low-passed at 2B (the derivatives right to 0.4 % within B:
+    4th-order zero-phase), then W and the torque (through the same filters, processing step 4) through the
+    parallel filter at B. A lower training cut-off then no longer lowers the error by removing torque: the
+    figures of two runs, settings or tools at one band compare."""
+    band = metric_band(options, rate)
+    return ProcessingOptions(cutoff_hz=2.0 * band, rate_hz=None, rest_speed=options.rest_speed, lag_s=train.lag,
+                             order=options.order, parallel_ratio=0.5, drop_resting=False,
+                             velocity=train.velocity if options.velocity == 'auto' else options.velocity,
+                             metric_band_hz=options.metric_band_hz)
+
+
+def choose_processing(base: BaseParameters, signals: ArmSignals, options: ProcessingOptions,
+                      estimator: str = 'wls', progress: Callable[[str], None] | None = None) -> ProcessingChoice:
+    """The q cut-off (CUTOFF_FACTORS x the spectrum rule, at most 0.4x the rate) and whether resting rows are
+    dropped (options.rest_speed or 0: every row), chosen by the error each candidate's fit makes on held-out time
+    folds of `signals` (FOLDS contiguous parts; each fit on the others, a break where the fold was taken out,
+    evaluated as held-out data is, at the metric band: validation_options); the candidate with the least RMS of
+    the relative RMSE over folds and joints. `estimator` 'wls' or 'ols' (the consistent fit is too slow to repeat:
+    wls stands in for it). The rule alone ignores the noise and the model's errors; this judges by what
+    identification is for, predicting torque it has not seen."""
+    say = progress or (lambda message: None)
+    rate = signals.rate
+    rule = motion_cutoff(signals.pieces()[0][1].q if not signals.breaks else
+                         max((piece for _, piece in signals.pieces()), key=len).q, 1.0 / rate, CUTOFF_FACTOR,
+                         window=True)
+    cutoffs = sorted({min(factor * rule, 0.4 * rate) for factor in CUTOFF_FACTORS})
+    rests = sorted({options.rest_speed, 0.0}, reverse=True)
+    edges = np.linspace(0, len(signals), FOLDS + 1).astype(int)
+    fit_with = estimator if estimator in ('ols', 'wls') else 'wls'
+    errors: dict[tuple[float, float], list[np.ndarray]] = {(c, r): [] for c in cutoffs for r in rests}
+    for cutoff in cutoffs:
+        say(f'judging the cut-off {cutoff:.3g} Hz on {FOLDS} time folds')
+        trial = dataclasses.replace(options, cutoff_hz=cutoff, drop_resting=False)
+        for k in range(FOLDS):
+            try:
+                train = regression(signals.without(edges[k], edges[k + 1]), base, trial)
+                held = regression(signals.part(edges[k], edges[k + 1]), base,
+                                  validation_options(train, options, rate))
+            except SignalError:
+                continue  # a fold too short for this cut-off's filters
+            for rest in rests:
+                rows = train if rest == 0.0 else train.select(~train.resting)
+                try:
+                    theta = estimate(rows, fit_with, base.standard.values()).theta
+                except np.linalg.LinAlgError:
+                    continue
+                errors[(cutoff, rest)].append(np.array(joint_metrics(held, theta, signals.joint_names).rel_rmse))
+    scores = {key: float(np.sqrt(np.nanmean(np.concatenate(values) ** 2))) if values else math.inf
+              for key, values in errors.items()}
+    cutoff, rest = min(scores, key=scores.get)
+    if not math.isfinite(scores[(cutoff, rest)]):  # too short for folds: the rule, as given (the fit says more)
+        return ProcessingChoice(dataclasses.replace(options, cutoff_hz=cutoffs[0]), {}, metric_band(options, rate))
+    return ProcessingChoice(dataclasses.replace(options, cutoff_hz=cutoff, rest_speed=rest), scores,
+                            metric_band(options, rate))
 
 
 def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | None = None,
                  estimator: str = 'wls', stribeck: bool = False, options: ProcessingOptions | None = None,
                  progress: Callable[[str], None] | None = None, coupling: str = 'free',
-                 loop: ClosedLoop | None = None) -> ArmIdentification:
+                 loop: ClosedLoop | None = None, choose: bool = False) -> ArmIdentification:
     """Identify the base parameters of `arm` from `signals`, validate on `validation` (held out). `coupling`:
     irb_model.regressor.StandardModel's ('free' gives a coupled wrist's paths their own friction and inertia;
     the same model as 'tied' for an arm without coupling). Estimator 'iv' needs the experiment's `loop` on the
-    grid of `signals` (irb_ident.arm.iv)."""
+    grid of `signals` (irb_ident.arm.iv). With `choose` and no cut-off in `options`, the cut-off and the rest
+    speed are chosen by choose_processing (said in the warnings and in as_json's 'processing_choice')."""
     say = progress or (lambda message: None)
     options = options or ProcessingOptions()
     standard = StandardModel(arm, stribeck=stribeck, coupling=coupling)
     say(f'base parameters of {arm.name or "the arm"} (QR of {standard.p} standard columns)')
     base = BaseParameters.of(standard)
+    choice = None
+    if choose and options.cutoff_hz is None:
+        choice = choose_processing(base, signals, options, estimator, say)
+        options = choice.options
     say(f'{base.count} base parameters; filtering, differentiating and building the regressor of '
         f'{len(signals)} samples')
     train = regression(signals, base, options)
@@ -189,8 +289,12 @@ def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | No
     held_out = None
     if validation is not None:
         say('validating on the held-out part')
-        held_out = regression(validation, base, validation_options(train, options))
-    return _with_notes(_identified(arm, base, result, train, held_out, len(signals), options), signals, validation)
+        held_out = regression(validation, base, validation_options(train, options, validation.rate))
+    outcome = _with_notes(_identified(arm, base, result, train, held_out, len(signals), options), signals, validation)
+    if choice is not None:
+        outcome.choice = choice
+        outcome.warnings.insert(0, choice.note())
+    return outcome
 
 
 def _identified(arm: ArmModel, base: BaseParameters, result: Estimate, train: Regression, held_out: Regression | None,

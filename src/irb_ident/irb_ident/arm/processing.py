@@ -48,6 +48,9 @@ MIN_MOTION_TO_NOISE = 10.0  # a joint whose position spread is below this many t
 VELOCITY_SOURCES = ('auto', 'logged', 'differentiated')  # where qd comes from (logged_velocity)
 LOGGED_AGREEMENT = 0.2  # a logged velocity further than this (relative RMS, in band) from the differentiated one
 # is not the position's velocity (a unit, a sign, another joint's): refused
+METRIC_BAND_HZ = 20.0  # held-out errors are reported at this bandwidth by default (ProcessingOptions.metric_band_hz):
+# above an excitation's harmonics and a controller's loop, where a rigid model is used, and the same for every
+# cut-off, estimator and tool (FIGAROH's figures are at 100 Hz: pass that to compare with them)
 STUCK_SHARE = 0.9  # a torque channel equal to its previous sample this often is dead or stuck (dead_channels)
 
 
@@ -95,10 +98,10 @@ class ArmSignals:
             if bad.size:
                 raise SignalError(f'{name} is not finite at sample {bad[0]} ({bad.size} samples)')
         try:
-            timing, segments = resample(t, [q, tau] if qd is None else [q, tau, qd])
+            timing, segments = resample(t, [q, tau] if qd is None else [q, tau, qd], smooth=(True, False, True))
         except InputError as error:
             raise SignalError(str(error)) from None
-        notes = [] if timing.uniform else [timing.summary()]
+        notes = [] if timing.uniform else [timing.summary() + ' (q and qd by local quadratic fits, tau linearly)']
         step = timing.step
         q, tau = (np.concatenate([piece.columns[i] for piece in segments]) for i in (0, 1))
         if qd is not None:
@@ -134,6 +137,17 @@ class ArmSignals:
                           None if self.qd is None else self.qd[start:stop],
                           tuple(b - start for b in self.breaks if start < b < stop), self.dead, self.notes)
 
+    def without(self, start: int, stop: int) -> ArmSignals:
+        """The record with samples start..stop-1 taken out and a break where they were (nothing is filtered or
+        differentiated across it): the training part of a time fold."""
+        removed = stop - start
+        breaks = {b if b < start else b - removed for b in self.breaks if not start < b < stop}
+        if 0 < start < len(self) - removed:
+            breaks.add(start)
+        keep = np.r_[0:start, stop:len(self)]
+        return ArmSignals(self.q[keep], self.tau[keep], self.rate, self.joint_names,
+                          None if self.qd is None else self.qd[keep], tuple(sorted(breaks)), self.dead, self.notes)
+
     def pieces(self) -> list[tuple[int, ArmSignals]]:
         """(first sample, uniform segment) for each segment between the breaks."""
         edges = [0, *self.breaks, len(self)]
@@ -159,7 +173,8 @@ class ProcessingOptions:
     rate_hz: rate after parallel decimation (None: the lower of the record's and 5 x the cut-off... see
     `decimation`); rest_speed: drives slower than this [rad/s, joint side] drop their rows; lag_s: the torque's
     delay behind q (None: estimated within +-max_lag_s; 0: none); period_s: average over periods of this length
-    first (None: no averaging)."""
+    first (None: no averaging); metric_band_hz: the bandwidth held-out errors are reported at (METRIC_BAND_HZ,
+    irb_ident.arm.identify.validation_options), whatever the cut-off."""
 
     cutoff_hz: float | None = None  # (velocity: 'auto', 'logged' or 'differentiated', see logged_velocity)
     rate_hz: float | None = None
@@ -171,10 +186,13 @@ class ProcessingOptions:
     parallel_ratio: float = 0.5
     drop_resting: bool = True
     velocity: str = 'auto'
+    metric_band_hz: float = METRIC_BAND_HZ
 
     def __post_init__(self) -> None:
         if self.velocity not in VELOCITY_SOURCES:
             raise SignalError(f'velocity must be one of {", ".join(VELOCITY_SOURCES)}, got {self.velocity!r}')
+        if not (math.isfinite(self.metric_band_hz) and self.metric_band_hz > 0):
+            raise SignalError(f'metric_band_hz must be a finite number > 0 Hz, got {self.metric_band_hz!r}')
         for name in ('cutoff_hz', 'rate_hz', 'period_s'):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
@@ -203,6 +221,7 @@ class Regression:
     base: BaseParameters
     resting: np.ndarray | None = None  # per row: a drive rests or reverses there (rows kept with drop_resting off)
     velocity: str = 'differentiated'  # where qd came from: 'logged' or 'differentiated'
+    band: float = math.nan  # Hz: the parallel filter's cut-off, the band y and W are compared in
 
     def rows_of(self, joint: int) -> np.ndarray:
         return np.flatnonzero(self.joint == joint)
@@ -210,7 +229,7 @@ class Regression:
     def select(self, mask: np.ndarray) -> Regression:
         return Regression(self.w[mask], self.y[mask], self.joint[mask], self.t[mask], self.rate, self.cutoff,
                           self.lag, self.dropped_resting, self.base,
-                          None if self.resting is None else self.resting[mask], self.velocity)
+                          None if self.resting is None else self.resting[mask], self.velocity, self.band)
 
     @staticmethod
     def joined(parts: list[Regression]) -> Regression:
@@ -220,7 +239,7 @@ class Regression:
         return Regression(np.concatenate([p.w for p in parts]), np.concatenate([p.y for p in parts]),
                           np.concatenate([p.joint for p in parts]), np.concatenate([p.t for p in parts]), first.rate,
                           first.cutoff, first.lag, sum(p.dropped_resting for p in parts), first.base, resting,
-                          first.velocity)
+                          first.velocity, first.band)
 
 
 def dead_channels(tau: np.ndarray) -> tuple[int, ...]:
@@ -438,5 +457,5 @@ def _segment_regression(signals: ArmSignals, base: BaseParameters, options: Proc
     times = np.repeat(keep / rate, n)
     joints = np.tile(np.arange(n), len(keep))
     result = Regression(w_filtered[keep].reshape(len(keep) * n, -1), tau_filtered[keep].ravel(), joints, times,
-                        out_rate, cutoff, lag, int(np.count_nonzero(~moving)), base, resting, velocity)
+                        out_rate, cutoff, lag, int(np.count_nonzero(~moving)), base, resting, velocity, parallel)
     return result.select(moving)

@@ -39,14 +39,19 @@ EXIT_REFUSED = 3
 ARM_HELP = """\
 --model arm identifies every joint of the arm of --robot (a name of irb-robot list, or a URDF): per link the
 10 inertial parameters, per drive rotor inertia, viscous and Coulomb friction and an offset (--stribeck adds the
-Stribeck excess), reduced to base parameters by QR. Processing: zero-phase low-pass of q (--cutoff, default 20x
-the bandwidth of q, below which 99 % of its power lies, at most 0.4x the rate) and band-limited derivatives, the
+Stribeck excess), reduced to base parameters by QR. Processing: zero-phase low-pass of q (--cutoff; default
+chosen by held-out error over time folds among 1, 2 and 4x the spectrum rule, 20x the bandwidth of q below which
+99 % of its power lies, at most 0.4x the rate, with and without the resting rows; the report says which and why;
+--cutoff-from spectrum takes the rule) and band-limited derivatives, the
 torque lag removed (estimated within +-20 ms, or --lag), parallel decimation (--rate), rows of resting drives
 dropped (--rest-speed). The velocity: the log's own where it has one that agrees with q and is the quieter
 route, its lag removed, the acceleration from one differentiation of it (--velocity). Logs as they come: stamps
-that jitter are resampled onto a uniform grid (linear), gaps of more than 20 steps split the record into
+that jitter are resampled onto a uniform grid (positions and velocities by local quadratic fits, torques
+linearly), gaps of more than 20 steps split the record into
 segments (never bridged), a dead or stuck torque channel leaves its joint's rows out; each said in the warnings.
---holdout F or --validate BAG2 gives held-out torque RMSE per joint. --out writes a URDF
+--holdout F or --validate BAG2 gives held-out torque RMSE per joint, always at one metric band (--metric-band,
+default 20 Hz: the measured and the predicted torque compared through the same filters, q low-passed at twice
+the band for the prediction), so that figures of other cut-offs, estimators and tools compare. --out writes a URDF
 with the identified dynamics (from the physically consistent estimate) that load_robot and the controllers load.
 
 Outputs: --out and --report are checked before the bag is read (--out: a file name in a writable directory, an
@@ -67,8 +72,17 @@ def _add_arm_arguments(parser: argparse.ArgumentParser) -> None:
     arm.add_argument('--coupling', choices=('free', 'tied'), default='free',
                      help="a coupled wrist's paths (motor i into joint j): own rotor inertia and friction (free, "
                           "default) or the motor's own values (tied); no effect without coupling")
-    arm.add_argument('--cutoff', type=float, metavar='HZ', help='low-pass of q before differentiation')
+    arm.add_argument('--cutoff', type=float, metavar='HZ',
+                     help='low-pass of q before differentiation (default: chosen, see --cutoff-from)')
+    arm.add_argument('--cutoff-from', choices=('folds', 'spectrum'), default='folds',
+                     help='without --cutoff: folds (default) tries 1, 2 and 4x the spectrum rule, each with and '
+                          'without the resting rows, and keeps the one with the least held-out error over 3 time '
+                          'folds of the training record at the metric band (slower: 9 more regressions); '
+                          "spectrum: the rule's cut-off and --rest-speed as given")
     arm.add_argument('--rate', type=float, metavar='HZ', help='rate after parallel decimation (default 5x cutoff)')
+    arm.add_argument('--metric-band', type=float, default=ProcessingOptions.metric_band_hz, metavar='HZ',
+                     help='bandwidth the held-out errors are reported at, whatever --cutoff (default '
+                          f'{ProcessingOptions.metric_band_hz:g} Hz, at most 0.2x the rate; FIGAROH reports at 100)')
     arm.add_argument('--lag', type=float, metavar='S', help='torque delay behind q [s] (default: estimated)')
     arm.add_argument('--velocity', choices=VELOCITY_SOURCES, default=ProcessingOptions.velocity,
                      help="qd from the log's velocity or from differentiating q (default auto: the logged one when "
@@ -168,9 +182,11 @@ def _spec(args: argparse.Namespace) -> Joint6Spec | ArmSpec:
     if not args.robot:
         raise InputError('--model arm needs --robot NAME|URDF')
     options = ProcessingOptions(cutoff_hz=args.cutoff, rate_hz=args.rate, rest_speed=args.rest_speed,
-                                lag_s=args.lag, period_s=args.period, velocity=args.velocity)
+                                lag_s=args.lag, period_s=args.period, velocity=args.velocity,
+                                metric_band_hz=args.metric_band)
     return ArmSpec(args.robot, args.estimator, args.holdout, args.validate, args.stribeck, args.coupling, options,
-                   LoopSpec(args.trajectory, args.loop_bandwidth, args.loop_damping, args.loop_feedforward))
+                   LoopSpec(args.trajectory, args.loop_bandwidth, args.loop_damping, args.loop_feedforward),
+                   choose=args.cutoff_from == 'folds')
 
 
 def _print_table(args: argparse.Namespace, outcome: Outcome, written: bool, reference: Joint6Params | None) -> None:
