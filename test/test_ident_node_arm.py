@@ -88,6 +88,72 @@ def test_arm_estimate_writes_publishes_and_pushes_the_model(launch, ros_context:
     assert ident.stop() == 0, ident.output()
 
 
+def test_payload_estimate_pushes_the_load_data_to_the_controller(launch, ros_context: Context, tmp_path,
+                                                               irb140) -> None:  # noqa: F811
+    """~/estimate_payload on 10 s of the designed excitation carrying a 5 kg part, `robot` the arm's URDF without it:
+    accepted (mass and centre of mass known to 2 % and 5 mm), published on ~/payload, and pbrc_node (robot irb140)
+    holds the load data afterwards: mass within 2 %, centre of mass within 5 mm. Then a run without a part:
+    success=false naming why, nothing published, pbrc_node's load data unchanged."""
+    from test_payload import NOISE, SECONDS, _box
+
+    from irb_ident.arm.trajectory_file import load_trajectory
+    from irb_model.arm import LoadData
+    from irb_model.resources import config_path
+    from irb_sim.logs import realistic_log
+
+    load = LoadData(5.0, (0.0, 0.0, 0.05), _box(5.0, (0.1, 0.1, 0.1)))
+    motion = load_trajectory(config_path('irb_ident', 'excitations/irb140.yaml'), irb140).sample
+    bags = {}
+    for name, arm in (('with-part', irb140.with_payload(load)), ('without', irb140)):
+        log = realistic_log(arm, motion, SECONDS, NOISE, seed=2)
+        bags[name] = write_arm_bag(tmp_path / name, log.t, log.q, None, log.tau, irb140.joint_names)
+    urdf = tmp_path / 'irb140.urdf'
+    urdf.write_text(with_dynamics(irb140.urdf(), irb140))
+    controller = launch('pbrc_node', {'robot': 'irb140', 'state_timeout': 5.0})
+    ident = launch('ident_node', {'robot': str(urdf), 'bag_path': str(bags['with-part']), 'apply_to': 'pbrc_node'})
+    node = rclpy.create_node('payload_client', context=ros_context)
+    executor = EventsExecutor(context=ros_context)
+    executor.add_node(node)
+    published: list[Float64MultiArray] = []
+    node.create_subscription(Float64MultiArray, '/ident_node/payload', published.append, 10)
+
+    def load_data() -> tuple[float, np.ndarray]:
+        from rcl_interfaces.srv import GetParameters
+
+        from irb_common.services import call_service, executor_spin
+        client = node.create_client(GetParameters, '/pbrc_node/get_parameters')
+        response = call_service(client, GetParameters.Request(names=['payload.mass', 'payload.com']),
+                                executor_spin(executor), 30.0)
+        node.destroy_client(client)
+        assert response is not None, controller.output()
+        return response.values[0].double_value, np.array(response.values[1].double_array_value)
+
+    try:
+        assert load_data()[0] == 0.0
+        response = _call(node, executor, '/ident_node/estimate_payload', timeout=60.0, detail=ident.output)
+        assert response.success, response.message
+        assert 'payload at flange: mass' in response.message and 'acceptance: accepted' in response.message
+        deadline = time.monotonic() + 15
+        while (not published or abs(load_data()[0] - load.mass) > 0.02 * load.mass) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        mass, com = load_data()
+        assert abs(mass - load.mass) <= 0.02 * load.mass, (mass, ident.output(), controller.output())
+        assert np.all(np.abs(com - load.com) <= 5e-3), com
+        labels = published[0].layout.dim[0].label.split(',')
+        assert labels[:4] == ['mass', 'com_x', 'com_y', 'com_z'] and published[0].data[0] == pytest.approx(mass)
+
+        _set_parameters(node, executor, 'ident_node', {'bag_path': str(bags['without'])})
+        response = _call(node, executor, '/ident_node/estimate_payload', timeout=60.0, detail=ident.output)
+        assert not response.success and 'not above 5 standard deviations' in response.message, response.message
+        time.sleep(0.5)  # an (erroneous) asynchronous push would land within this
+        assert load_data()[0] == pytest.approx(mass) and len(published) == 1
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+    assert ident.stop() == 0, ident.output()
+    assert controller.stop() == 0, controller.output()
+
+
 def test_arm_model_without_a_robot_is_refused_at_start_up(launch) -> None:
     ident = launch('ident_node', {'model': 'arm'})
     assert ident.wait(timeout=60) == 2, ident.output()

@@ -53,6 +53,25 @@ def test_the_payload_is_found_within_2_percent_and_5_mm(robot: str, excitation: 
     assert found.load_data().frame == 'flange' and 'payload at flange: mass' in found.summary()
 
 
+def test_the_payload_is_found_with_an_identified_arm_model(irb140_without_stribeck) -> None:
+    """What a user has is not the true arm but an identified one: the IRB 140 identified (physically consistent)
+    from 20 s of its designed excitation without the part (the same noises), then the 5 kg part from 10 s with
+    it: mass within 2 %, centre of mass within 5 mm, as with the true arm. The identified model's own error
+    enters the residual; its rigid-body part is what the payload's columns share."""
+    from irb_ident.arm.identify import identify_arm, split
+
+    arm = irb140_without_stribeck
+    motion = load_trajectory(config_path('irb_ident', 'excitations/irb140.yaml'), arm).sample
+    empty_log = realistic_log(arm, motion, 20.0, NOISE, seed=5)
+    train, held_out = split(ArmSignals.from_record(empty_log.t, empty_log.q, empty_log.tau, arm.joint_names), 0.3)
+    identified = identify_arm(arm, train, held_out, 'consistent').identified_arm()
+    load = LoadData(5.0, (0.0, 0.0, 0.05), _box(5.0, (0.1, 0.1, 0.1)))
+    log = realistic_log(arm.with_payload(load), motion, SECONDS, NOISE, seed=2)
+    found = identify_payload(identified, ArmSignals.from_record(log.t, log.q, log.tau, arm.joint_names))
+    assert abs(found.mass - load.mass) <= 0.02 * load.mass, found.summary()
+    assert np.all(np.abs(np.array(found.com) - load.com) <= 5e-3), found.summary()
+
+
 def test_no_part_and_a_motion_that_cannot_tell_are_refused(irb140_without_stribeck) -> None:
     """Without a part the mass comes out within its noise of zero: refused in one line (not above 5 standard
     deviations), as is a motion of joint 1 alone, which leaves the mass undetermined (rank, or the same test)."""

@@ -25,8 +25,10 @@ from irb_common.runner import StoppableNode, run_node
 from irb_common.services import ResendingCall
 from irb_ident.acceptance import AcceptancePolicy
 from irb_ident.arm.estimators import ESTIMATORS
+from irb_ident.arm.payload import MAX_COM_STD, MAX_MASS_REL_STD, PayloadEstimate
 from irb_ident.arm.report import headline
-from irb_ident.pipeline import ArmSpec, Joint6Spec, assess_outcome, identify_bag, write_outcome
+from irb_ident.pipeline import (ArmSpec, Joint6Spec, assess_outcome, identify_bag, identify_payload_bag,
+                               write_outcome)
 from irb_ident.thesis.identify import DEFAULT_LAMBDA
 from irb_ident.thesis.rls import OnlineJoint6Identifier
 from irb_model import JOINT_NAMES
@@ -59,7 +61,16 @@ every joint's predicted torque along the record may scale against that model's b
 acceptance.max_scale), publishes the base parameters on ~/estimate (labelled with their names), writes the
 identified URDF to `model_out` (only when accepted; whole or not at all), and pushes its path to the
 string parameter model_file of `apply_to` (the whole-arm controller). A refused model is neither published,
-written nor pushed, unless `force_apply`. ~/start etc. are joint-6 only."""
+written nor pushed, unless `force_apply`. ~/start etc. are joint-6 only.
+  ~/estimate_payload (std_srvs/Trigger), in either model: the part the arm carries in the bag (`bag_path`, else the
+      newest under `bags_root`: a motion with the part, e.g. the wrist's designed excitation), `robot` being the
+      arm's model without it (a robot name or the identified URDF model_out wrote), as irb-identify --model
+      payload does (irb_ident.arm.payload): mass, centre of mass and inertia at the flange with standard
+      deviations. Accepted when the mass is known to acceptance.payload_mass_rel_std of it and the centre of mass
+      to acceptance.payload_com_std on every axis; then published on ~/payload (labels mass, com_x, com_y, com_z,
+      ixx, iyy, izz, ixy, ixz, iyz, mass_std, com_x_std, com_y_std, com_z_std) and pushed to `apply_to` as its
+      load data payload.mass, payload.com, payload.inertia in one request (pbrc_node judges them: rated payload,
+      reach). A refused estimate is neither published nor pushed, unless `force_apply`."""
 
 SPECS = [
     ParamSpec('model', 'joint6', "what ~/estimate identifies: 'joint6' = eq. 3.11 of `joint`; 'arm' = every "
@@ -97,6 +108,10 @@ SPECS = [
     ParamSpec('acceptance.max_scale', AcceptancePolicy().max_scale, 'model arm: largest accepted factor by which '
               "a joint's predicted torque along the record scales against the previous model's (both ways)", '',
               1.0, 1e3, read_only=False),
+    ParamSpec('acceptance.payload_mass_rel_std', MAX_MASS_REL_STD, '~/estimate_payload: largest accepted standard '
+              "deviation of the part's mass, share of the mass", '', 1e-6, 1.0, read_only=False),
+    ParamSpec('acceptance.payload_com_std', MAX_COM_STD, "~/estimate_payload: largest accepted standard deviation "
+              "of the part's centre of mass on any axis", 'm', 1e-6, 1.0, read_only=False),
 ]
 TARGET_TIMEOUT = 5.0  # s: how long ~/estimate waits for apply_to's get_parameters (discovery can take seconds)
 PUSH_TIMEOUT = 10.0  # s: how long a push to apply_to waits for its answer (resent every 2 s meanwhile)
@@ -108,6 +123,23 @@ def labelled(values: list[float], labels: list[str]) -> Float64MultiArray:
     return msg
 
 
+def _payload_values(found: PayloadEstimate) -> tuple[list[float], list[str]]:
+    """~/payload's values and labels."""
+    values = [found.mass, *found.com, *found.inertia, found.mass_std, *found.com_std]
+    labels = ['mass', 'com_x', 'com_y', 'com_z', 'ixx', 'iyy', 'izz', 'ixy', 'ixz', 'iyz', 'mass_std', 'com_x_std',
+              'com_y_std', 'com_z_std']
+    return values, labels
+
+
+def _load_parameters(found: PayloadEstimate) -> list[Parameter]:
+    """pbrc_node's load data payload.mass, payload.com, payload.inertia as one set_parameters request."""
+    double, array = ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY
+    return [Parameter(name='payload.mass', value=ParameterValue(type=double, double_value=found.mass)),
+            Parameter(name='payload.com', value=ParameterValue(type=array, double_array_value=list(found.com))),
+            Parameter(name='payload.inertia', value=ParameterValue(type=array,
+                                                                   double_array_value=list(found.inertia)))]
+
+
 class IdentNode(StoppableNode):
     def __init__(self) -> None:
         super().__init__('ident_node')
@@ -115,11 +147,13 @@ class IdentNode(StoppableNode):
         self.arm = self._load_arm() if self.p['model'] == 'arm' else None
         self.estimate_pub = self.create_publisher(Float64MultiArray, '~/estimate', 10)
         self.online_pub = self.create_publisher(Float64MultiArray, '~/online_estimate', 10)
+        self.payload_pub = self.create_publisher(Float64MultiArray, '~/payload', 10)
         self.diag_pub = diagnostics_publisher(self)
         self.create_service(Trigger, '~/estimate', self._on_estimate)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
         self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(Trigger, '~/estimate_payload', self._on_estimate_payload)
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, STREAM_QOS)
         self.create_timer(self.p['publish_period'], self._publish_online)
         self.online: OnlineJoint6Identifier | None = None
@@ -275,6 +309,32 @@ class IdentNode(StoppableNode):
             lines.append('not published, not written, not applied (force_apply overrides)')
         return self._answer(response, usable, lines, f'estimated in {time.monotonic() - started:.2f} s: '
                             f'{lines[0]}; acceptance: {verdict.summary()}')
+
+    def _on_estimate_payload(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """~/estimate_payload: irb_ident.pipeline.identify_payload_bag on the bag, `robot` the arm without the part;
+        published and pushed to apply_to's load data when precise enough (or forced)."""
+        started = time.monotonic()
+        try:
+            if not self.p['robot']:
+                raise InputError("~/estimate_payload needs robot: the arm's model without the part (a robot name, "
+                                 'or the identified URDF model_out wrote)')
+            arm = self.arm if self.arm is not None else self._read_arm(self.p['robot'], 'robot')
+            bag = self._bag()
+            found = identify_payload_bag(bag, arm)
+        except Exception as error:  # noqa: BLE001 - a service must answer, never take the node down
+            return self._failed(response, error)
+        problems = found.problems(self.p['acceptance.payload_mass_rel_std'], self.p['acceptance.payload_com_std'])
+        verdict = 'accepted' if not problems else 'refused: ' + '; '.join(problems)
+        lines = [f'{bag}: {found.summary()}', f'acceptance: {verdict}']
+        usable = not problems or self.p['force_apply']
+        if usable:
+            self.payload_pub.publish(labelled(*_payload_values(found)))
+            forced = '' if not problems else ' (FORCED: force_apply is true)'
+            lines.append(self._push(_load_parameters(found), f'the load data ({found.mass:.4g} kg)') + forced)
+        else:
+            lines.append('not published, not applied (force_apply overrides)')
+        return self._answer(response, usable, lines, f'estimated in {time.monotonic() - started:.2f} s: '
+                            f'{lines[0]}; acceptance: {verdict}')
 
     def _failed(self, response: Trigger.Response, error: Exception) -> Trigger.Response:
         response.success, response.message = False, f'identification failed: {error}'

@@ -31,6 +31,9 @@ from irb_model.regressor import StandardModel
 from irb_model.zero_phase import EDGE_CYCLES
 
 MIN_SIGNIFICANCE = 5.0  # a mass below this many of its standard deviations is no part (refused)
+MAX_MASS_REL_STD = 0.02  # an estimate is accepted (pushed to a controller) when its mass's standard deviation is at
+MAX_COM_STD = 0.005  # most this share of it and its centre of mass's at most this [m] on every axis: the accuracy
+# a controller's load data needs (ABB's LoadIdentify reports its own; the issue's 2 % and 5 mm)
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,17 @@ class PayloadEstimate:
     def parameters(self) -> dict:
         """pbrc_node's load-data parameters (a params file's ros__parameters, or `ros2 param set` one by one)."""
         return {'payload.mass': self.mass, 'payload.com': list(self.com), 'payload.inertia': list(self.inertia)}
+
+    def problems(self, max_mass_rel_std: float = MAX_MASS_REL_STD, max_com_std: float = MAX_COM_STD) -> list[str]:
+        """Why the estimate is not precise enough to load into a controller (empty: accepted)."""
+        found = []
+        if self.mass_std > max_mass_rel_std * self.mass:
+            found.append(f'mass +- {self.mass_std:.2g} kg is more than {100 * max_mass_rel_std:g} % of '
+                         f'{self.mass:.3g} kg')
+        if max(self.com_std) > max_com_std:
+            found.append(f'centre of mass +- {1e3 * max(self.com_std):.2g} mm on an axis, more than '
+                         f'{1e3 * max_com_std:g} mm')
+        return found
 
     def summary(self) -> str:
         com = ', '.join(f'{1e3 * c:.1f} +- {1e3 * s:.1f}' for c, s in zip(self.com, self.com_std, strict=True))
