@@ -154,6 +154,70 @@ def test_payload_estimate_pushes_the_load_data_to_the_controller(launch, ros_con
     assert controller.stop() == 0, controller.output()
 
 
+def test_online_arm_window_is_judged_written_and_pushed(launch, ros_context: Context, arm_files, irb140,  # noqa: F811
+                                                       tmp_path) -> None:
+    """model arm online: ~/start, 24 s of the designed excitation streamed on /joint_states at 250 Hz (an EGM
+    driver's rate; stamps from the log, published faster than real time), the window's estimate on
+    ~/online_estimate (the 58 base parameters, their standard deviations, rows, cond); then ~/estimate with
+    estimate_from live judges that window, writes model_out and pushes it to apply_to's model_file, and the model
+    predicts the arm's torque within 2 % on random states, as the bag route's does."""
+    from sensor_msgs.msg import JointState
+
+    from irb_common.qos import STREAM_QOS
+    from irb_ident.arm.trajectory_file import load_trajectory
+    from irb_model.resources import config_path
+    from irb_sim.logs import LogOptions, realistic_log
+
+    urdf = arm_files[0]
+    motion = load_trajectory(config_path('irb_ident', 'excitations/irb140.yaml'), irb140).sample
+    log = realistic_log(irb140, motion, 24.0, LogOptions(rate=250.0, position_noise=2e-5, torque_noise=0.05), seed=3)
+    out = tmp_path / 'online.urdf'
+    node = rclpy.create_node('arm_controller', context=ros_context)
+    node.declare_parameter('model_file', '')
+    executor = EventsExecutor(context=ros_context)
+    executor.add_node(node)
+    online: list[Float64MultiArray] = []
+    node.create_subscription(Float64MultiArray, '/ident_node/online_estimate', online.append, 10)
+    states = node.create_publisher(JointState, '/joint_states', STREAM_QOS)
+    ident = launch('ident_node', {'model': 'arm', 'robot': str(urdf), 'estimate_from': 'live', 'model_out': str(out),
+                                  'apply_to': 'arm_controller', 'online.window': 30.0})
+    try:
+        assert _call(node, executor, '/ident_node/start', detail=ident.output).success
+        for k in range(len(log.t)):
+            msg = JointState(name=list(irb140.joint_names), position=log.q[k].tolist(), effort=log.tau[k].tolist())
+            sec, nanosec = divmod(int(round(log.t[k] * 1e9)), 1_000_000_000)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = 100 + sec, nanosec
+            states.publish(msg)
+            if k % 10 == 0:
+                executor.spin_once(timeout_sec=0.002)
+        rows, settled = -1.0, time.monotonic()
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and (rows <= 0 or time.monotonic() - settled < 2.0):
+            executor.spin_once(timeout_sec=0.05)
+            if online and online[-1].data[-2] != rows:
+                rows, settled = online[-1].data[-2], time.monotonic()
+        assert rows > 0, ident.output()
+        names = list(BaseParameters.of(StandardModel(irb140)).names)
+        labels = online[-1].layout.dim[0].label.split(',')
+        assert labels == [*names, *(f'{n}.std' for n in names), 'rows', 'cond']
+        response = _call(node, executor, '/ident_node/estimate', timeout=120.0, detail=ident.output)
+        assert response.success, response.message
+        assert response.message.startswith('/joint_states (the online window): irb140: 58 base parameters')
+        assert any(line.startswith('acceptance: accepted (cond ') for line in response.message.splitlines())
+        deadline = time.monotonic() + 10
+        while node.get_parameter('model_file').value != str(out.resolve()) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert node.get_parameter('model_file').value == str(out.resolve()), ident.output()
+        identified = load_robot(str(out))
+        for state in zip(*random_states(irb140, 5, seed=9), strict=True):
+            truth = irb140.inverse_dynamics(*state)
+            assert np.allclose(identified.inverse_dynamics(*state), truth, rtol=0.02, atol=0.02 * np.abs(truth).max())
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+    assert ident.stop() == 0, ident.output()
+
+
 def test_arm_model_without_a_robot_is_refused_at_start_up(launch) -> None:
     ident = launch('ident_node', {'model': 'arm'})
     assert ident.wait(timeout=60) == 2, ident.output()

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import time
+from collections import deque
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from sensor_msgs.msg import JointState
@@ -23,12 +26,20 @@ from irb_common.qos import STREAM_QOS
 from irb_common.remote_parameters import RemoteParameters
 from irb_common.runner import StoppableNode, run_node
 from irb_common.services import ResendingCall
-from irb_ident.acceptance import AcceptancePolicy
-from irb_ident.arm.estimators import ESTIMATORS
+from irb_ident.acceptance import AcceptancePolicy, Evidence, assess
+from irb_ident.arm.estimators import ESTIMATORS, consistent
+from irb_ident.arm.online import OnlineArmIdentifier, OnlineOptions
 from irb_ident.arm.payload import MAX_COM_STD, MAX_MASS_REL_STD, PayloadEstimate
 from irb_ident.arm.report import headline
-from irb_ident.pipeline import (ArmSpec, Joint6Spec, assess_outcome, identify_bag, identify_payload_bag,
-                               write_outcome)
+from irb_ident.pipeline import (
+    ArmSpec,
+    Joint6Spec,
+    Outcome,
+    assess_outcome,
+    identify_bag,
+    identify_payload_bag,
+    write_outcome,
+)
 from irb_ident.thesis.identify import DEFAULT_LAMBDA
 from irb_ident.thesis.rls import OnlineJoint6Identifier
 from irb_model import JOINT_NAMES
@@ -61,7 +72,14 @@ every joint's predicted torque along the record may scale against that model's b
 acceptance.max_scale), publishes the base parameters on ~/estimate (labelled with their names), writes the
 identified URDF to `model_out` (only when accepted; whole or not at all), and pushes its path to the
 string parameter model_file of `apply_to` (the whole-arm controller). A refused model is neither published,
-written nor pushed, unless `force_apply`. ~/start etc. are joint-6 only.
+written nor pushed, unless `force_apply`. With model arm, ~/start, ~/stop, ~/reset run the online
+identification of the arm (irb_ident.arm.online): sliding-window base-parameter least squares over /joint_states
+(positions and efforts of every joint of `robot`, the logged velocity where given) with the offline processing,
+the cut-off and lag decided on the first `online.warmup` s, rows added every `online.chunk` s, the estimate over
+the last `online.window` s (estimator wls, or ols when `estimator` is ols), published on ~/online_estimate
+(labels: the base parameters' names, then each name + '.std', then rows and cond) with checks 1-3 of the
+policy in /diagnostics; with `estimate_from` live, ~/estimate judges that window's estimate (against the model
+apply_to holds, as for a bag), writes model_out and pushes it, instead of reading a bag.
   ~/estimate_payload (std_srvs/Trigger), in either model: the part the arm carries in the bag (`bag_path`, else the
       newest under `bags_root`: a motion with the part, e.g. the wrist's designed excitation), `robot` being the
       arm's model without it (a robot name or the identified URDF model_out wrote), as irb-identify --model
@@ -90,6 +108,15 @@ SPECS = [
     ParamSpec('estimate', 'theta2', 'estimate published and applied after ~/estimate',
               choices=('theta2', 'theta1', 'bounded')),
     ParamSpec('forgetting_factor', 1.0, 'RLS forgetting factor (1 = growing window)', '', 0.9, 1.0),
+    ParamSpec('estimate_from', 'bag', "model arm: what ~/estimate identifies from: 'bag' (bag_path or the newest "
+              "under bags_root) or 'live' (the online window, after ~/start)", choices=('bag', 'live'),
+              read_only=False),
+    ParamSpec('online.window', OnlineOptions.window_s, 'model arm online: the estimate\'s sliding window', 's',
+              1.0, 600.0),
+    ParamSpec('online.chunk', OnlineOptions.chunk_s, 'model arm online: rows are added every this long', 's',
+              0.05, 60.0),
+    ParamSpec('online.warmup', OnlineOptions.warmup_s, 'model arm online: the cut-off and lag are decided on '
+              'this much of the stream first', 's', 1.0, 600.0),
     ParamSpec('publish_period', 0.1, 'period of ~/online_estimate', 's', 0.01, 10.0),
     ParamSpec('apply_to', '', "node whose k1..ku parameters (model arm: model_file, the path of model_out) "
               "receive accepted estimates; '' = none", read_only=False),
@@ -162,6 +189,18 @@ class IdentNode(StoppableNode):
         self.dropped = 0
         self.last_offline = ''
         self.remote = RemoteParameters('ident_node_parameter_reader', self.context)
+        # model arm online: the callback only queues samples; a worker thread processes chunks (a chunk's
+        # regression takes tens of ms, which would hold the executor and drop /joint_states)
+        self.online_arm: OnlineArmIdentifier | None = None
+        self.online_arm_result = None  # the window's latest ArmIdentification
+        self.arm_queue: deque[tuple[float, list[float], list[float], list[float] | None]] = deque()
+        self.arm_lock = threading.Lock()
+        self.arm_wake = threading.Event()
+        self.arm_error = ''
+        self.arm_worker: threading.Thread | None = None
+        if self.arm is not None:
+            self.arm_worker = threading.Thread(target=self._arm_loop, name='online_arm', daemon=True)
+            self.arm_worker.start()
         if self.arm is None:
             self.get_logger().info('ready: ~/estimate (offline), ~/start ~/stop ~/reset (online RLS)')
         else:
@@ -280,13 +319,18 @@ class IdentNode(StoppableNode):
         out = Path(self.p['model_out']).expanduser() if self.p['model_out'] else None
         force = self.p['force_apply']
         try:
-            bag = self._bag()
+            live = self.p['estimate_from'] == 'live'
+            bag = Path('/joint_states (the online window)') if live else self._bag()
             previous, source = self._previous_arm()
             if out is not None:
                 check_output(out, FILE)  # before the bag is read
-            model = ArmSpec(self.arm, self.p['estimator'], self.p['holdout'] or None)
-            outcome = identify_bag(bag, model, for_file=out is not None, previous=previous, policy=self._policy(),
-                                   progress=lambda message: self.get_logger().debug(message))
+            if live:
+                outcome = self._live_outcome(for_file=out is not None)
+            else:
+                model = ArmSpec(self.arm, self.p['estimator'], self.p['holdout'] or None)
+                outcome = identify_bag(bag, model, for_file=out is not None, judge=False,
+                                       progress=lambda message: self.get_logger().debug(message))
+            outcome = assess_outcome(outcome, previous, self._policy())
             written = out is not None and write_outcome(outcome, out, force)
         except Exception as error:  # noqa: BLE001 - a service must answer, never take the node down
             return self._failed(response, error)
@@ -335,6 +379,16 @@ class IdentNode(StoppableNode):
             lines.append('not published, not applied (force_apply overrides)')
         return self._answer(response, usable, lines, f'estimated in {time.monotonic() - started:.2f} s: '
                             f'{lines[0]}; acceptance: {verdict}')
+
+    def _live_outcome(self, for_file: bool) -> Outcome:
+        """The online window's identification as an outcome to judge (InputError before ~/start or rows)."""
+        with self.arm_lock:
+            if self.online_arm is None:
+                raise InputError('estimate_from live: no online window yet (call ~/start and stream /joint_states)')
+            result = self.online_arm.identification()
+        fitted = consistent(result.train) if for_file else None
+        return Outcome(Path('/joint_states'), ArmSpec(self.arm, result.estimate.estimator), result,
+                       (fitted or result.estimate).estimator, fitted=fitted)
 
     def _failed(self, response: Trigger.Response, error: Exception) -> Trigger.Response:
         response.success, response.message = False, f'identification failed: {error}'
@@ -390,17 +444,27 @@ class IdentNode(StoppableNode):
 
     def _on_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.running = False
-        samples = self.online.samples if self.online else 0
+        if self.arm is not None:
+            with self.arm_lock:
+                samples = self.online_arm.samples if self.online_arm else 0
+        else:
+            samples = self.online.samples if self.online else 0
         response.success, response.message = True, f'online identification stopped after {samples} samples'
         return response
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.online, self.previous, self.dropped = None, None, 0
+        with self.arm_lock:
+            self.online_arm, self.online_arm_result, self.arm_error = None, None, ''
+            self.arm_queue.clear()
         response.success, response.message = True, 'online estimate reset'
         return response
 
     def _on_state(self, msg: JointState) -> None:
         if not self.running:
+            return
+        if self.arm is not None:
+            self._queue_arm_state(msg)
             return
         joint = self.p['joint']
         if joint not in msg.name:
@@ -431,7 +495,56 @@ class IdentNode(StoppableNode):
             self.get_logger().error(f'{error}; online estimate reset')
             self.online.reset()
 
+    def _queue_arm_state(self, msg: JointState) -> None:
+        """Model arm: the state's positions, efforts (and velocities where given) in the arm's joint order, queued
+        for the worker; a state without every joint's position and effort is skipped."""
+        try:
+            index = [msg.name.index(name) for name in self.arm.joint_names]
+        except ValueError:
+            return
+        if max(index) >= min(len(msg.position), len(msg.effort)):
+            return
+        velocity = [msg.velocity[i] for i in index] if max(index) < len(msg.velocity) else None
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.arm_queue.append((stamp, [msg.position[i] for i in index], [msg.effort[i] for i in index], velocity))
+        self.arm_wake.set()
+
+    def _arm_loop(self) -> None:
+        """The worker: queued states into the online identifier (created at the second state: its rate from the
+        stamps), the window's identification after each chunk."""
+        first: float | None = None
+        while True:
+            self.arm_wake.wait(0.5)
+            self.arm_wake.clear()
+            if not self.arm_queue:
+                continue
+            taken = False
+            with self.arm_lock:
+                while self.arm_queue:
+                    stamp, q, tau, qd = self.arm_queue.popleft()
+                    if self.online_arm is None:
+                        if first is None or stamp <= first:
+                            first = stamp
+                            continue
+                        options = OnlineOptions(self.p['online.window'], self.p['online.chunk'],
+                                                self.p['online.warmup'],
+                                                'ols' if self.p['estimator'] == 'ols' else 'wls')
+                        self.online_arm = OnlineArmIdentifier(self.arm, 1.0 / (stamp - first), options)
+                    try:
+                        taken |= self.online_arm.add(np.array(q), np.array(tau), None if qd is None else np.array(qd),
+                                                     stamp)
+                    except (InputError, ValueError, np.linalg.LinAlgError) as error:
+                        self.arm_error = str(error)
+                if taken:
+                    try:
+                        self.online_arm_result = self.online_arm.identification()
+                    except (InputError, np.linalg.LinAlgError) as error:
+                        self.arm_error = str(error)
+
     def _publish_online(self) -> None:
+        if self.arm is not None:
+            self._publish_online_arm()
+            return
         if self.online is None:
             return
         estimate = self.online.estimate
@@ -443,6 +556,33 @@ class IdentNode(StoppableNode):
                   'gaps': self.dropped}
         publish_status(self, self.diag_pub, 'ident_node: online RLS', 'irb140_joint6', WARN if problems else OK,
                        '; '.join(problems) or ('running' if self.running else 'stopped'), values)
+
+    def _publish_online_arm(self) -> None:
+        """~/online_estimate and /diagnostics of the arm's window: the estimate, its standard deviations, rows,
+        cond, and checks 1-3 of the acceptance policy."""
+        if not self.arm_lock.acquire(blocking=False):
+            return  # the worker is taking a chunk: the next period publishes (the executor never waits on it)
+        try:
+            result, online, error = self.online_arm_result, self.online_arm, self.arm_error
+            samples, gaps = (online.samples, online.gaps) if online is not None else (0, 0)
+        finally:
+            self.arm_lock.release()
+        if result is None:
+            if online is not None or error:
+                publish_status(self, self.diag_pub, 'ident_node: online arm', self.arm.name, WARN,
+                               error or 'warming up', {'samples': samples})
+            return
+        names = list(result.base.names)
+        estimate = result.estimate
+        self.online_pub.publish(labelled([*estimate.theta, *estimate.std, len(result.train.y), result.condition],
+                                         [*names, *(f'{n}.std' for n in names), 'rows', 'cond']))
+        verdict = assess(Evidence(result.base.names, estimate.theta, result.train.w, result.train.y), None,
+                         self._policy())
+        publish_status(self, self.diag_pub, 'ident_node: online arm', self.arm.name,
+                       OK if verdict.accepted else WARN, f'{"running" if self.running else "stopped"}; '
+                       f'{verdict.summary()}', {'samples': samples, 'rows': len(result.train.y),
+                                                'cond': f'{result.condition:.3g}', 'gaps': gaps,
+                                                'window_s': self.p['online.window']})
 
     def close(self) -> None:
         self._publish_online()
