@@ -5,28 +5,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_real_logs import NOISE, arm, motion  # noqa: F401  (the module fixtures: the IRB 140 and its excitation)
 
 from irb_ident.arm.estimators import estimate
 from irb_ident.arm.online import OnlineArmIdentifier, OnlineOptions
 from irb_ident.arm.processing import ArmSignals, regression
-from irb_ident.arm.trajectory_file import load_trajectory
 from irb_model.errors import InputError
-from irb_model.resources import config_path
-from irb_sim.logs import LogOptions, realistic_log
+from irb_sim.logs import realistic_log
 
 RATE = 1000.0
-NOISE = LogOptions(position_noise=2e-5, velocity_noise=2e-3, torque_noise=0.05)
 
 
 @pytest.fixture(scope='module')
-def arm(irb140_without_stribeck):
-    return irb140_without_stribeck
-
-
-@pytest.fixture(scope='module')
-def streamed(arm):
+def streamed(arm, motion):  # noqa: F811
     """30 s of the designed excitation streamed sample by sample into a 20 s window."""
-    motion = load_trajectory(config_path('irb_ident', 'excitations/irb140.yaml'), arm).sample
     log = realistic_log(arm, motion, 30.0, NOISE, seed=1)
     online = OnlineArmIdentifier(arm, RATE, OnlineOptions(window_s=20.0))
     for k in range(len(log.t)):
@@ -60,7 +52,7 @@ def test_the_window_estimate_is_the_batch_estimate_of_the_same_window(streamed) 
     assert abs(len(window.y) - len(rows.y)) <= 0.01 * len(rows.y)
 
 
-def test_older_chunks_are_forgotten_and_a_gap_restarts_the_chunking(arm, streamed) -> None:
+def test_older_chunks_are_forgotten_and_a_gap_restarts_the_chunking(arm, streamed) -> None:  # noqa: F811
     """The window holds the chunks with rows in the last window_s (a chunk is forgotten whole: at most one chunk
     more); a stamp gap of 0.5 s is counted and chunking goes on after
     it, nothing filtered across it; before the warm-up and the first chunk there is no estimate (one line)."""
