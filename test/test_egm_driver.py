@@ -156,10 +156,13 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm
     """docs/egm_driver.md's workflow against the fake controller: excitation_node streams the IRB 140's designed
     excitation (two 10 s periods) to egm_driver_node, recorder_node records /joint_states (no efforts: EGM has
     none), irb-fake-egm writes the controller's torque log; `irb-bag merge-torque` aligns and merges them and
-    `irb-identify --model arm` on the merged bag explains the held-out last 30 % of the torque to 5 % RMS on
-    every joint, the bound of the ROS-free run of the same chain (test_egm.py), stalls of the PC's side included:
-    on a loaded machine late answers make the controller's servo jerk, which is the arm's real motion and torque
-    (measured under a CPU hog: 1.7-2.8 %; 12-26 % before the torque passed the position's filters too)."""
+    `irb-identify --model arm` on the merged bag explains the held-out last 30 % of the torque, at the 20 Hz metric
+    band, within 1.1x of the floor the log leaves on every joint: the true model's own held-out error through the
+    same processing (the 250 Hz sampling and the torque log's interpolation onto the joint stamps lose a few % of
+    a servo's jerks at 10-20 Hz: 1-6 % for the truth), and that floor itself below 10 %. On a loaded machine late
+    answers make the controller's servo jerk, which is the arm's real motion and torque (before the torque passed
+    the position's filters too, the same runs gave 12-26 % at the cut-off's band; measured now 0.83-1.03x of the
+    floor)."""
     import json
 
     from irb_ident.arm.trajectory_file import load_trajectory
@@ -201,6 +204,15 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm
                                '--holdout', '0.3', '--json'], capture_output=True, text=True, timeout=300)
     assert identify.returncode == 0, identify.stdout + identify.stderr
     report = json.loads(identify.stdout)
-    held_out = report['validation']['rel_rmse']
-    assert max(held_out) < 0.05, (held_out, report.get('velocity'), report.get('warnings'), merge.stdout,
-                                  fake.stdout.read(), driver.output()[-3000:])
+    held_out = np.array(report['validation']['rmse'])
+    from irb_ident.arm.identify import joint_metrics
+    from irb_ident.pipeline import ArmSpec, identify_bag
+    from irb_model.regressor import StandardModel
+    from irb_model.robots import load_robot
+
+    arm = load_robot('irb140')
+    same = identify_bag(merged, ArmSpec(arm, holdout=0.3), judge=False).result  # irb-identify's run, in process
+    assert np.allclose(same.validation_metrics.rmse, held_out, rtol=1e-9)
+    floor = joint_metrics(same.validation, same.base.values(StandardModel(arm).values()), arm.joint_names)
+    detail = (held_out, floor.rmse, report.get('warnings'), merge.stdout, fake.stdout.read(), driver.output()[-3000:])
+    assert max(floor.rel_rmse) < 0.10 and np.all(held_out <= 1.1 * np.array(floor.rmse)), detail

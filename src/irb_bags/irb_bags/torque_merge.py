@@ -64,7 +64,7 @@ from irb_bags.errors import BagError
 from irb_bags.offline import write_arm_bag
 from irb_bags.read import read_arm_run
 from irb_model.torque_scale import MAX_SCALE, MODEL_SHARE, scales
-from irb_model.zero_phase import EDGE_CYCLES
+from irb_model.zero_phase import EDGE_CYCLES, central_differences
 
 
 @dataclass(frozen=True)
@@ -197,8 +197,7 @@ def align(t: np.ndarray, q: np.ndarray, arm: Any, log: TorqueLog, cutoff: float 
                        'common motion')
     positions = np.column_stack([np.interp(grid, t, q[:, j]) for j in range(q.shape[1])])
     smooth = sosfiltfilt(butter(2, band, fs=1.0 / step, output='sos'), positions, axis=0)
-    velocity = np.gradient(smooth, step, axis=0)
-    acceleration = np.gradient(velocity, step, axis=0)
+    velocity, acceleration = central_differences(smooth, step)
     kept = slice(edge, len(grid) - edge)
     grid = grid[kept]
     predicted = np.array([arm.inverse_dynamics(a, b, c) for a, b, c in zip(positions[kept], velocity[kept],

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from irb_ident.arm.processing import ArmSignals, ProcessingOptions, SignalError, decimation, refresh_stale
+from irb_ident.arm.processing import ArmSignals, ProcessingOptions, SignalError, decimation, derivatives, refresh_stale
 from irb_ident.signals import CUTOFF_FACTOR, lowpass, motion_cutoff
 from irb_model.arm import ArmModel, LoadData
 from irb_model.regressor import StandardModel
@@ -87,9 +87,7 @@ def _rows(arm: ArmModel, signals: ArmSignals, options: ProcessingOptions) -> tup
     rate, n = signals.rate, arm.n
     positions = refresh_stale(signals.q)[0]
     cutoff = options.cutoff_hz or motion_cutoff(positions, 1.0 / rate, CUTOFF_FACTOR, window=True)
-    q = lowpass(positions, cutoff, rate, options.order)
-    qd = np.gradient(q, 1.0 / rate, axis=0)
-    qdd = np.gradient(qd, 1.0 / rate, axis=0)
+    q, qd, qdd = derivatives(positions, rate, cutoff, options.order)
     w = standard.regressor(q, qd, qdd).reshape(len(q), n, -1)
     predicted = w @ standard.values()
     link = w[:, :, 10 * (n - 1):10 * n]

@@ -5,8 +5,8 @@ practice (Gautier's IDIM-LS; notes: identification-anchors.md) is, in order:
 
 1. zero-phase Butterworth low-pass of q at `cutoff` (irb_ident.signals.lowpass; default: the cut-off rule of
    irb_ident.signals.motion_cutoff, CUTOFF_FACTOR = 20x the bandwidth of q, the frequency below which 99 % of the
-   position's power lies, at most 0.4x the rate), then qd and qdd by central differences of the filtered q
-   (band-limited differentiation: no phase lag, noise above the cut-off removed);
+   position's power lies, at most 0.4x the rate), then qd and qdd by fourth-order central differences of the
+   filtered q (band-limited differentiation: no phase lag, noise above the cut-off removed);
 2. W(q, qd, qdd) on every sample, reduced to the base columns (irb_model.regressor);
 3. the time lag between torque and position (logs often stamp them a few ms apart): the integer shift d that
    minimises the least-squares residual of tau[k + d] on W[k], refined by a parabola through its neighbours, then
@@ -41,7 +41,7 @@ from irb_bags.resample import resample
 from irb_ident.signals import CUTOFF_FACTOR, lowpass, motion_cutoff
 from irb_model.errors import InputError
 from irb_model.regressor import BaseParameters
-from irb_model.zero_phase import EDGE_CYCLES
+from irb_model.zero_phase import EDGE_CYCLES, central_differences
 
 MIN_MOTION_TO_NOISE = 10.0  # a joint whose position spread is below this many times its sample noise is not
 # excited (ArmSignals.from_record; motion_to_noise)
@@ -287,10 +287,10 @@ def motion_to_noise(q: np.ndarray) -> np.ndarray:
 
 
 def derivatives(q: np.ndarray, rate: float, cutoff: float, order: int = 4) -> tuple[np.ndarray, ...]:
-    """(q, qd, qdd) band-limited: zero-phase low-pass of q, then central differences."""
+    """(q, qd, qdd) band-limited: zero-phase low-pass of q, then fourth-order central differences
+    (irb_model.zero_phase.central_differences)."""
     smooth = lowpass(q, cutoff, rate, order)
-    qd = np.gradient(smooth, 1.0 / rate, axis=0)
-    return smooth, qd, np.gradient(qd, 1.0 / rate, axis=0)
+    return smooth, *central_differences(smooth, 1.0 / rate)
 
 
 def estimate_lag(w: np.ndarray, tau: np.ndarray, rate: float, max_lag_s: float, usable: np.ndarray | None = None,
@@ -419,7 +419,7 @@ def _segment_regression(signals: ArmSignals, base: BaseParameters, options: Proc
     if signals.qd is not None and options.velocity != 'differentiated':
         logged, why_not = logged_velocity(signals.qd, positions, qd, rate, cutoff, options)
         if logged is not None:
-            qd, qdd, velocity = logged, np.gradient(logged, 1.0 / rate, axis=0), 'logged'
+            qd, qdd, velocity = logged, central_differences(logged, 1.0 / rate)[0], 'logged'
         elif options.velocity == 'logged':
             raise SignalError(why_not)
     elif options.velocity == 'logged':
