@@ -50,10 +50,13 @@ def uniform(arm, motion):
 
 def test_a_jittered_log_identifies_without_preprocessing(arm, motion) -> None:
     """1 kHz with 5 % of the steps 2-9 ms long: resampled with no preprocessing by the user and said in the
-    warnings (the positions and the logged velocity by local quadratics, the torque linearly). Against the same
-    motion logged uniformly with as many samples (814 Hz: a jittered log holds 19 % fewer rows), the held-out error
-    of the moving rows at the 20 Hz metric band is within 1.5x on every joint; measured 1.15-1.37x (linear
-    interpolation of the positions too: 1.06-1.69x, a spline 1.5-2.2x): the 1.1x aimed at is not reached yet."""
+    warnings (the positions and the logged velocity by local quadratics, the torque linearly). The fit is at the
+    floor that log leaves (within 1.1x of the true model's own held-out error, measured 1.00-1.01x). Against the
+    same motion logged uniformly with as many samples (814 Hz: a jittered log holds 19 % fewer rows), the held-out
+    error of the moving rows at the 20 Hz metric band is within 1.5x on every joint; measured 1.14-1.37x, and so
+    is the true model's (the resampled grid weighs the samples around a long step unequally: torque noise alone
+    1.11-1.24x, position noise alone 1.15-1.52x; positions interpolated linearly 1.06-1.69x, by a spline 1.5-2.2x).
+    The 1.1x aimed at needs the regression at the logged stamps instead of a resampled grid: not built."""
     jittery = dataclasses.replace(NOISE, jitter_share=0.05)
     log = realistic_log(arm, motion, DURATION, jittery, seed=1)
     signals, jittered = _identify(arm, log)
@@ -63,6 +66,9 @@ def test_a_jittered_log_identifies_without_preprocessing(arm, motion) -> None:
     _, uniform = _identify(arm, realistic_log(arm, motion, DURATION, dataclasses.replace(NOISE, rate=rate), seed=1))
     ratio = np.array(jittered.validation_moving_metrics.rmse) / np.array(uniform.validation_moving_metrics.rmse)
     assert np.all(ratio <= 1.5), ratio
+    moving = jittered.validation.select(~jittered.validation.resting)
+    truth = joint_metrics(moving, jittered.base.values(StandardModel(arm).values()), arm.joint_names)
+    assert np.all(np.array(jittered.validation_moving_metrics.rmse) <= 1.1 * np.array(truth.rmse))
 
 
 def test_a_gap_splits_the_log_and_both_segments_are_used(arm, motion, uniform) -> None:
