@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from irb_model.arm import ArmModel, LoadData
+from irb_model.arm_kernels import combined, next_stage, plant_constants, stage_torque
 from irb_model.errors import InputError
 from irb_model.params import STANDARD_GRAVITY, Joint6Params
 
@@ -44,6 +45,8 @@ class ArmPlant:
         # model): every numpy call costs about a microsecond, as much as aba itself.
         self._fast = arm.has_diagonal_armature
         self._middle, self._half_range = (self.upper + self.lower) / 2, (self.upper - self.lower) / 2
+        self._kernel_for: ArmModel | None = None  # the arm whose constants _kernel holds (rk4)
+        self._kernel: tuple = ()
 
     def stop_torque(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """tau_stop [N m] (zero inside the working range)."""
@@ -75,6 +78,31 @@ class ArmPlant:
         if not self._fast:
             return self.arm.forward_dynamics(q, qd, tau)
         return pin.aba(self.arm.model, self.arm.data, q, qd, tau - self.arm.drives.friction(qd))
+
+    def rk4(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """One RK4 step (irb_model.integrator.rk4_step of `acceleration`) with the compiled friction, end stops and
+        stage arithmetic of irb_model.arm_kernels around Pinocchio's aba; None where that path does not apply (a
+        tool force, whose Jacobian enters every stage, or a coupled armature that aba cannot take): the caller
+        integrates `acceleration` then."""
+        if not self._fast or self.tool_force.any():
+            return None
+        model, data = self.arm.model, self.arm.data
+        if self._kernel_for is not self.arm:  # the constants of this arm (a payload attached swaps the arm)
+            drives = self.arm.drives
+            self._kernel = (plant_constants(self.lower, self.upper, self.stiffness, self.damping, drives),
+                            np.ascontiguousarray(drives.coupling, dtype=float),
+                            int(self.end_stops) | (2 if drives._coupled else 0))
+            self._kernel_for = self.arm
+        constants = self._kernel
+        half = 0.5 * dt
+        a1 = pin.aba(model, data, q, qd, stage_torque(q, qd, tau, *constants))
+        q2, v2, tau2 = next_stage(q, qd, qd, a1, half, tau, *constants)
+        a2 = pin.aba(model, data, q2, v2, tau2)
+        q3, v3, tau3 = next_stage(q, qd, v2, a2, half, tau, *constants)
+        a3 = pin.aba(model, data, q3, v3, tau3)
+        q4, v4, tau4 = next_stage(q, qd, v3, a3, dt, tau, *constants)
+        a4 = pin.aba(model, data, q4, v4, tau4)
+        return combined(q, qd, v2, v3, v4, a1, a2, a3, a4, dt)
 
     def advance(self, dt: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> None:
         """No internal processes."""

@@ -91,6 +91,7 @@ class PlantSimulator:
         if not all(np.all(np.isfinite(x)) for x in start):
             raise InputError('initial position and velocity must be finite')
         self.plant = plant
+        self._compiled = getattr(plant, 'rk4', None)  # a plant's own compiled RK4 step (ArmPlant.rk4), else None
         self.dt = dt
         self.effort_limit = float(limit[0]) if self.scalar else limit.copy()
         self.measurement = measurement or MeasurementOptions()
@@ -131,7 +132,8 @@ class PlantSimulator:
             applied = applied + self._noise(self._torque_noise, self.measurement.torque_noise_std)
         self.plant.advance(self.dt, self.position, self.velocity, applied)
         try:
-            q, qd = rk4_step(self.plant.acceleration, self.position, self.velocity, applied, self.dt)
+            compiled = self._compiled and self._compiled(self.position, self.velocity, applied, self.dt)
+            q, qd = compiled or rk4_step(self.plant.acceleration, self.position, self.velocity, applied, self.dt)
         except (ValueError, OverflowError, np.linalg.LinAlgError):  # math.sin(inf) in a stage of a diverging step
             q = qd = math.nan
         finite = (math.isfinite(q) and math.isfinite(qd)) if self.scalar else (
