@@ -78,17 +78,35 @@ def bench_plant(steps: int) -> list[tuple[str, float]]:
     return results
 
 
-def bench_arm_plant(steps: int) -> float:
-    """The IRB 140 arm plant alone (Stribeck friction, end stops, sensor and torque noise), x real time."""
+def bench_arm_plant(steps: int, compiled: bool = True) -> float:
+    """The IRB 140 arm plant alone (Stribeck friction, end stops, sensor and torque noise), x real time; with
+    `compiled` False the numpy RK4 path (irb_model.integrator.rk4_step) instead of ArmPlant.rk4."""
     from irb_sim.robots import ArmRobot
 
     robot = ArmRobot('irb140', JOINT_NAMES, 1e-3, payload='rated',
                      measurement=MeasurementOptions(1e-5, 1e-3, 1e-6, 1e-4, 0.1), seed=1)
+    if not compiled:
+        robot.sim._compiled = None
     arm = robot.arm
+    robot.step(arm.gravity(robot.sim.position))  # compiled on the first call (cached on disk after)
     start = time.perf_counter()
     for k in range(steps):
         q = robot.sim.position
         robot.step(arm.gravity(q) + 2.0 * math.sin(2 * math.pi * 0.5 * k * 1e-3) - 5.0 * robot.sim.velocity)
+    return steps * 1e-3 / (time.perf_counter() - start)
+
+
+def bench_aba_floor(steps: int) -> float:
+    """x real time at 1 kHz of the four Pinocchio aba calls an RK4 step of the IRB 140 makes, alone."""
+    import pinocchio as pin
+
+    from irb_model.robots import load_robot
+
+    arm = load_robot('irb140')
+    q, v, tau = np.full(6, 0.1), np.full(6, 0.2), np.ones(6)
+    start = time.perf_counter()
+    for _ in range(4 * steps):
+        pin.aba(arm.model, arm.data, q, v, tau)
     return steps * 1e-3 / (time.perf_counter() - start)
 
 
@@ -408,8 +426,12 @@ def main(argv: list[str] | None = None) -> int:
     print('Benchmark (2-core machine; ratios measured side by side in this run)\n')
     print(f'{"whole arm (IRB 140)":<52}{"x real time @1 kHz":>20}{"target":>10}')
     factor = bench_arm_plant(min(args.plant_steps, 20_000))
+    numpy_factor = bench_arm_plant(min(args.plant_steps, 20_000), compiled=False)
+    aba_floor = bench_aba_floor(20_000)
     ok = 'ok' if factor >= ARM_PLANT_TARGET else 'MISSED'
-    print(f'{"arm plant alone, RK4, every effect on":<52}{factor:>20.1f}{ARM_PLANT_TARGET:>9.0f}x  {ok}')
+    print(f'{"arm plant alone, RK4, every effect on (compiled)":<52}{factor:>20.1f}{ARM_PLANT_TARGET:>9.0f}x  {ok}')
+    print(f'{"  the same on the numpy path":<52}{numpy_factor:>20.1f}{"":>10}  (compiled {factor / numpy_factor:.1f}x)')
+    print(f'{"  floor: four pin.aba calls a step, nothing else":<52}{aba_floor:>20.1f}')
     print('  running lockstep sim_node + pd_node (arm), composed ...', file=sys.stderr, flush=True)
     factor = bench_lockstep(args.lockstep_duration, args.domain_id, True, True, robot='irb140')
     ok = 'ok' if factor >= ARM_LOCKSTEP_TARGET else 'MISSED'
