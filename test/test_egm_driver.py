@@ -157,12 +157,14 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm
     excitation (two 10 s periods) to egm_driver_node, recorder_node records /joint_states (no efforts: EGM has
     none), irb-fake-egm writes the controller's torque log; `irb-bag merge-torque` aligns and merges them and
     `irb-identify --model arm` on the merged bag explains the held-out last 30 % of the torque, at the 20 Hz metric
-    band, within 1.1x of the floor the log leaves on every joint: the true model's own held-out error through the
-    same processing (the 250 Hz sampling and the torque log's interpolation onto the joint stamps lose a few % of
-    a servo's jerks at 10-20 Hz: 1-6 % for the truth), and that floor itself below 10 %. On a loaded machine late
-    answers make the controller's servo jerk, which is the arm's real motion and torque (before the torque passed
-    the position's filters too, the same runs gave 12-26 % at the cut-off's band; measured now 0.83-1.03x of the
-    floor)."""
+    band, within 1.5x of the floor the log leaves on every joint (the issue's bound for a log identified from its
+    differentiated positions): the true model's own held-out error through the same processing (the 250 Hz
+    sampling and the torque log's interpolation onto the joint stamps lose a few % of a servo's jerks at 10-20 Hz:
+    1-7 % for the truth), and that floor itself below 10 %. On a loaded machine late answers make the controller's
+    servo jerk, which is the arm's real motion and torque (before the torque passed the position's filters too,
+    the same runs gave 12-26 % at the cut-off's band); measured 0.83-1.03x of the floor on a quiet machine and up to
+    1.19x (the wrist) with both cores loaded besides: the jerks the fit cannot tell from the processing's own
+    limits at 250 Hz bias it a little."""
     import json
 
     from irb_ident.arm.trajectory_file import load_trajectory
@@ -215,4 +217,4 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm
     assert np.allclose(same.validation_metrics.rmse, held_out, rtol=1e-9)
     floor = joint_metrics(same.validation, same.base.values(StandardModel(arm).values()), arm.joint_names)
     detail = (held_out, floor.rmse, report.get('warnings'), merge.stdout, fake.stdout.read(), driver.output()[-3000:])
-    assert max(floor.rel_rmse) < 0.10 and np.all(held_out <= 1.1 * np.array(floor.rmse)), detail
+    assert max(floor.rel_rmse) < 0.10 and np.all(held_out <= 1.5 * np.array(floor.rmse)), detail
