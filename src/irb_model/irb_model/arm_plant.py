@@ -19,11 +19,24 @@ import numpy as np
 import pinocchio as pin
 
 from irb_model.arm import ArmModel, LoadData
-from irb_model.arm_kernels import combined, next_stage, plant_constants, stage_torque
 from irb_model.errors import InputError
 from irb_model.params import STANDARD_GRAVITY, Joint6Params
 
 END_STOP_FREQUENCY = 50.0  # Hz
+_KERNELS: tuple = ()
+
+
+def _kernels() -> tuple:
+    """irb_model.arm_kernels' functions, imported on the first compiled step, not with this module: numba's import
+    and its cache cost a process about a second, which the joint-6 simulator and nodes that never step an arm
+    need not pay."""
+    global _KERNELS
+    if not _KERNELS:
+        from irb_model import arm_kernels
+
+        _KERNELS = (arm_kernels.combined, arm_kernels.next_stage, arm_kernels.plant_constants,
+                    arm_kernels.stage_torque)
+    return _KERNELS
 
 
 class ArmPlant:
@@ -86,6 +99,7 @@ class ArmPlant:
         integrates `acceleration` then."""
         if not self._fast or self.tool_force.any():
             return None
+        combined, next_stage, plant_constants, stage_torque = _kernels()
         model, data = self.arm.model, self.arm.data
         if self._kernel_for is not self.arm:  # the constants of this arm (a payload attached swaps the arm)
             drives = self.arm.drives
