@@ -71,5 +71,7 @@ def test_older_chunks_are_forgotten_and_a_gap_restarts_the_chunking(arm, streame
     t = fresh.window().t
     assert np.any((t > 10.5) & (t < 12.0)), 'rows soon after the gap'
     assert not np.any((t >= 10.0) & (t < 10.5)), 'no rows inside it'
+    first_after = t[t >= 10.0].min()  # the first row after the gap: one margin of context past its end
+    assert first_after == pytest.approx(10.5 + fresh.margin / RATE, abs=fresh.factor / RATE), 'times go on past it'
     with pytest.raises(InputError, match='finite'):
         fresh.add(np.full(6, np.nan), log.tau[0])

@@ -98,7 +98,7 @@ class OnlineArmIdentifier:
             raise InputError(f'a sample needs {self.n} finite positions and torques')
         if stamp is not None:
             if self._last_stamp is not None and abs((stamp - self._last_stamp) * self.rate - 1.0) > STEP_TOLERANCE:
-                self._restart()
+                self._restart(max(0, int(round((stamp - self._last_stamp) * self.rate)) - 1))
             self._last_stamp = stamp
         self._q.append(q)
         self._tau.append(tau)
@@ -106,10 +106,11 @@ class OnlineArmIdentifier:
         self._count += 1
         return self._process()
 
-    def _restart(self) -> None:
-        """A gap: the buffered samples not yet taken are dropped; chunking starts afresh after it."""
+    def _restart(self, missing: int) -> None:
+        """A gap of `missing` samples: the buffered samples not yet taken are dropped; chunking starts afresh after
+        it, the sample count (the rows' time) going on past the gap."""
         self.gaps += 1
-        end = self._first + len(self._q)
+        end = self._first + len(self._q) + missing
         self._q, self._tau, self._qd = [], [], []
         self._first = self._done = end
 
