@@ -223,9 +223,8 @@ def choose_processing(base: BaseParameters, signals: ArmSignals, options: Proces
     identification is for, predicting torque it has not seen."""
     say = progress or (lambda message: None)
     rate = signals.rate
-    rule = motion_cutoff(signals.pieces()[0][1].q if not signals.breaks else
-                         max((piece for _, piece in signals.pieces()), key=len).q, 1.0 / rate, CUTOFF_FACTOR,
-                         window=True)
+    longest = max((piece for _, piece in signals.pieces()), key=len)  # as regression decides its cut-off
+    rule = motion_cutoff(longest.q, 1.0 / rate, CUTOFF_FACTOR, window=True)
     cutoffs = sorted({min(factor * rule, 0.4 * rate) for factor in CUTOFF_FACTORS})
     rests = sorted({options.rest_speed, 0.0}, reverse=True)
     edges = np.linspace(0, len(signals), FOLDS + 1).astype(int)
