@@ -160,11 +160,16 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm
     band, within 1.5x of the floor the log leaves on every joint (the issue's bound for a log identified from its
     differentiated positions): the true model's own held-out error through the same processing (the 250 Hz
     sampling and the torque log's interpolation onto the joint stamps lose a few % of a servo's jerks at 10-20 Hz:
-    1-7 % for the truth), and that floor itself below 10 %. On a loaded machine late answers make the controller's
-    servo jerk, which is the arm's real motion and torque (before the torque passed the position's filters too,
-    the same runs gave 12-26 % at the cut-off's band); measured 0.83-1.03x of the floor on a quiet machine and up to
-    1.19x (the wrist) with both cores loaded besides: the jerks the fit cannot tell from the processing's own
-    limits at 250 Hz bias it a little."""
+    1-7 % for the truth quietly). On a loaded machine late answers make the controller's servo jerk, which is the
+    arm's real motion and torque: the floor at 20 Hz then rises with the load (10.6 % on joint 1 in a CI run, the fit
+    0.91x of it), so it is no measure of the workflow. What shows the log faithful is the floor below the jerks: the
+    designed excitation lies at 0.1-0.5 Hz, and at a 5 Hz band the truth must explain the torque to 3 % on every
+    joint (measured 0.1-1.3 %, quiet and with both cores loaded: the torque noise and friction's sign changes); a log
+    in another unit or of another joint is off by tens of %, a torque log 5 cycles off by 2 pi 0.5 Hz 20 ms = 6 %
+    of the top harmonic. Measured 0.83-1.03x of the floor on a quiet machine and up to 1.19x (the wrist) with both
+    cores loaded besides: the jerks the fit cannot tell from the processing's own limits at 250 Hz bias it a
+    little. (Before the torque passed the position's filters too, the same runs gave 12-26 % at the cut-off's
+    band.)"""
     import json
 
     from irb_ident.arm.trajectory_file import load_trajectory
@@ -208,6 +213,7 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm
     report = json.loads(identify.stdout)
     held_out = np.array(report['validation']['rmse'])
     from irb_ident.arm.identify import joint_metrics
+    from irb_ident.arm.processing import ProcessingOptions
     from irb_ident.pipeline import ArmSpec, identify_bag
     from irb_model.regressor import StandardModel
     from irb_model.robots import load_robot
@@ -216,5 +222,11 @@ def test_the_real_robot_workflow_end_to_end(launch, tmp_path, udp_port, fake_egm
     same = identify_bag(merged, ArmSpec(arm, holdout=0.3), judge=False).result  # irb-identify's run, in process
     assert np.allclose(same.validation_metrics.rmse, held_out, rtol=1e-9)
     floor = joint_metrics(same.validation, same.base.values(StandardModel(arm).values()), arm.joint_names)
-    detail = (held_out, floor.rmse, report.get('warnings'), merge.stdout, fake.stdout.read(), driver.output()[-3000:])
-    assert max(floor.rel_rmse) < 0.10 and np.all(held_out <= 1.5 * np.array(floor.rmse)), detail
+    # the truth below the jerks (no fit is judged here: the spectrum rule's cut-off, no folds)
+    below = identify_bag(merged, ArmSpec(arm, holdout=0.3, options=ProcessingOptions(metric_band_hz=5.0),
+                                         choose=False), judge=False).result
+    faithful = joint_metrics(below.validation, below.base.values(StandardModel(arm).values()), arm.joint_names)
+    detail = (held_out, floor.rmse, faithful.rel_rmse, report.get('warnings'), merge.stdout, fake.stdout.read(),
+              driver.output()[-3000:])
+    assert faithful.band_hz == 5.0 and max(faithful.rel_rmse) < 0.03, detail
+    assert np.all(held_out <= 1.5 * np.array(floor.rmse)), detail
