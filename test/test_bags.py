@@ -785,7 +785,10 @@ def stalled_recording(launch, observer: Observer, tmp_path: Path, seconds: float
     resumed = observer.states[-1].stamp_ns
     observer.spin_for(1.5)
     status = [d for d in observer.diagnostics if d.name.startswith('recorder_node')][-1]
-    stopped = call_trigger(observer, '/recorder_node/stop')
+    stopped = observer.call(Trigger, '/recorder_node/stop', Trigger.Request(), 60.0)
+    # (unanswered once in about seven clean-clone runs, never reproduced since: whether the request reached the
+    # recorder, which logs every stop, is then in its output)
+    assert stopped is not None, f'~/stop unanswered 60 s after the stall; recorder_node: {recorder.output()[-2000:]}'
     assert stopped.success, stopped.message
     return stopped, Path(started.message.removeprefix('recording to ')), stalled, status, recorder, (before, resumed)
 
