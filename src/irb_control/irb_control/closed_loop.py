@@ -57,6 +57,7 @@ def run_closed_loop(sim: PlantSimulator, controller: Any, reference: Reference |
         targets = [reference(t + lookahead) for t in times]
     grasp = sim.plant if isinstance(sim.plant, GraspedPayloadPlant) else None
     lost_at = None
+    measured_q, measured_qd = sim.measure()  # then each step's with it (one compiled call for an arm)
     for k in range(steps):
         t = k * sim.dt
         q[k], q_d[k] = sim.position, desired[k]
@@ -64,7 +65,7 @@ def run_closed_loop(sim: PlantSimulator, controller: Any, reference: Reference |
             lost_at = t
         if hook is not None:
             controller = hook(k, t, sim, controller)
-        measured_q, measured_qd = sim.measure()
-        sim.step(controller.torque(measured_q, measured_qd, *targets[k], lookahead, sim.dt).torque)
+        command = controller.torque(measured_q, measured_qd, *targets[k], lookahead, sim.dt).torque
+        measured_q, measured_qd = sim.step_measured(command)
         torque[k] = sim.applied_effort
     return ClosedLoopRun(times, q, q_d, lost_at, torque)

@@ -64,15 +64,16 @@ def track(sim: PlantSimulator, t: np.ndarray, reference: tuple[np.ndarray, np.nd
     q_ref_list, qd_ref_list = (q_ref.tolist(), qd_ref.tolist()) if sim.scalar else (q_ref, qd_ref)
     limit = controller.effort_limit
     report_every = max(1, steps // 20)
+    measured = sim.measure()  # then each step's with it (one compiled call for an arm)
     for k in range(steps + 1):
         u[k] = sim.applied_effort
-        q[k], qd[k] = sim.measure()
+        q[k], qd[k] = measured
         if k == steps:
             break
         command = controller.torque(q[k], qd[k], q_ref_list[k], qd_ref_list[k])
         if feedforward is not None:
             command = np.clip(command + feedforward[k], -limit, limit)
-        sim.step(command)
+        measured = sim.step_measured(command)
         if progress is not None and k % report_every == 0:
             progress(k / steps)
     return ExcitationRecord(t, q, qd, u, q_ref, qd_ref, qdd_ref)

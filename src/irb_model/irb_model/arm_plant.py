@@ -34,8 +34,7 @@ def _kernels() -> tuple:
     if not _KERNELS:
         from irb_model import arm_kernels
 
-        _KERNELS = (arm_kernels.combined, arm_kernels.next_stage, arm_kernels.plant_constants,
-                    arm_kernels.stage_torque)
+        _KERNELS = (arm_kernels.plant_constants, arm_kernels.rk4_arm, arm_kernels.tree_arrays)
     return _KERNELS
 
 
@@ -45,7 +44,7 @@ class ArmPlant:
     def __init__(self, arm: ArmModel, end_stops: bool = True, tool_frame: str = 'tool0') -> None:
         self.arm = self.empty_arm = arm
         self.load: LoadData | None = None
-        self.tool_force = np.zeros(3)
+        self._tool_force = np.zeros(3)
         self.tool_frame = arm.model.getFrameId(tool_frame)
         self.joint_names = arm.joint_names
         omega = 2.0 * math.pi * END_STOP_FREQUENCY
@@ -60,6 +59,15 @@ class ArmPlant:
         self._middle, self._half_range = (self.upper + self.lower) / 2, (self.upper - self.lower) / 2
         self._kernel_for: ArmModel | None = None  # the arm whose constants _kernel holds (rk4)
         self._kernel: tuple = ()
+
+    @property
+    def tool_force(self) -> np.ndarray:
+        """The process force [N] in base_link axes at the tool frame's origin (zero: none)."""
+        return self._tool_force
+
+    @tool_force.setter
+    def tool_force(self, force: np.ndarray) -> None:
+        self._tool_force = np.array(force, dtype=float).reshape(3)
 
     def stop_torque(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """tau_stop [N m] (zero inside the working range)."""
@@ -92,31 +100,29 @@ class ArmPlant:
             return self.arm.forward_dynamics(q, qd, tau)
         return pin.aba(self.arm.model, self.arm.data, q, qd, tau - self.arm.drives.friction(qd))
 
-    def rk4(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray] | None:
-        """One RK4 step (irb_model.integrator.rk4_step of `acceleration`) with the compiled friction, end stops and
-        stage arithmetic of irb_model.arm_kernels around Pinocchio's aba; None where that path does not apply (a
-        tool force, whose Jacobian enters every stage, or a coupled armature that aba cannot take): the caller
-        integrates `acceleration` then."""
-        if not self._fast or self.tool_force.any():
+    def compiled_arguments(self) -> tuple | None:
+        """The plant's arguments of irb_model.arm_kernels.rk4_arm after (q, qd, tau, dt), for this arm and its
+        load, or None where the compiled step does not apply (a coupled armature, which the articulated-body
+        algorithm cannot take, or a joint other than a one-dof revolute one)."""
+        if not self._fast:
             return None
-        combined, next_stage, plant_constants, stage_torque = _kernels()
-        model, data = self.arm.model, self.arm.data
         if self._kernel_for is not self.arm:  # the constants of this arm (a payload attached swaps the arm)
+            plant_constants, _, tree_arrays = _kernels()
             drives = self.arm.drives
-            self._kernel = (plant_constants(self.lower, self.upper, self.stiffness, self.damping, drives),
-                            np.ascontiguousarray(drives.coupling, dtype=float),
-                            int(self.end_stops) | (2 if drives._coupled else 0))
+            tree = tree_arrays(self.arm.model, self.tool_frame)
+            self._kernel = () if tree is None else (
+                plant_constants(self.lower, self.upper, self.stiffness, self.damping, drives),
+                np.ascontiguousarray(drives.coupling, dtype=float), int(self.end_stops) | (2 if drives._coupled else 0),
+                *tree)
             self._kernel_for = self.arm
-        constants = self._kernel
-        half = 0.5 * dt
-        a1 = pin.aba(model, data, q, qd, stage_torque(q, qd, tau, *constants))
-        q2, v2, tau2 = next_stage(q, qd, qd, a1, half, tau, *constants)
-        a2 = pin.aba(model, data, q2, v2, tau2)
-        q3, v3, tau3 = next_stage(q, qd, v2, a2, half, tau, *constants)
-        a3 = pin.aba(model, data, q3, v3, tau3)
-        q4, v4, tau4 = next_stage(q, qd, v3, a3, dt, tau, *constants)
-        a4 = pin.aba(model, data, q4, v4, tau4)
-        return combined(q, qd, v2, v3, v4, a1, a2, a3, a4, dt)
+        return (*self._kernel, self._tool_force) if self._kernel else None
+
+    def rk4(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """One RK4 step (irb_model.integrator.rk4_step of `acceleration`) as one compiled call
+        (irb_model.arm_kernels.rk4_arm: the rigid body, the drives' friction, the end stops and the tool force);
+        None where it does not apply (compiled_arguments): the caller integrates `acceleration` then."""
+        arguments = self.compiled_arguments()
+        return None if arguments is None else _kernels()[1](q, qd, tau, dt, *arguments)
 
     def advance(self, dt: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> None:
         """No internal processes."""

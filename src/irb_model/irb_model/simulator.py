@@ -54,6 +54,10 @@ class _GaussianStream:
         self._block = np.empty(0)
         self._used = 0
 
+    def refill(self, n: int) -> None:
+        """A new block of 4096 draws of n (next_array when the block is used up; the compiled step's caller)."""
+        self._block, self._used = self._rng.standard_normal(4096 * n), 0
+
     def next(self) -> float:
         if not self._buffer:
             self._buffer = self._rng.standard_normal(4096).tolist()
@@ -62,7 +66,7 @@ class _GaussianStream:
     def next_array(self, n: int) -> np.ndarray:
         """n draws at once (the n-joint path; its own block, so the one-joint sequence is unchanged)."""
         if self._used + n > len(self._block):
-            self._block, self._used = self._rng.standard_normal(4096 * n), 0
+            self.refill(n)
         self._used += n
         return self._block[self._used - n:self._used]
 
@@ -92,6 +96,10 @@ class PlantSimulator:
             raise InputError('initial position and velocity must be finite')
         self.plant = plant
         self._compiled = getattr(plant, 'rk4', None)  # a plant's own compiled RK4 step (ArmPlant.rk4), else None
+        # ... and its arguments of the compiled step-and-measure (ArmPlant.compiled_arguments; n joints only)
+        self._fused = None if self.scalar else getattr(plant, 'compiled_arguments', None)
+        self._imperfections_of: MeasurementOptions | None = None
+        self._imperfections_array = np.zeros(5)
         self.dt = dt
         self.effort_limit = float(limit[0]) if self.scalar else limit.copy()
         self.measurement = measurement or MeasurementOptions()
@@ -142,6 +150,48 @@ class PlantSimulator:
             raise PlantDivergedError(f'plant state became non-finite at t = {self.time + self.dt:.6f} s')
         self.position, self.velocity = q, qd
         self.steps += 1
+
+    def step_measured(self, torque: float | np.ndarray) -> tuple[float, float] | tuple[np.ndarray, np.ndarray]:
+        """step(torque), then measure(): for a plant with a compiled step (n joints) one compiled call
+        (irb_model.arm_kernels.sim_step), which gives the same numbers as the two."""
+        arguments = self._fused() if self._fused is not None and self._compiled is not None else None
+        command = np.asarray(torque, dtype=float)
+        if arguments is None or command.shape != (self.n,) or not self._room_for_draws():
+            self.step(torque)
+            return self.measure()
+        from irb_model.arm_kernels import sim_step
+
+        torque_noise, sensor_noise = self._torque_noise, self._sensor_noise
+        q, qd, applied, saturated, finite, q_measured, qd_measured, torque_noise._used, sensor_noise._used = sim_step(
+            self.position, self.velocity, command, self.effort_limit, self.dt, self._imperfections(),
+            torque_noise._block, torque_noise._used, sensor_noise._block, sensor_noise._used, *arguments)
+        self.saturated_steps += saturated
+        self.applied_effort = applied
+        if not finite:
+            raise PlantDivergedError(f'plant state became non-finite at t = {self.time + self.dt:.6f} s')
+        self.position, self.velocity = q, qd
+        self.steps += 1
+        return q_measured, qd_measured
+
+    def _imperfections(self) -> np.ndarray:
+        m = self.measurement
+        if self._imperfections_of is not m:  # MeasurementOptions in the kernel's order, for these options
+            self._imperfections_array = np.array([m.torque_noise_std, m.position_noise_std, m.velocity_noise_std,
+                                                  m.position_resolution, m.velocity_resolution])
+            self._imperfections_of = m
+        return self._imperfections_array
+
+    def _room_for_draws(self) -> bool:
+        """Refill the noise blocks this step's draws need, as step and measure would (a block's first draw
+        refills it); False where measure would refill between its two draws (the separate calls then)."""
+        m, n = self.measurement, self.n
+        if m.torque_noise_std > 0.0 and self._torque_noise._used + n > len(self._torque_noise._block):
+            self._torque_noise.refill(n)
+        draws = (m.position_noise_std > 0.0) + (m.velocity_noise_std > 0.0)
+        sensor = self._sensor_noise
+        if draws and sensor._used + n > len(sensor._block):
+            sensor.refill(n)
+        return sensor._used + draws * n <= len(sensor._block)
 
     def measure(self) -> tuple[float, float] | tuple[np.ndarray, np.ndarray]:
         """Measured (q [rad], q' [rad/s]): true state + white noise, then quantized (per joint)."""

@@ -137,8 +137,7 @@ class ArmRobot:
         return tau
 
     def step(self, efforts: Sequence[float] | None) -> None:
-        self.sim.step(self.torque(efforts))
-        self.measured = self.sim.measure()
+        self.measured = self.sim.step_measured(self.torque(efforts))
 
     def published(self) -> tuple[list[float], list[float], list[float]]:
         q, qd = self.measured
