@@ -277,6 +277,9 @@ def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | No
     say(f'{base.count} base parameters; filtering, differentiating and building the regressor of '
         f'{len(signals)} samples')
     train = regression(signals, base, options)
+    rank = _rank(train)  # a rank-deficient regression cannot separate the parameters: no estimator can help
+    if rank < base.count:
+        raise _too_short(arm, signals, base, train, rank)
     say(f'torque lag {1e3 * train.lag:.2f} ms; {len(train.y)} rows at {train.rate:.0f} Hz; estimating ({estimator})')
     if estimator == 'iv':
         if loop is None:
@@ -368,11 +371,20 @@ def too_short(arm: ArmModel, signals: ArmSignals, options: ProcessingOptions | N
     and decimation leave of the record against the base parameters, which need rank = their number."""
     base = BaseParameters.of(StandardModel(arm, stribeck=stribeck, coupling=coupling))
     train = regression(signals, base, options or ProcessingOptions())
-    rank = int(np.linalg.matrix_rank(train.w)) if len(train.y) else 0
-    duration = len(signals) / signals.rate
+    rank = _rank(train)
     if rank >= base.count:
-        return InputError(f'the fit failed ({error}) on {len(signals)} samples ({duration:.3g} s at '
-                          f'{signals.rate:.6g} Hz, {len(train.y)} regression rows of rank {rank})')
+        return InputError(f'the fit failed ({error}) on {len(signals)} samples ({len(signals) / signals.rate:.3g} s '
+                          f'at {signals.rate:.6g} Hz, {len(train.y)} regression rows of rank {rank})')
+    return _too_short(arm, signals, base, train, rank)
+
+
+def _rank(train: Regression) -> int:
+    return int(np.linalg.matrix_rank(train.w)) if len(train.y) else 0
+
+
+def _too_short(arm: ArmModel, signals: ArmSignals, base: BaseParameters, train: Regression, rank: int) -> InputError:
+    """A regression of lower rank than the base parameters: what the record left, and what is needed."""
+    duration = len(signals) / signals.rate
     return InputError(f'the record is too short to identify {arm.name or "the arm"}: {len(signals)} samples '
                       f'({duration:.3g} s at {signals.rate:.6g} Hz) leave {len(train.y)} regression rows after the '
                       f'filters\' edges, decimation to {train.rate:.4g} Hz and the resting rows, of rank {rank}; '
