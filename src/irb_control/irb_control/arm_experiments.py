@@ -13,7 +13,6 @@ from __future__ import annotations
 import csv
 import math
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +28,8 @@ from irb_control.arm_scenarios import (
     run_cycle,
     stiff_pd_bandwidth,
 )
+from irb_control.engine import grid_executor, workers
+from irb_model.errors import InputError
 from irb_model.resources import config_path
 from irb_model.robots import load_robot
 
@@ -70,8 +71,10 @@ def run_task(robot: str, kind: str, identified: str, controllers: tuple[str, ...
 
 
 def run_arm_experiments(robots: list[str], kinds: list[str], identified: dict[str, Path], controllers: tuple[str, ...],
-                        jobs: int, sweep: bool = False, seed: int = 1) -> tuple[list[CycleResult], dict]:
-    """Every (robot, cycle) task, `jobs` at a time, with a progress line per task."""
+                        jobs: int, sweep: bool = False, seed: int = 1, scheduler: str | None = None
+                        ) -> tuple[list[CycleResult], dict]:
+    """Every (robot, cycle) task, `jobs` at a time on local processes or on the Dask cluster at `scheduler`
+    (irb_control.engine), with a progress line per task."""
     started = time.monotonic()
     pairs = [(robot, kind) for robot in robots for kind in kinds]
     split = max(1, min(len(controllers), jobs // len(pairs)))  # fewer cycles than jobs: share out the controllers
@@ -79,7 +82,7 @@ def run_arm_experiments(robots: list[str], kinds: list[str], identified: dict[st
              for part in range(split)]
     results: list[CycleResult] = []
     sweeps: dict[tuple[str, str], list] = {}
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    with grid_executor(jobs, scheduler) as pool:
         futures = [(task, pool.submit(run_task, task[0], task[1], str(identified[task[0]]), task[2], task[3], seed))
                    for task in tasks]
         for done, (task, future) in enumerate(futures, start=1):
@@ -226,6 +229,8 @@ def arm_main(args) -> int:  # noqa: ANN001 - irb-experiments' parsed arguments
             raise SystemExit(f'irb-experiments: unknown {what} {", ".join(unknown)}; choose from {", ".join(known)}')
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
+    if args.monte_carlo:  # the true arm's model with random errors: no identification
+        return robustness_main(args, robots[0], kinds, controllers[0])
     identified: dict[str, Path] = {}
     for entry in args.identified_arm or []:
         robot, _, path = entry.partition('=')
@@ -244,8 +249,13 @@ def arm_main(args) -> int:  # noqa: ANN001 - irb-experiments' parsed arguments
                 raise SystemExit(f'irb-experiments: {error}') from None
         print(f'    {robot}: identified model {identified[robot]}', flush=True)
     print(f'running {len(robots) * len(kinds)} cycles x {len(controllers)} controllers'
-          f'{" + the stiff-PD sweep" if args.sweep else ""}, {args.jobs} at a time (ROS-free, 1 kHz)', flush=True)
-    results, sweeps = run_arm_experiments(robots, kinds, identified, controllers, args.jobs, args.sweep, args.seed)
+          f'{" + the stiff-PD sweep" if args.sweep else ""}, {workers(args.scheduler, args.jobs)} (ROS-free, '
+          '1 kHz)', flush=True)
+    try:
+        results, sweeps = run_arm_experiments(robots, kinds, identified, controllers, args.jobs, args.sweep,
+                                              args.seed, args.scheduler)
+    except InputError as error:
+        raise SystemExit(f'irb-experiments: {error}') from None
     text = '\n'.join([format_arm_table(results), '', *verdicts(results), format_sweeps(sweeps, identified)])
     print('\n' + text, flush=True)
     (out / 'table.txt').write_text(text + '\n')
@@ -253,4 +263,40 @@ def arm_main(args) -> int:  # noqa: ANN001 - irb-experiments' parsed arguments
     if not args.no_plots:
         for path in plot_arm(results, out):
             print(f'    wrote {path}', flush=True)
+    return 0
+
+
+def robustness_main(args, robot: str, kinds: list[str], controller: str) -> int:  # noqa: ANN001 - parsed arguments
+    """irb-experiments --arm --monte-carlo N: the study of irb_control.robustness, its table, CSV and histogram."""
+    from irb_control.robustness import RobustnessSpec, format_summary, plot_histogram, run_study, write_results
+
+    try:
+        payloads = tuple(float(f) for f in args.payloads.split(',') if f)
+        spec = RobustnessSpec(robot, tuple(kinds), args.monte_carlo, payloads, args.model_error, controller,
+                              args.seed)
+    except ValueError:
+        raise SystemExit(f'irb-experiments: --payloads takes comma-separated numbers, got {args.payloads!r}') from None
+    except InputError as error:
+        raise SystemExit(f'irb-experiments: {error}') from None
+    total = len(spec.tasks())
+    print(f'running {total} runs ({spec.samples} model errors x {len(payloads)} payloads x {len(kinds)} cycles) of '
+          f'{controller} on the {robot}, {workers(args.scheduler, args.jobs)} (ROS-free, 1 kHz)', flush=True)
+    started = time.monotonic()
+    step = max(1, total // 10)
+
+    def progress(done: int, count: int) -> None:
+        if done % step == 0 or done == count:
+            print(f'    [{done}/{count}] ({time.monotonic() - started:.0f} s)', flush=True)
+
+    try:
+        results = run_study(spec, args.jobs, args.scheduler, progress)
+    except InputError as error:
+        raise SystemExit(f'irb-experiments: {error}') from None
+    text = format_summary(spec, results)
+    print('\n' + text, flush=True)
+    (args.out / 'robustness.txt').write_text(text + '\n')
+    write_results(results, args.out / 'robustness.csv')
+    print(f'    wrote {args.out / "robustness.csv"}', flush=True)
+    if not args.no_plots:
+        print(f'    wrote {plot_histogram(spec, results, args.out / "robustness.png")}', flush=True)
     return 0

@@ -216,6 +216,18 @@ def main(argv: list[str] | None = None) -> int:
                      help='an identified model (irb-identify --model arm --out); default: identified here from '
                           'src/irb_ident/config/excitations/<robot>.yaml')
     arm.add_argument('--sweep', action='store_true', help='also run PD + gravity at every bandwidth of the sweep')
+    arm.add_argument('--scheduler', metavar='tcp://HOST:PORT',
+                     help='run the tasks on this Dask distributed cluster (its workers have this workspace installed) '
+                          'instead of --jobs local processes; the same seeds give the same results')
+    study = parser.add_argument_group('Monte-Carlo robustness (--arm --monte-carlo N): irb_control/robustness.py')
+    study.add_argument('--monte-carlo', type=int, metavar='N', default=0,
+                       help='instead of the comparison: N random model errors x --payloads x --cycles of the first '
+                            'of --robots under the first of --controllers (table, robustness.csv, histogram)')
+    study.add_argument('--payloads', default='0.5,1,1.5',
+                       help='payload factors: the part (pick and place) or the grinder, mass and inertia x factor, '
+                            'in [0, 3] (default 0.5,1,1.5)')
+    study.add_argument('--model-error', type=float, default=0.2,
+                       help='the standard deviation of the log of each model factor, in [0, 1] (default 0.2)')
     args = parser.parse_args(argv)
     if not 1 <= args.jobs <= 8:
         parser.error('--jobs must be in [1, 8]')
