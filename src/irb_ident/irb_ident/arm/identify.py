@@ -277,9 +277,8 @@ def identify_arm(arm: ArmModel, signals: ArmSignals, validation: ArmSignals | No
     say(f'{base.count} base parameters; filtering, differentiating and building the regressor of '
         f'{len(signals)} samples')
     train = regression(signals, base, options)
-    rank = _rank(train)  # a rank-deficient regression cannot separate the parameters: no estimator can help
-    if rank < base.count:
-        raise _too_short(arm, signals, base, train, rank)
+    if len(train.y) < base.count:  # fewer equations than unknowns: no estimator can separate the parameters
+        raise _too_short(arm, signals, base, train, _rank(train))
     say(f'torque lag {1e3 * train.lag:.2f} ms; {len(train.y)} rows at {train.rate:.0f} Hz; estimating ({estimator})')
     if estimator == 'iv':
         if loop is None:
