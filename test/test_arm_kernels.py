@@ -117,8 +117,10 @@ def test_one_stage_is_the_numpy_torque() -> None:
 @pytest.mark.parametrize('robot', ['irb140', 'irb1600_6_12', 'irb4600_40_255'])
 def test_the_compiled_rigid_body_is_pinocchios(robot: str) -> None:
     """arm_kernels.aba against pin.aba at random states, torques and tool forces (pin.aba of tau + J_v^T F, J_v
-    Pinocchio's frame Jacobian), upright and on a wall (gravity along x, the tree's gravity vector): equal to a few
-    ulps of the largest acceleration (both sum the same products in other orders)."""
+    Pinocchio's frame Jacobian), upright and on a wall (gravity along x, the tree's gravity vector): equal to
+    1e-13 of the largest acceleration, about 450 ulps (the same algorithm in base axes: it sums moments about the
+    base's origin, up to the reach times each force, where Pinocchio's joint frames sum them near each joint;
+    measured up to 1.8e-14)."""
     rng = np.random.default_rng(7)
     upright = load_robot(robot)
     for arm in (upright, upright.with_gravity([9.81, 0.0, 0.0])):
@@ -131,7 +133,7 @@ def test_the_compiled_rigid_body_is_pinocchios(robot: str) -> None:
             for with_force in (False, True):
                 expected = pin.aba(arm.model, arm.data, q, qd, tau + plant.external_torque(q) if with_force else tau)
                 got = aba(q, qd, tau, tree, tool, force, with_force)
-                assert np.abs(got - expected).max() <= 64 * np.finfo(float).eps * np.abs(expected).max()
+                assert np.abs(got - expected).max() <= 1e-13 * np.abs(expected).max()
 
 
 def test_a_tool_force_is_compiled_and_a_coupled_armature_takes_the_numpy_path() -> None:

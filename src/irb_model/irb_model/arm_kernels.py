@@ -33,8 +33,18 @@ def stage_torque(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, constants: np.n
                  flags: int) -> np.ndarray:
     """tau + tau_stop(q, qd) - f(qd): the torque aba gets in one RK4 stage (ArmPlant.acceleration); `constants`
     from plant_constants, `flags` bit 0: end stops on, bit 1: the drives are coupled."""
+    out = np.empty(len(q))
+    _stage_torque_into(q, qd, tau, constants, coupling, flags, out, np.empty((2, len(q))))
+    return out
+
+
+@njit(cache=True)
+def _stage_torque_into(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, constants: np.ndarray, coupling: np.ndarray,
+                       flags: int, total: np.ndarray, work: np.ndarray) -> None:
+    """stage_torque written into `total`, with a (2, n) `work` array (no allocation)."""
     n = len(q)
-    total = tau.copy()
+    for i in range(n):
+        total[i] = tau[i]
     if flags & 1:
         beyond_any = False
         for i in range(n):
@@ -46,7 +56,7 @@ def stage_torque(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, constants: np.n
                 stop = -constants[STIFFNESS, i] * beyond - constants[DAMPING, i] * qd[i] if beyond != 0.0 else 0.0
                 total[i] = total[i] + stop
     coupled = (flags & 2) != 0
-    speed = np.empty(n)
+    speed, motor = work[0], work[1]
     if coupled:
         for i in range(n):
             s = 0.0
@@ -54,8 +64,8 @@ def stage_torque(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, constants: np.n
                 s += coupling[i, j] * qd[j]
             speed[i] = s
     else:
-        speed[:] = qd
-    motor = np.empty(n)
+        for i in range(n):
+            speed[i] = qd[i]
     for i in range(n):
         scaled = speed[i] * constants[INVERSE_VS, i]
         motor[i] = (np.sign(speed[i]) * (constants[COULOMB, i] + constants[EXCESS, i] * np.exp(-scaled * scaled))
@@ -70,15 +80,6 @@ def stage_torque(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, constants: np.n
     else:
         for i in range(n):
             total[i] = total[i] - motor[i]
-    return total
-
-
-@njit(cache=True)
-def combined(q: np.ndarray, qd: np.ndarray, v2: np.ndarray, v3: np.ndarray, v4: np.ndarray, a1: np.ndarray,
-             a2: np.ndarray, a3: np.ndarray, a4: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """The RK4 step's end state (irb_model.integrator.rk4_step's last line)."""
-    sixth = dt / 6.0
-    return q + sixth * (qd + 2.0 * (v2 + v3) + v4), qd + sixth * (a1 + 2.0 * (a2 + a3) + a4)
 
 
 # -- the rigid body: Featherstone's articulated-body algorithm for a chain of revolute joints ----------------------
@@ -115,184 +116,198 @@ def tree_arrays(model, tool_frame: int) -> tuple[np.ndarray, np.ndarray] | None:
     return tree, tool
 
 
-@njit(cache=True)
-def _joint_rotation(kind: int, axis: np.ndarray, angle: float) -> np.ndarray:
-    """The rotation of a revolute joint at `angle` (Pinocchio's closed forms for RX, RY, RZ; Rodrigues else)."""
-    c, s = np.cos(angle), np.sin(angle)
-    r = np.zeros((3, 3))
-    if kind == RX:
-        r[0, 0], r[1, 1], r[1, 2], r[2, 1], r[2, 2] = 1.0, c, -s, s, c
-    elif kind == RY:
-        r[0, 0], r[0, 2], r[1, 1], r[2, 0], r[2, 2] = c, s, 1.0, -s, c
-    elif kind == RZ:
-        r[0, 0], r[0, 1], r[1, 0], r[1, 1], r[2, 2] = c, -s, s, c, 1.0
-    else:
-        x, y, z = axis[0], axis[1], axis[2]
-        v = 1.0 - c
-        r[0, 0], r[0, 1], r[0, 2] = c + x * x * v, x * y * v - z * s, x * z * v + y * s
-        r[1, 0], r[1, 1], r[1, 2] = y * x * v + z * s, c + y * y * v, y * z * v - x * s
-        r[2, 0], r[2, 1], r[2, 2] = z * x * v - y * s, z * y * v + x * s, c + z * z * v
-    return r
-
-
-@njit(cache=True)
-def _transform(rotation: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
-    """out = X* of the placement (rotation, p): a force (f, n) in the child's frame -> (R f, R n + p x R f) in the
-    parent's; its transpose maps a motion (v, w) from the parent's frame into the child's."""
-    out[:] = 0.0
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = out[i + 3, j + 3] = rotation[i, j]
-    for j in range(3):  # the lower left block [p]x R
-        out[3, j] = p[1] * rotation[2, j] - p[2] * rotation[1, j]
-        out[4, j] = p[2] * rotation[0, j] - p[0] * rotation[2, j]
-        out[5, j] = p[0] * rotation[1, j] - p[1] * rotation[0, j]
-
-
-@njit(cache=True)
-def _motion_into_child(x: np.ndarray, motion: np.ndarray, out: np.ndarray) -> None:
-    """out = X*^T motion (a parent's spatial motion in the child's frame)."""
-    for i in range(6):
-        s = 0.0
-        for k in range(6):
-            s += x[k, i] * motion[k]
-        out[i] = s
-
-
-@njit(cache=True)
-def _cross_into(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float, out: np.ndarray,
-                at: int) -> None:
-    out[at] = a1 * b2 - a2 * b1
-    out[at + 1] = a2 * b0 - a0 * b2
-    out[at + 2] = a0 * b1 - a1 * b0
+# offsets in aba's workspace row of a joint (all in base axes, about the base's origin)
+_R, _P, _S, _V, _C, _IA, _PA, _U, _A, _WORK = 0, 9, 12, 18, 24, 30, 66, 72, 78, 84
 
 
 @njit(cache=True)
 def aba(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, tree: np.ndarray, tool: np.ndarray, force: np.ndarray,
         with_force: bool) -> np.ndarray:
+    """qdd of the rigid body with the armature (_aba_into, which says how), in a new array."""
+    n = len(q)
+    out = np.empty(n)
+    _aba_into(q, qd, tau, tree, tool, force, with_force, np.empty((n, _WORK)), np.empty((3, n)), np.empty(42), out)
+    return out
+
+
+@njit(cache=True)
+def _aba_into(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, tree: np.ndarray, tool: np.ndarray,
+              force: np.ndarray, with_force: bool, w: np.ndarray, vectors: np.ndarray, scratch: np.ndarray,
+              qdd: np.ndarray) -> None:
     """qdd of M(q) qdd + C(q, qd) qd + g(q) = tau + J_v(q)^T force (with_force; force [N] in base axes at the tool
     frame's origin), the armature on M's diagonal: the articulated-body algorithm (Featherstone, Rigid Body
-    Dynamics Algorithms, 2008, tab. 7.1) in the joints' frames, as Pinocchio's aba computes it; loops over
-    preallocated arrays (numpy's small-matrix calls cost more than the arithmetic)."""
+    Dynamics Algorithms, 2008, tab. 7.1) with every spatial quantity in base axes about the base's origin (what
+    Pinocchio's aba calls the WORLD convention: articulated inertias pass to the parent by a sum, and each body's
+    inertia is placed by its rotation and centre of mass alone), as scalar loops over
+    caller-owned arrays (w: (n, _WORK), vectors: (3, n), scratch: 42 values), the result into qdd."""
     n = len(q)
-    transforms = np.empty((n, 6, 6))  # X*_i: joint i's frame -> its parent's (forces); X*_i^T: motions back
-    world_r, world_p = np.empty((n, 3, 3)), np.empty((n, 3))
-    velocity, bias = np.empty((n, 6)), np.empty((n, 6))
-    articulated, bias_force = np.empty((n, 6, 6)), np.empty((n, 6))
-    rotation, h = np.empty((3, 3)), np.empty(6)
+    inv_d, u, torque = vectors[0], vectors[1], vectors[2]
+    # scratch, per joint and reused: local R (9), com (3), h (3), I_c (9), R I_c (9), I v (6)
+    local, local_com, h, ic, rot, f = (scratch[0:9], scratch[9:12], scratch[12:15], scratch[15:24], scratch[24:33],
+                                       scratch[33:39])
     for i in range(n):
-        row = tree[i]
+        row, wi = tree[i], w[i]
         parent = int(row[PARENT])
-        joint = _joint_rotation(int(row[KIND]), row[AXIS0:KIND], q[i])
+        kind, angle = int(row[KIND]), q[i]
+        c, s = np.cos(angle), np.sin(angle)
+        # the joint's rotation Rj (Pinocchio's closed forms for RX, RY, RZ; Rodrigues for an unaligned axis)
+        if kind == RX:
+            j00, j01, j02, j10, j11, j12, j20, j21, j22 = 1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c
+        elif kind == RY:
+            j00, j01, j02, j10, j11, j12, j20, j21, j22 = c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c
+        elif kind == RZ:
+            j00, j01, j02, j10, j11, j12, j20, j21, j22 = c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0
+        else:
+            x, y, z = row[AXIS0], row[AXIS0 + 1], row[AXIS0 + 2]
+            t = 1.0 - c
+            j00, j01, j02 = c + x * x * t, x * y * t - z * s, x * z * t + y * s
+            j10, j11, j12 = y * x * t + z * s, c + y * y * t, y * z * t - x * s
+            j20, j21, j22 = z * x * t - y * s, z * y * t + x * s, c + z * z * t
+        # local = placement R_p Rj; world R = R_parent local, p = R_parent p_p + p_parent
+        for a in range(3):
+            r0, r1, r2 = row[R0 + 3 * a], row[R0 + 3 * a + 1], row[R0 + 3 * a + 2]
+            local[3 * a] = r0 * j00 + r1 * j10 + r2 * j20
+            local[3 * a + 1] = r0 * j01 + r1 * j11 + r2 * j21
+            local[3 * a + 2] = r0 * j02 + r1 * j12 + r2 * j22
+        if parent >= 0:
+            wp = w[parent]
+            for a in range(3):
+                for b in range(3):
+                    wi[_R + 3 * a + b] = (wp[_R + 3 * a] * local[b] + wp[_R + 3 * a + 1] * local[3 + b]
+                                          + wp[_R + 3 * a + 2] * local[6 + b])
+                wi[_P + a] = (wp[_R + 3 * a] * row[P0] + wp[_R + 3 * a + 1] * row[P0 + 1]
+                              + wp[_R + 3 * a + 2] * row[P0 + 2] + wp[_P + a])
+            for k in range(6):
+                wi[_V + k] = wp[_V + k]
+        else:
+            for k in range(9):
+                wi[_R + k] = local[k]
+            for a in range(3):
+                wi[_P + a] = row[P0 + a]
+            for k in range(6):
+                wi[_V + k] = 0.0
+        # S = (p x z, z) with z = R axis; v = v_parent + S qd; c = v x (S qd)
+        z0 = wi[_R] * row[AXIS0] + wi[_R + 1] * row[AXIS0 + 1] + wi[_R + 2] * row[AXIS0 + 2]
+        z1 = wi[_R + 3] * row[AXIS0] + wi[_R + 4] * row[AXIS0 + 1] + wi[_R + 5] * row[AXIS0 + 2]
+        z2 = wi[_R + 6] * row[AXIS0] + wi[_R + 7] * row[AXIS0 + 1] + wi[_R + 8] * row[AXIS0 + 2]
+        p0, p1, p2 = wi[_P], wi[_P + 1], wi[_P + 2]
+        wi[_S], wi[_S + 1], wi[_S + 2] = p1 * z2 - p2 * z1, p2 * z0 - p0 * z2, p0 * z1 - p1 * z0
+        wi[_S + 3], wi[_S + 4], wi[_S + 5] = z0, z1, z2
+        for k in range(6):
+            wi[_V + k] += wi[_S + k] * qd[i]
+        l0, l1, l2 = wi[_S] * qd[i], wi[_S + 1] * qd[i], wi[_S + 2] * qd[i]
+        g0, g1, g2 = z0 * qd[i], z1 * qd[i], z2 * qd[i]
+        v0, v1, v2, w0, w1, w2 = wi[_V], wi[_V + 1], wi[_V + 2], wi[_V + 3], wi[_V + 4], wi[_V + 5]
+        # motion cross (v, w) x (l, g) = (w x l + v x g, w x g)
+        wi[_C] = w1 * l2 - w2 * l1 + v1 * g2 - v2 * g1
+        wi[_C + 1] = w2 * l0 - w0 * l2 + v2 * g0 - v0 * g2
+        wi[_C + 2] = w0 * l1 - w1 * l0 + v0 * g1 - v1 * g0
+        wi[_C + 3] = w1 * g2 - w2 * g1
+        wi[_C + 4] = w2 * g0 - w0 * g2
+        wi[_C + 5] = w0 * g1 - w1 * g0
+        # the body's inertia about the origin: m, com h = R c + p, I_w = R I_c R^T (I_c about the com)
+        mass = row[INERTIA0]
+        if mass > 0.0:  # Pinocchio's 6x6 holds m [c]x in its lower left block: c from it
+            local_com[0] = row[INERTIA0 + 6 * 5 + 1] / mass
+            local_com[1] = row[INERTIA0 + 6 * 3 + 2] / mass
+            local_com[2] = row[INERTIA0 + 6 * 4 + 0] / mass
+        else:
+            local_com[:] = 0.0
+        for a in range(3):
+            h[a] = (wi[_R + 3 * a] * local_com[0] + wi[_R + 3 * a + 1] * local_com[1]
+                    + wi[_R + 3 * a + 2] * local_com[2] + wi[_P + a])
+        # the rotational inertia about the com: the lower right block + m [c]x [c]x (in the joint's frame)
+        cx, cy, cz = local_com[0], local_com[1], local_com[2]
+        squared = cx * cx + cy * cy + cz * cz
+        for a in range(3):
+            for b in range(3):  # [c]x [c]x = c c^T - |c|^2 I
+                cc = local_com[a] * local_com[b] - (squared if a == b else 0.0)
+                ic[3 * a + b] = row[INERTIA0 + 6 * (3 + a) + 3 + b] + mass * cc
         for a in range(3):
             for b in range(3):
-                rotation[a, b] = row[R0 + 3 * a] * joint[0, b] + row[R0 + 3 * a + 1] * joint[1, b] + \
-                    row[R0 + 3 * a + 2] * joint[2, b]
-        x = transforms[i]
-        _transform(rotation, row[P0:AXIS0], x)
-        v = velocity[i]
-        if parent >= 0:
-            for a in range(3):
-                world_p[i, a] = world_p[parent, a]
-                for b in range(3):
-                    world_r[i, a, b] = (world_r[parent, a, 0] * rotation[0, b] + world_r[parent, a, 1] *
-                                        rotation[1, b] + world_r[parent, a, 2] * rotation[2, b])
-                    world_p[i, a] += world_r[parent, a, b] * row[P0 + b]
-            _motion_into_child(x, velocity[parent], v)
-        else:
-            world_r[i], world_p[i], v[:] = rotation, row[P0:AXIS0], 0.0
-        s0, s1, s2 = row[AXIS0] * qd[i], row[AXIS0 + 1] * qd[i], row[AXIS0 + 2] * qd[i]
-        v[3] += s0
-        v[4] += s1
-        v[5] += s2
-        _cross_into(v[0], v[1], v[2], s0, s1, s2, bias[i], 0)  # c_i = v_i x (S_i qd_i)
-        _cross_into(v[3], v[4], v[5], s0, s1, s2, bias[i], 3)
-        ia = articulated[i]
+                rot[3 * a + b] = (wi[_R + 3 * a] * ic[b] + wi[_R + 3 * a + 1] * ic[3 + b]
+                                  + wi[_R + 3 * a + 2] * ic[6 + b])
+        ia = wi[_IA:_IA + 36]
+        for a in range(3):
+            for b in range(3):
+                iw = (rot[3 * a] * wi[_R + 3 * b] + rot[3 * a + 1] * wi[_R + 3 * b + 1]
+                      + rot[3 * a + 2] * wi[_R + 3 * b + 2])  # R I_c R^T
+                hh = -(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]) * (1.0 if a == b else 0.0) + h[a] * h[b]
+                ia[6 * (3 + a) + 3 + b] = iw - mass * hh  # I_w - m [h]x [h]x
+                ia[6 * a + b] = mass if a == b else 0.0
+        # the off-diagonal blocks: lower left m [h]x, upper right its transpose -m [h]x
+        mh0, mh1, mh2 = mass * h[0], mass * h[1], mass * h[2]
+        ia[6 * 3 + 0], ia[6 * 3 + 1], ia[6 * 3 + 2] = 0.0, -mh2, mh1
+        ia[6 * 4 + 0], ia[6 * 4 + 1], ia[6 * 4 + 2] = mh2, 0.0, -mh0
+        ia[6 * 5 + 0], ia[6 * 5 + 1], ia[6 * 5 + 2] = -mh1, mh0, 0.0
+        for a in range(3):
+            for b in range(3):
+                ia[6 * a + 3 + b] = ia[6 * (3 + b) + a]
+        # p = v x* (I v) = (w x f, w x n + v x f), (f, n) = I v
         for a in range(6):
             total = 0.0
             for b in range(6):
-                ia[a, b] = row[INERTIA0 + 6 * a + b]
-                total += ia[a, b] * v[b]
-            h[a] = total
-        # p_i = v_i x* (I_i v_i) = (w x h_lin, w x h_ang + v x h_lin)
-        pf = bias_force[i]
-        _cross_into(v[3], v[4], v[5], h[0], h[1], h[2], pf, 0)
-        _cross_into(v[3], v[4], v[5], h[3], h[4], h[5], pf, 3)
-        pf[3] += v[1] * h[2] - v[2] * h[1]
-        pf[4] += v[2] * h[0] - v[0] * h[2]
-        pf[5] += v[0] * h[1] - v[1] * h[0]
-    torque = tau.copy()
-    if with_force:  # tau += J_v^T F: column i of J_v is a_i x (p_tool - o_i) in base axes, for the tool's chain
+                total += ia[6 * a + b] * wi[_V + b]
+            f[a] = total
+        wi[_PA] = w1 * f[2] - w2 * f[1]
+        wi[_PA + 1] = w2 * f[0] - w0 * f[2]
+        wi[_PA + 2] = w0 * f[1] - w1 * f[0]
+        wi[_PA + 3] = w1 * f[5] - w2 * f[4] + v1 * f[2] - v2 * f[1]
+        wi[_PA + 4] = w2 * f[3] - w0 * f[5] + v2 * f[0] - v0 * f[2]
+        wi[_PA + 5] = w0 * f[4] - w1 * f[3] + v0 * f[1] - v1 * f[0]
+    for i in range(n):
+        torque[i] = tau[i]
+    if with_force:  # tau += J_v^T F: column i of J_v is z_i x (p_tool - p_i) in base axes, for the tool's chain
         j = int(tool[3])
-        tool_position = np.empty(3)
-        for a in range(3):
-            tool_position[a] = world_p[j, a] + (world_r[j, a, 0] * tool[13] + world_r[j, a, 1] * tool[14] +
-                                                world_r[j, a, 2] * tool[15])
+        wj = w[j]
+        t0 = wj[_R] * tool[13] + wj[_R + 1] * tool[14] + wj[_R + 2] * tool[15] + wj[_P]
+        t1 = wj[_R + 3] * tool[13] + wj[_R + 4] * tool[14] + wj[_R + 5] * tool[15] + wj[_P + 1]
+        t2 = wj[_R + 6] * tool[13] + wj[_R + 7] * tool[14] + wj[_R + 8] * tool[15] + wj[_P + 2]
         while j >= 0:
-            axis_world = world_r[j] @ tree[j, AXIS0:KIND]
-            arm_ = tool_position - world_p[j]
-            torque[j] += ((axis_world[1] * arm_[2] - axis_world[2] * arm_[1]) * force[0] +
-                          (axis_world[2] * arm_[0] - axis_world[0] * arm_[2]) * force[1] +
-                          (axis_world[0] * arm_[1] - axis_world[1] * arm_[0]) * force[2])
+            wj = w[j]
+            z0, z1, z2 = wj[_S + 3], wj[_S + 4], wj[_S + 5]
+            d0, d1, d2 = t0 - wj[_P], t1 - wj[_P + 1], t2 - wj[_P + 2]
+            torque[j] += ((z1 * d2 - z2 * d1) * force[0] + (z2 * d0 - z0 * d2) * force[1]
+                          + (z0 * d1 - z1 * d0) * force[2])
             j = int(tree[j, PARENT])
-    gain, inverse_d, u = np.empty((n, 6)), np.empty(n), np.empty(n)
-    reduced, product, passed = np.empty((6, 6)), np.empty((6, 6)), np.empty(6)
     for i in range(n - 1, -1, -1):
-        a0, a1, a2 = tree[i, AXIS0], tree[i, AXIS0 + 1], tree[i, AXIS0 + 2]
-        ia, g = articulated[i], gain[i]
+        wi = w[i]
+        ia = wi[_IA:_IA + 36]
+        dot_su, dot_sp = 0.0, 0.0
         for a in range(6):
-            g[a] = ia[a, 3] * a0 + ia[a, 4] * a1 + ia[a, 5] * a2
-        inverse_d[i] = 1.0 / (a0 * g[3] + a1 * g[4] + a2 * g[5] + tree[i, ARMATURE])
-        pf = bias_force[i]
-        u[i] = torque[i] - (a0 * pf[3] + a1 * pf[4] + a2 * pf[5])
+            total = 0.0
+            for b in range(6):
+                total += ia[6 * a + b] * wi[_S + b]
+            wi[_U + a] = total
+            dot_su += wi[_S + a] * total
+            dot_sp += wi[_S + a] * wi[_PA + a]
+        inv_d[i] = 1.0 / (dot_su + tree[i, ARMATURE])
+        u[i] = torque[i] - dot_sp
         parent = int(tree[i, PARENT])
         if parent < 0:
             continue
-        c = bias[i]
-        for a in range(6):
+        wp = w[parent]
+        ratio = u[i] * inv_d[i]
+        for a in range(6):  # Ia = IA - U U^T / D; pa = pA + Ia c + U u / D; both summed into the parent's
+            total = wi[_PA + a] + wi[_U + a] * ratio
+            scaled = wi[_U + a] * inv_d[i]
             for b in range(6):
-                reduced[a, b] = ia[a, b] - g[a] * g[b] * inverse_d[i]
-        for a in range(6):
-            total = pf[a] + g[a] * (u[i] * inverse_d[i])
-            for b in range(6):
-                total += reduced[a, b] * c[b]
-            passed[a] = total
-        x = transforms[i]
-        for a in range(6):  # product = X* reduced
-            for b in range(6):
-                total = 0.0
-                for k in range(6):
-                    total += x[a, k] * reduced[k, b]
-                product[a, b] = total
-        target, target_force = articulated[parent], bias_force[parent]
-        for a in range(6):  # IA_parent += X* reduced X*^T, p_parent += X* passed
-            total = 0.0
-            for k in range(6):
-                total += x[a, k] * passed[k]
-            target_force[a] += total
-            for b in range(6):
-                total = 0.0
-                for k in range(6):
-                    total += product[a, k] * x[b, k]
-                target[a, b] += total
-    qdd = np.empty(n)
-    acceleration = np.empty((n, 6))
-    base = np.zeros(6)
-    base[:3] = -tool[:3]  # the base accelerates up at g: gravity for every body
+                reduced = ia[6 * a + b] - scaled * wi[_U + b]
+                total += reduced * wi[_C + b]
+                wp[_IA + 6 * a + b] += reduced
+            wp[_PA + a] += total
     for i in range(n):
+        wi = w[i]
         parent = int(tree[i, PARENT])
-        a = acceleration[i]
-        _motion_into_child(transforms[i], acceleration[parent] if parent >= 0 else base, a)
-        g = gain[i]
+        for k in range(6):
+            base = (w[parent, _A + k] if parent >= 0 else (-tool[k] if k < 3 else 0.0))  # the base: up at g
+            wi[_A + k] = base + wi[_C + k]
         total = 0.0
         for k in range(6):
-            a[k] += bias[i, k]
-            total += g[k] * a[k]
-        qdd[i] = (u[i] - total) * inverse_d[i]
-        a[3] += tree[i, AXIS0] * qdd[i]
-        a[4] += tree[i, AXIS0 + 1] * qdd[i]
-        a[5] += tree[i, AXIS0 + 2] * qdd[i]
-    return qdd
+            total += wi[_U + k] * wi[_A + k]
+        qdd[i] = (u[i] - total) * inv_d[i]
+        for k in range(6):
+            wi[_A + k] += wi[_S + k] * qdd[i]
 
 
 @njit(cache=True)
@@ -300,17 +315,37 @@ def rk4_arm(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: float, constants
             flags: int, tree: np.ndarray, tool: np.ndarray, force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One classical Runge-Kutta step of the whole arm plant (irb_model.integrator.rk4_step of
     ArmPlant.acceleration), compiled as one call: in each stage the end stops and the drives' friction
-    (stage_torque), the tool force `force` (J_v^T F at the stage's pose; zero: none) and the rigid body (aba)."""
+    (stage_torque), the tool force `force` (J_v^T F at the stage's pose; zero: none) and the rigid body (aba);
+    the stage arithmetic is rk4_step's, element by element, in its order."""
+    n = len(q)
     with_force = force[0] != 0.0 or force[1] != 0.0 or force[2] != 0.0
     half = 0.5 * dt
-    a1 = aba(q, qd, stage_torque(q, qd, tau, constants, coupling, flags), tree, tool, force, with_force)
-    q2, v2 = q + half * qd, qd + half * a1
-    a2 = aba(q2, v2, stage_torque(q2, v2, tau, constants, coupling, flags), tree, tool, force, with_force)
-    q3, v3 = q + half * v2, qd + half * a2
-    a3 = aba(q3, v3, stage_torque(q3, v3, tau, constants, coupling, flags), tree, tool, force, with_force)
-    q4, v4 = q + dt * v3, qd + dt * a3
-    a4 = aba(q4, v4, stage_torque(q4, v4, tau, constants, coupling, flags), tree, tool, force, with_force)
-    return combined(q, qd, v2, v3, v4, a1, a2, a3, a4, dt)
+    buf = np.empty((12, n))  # stage q, v, torque; a1..a4; v2..v4; the friction's work (2)
+    q_stage, v_stage, torque, work = buf[0], buf[1], buf[2], buf[10:12]
+    accelerations, velocities = buf[3:7], buf[7:10]
+    w, vectors, scratch = np.empty((n, _WORK)), np.empty((3, n)), np.empty(42)
+    for k in range(n):
+        q_stage[k], v_stage[k] = q[k], qd[k]
+    for stage in range(4):
+        if stage > 0:  # the stage's state from the start and the previous stage's velocity and acceleration
+            h = dt if stage == 3 else half
+            previous_v = qd if stage == 1 else velocities[stage - 2]
+            previous_a = accelerations[stage - 1]
+            for k in range(n):
+                q_stage[k] = q[k] + h * previous_v[k]
+                v_stage[k] = qd[k] + h * previous_a[k]
+                velocities[stage - 1, k] = v_stage[k]
+        _stage_torque_into(q_stage, v_stage, tau, constants, coupling, flags, torque, work)
+        _aba_into(q_stage, v_stage, torque, tree, tool, force, with_force, w, vectors, scratch,
+                  accelerations[stage])
+    sixth = dt / 6.0
+    q_next, qd_next = np.empty(n), np.empty(n)
+    v2, v3, v4 = velocities[0], velocities[1], velocities[2]
+    a1, a2, a3, a4 = accelerations[0], accelerations[1], accelerations[2], accelerations[3]
+    for k in range(n):  # rk4_step's combination
+        q_next[k] = q[k] + sixth * ((qd[k] + 2.0 * (v2[k] + v3[k])) + v4[k])
+        qd_next[k] = qd[k] + sixth * ((a1[k] + 2.0 * (a2[k] + a3[k])) + a4[k])
+    return q_next, qd_next
 
 
 TORQUE_NOISE, POSITION_NOISE, VELOCITY_NOISE, POSITION_RESOLUTION, VELOCITY_RESOLUTION = range(5)  # imperfections

@@ -71,6 +71,18 @@ class _GaussianStream:
         return self._block[self._used - n:self._used]
 
 
+_SIM_STEP: list = []
+
+
+def _compiled_sim_step():  # noqa: ANN202 - a numba dispatcher
+    """irb_model.arm_kernels.sim_step, imported on first use (numba's import costs a process about a second)."""
+    if not _SIM_STEP:
+        from irb_model.arm_kernels import sim_step
+
+        _SIM_STEP.append(sim_step)
+    return _SIM_STEP[0]
+
+
 def _quantize(value: float, resolution: float) -> float:
     return round(value / resolution) * resolution if resolution > 0.0 else value
 
@@ -99,7 +111,7 @@ class PlantSimulator:
         # ... and its arguments of the compiled step-and-measure (ArmPlant.compiled_arguments; n joints only)
         self._fused = None if self.scalar else getattr(plant, 'compiled_arguments', None)
         self._imperfections_of: MeasurementOptions | None = None
-        self._imperfections_array = np.zeros(5)
+        self._imperfections_cached: tuple[np.ndarray, int, int] = (np.zeros(5), 0, 0)
         self.dt = dt
         self.effort_limit = float(limit[0]) if self.scalar else limit.copy()
         self.measurement = measurement or MeasurementOptions()
@@ -156,16 +168,26 @@ class PlantSimulator:
         (irb_model.arm_kernels.sim_step), which gives the same numbers as the two."""
         arguments = self._fused() if self._fused is not None and self._compiled is not None else None
         command = np.asarray(torque, dtype=float)
-        if arguments is None or command.shape != (self.n,) or not self._room_for_draws():
+        if arguments is None or command.shape != (self.n,):
             self.step(torque)
             return self.measure()
-        from irb_model.arm_kernels import sim_step
-
+        imperfections, torque_draws, sensor_draws = self._imperfections()
         torque_noise, sensor_noise = self._torque_noise, self._sensor_noise
-        q, qd, applied, saturated, finite, q_measured, qd_measured, torque_noise._used, sensor_noise._used = sim_step(
-            self.position, self.velocity, command, self.effort_limit, self.dt, self._imperfections(),
-            torque_noise._block, torque_noise._used, sensor_noise._block, sensor_noise._used, *arguments)
-        self.saturated_steps += saturated
+        # the blocks refilled where step and measure would (a block's first draw refills it); measure's second
+        # draw refilling the block (never, with two draws a step in blocks of 4096) takes the separate calls
+        if torque_draws and torque_noise._used + torque_draws > len(torque_noise._block):
+            torque_noise.refill(self.n)
+        if sensor_draws and sensor_noise._used + self.n > len(sensor_noise._block):
+            sensor_noise.refill(self.n)
+        if sensor_noise._used + sensor_draws > len(sensor_noise._block):
+            self.step(torque)
+            return self.measure()
+        q, qd, applied, saturated, finite, q_measured, qd_measured, torque_noise._used, sensor_noise._used = (
+            _compiled_sim_step()(self.position, self.velocity, command, self.effort_limit, self.dt, imperfections,
+                                 torque_noise._block, torque_noise._used, sensor_noise._block, sensor_noise._used,
+                                 *arguments))
+        if saturated:
+            self.saturated_steps += 1
         self.applied_effort = applied
         if not finite:
             raise PlantDivergedError(f'plant state became non-finite at t = {self.time + self.dt:.6f} s')
@@ -173,25 +195,18 @@ class PlantSimulator:
         self.steps += 1
         return q_measured, qd_measured
 
-    def _imperfections(self) -> np.ndarray:
+    def _imperfections(self) -> tuple[np.ndarray, int, int]:
+        """MeasurementOptions in the compiled step's order, and the draws a step takes from the torque and the
+        sensor noise (cached for these options)."""
         m = self.measurement
-        if self._imperfections_of is not m:  # MeasurementOptions in the kernel's order, for these options
-            self._imperfections_array = np.array([m.torque_noise_std, m.position_noise_std, m.velocity_noise_std,
-                                                  m.position_resolution, m.velocity_resolution])
+        if self._imperfections_of is not m:
+            self._imperfections_cached = (
+                np.array([m.torque_noise_std, m.position_noise_std, m.velocity_noise_std, m.position_resolution,
+                          m.velocity_resolution]),
+                self.n if m.torque_noise_std > 0.0 else 0,
+                self.n * ((m.position_noise_std > 0.0) + (m.velocity_noise_std > 0.0)))
             self._imperfections_of = m
-        return self._imperfections_array
-
-    def _room_for_draws(self) -> bool:
-        """Refill the noise blocks this step's draws need, as step and measure would (a block's first draw
-        refills it); False where measure would refill between its two draws (the separate calls then)."""
-        m, n = self.measurement, self.n
-        if m.torque_noise_std > 0.0 and self._torque_noise._used + n > len(self._torque_noise._block):
-            self._torque_noise.refill(n)
-        draws = (m.position_noise_std > 0.0) + (m.velocity_noise_std > 0.0)
-        sensor = self._sensor_noise
-        if draws and sensor._used + n > len(sensor._block):
-            sensor.refill(n)
-        return sensor._used + draws * n <= len(sensor._block)
+        return self._imperfections_cached
 
     def measure(self) -> tuple[float, float] | tuple[np.ndarray, np.ndarray]:
         """Measured (q [rad], q' [rad/s]): true state + white noise, then quantized (per joint)."""

@@ -111,6 +111,7 @@ class ArmRobot:
         self.limits = JointLimits(arm.limits['lower'], arm.limits['upper'], arm.limits['velocity']).select(
             self.commanded)
         self.held = np.array([i for i in range(6) if JOINT_NAMES[i] not in joints], dtype=int)
+        self.all_in_order = self.commanded.tolist() == list(range(6))
         self.hold_target = initial.copy()
         omega = 2.0 * math.pi * HOLD_FREQUENCY
         inertia = np.diag(arm.mass_matrix(np.zeros(6)))
@@ -126,6 +127,8 @@ class ArmRobot:
 
     def torque(self, efforts: Sequence[float] | None) -> np.ndarray:
         """The six joint torques: the commands (zero when None) and the holding controller's."""
+        if self.all_in_order and efforts is not None:  # every joint commanded, in joint order (sim_node's arm)
+            return np.array(efforts, dtype=float)
         tau = np.zeros(6)
         if efforts is not None:
             tau[self.commanded] = efforts
