@@ -49,8 +49,8 @@ from irb_model import (
 
 PLANT_TARGET = 200.0
 ARM_IDENTIFICATION_TARGET = 3.0  # x the floor
-ARM_PLANT_TARGET = 50.0
-ARM_LOCKSTEP_TARGET = 10.0
+ARM_PLANT_TARGET = 100.0
+ARM_LOCKSTEP_TARGET = 12.0
 LOCKSTEP_TARGET = 10.0
 IDENTIFICATION_TARGET = 3.0
 LATENCY_P99_TARGET = 1.0  # ms (issue target)
@@ -78,21 +78,54 @@ def bench_plant(steps: int) -> list[tuple[str, float]]:
     return results
 
 
-def bench_arm_plant(steps: int, compiled: bool = True) -> float:
-    """The IRB 140 arm plant alone (Stribeck friction, end stops, sensor and torque noise), x real time; with
-    `compiled` False the numpy RK4 path (irb_model.integrator.rk4_step) instead of ArmPlant.rk4."""
+def _arm_robot(compiled: bool):  # noqa: ANN202 - irb_sim.robots.ArmRobot
     from irb_sim.robots import ArmRobot
 
     robot = ArmRobot('irb140', JOINT_NAMES, 1e-3, payload='rated',
                      measurement=MeasurementOptions(1e-5, 1e-3, 1e-6, 1e-4, 0.1), seed=1)
     if not compiled:
         robot.sim._compiled = None
-    arm = robot.arm
-    robot.step(arm.gravity(robot.sim.position))  # compiled on the first call (cached on disk after)
+    return robot
+
+
+def arm_plant_torques(steps: int) -> np.ndarray:
+    """The torques of a closed-loop run of the IRB 140 (gravity + a 0.5 Hz sine + damping, 1 kHz): replayed by
+    bench_arm_plant so that the controller's own cost stays out of the plant's figure."""
+    robot = _arm_robot(True)
+    torques = np.empty((steps, 6))
+    for k in range(steps):
+        torques[k] = (robot.arm.gravity(robot.sim.position) + 2.0 * math.sin(2 * math.pi * 0.5 * k * 1e-3)
+                      - 5.0 * robot.sim.velocity)
+        robot.step(torques[k])
+    return torques
+
+
+def bench_arm_plant(torques: np.ndarray, compiled: bool = True) -> float:
+    """The IRB 140 arm plant as sim_node steps it (ArmRobot.step: the rated payload, Stribeck friction, end
+    stops, torque saturation and noise, sensor noise and quantization) under replayed `torques`, x real time;
+    with `compiled` False the numpy RK4 path (irb_model.integrator.rk4_step) instead of the compiled step."""
+    robot = _arm_robot(compiled)
+    robot.step(torques[0])  # compiled on the first call (cached on disk after)
+    start = time.perf_counter()
+    for tau in torques[1:]:
+        robot.step(tau)
+    return (len(torques) - 1) * 1e-3 / (time.perf_counter() - start)
+
+
+def bench_arm_kernel(steps: int) -> float:
+    """x real time at 1 kHz of the compiled step alone (irb_model.arm_kernels.sim_step called from Python with
+    its arguments ready: what ArmRobot.step costs beyond it is Python)."""
+    from irb_model.arm_kernels import sim_step
+
+    robot = _arm_robot(True)
+    sim = robot.sim
+    arguments = sim.plant.compiled_arguments()
+    q, qd, tau, limit = sim.position, sim.velocity, np.ones(6), sim.effort_limit
+    imperfections, block = sim._imperfections()[0], np.zeros(8 * steps + 64)
+    sim_step(q, qd, tau, limit, 1e-3, imperfections, block, 0, block, 0, *arguments)
     start = time.perf_counter()
     for k in range(steps):
-        q = robot.sim.position
-        robot.step(arm.gravity(q) + 2.0 * math.sin(2 * math.pi * 0.5 * k * 1e-3) - 5.0 * robot.sim.velocity)
+        sim_step(q, qd, tau, limit, 1e-3, imperfections, block, 6 * k, block, 6 * k, *arguments)
     return steps * 1e-3 / (time.perf_counter() - start)
 
 
@@ -425,12 +458,15 @@ def main(argv: list[str] | None = None) -> int:
 
     print('Benchmark (2-core machine; ratios measured side by side in this run)\n')
     print(f'{"whole arm (IRB 140)":<52}{"x real time @1 kHz":>20}{"target":>10}')
-    factor = bench_arm_plant(min(args.plant_steps, 20_000))
-    numpy_factor = bench_arm_plant(min(args.plant_steps, 20_000), compiled=False)
-    aba_floor = bench_aba_floor(20_000)
+    torques = arm_plant_torques(min(args.plant_steps, 20_000))
+    runs = [(bench_arm_plant(torques), bench_arm_plant(torques, compiled=False), bench_arm_kernel(len(torques)),
+             bench_aba_floor(len(torques))) for _ in range(3)]  # interleaved; the best of each (the least disturbed)
+    factor, numpy_factor, kernel, aba_floor = (max(column) for column in zip(*runs, strict=True))
     ok = 'ok' if factor >= ARM_PLANT_TARGET else 'MISSED'
     print(f'{"arm plant alone, RK4, every effect on (compiled)":<52}{factor:>20.1f}{ARM_PLANT_TARGET:>9.0f}x  {ok}')
-    print(f'{"  the same on the numpy path":<52}{numpy_factor:>20.1f}{"":>10}  (compiled {factor / numpy_factor:.1f}x)')
+    print(f'{"  the same on the numpy path (the test oracle)":<52}{numpy_factor:>20.1f}{"":>10}  '
+          f'(compiled {factor / numpy_factor:.1f}x)')
+    print(f'{"  the compiled step-and-measure call alone":<52}{kernel:>20.1f}')
     print(f'{"  floor: four pin.aba calls a step, nothing else":<52}{aba_floor:>20.1f}')
     print('  running lockstep sim_node + pd_node (arm), composed ...', file=sys.stderr, flush=True)
     factor = bench_lockstep(args.lockstep_duration, args.domain_id, True, True, robot='irb140')
