@@ -51,6 +51,9 @@ $(STAMP): requirements.txt constraints.txt $(foreach p,$(PACKAGES),src/$(p)/setu
 		$(foreach p,$(PACKAGES),-e src/$(p))
 	@# setup.cfg puts node executables in lib/PKG/ (the `ros2 run` layout); link them onto the venv's PATH too.
 	for exe in $(VENV)/lib/irb_*/*; do [ -f "$$exe" ] && ln -sf "$$(realpath $$exe)" $(BIN)/; done; true
+	@# The arm plant's compiled step, compiled once into numba's cache (about 10 s), not in the first run.
+	@echo "make setup: compiling the arm plant's step (numba, once)"
+	$(BIN)/python -m irb_model.arm_kernels
 	touch $@
 
 # Without cmake, a C++ compiler or make this prints one line saying what to install and leaves no stamp (the rest of

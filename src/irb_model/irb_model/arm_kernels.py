@@ -407,3 +407,23 @@ def sim_step(q: np.ndarray, qd: np.ndarray, command: np.ndarray, limit: np.ndarr
     qd_measured, sensor_used = _noisy(qd_next, imperfections[VELOCITY_NOISE], sensor_block, sensor_used)
     return (q_next, qd_next, applied, saturated, True, _quantized(q_measured, imperfections[POSITION_RESOLUTION]),
             _quantized(qd_measured, imperfections[VELOCITY_RESOLUTION]), torque_used, sensor_used)
+
+
+def warm_up() -> None:
+    """Compile every kernel the simulator calls (or load them from numba's cache beside this file), on the IRB
+    140: `make setup` runs it, so that no run waits for numba (about 10 s of compiling, once)."""
+    from irb_model.arm_plant import ArmPlant
+    from irb_model.robots import load_robot
+
+    plant = ArmPlant(load_robot('irb140'))
+    arguments = plant.compiled_arguments()
+    n = plant.arm.n
+    state = np.zeros(n)
+    rk4_arm(state, state, state, 1e-3, *arguments)
+    sim_step(state, state, state, np.ones(n), 1e-3, np.zeros(5), np.zeros(0), 0, np.zeros(0), 0, *arguments)
+    aba(state, state, state, arguments[3], arguments[4], np.zeros(3), False)
+    stage_torque(state, state, state, arguments[0], arguments[1], arguments[2])
+
+
+if __name__ == '__main__':
+    warm_up()

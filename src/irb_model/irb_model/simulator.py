@@ -195,6 +195,15 @@ class PlantSimulator:
         self.steps += 1
         return q_measured, qd_measured
 
+    def warm_up(self) -> None:
+        """Load (or compile) the compiled step now, with no effect on the run: a node calls it before its first
+        state, so that its first step does not wait for numba."""
+        arguments = self._fused() if self._fused is not None else None
+        if arguments is not None:
+            n = self.n
+            _compiled_sim_step()(self.position.copy(), self.velocity.copy(), np.zeros(n), self.effort_limit, self.dt,
+                                 np.zeros(5), np.zeros(0), 0, np.zeros(0), 0, *arguments)
+
     def _imperfections(self) -> tuple[np.ndarray, int, int]:
         """MeasurementOptions in the compiled step's order, and the draws a step takes from the torque and the
         sensor noise (cached for these options)."""

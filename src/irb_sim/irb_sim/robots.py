@@ -117,6 +117,7 @@ class ArmRobot:
         inertia = np.diag(arm.mass_matrix(np.zeros(6)))
         self.hold_kp, self.hold_kd = omega**2 * inertia, 2.0 * omega * inertia
         self.measured = self.sim.measure()
+        self.sim.warm_up()  # the compiled step loaded before the node's first state
         self._stops_hit: set[str] = set()
 
     def attach(self, payload: str) -> None:
