@@ -472,6 +472,10 @@ def main(argv: list[str] | None = None) -> int:
     factor = bench_lockstep(args.lockstep_duration, args.domain_id, True, True, robot='irb140')
     ok = 'ok' if factor >= ARM_LOCKSTEP_TARGET else 'MISSED'
     print(f'{"lockstep sim_node + six-joint PD + g, 1 process":<52}{factor:>20.2f}{ARM_LOCKSTEP_TARGET:>9.0f}x  {ok}')
+    print('  running the DDS ping-pong floor, 1 process ...', file=sys.stderr, flush=True)
+    floor_one = bench_floor_one_process(round(args.lockstep_duration * 1000), args.domain_id) / 1000.0
+    print(f'{"  floor: bare DDS ping-pong of the messages, 1 process":<52}{floor_one:>20.2f}'
+          f'{"":>10}  (lockstep {factor / floor_one:.2f} of it)')
     print(f'\n{"model calls (IRB 140, random states)":<52}{"us per call":>20}')
     for label, micros in bench_arm_calls(20_000):
         print(f'{label:<52}{micros:>20.2f}')
