@@ -5,8 +5,9 @@
    time, next to the middleware floor: a bare ping-pong of the same messages.
 3. Identification of a 100 s, 1 kHz bag end to end (read, regression, theta1, theta2, bounded LS,
    verification) against the floor of reading that bag plus one numpy least-squares solve on its regressor.
-4. Closed-loop latency of pbrc_node at 1 kHz in real time over DDS (tools/latency.py plays the robot): joint 6
-   and the IRB 140's six-joint controller, side by side.
+4. pbrc_node's handling of one state in process (its callback fed messages directly) against 100 us, then its
+   closed-loop latency at 1 kHz in real time over DDS (tools/latency.py plays the robot): joint 6 and the IRB
+   140's six-joint controller, side by side, beside the floor: the bare two-process ping-pong round trip.
 5. The whole arm: the IRB 140 plant alone (RK4, every effect on), lockstep sim_node + pd_node's
    six-joint PD + gravity composed in one process, and microseconds per call of the model's inverse dynamics
    and regressor beside bare Pinocchio calls on the same model.
@@ -53,7 +54,7 @@ ARM_PLANT_TARGET = 100.0
 ARM_LOCKSTEP_TARGET = 12.0
 LOCKSTEP_TARGET = 10.0
 IDENTIFICATION_TARGET = 3.0
-LATENCY_P99_TARGET = 1.0  # ms (issue target)
+LATENCY_P99_TARGET = 0.5  # ms (issue target)
 LATENCY_LOST_TARGET = 0.1  # % of cycles without an answer inside the period (issue target)
 
 
@@ -323,6 +324,45 @@ def bench_latency(duration: float, domain_id: int, robot: str = '') -> dict[str,
             'zero_answers': float(re.search(r'all zero (\d+)', result.stdout).group(1))}
 
 
+PBRC_STATE_TARGET = 100.0  # us, pbrc_node's handling of one six-joint state
+
+
+def bench_pbrc_state(domain_id: int, robot: str = '', states: int = 5000) -> float:
+    """Microseconds pbrc_node's state callback takes for one state (joint 6, or the `robot`'s six joints), in a
+    child process with the node built as `ros2 run` builds it and fed JointState messages directly (its law,
+    reference sampling, checks and the command's publish; not the executor's take and deserialization)."""
+    script = f"""
+import time
+import rclpy
+from builtin_interfaces.msg import Duration
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+rclpy.init(args=['pbrc_node', '--ros-args'] + ({['-p', f'robot:={robot}'] if robot else []!r}))
+from irb_control.pbrc_node import PbrcNode
+node = PbrcNode()
+n = len(node.joints)
+state = JointState(name=list(node.joints), position=[0.1] * n, velocity=[0.0] * n, effort=[0.0] * n)
+points = [JointTrajectoryPoint(positions=[0.1] * n, velocities=[0.0] * n, accelerations=[0.0] * n,
+                               time_from_start=Duration(sec=100 * k)) for k in range(3)]
+node._on_reference(JointTrajectory(joint_names=list(node.joints), points=points))
+def run(first, count):
+    for k in range(first, first + count):
+        state.header.stamp.sec, state.header.stamp.nanosec = divmod(k * 1000000, 1000000000)
+        node._on_state(state)
+run(1, 200)
+assert not node.fault, node.fault
+start = time.perf_counter()
+run(200, {states})
+print('us a state', 1e6 * (time.perf_counter() - start) / {states})
+"""
+    result = subprocess.run([sys.executable, '-c', script], env=_env(domain_id), capture_output=True, text=True,
+                            timeout=300)
+    match = re.search(r'us a state ([\d.]+)', result.stdout)
+    if not match:
+        raise RuntimeError(f'pbrc_node state benchmark failed:\n{result.stdout}{result.stderr}')
+    return float(match.group(1))
+
+
 def latency_line(label: str, figures: dict[str, float]) -> str:
     ok = ('ok' if figures['p99'] <= LATENCY_P99_TARGET else 'MISSED',
           'ok' if figures['lost_percent'] <= LATENCY_LOST_TARGET else 'MISSED')
@@ -332,7 +372,7 @@ def latency_line(label: str, figures: dict[str, float]) -> str:
             f'p99 {ok[0]}, lost {ok[1]}{zero}')
 
 
-EGM_P99_TARGET = 1.0  # ms, EgmRobot received -> EgmSensor sent
+EGM_P99_TARGET = 0.5  # ms, EgmRobot received -> EgmSensor sent
 
 
 def bench_egm(duration: float, domain_id: int, priority: int = 0, garbage_rate: float = 0.0) -> str:
@@ -518,6 +558,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f'{"identification, 100 s at 1 kHz, end to end":<52}{total:>20.3f}')
     print(f'{"floor: read the bag + one lstsq on its regressor":<52}{floor_time:>20.3f}')
     print(f'{"ratio end to end / floor":<52}{ratio:>20.2f}{IDENTIFICATION_TARGET:>9.0f}x  {ok}')
+    print(f'\n{"pbrc_node, one state handled (in process, no executor)":<52}{"us":>20}{"target":>10}')
+    for label, robot in (('joint 6', ''), ('IRB 140, six joints', 'irb140')):
+        micros = bench_pbrc_state(args.domain_id, robot)
+        ok = 'ok' if micros <= PBRC_STATE_TARGET else 'MISSED'
+        print(f'{"  " + label:<52}{micros:>20.1f}{PBRC_STATE_TARGET:>9.0f}   {ok}')
     latency = {}
     for label, robot in (('joint 6', ''), ('IRB 140, six joints', 'irb140')):
         print(f'  running pbrc_node latency ({label}) at 1 kHz for {args.latency_duration:g} s ...', file=sys.stderr,
@@ -528,6 +573,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f'{"  controller":<28}{"p50 ms":>8}{"p99 ms":>8}{"max ms":>9}  {"lost cycles":<20}target')
     for label, figures in latency.items():
         print(latency_line(f'  {label}', figures))
+    print(f'  floor: the bare DDS ping-pong round trip between 2 processes, {1.0 / floor:.3f} ms (this run)')
     print(f'  running egm_driver_node against irb-fake-egm for {args.latency_duration:g} s ...', file=sys.stderr,
           flush=True)
     print_egm(args.latency_duration, args.domain_id)
