@@ -13,7 +13,7 @@
    and regressor beside bare Pinocchio calls on the same model.
 6. The EGM driver: egm_driver_node answering irb-fake-egm at 250 Hz over UDP for the latency run's
    duration: the driver's answer time (EgmRobot received -> EgmSensor sent) p50 / p99 and the answers the
-   controller got later than one cycle.
+   controller got later than one cycle, beside the floor: a bare Python UDP loop answering the same fake.
 7. Bags: read_arm_run of 45000 six-joint messages against mcap's own reader iterating the same file's records
    without decoding them (read_arm_run decodes from byte templates: below 1 means faster than that), and
    `irb-bag import` of the real TX40 run (data/tx40, 45000 samples) against numpy reading its two CSV files;
@@ -407,11 +407,48 @@ def bench_egm(duration: float, domain_id: int, priority: int = 0, garbage_rate: 
             f'{trip.group(2)} ms; {trip.group(4)} of {trip.group(5)} answers later than the 4 ms cycle')
 
 
+_EGM_ECHO = """
+import socket, sys
+from irb_driver.egm import EgmError, encode_sensor, parse_robot
+sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+sock.bind(('127.0.0.1', 0))
+print(sock.getsockname()[1], flush=True)
+while True:
+    data, source = sock.recvfrom(65536)
+    try:
+        frame = parse_robot(data)
+    except EgmError:
+        continue
+    sock.sendto(encode_sensor(frame.seqno, frame.controller_time, frame.positions, [0.0] * len(frame.positions)),
+                source)
+"""
+
+
+def bench_egm_floor(duration: float) -> str:
+    """The floor of the EGM answer: a bare Python UDP loop (parse the EgmRobot, encode and send an EgmSensor
+    holding the feedback; no ROS, no guard, no thread beside it) answering irb-fake-egm at 250 Hz; the round trip
+    the fake measures, as for the driver."""
+    echo = subprocess.Popen([sys.executable, '-c', _EGM_ECHO], stdout=subprocess.PIPE, text=True)
+    try:
+        port = int(echo.stdout.readline())
+        fake = subprocess.run([find_executable('irb-fake-egm'), '--port', str(port), '--duration', str(duration)],
+                              capture_output=True, text=True, timeout=duration + 60)
+    finally:
+        echo.kill()
+        echo.wait(timeout=10)
+    trip = re.search(r'round trip p50 ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms; (\d+) of (\d+)', fake.stdout)
+    if fake.returncode != 0 or not trip:
+        raise RuntimeError(f'EGM floor benchmark failed:\n{fake.stdout}{fake.stderr}')
+    return (f'floor: a bare Python UDP loop answering the same fake: round trip p50 {trip.group(1)} ms, p99 '
+            f'{trip.group(2)} ms; {trip.group(4)} of {trip.group(5)} answers later than the 4 ms cycle')
+
+
 def print_egm(duration: float, domain_id: int) -> None:
-    """The EGM driver's answer times, alone and beside a flood of 1250 unusable datagrams a second."""
+    """The EGM driver's answer times, alone and beside a flood of 1250 unusable datagrams a second, and the floor."""
     for title, rate in (('', 0.0), (', 1250 unusable datagrams/s beside the messages', 1250.0)):
         print(f'\nEGM driver at 250 Hz over UDP ({duration:g} s{title}):\n  '
               + bench_egm(duration, domain_id, garbage_rate=rate).replace('\n', '\n  '))
+    print('  ' + bench_egm_floor(duration))
 
 
 def bench_bags(repeats: int = 3) -> list[tuple[str, float, float]]:
