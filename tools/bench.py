@@ -324,33 +324,40 @@ def bench_latency(duration: float, domain_id: int, robot: str = '') -> dict[str,
             'zero_answers': float(re.search(r'all zero (\d+)', result.stdout).group(1))}
 
 
-PBRC_STATE_TARGET = 100.0  # us, pbrc_node's handling of one six-joint state
+PBRC_STATE_TARGET = 100.0  # us, a controller node's handling of one six-joint state
 
 
-def bench_pbrc_state(domain_id: int, robot: str = '', states: int = 5000) -> float:
-    """Microseconds pbrc_node's state callback takes for one state (joint 6, or the `robot`'s six joints), in a
-    child process with the node built as `ros2 run` builds it and fed JointState messages directly (its law,
-    reference sampling, checks and the command's publish; not the executor's take and deserialization)."""
+STATE_NODES = {'pbrc_node': 'irb_control.pbrc_node:PbrcNode', 'pd_node': 'irb_control.pd_node:PdNode'}
+
+
+def bench_state(domain_id: int, node: str = 'pbrc_node', robot: str = '', states: int = 5000) -> float:
+    """Microseconds `node`'s state callback (pbrc_node or pd_node, on the control loop) takes for one state (joint
+    6, or the `robot`'s six joints), in a child process with the node built as `ros2 run` builds it and fed
+    JointState messages directly (its law, reference sampling, checks and the command's publish; not the
+    executor's take and deserialization)."""
+    module, cls = STATE_NODES[node].split(':')
     script = f"""
 import time
 import rclpy
 from builtin_interfaces.msg import Duration
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-rclpy.init(args=['pbrc_node', '--ros-args'] + ({['-p', f'robot:={robot}'] if robot else []!r}))
-from irb_control.pbrc_node import PbrcNode
-node = PbrcNode()
-n = len(node.joints)
-state = JointState(name=list(node.joints), position=[0.1] * n, velocity=[0.0] * n, effort=[0.0] * n)
-points = [JointTrajectoryPoint(positions=[0.1] * n, velocities=[0.0] * n, accelerations=[0.0] * n,
-                               time_from_start=Duration(sec=100 * k)) for k in range(3)]
-node._on_reference(JointTrajectory(joint_names=list(node.joints), points=points))
+rclpy.init(args=[{node!r}, '--ros-args'] + ({['-p', f'robot:={robot}'] if robot else []!r}))
+from {module} import {cls}
+node = {cls}()
+n = len(node.joints) if hasattr(node, 'joints') else {6 if robot else 1}
+names = list(node.joints) if hasattr(node, 'joints') else ['joint_%d' % (i + 1) for i in range(6)][-n:]
+state = JointState(name=names, position=[0.1] * n, velocity=[0.0] * n, effort=[0.0] * n)
+if hasattr(node, '_on_reference'):
+    points = [JointTrajectoryPoint(positions=[0.1] * n, velocities=[0.0] * n, accelerations=[0.0] * n,
+                                   time_from_start=Duration(sec=100 * k)) for k in range(3)]
+    node._on_reference(JointTrajectory(joint_names=names, points=points))
 def run(first, count):
     for k in range(first, first + count):
         state.header.stamp.sec, state.header.stamp.nanosec = divmod(k * 1000000, 1000000000)
         node._on_state(state)
 run(1, 200)
-assert not node.fault, node.fault
+assert not getattr(node, 'fault', ''), node.fault
 start = time.perf_counter()
 run(200, {states})
 print('us a state', 1e6 * (time.perf_counter() - start) / {states})
@@ -359,7 +366,7 @@ print('us a state', 1e6 * (time.perf_counter() - start) / {states})
                             timeout=300)
     match = re.search(r'us a state ([\d.]+)', result.stdout)
     if not match:
-        raise RuntimeError(f'pbrc_node state benchmark failed:\n{result.stdout}{result.stderr}')
+        raise RuntimeError(f'{node} state benchmark failed:\n{result.stdout}{result.stderr}')
     return float(match.group(1))
 
 
@@ -595,11 +602,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f'{"identification, 100 s at 1 kHz, end to end":<52}{total:>20.3f}')
     print(f'{"floor: read the bag + one lstsq on its regressor":<52}{floor_time:>20.3f}')
     print(f'{"ratio end to end / floor":<52}{ratio:>20.2f}{IDENTIFICATION_TARGET:>9.0f}x  {ok}')
-    print(f'\n{"pbrc_node, one state handled (in process, no executor)":<52}{"us":>20}{"target":>10}')
-    for label, robot in (('joint 6', ''), ('IRB 140, six joints', 'irb140')):
-        micros = bench_pbrc_state(args.domain_id, robot)
-        ok = 'ok' if micros <= PBRC_STATE_TARGET else 'MISSED'
-        print(f'{"  " + label:<52}{micros:>20.1f}{PBRC_STATE_TARGET:>9.0f}   {ok}')
+    print(f'\n{"one state handled (in process, no executor)":<52}{"us":>20}{"target":>10}')
+    for node in STATE_NODES:
+        for label, robot in (('joint 6', ''), ('IRB 140, six joints', 'irb140')):
+            micros = bench_state(args.domain_id, node, robot)
+            ok = 'ok' if micros <= PBRC_STATE_TARGET else 'MISSED'
+            print(f'{f"  {node}, {label}":<52}{micros:>20.1f}{PBRC_STATE_TARGET:>9.0f}   {ok}')
     latency = {}
     for label, robot in (('joint 6', ''), ('IRB 140, six joints', 'irb140')):
         print(f'  running pbrc_node latency ({label}) at 1 kHz for {args.latency_duration:g} s ...', file=sys.stderr,
