@@ -257,8 +257,9 @@ def _aba_into(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, tree: np.ndarray, 
         wi[_PA + 5] = w0 * f[4] - w1 * f[3] + v0 * f[1] - v1 * f[0]
     for i in range(n):
         torque[i] = tau[i]
-    if with_force:  # tau += J_v^T F: column i of J_v is z_i x (p_tool - p_i) in base axes, for the tool's chain
-        j = int(tool[3])
+    j = int(tool[3])
+    if with_force and j >= 0:  # tau += J_v^T F: column i of J_v is z_i x (p_tool - p_i) in base axes, the tool's
+        #                        chain (a tool frame on the base moves with no joint)
         wj = w[j]
         t0 = wj[_R] * tool[13] + wj[_R + 1] * tool[14] + wj[_R + 2] * tool[15] + wj[_P]
         t1 = wj[_R + 3] * tool[13] + wj[_R + 4] * tool[14] + wj[_R + 5] * tool[15] + wj[_P + 1]
