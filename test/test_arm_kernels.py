@@ -13,6 +13,7 @@ import pytest
 from irb_model.arm import ArmModel, LoadData
 from irb_model.arm_kernels import aba, plant_constants, stage_torque, tree_arrays
 from irb_model.arm_plant import ArmPlant
+from irb_model.errors import InputError
 from irb_model.integrator import rk4_step
 from irb_model.robots import load_robot
 from irb_model.simulator import MeasurementOptions, PlantSimulator
@@ -155,3 +156,25 @@ def test_a_tool_force_is_compiled_and_a_coupled_armature_takes_the_numpy_path() 
     sim = PlantSimulator(plant, 1e-3, coupled.limits['effort'], None, 1, q, qd)
     measured = sim.step_measured(tau)
     assert np.array_equal(measured[0], rk4_step(plant.acceleration, q, qd, tau, 1e-3)[0])
+
+
+def test_an_arm_without_a_tool_frame_steps_and_refuses_a_tool_force() -> None:
+    """A model with no tool0 frame (a user's URDF may have none): the compiled step runs (the tool row says no
+    frame) and equals the numpy path's to rounding; a tool force on it is refused with one line."""
+    arm = load_robot('irb140')
+    model = pin.Model()
+    model.addFrame(pin.Frame('base_link', 0, 0, pin.SE3.Identity(), pin.FrameType.BODY))
+    for j in range(1, arm.model.njoints):
+        model.addJoint(arm.model.parents[j], arm.model.joints[j], arm.model.jointPlacements[j], arm.model.names[j])
+        model.appendBodyToJoint(j, arm.model.inertias[j], pin.SE3.Identity())
+        model.addFrame(pin.Frame(f'link_{j}', j, 0, pin.SE3.Identity(), pin.FrameType.BODY))
+    model.lowerPositionLimit, model.upperPositionLimit = arm.model.lowerPositionLimit, arm.model.upperPositionLimit
+    model.velocityLimit, model.effortLimit = arm.model.velocityLimit, arm.model.effortLimit
+    bare = ArmModel(model, arm.drives, '', 'no tool frame')
+    plant = ArmPlant(bare)
+    q, qd, tau = START, np.full(6, 0.3), np.ones(6)
+    assert np.allclose(plant.rk4(q, qd, tau, 1e-3), rk4_step(plant.acceleration, q, qd, tau, 1e-3), rtol=1e-13,
+                       atol=1e-14)
+    with pytest.raises(InputError, match='no tool frame'):
+        plant.tool_force = np.array([0.0, 0.0, -10.0])
+    plant.tool_force = np.zeros(3)  # no force: nothing to refuse

@@ -57,7 +57,9 @@ def run_closed_loop(sim: PlantSimulator, controller: Any, reference: Reference |
         targets = [reference(t + lookahead) for t in times]
     grasp = sim.plant if isinstance(sim.plant, GraspedPayloadPlant) else None
     lost_at = None
-    measured_q, measured_qd = sim.measure()  # then each step's with it (one compiled call for an arm)
+    # then each step's with it (one compiled call for an arm): a step's command uses the measurement taken at the
+    # end of the step before, so a hook that changes the measurement options acts from the next step on
+    measured_q, measured_qd = sim.measure()
     for k in range(steps):
         t = k * sim.dt
         q[k], q_d[k] = sim.position, desired[k]

@@ -108,15 +108,15 @@ def with_payload_factor(cycle: Cycle, factor: float) -> Cycle:
 
 
 @functools.lru_cache(maxsize=8)
-def _planned(robot: str, kind: str, seed: int) -> tuple[ArmModel, Cycle]:
-    """The true arm and the planned cycle (planned once per process: every sample runs the same path)."""
-    arm = load_robot(CYCLES[robot].robot)
-    return arm, build_cycle(robot, kind, arm, seed)
+def _planned(robot: str, kind: str, seed: int) -> Cycle:
+    """The planned cycle (planned once per process: every sample runs the same path)."""
+    return build_cycle(robot, kind, load_robot(CYCLES[robot].robot), seed)
 
 
 def run_sample(spec: RobustnessSpec, sample: int, kind: str, factor: float) -> SampleResult:
-    """One run of the study (a grid task: everything it draws comes from (spec.seed, sample))."""
-    true_arm, cycle = _planned(spec.robot, kind, spec.seed)
+    """One run of the study (a grid task: everything it draws comes from (spec.seed, sample)); its own true arm,
+    whose Pinocchio data no other task touches (a Dask worker runs tasks in threads)."""
+    true_arm, cycle = load_robot(CYCLES[spec.robot].robot), _planned(spec.robot, kind, spec.seed)
     model_rng, noise_seed = (np.random.default_rng(s) for s in np.random.SeedSequence([spec.seed, sample]).spawn(2))
     model, change = perturbed(true_arm, spec.model_error, model_rng)
     cycle = with_payload_factor(cycle, factor)

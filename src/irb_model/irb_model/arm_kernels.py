@@ -96,7 +96,7 @@ def tree_arrays(model, tool_frame: int) -> tuple[np.ndarray, np.ndarray] | None:
     joint (the compiled rigid body covers chains of those). tree row i: joint i's placement in its parent (R, p),
     its axis, kind and parent row (-1: the base), the armature, and the 6x6 spatial inertia of its body (Pinocchio's
     (linear, angular) order, about the joint's origin); tool: the gravity vector, the tool frame's joint row and
-    its placement in that joint's frame (R, p)."""
+    its placement in that joint's frame (R, p) (row -1 where the model has no frame `tool_frame`)."""
     n = model.njoints - 1
     tree = np.zeros((n, TREE_COLUMNS))
     for i in range(n):
@@ -110,9 +110,12 @@ def tree_arrays(model, tool_frame: int) -> tuple[np.ndarray, np.ndarray] | None:
         tree[i, AXIS0:KIND], tree[i, KIND], tree[i, PARENT] = axis, kind, model.parents[i + 1] - 1
         tree[i, ARMATURE] = model.armature[i]
         tree[i, INERTIA0:] = inertia.matrix().ravel()
+    gravity = np.asarray(model.gravity.linear, dtype=float)
+    if not 0 <= tool_frame < model.nframes:  # no such frame (a URDF without tool0): no tool force to take
+        return tree, np.concatenate([gravity, [-1.0], np.eye(3).ravel(), np.zeros(3)])
     frame = model.frames[tool_frame]
-    tool = np.concatenate([np.asarray(model.gravity.linear, dtype=float), [frame.parentJoint - 1],
-                           frame.placement.rotation.ravel(), frame.placement.translation])
+    tool = np.concatenate([gravity, [frame.parentJoint - 1], frame.placement.rotation.ravel(),
+                           frame.placement.translation])
     return tree, tool
 
 

@@ -67,7 +67,10 @@ class ArmPlant:
 
     @tool_force.setter
     def tool_force(self, force: np.ndarray) -> None:
-        self._tool_force = np.array(force, dtype=float).reshape(3)
+        force = np.array(force, dtype=float).reshape(3)
+        if force.any() and not 0 <= self.tool_frame < self.arm.model.nframes:
+            raise InputError(f'{self.arm.name or "the arm"} has no tool frame to apply a tool force at')
+        self._tool_force = force
 
     def stop_torque(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """tau_stop [N m] (zero inside the working range)."""

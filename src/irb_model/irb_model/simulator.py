@@ -112,7 +112,7 @@ class PlantSimulator:
         self._fused = None if self.scalar else getattr(plant, 'compiled_arguments', None)
         self._imperfections_of: MeasurementOptions | None = None
         self._imperfections_cached: tuple[np.ndarray, int, int] = (np.zeros(5), 0, 0)
-        self.dt = dt
+        self.dt = float(dt)
         self.effort_limit = float(limit[0]) if self.scalar else limit.copy()
         self.measurement = measurement or MeasurementOptions()
         streams = np.random.SeedSequence(seed).spawn(2)
@@ -167,7 +167,7 @@ class PlantSimulator:
         """step(torque), then measure(): for a plant with a compiled step (n joints) one compiled call
         (irb_model.arm_kernels.sim_step), which gives the same numbers as the two."""
         arguments = self._fused() if self._fused is not None and self._compiled is not None else None
-        command = np.asarray(torque, dtype=float)
+        command = np.ascontiguousarray(torque, dtype=float)  # the kernel's one signature (no recompile)
         if arguments is None or command.shape != (self.n,):
             self.step(torque)
             return self.measure()
