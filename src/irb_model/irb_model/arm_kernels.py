@@ -84,8 +84,8 @@ def _stage_torque_into(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, constants
 
 # -- the rigid body: Featherstone's articulated-body algorithm for a chain of revolute joints ----------------------
 # A model's kinematic tree as one (n, TREE_COLUMNS) array, so the compiled step takes it as one argument:
-R0, P0, AXIS0, KIND, PARENT, ARMATURE, INERTIA0 = 0, 9, 12, 15, 16, 17, 18  # column offsets in a `tree` row
-TREE_COLUMNS = INERTIA0 + 36
+R0, P0, AXIS0, KIND, PARENT, ARMATURE, MASS, COM0, IC0 = 0, 9, 12, 15, 16, 17, 18, 19, 22  # offsets in a row
+TREE_COLUMNS = IC0 + 9
 RX, RY, RZ, R_UNALIGNED = range(4)  # joint kinds (Pinocchio's JointModelRX, RY, RZ, RevoluteUnaligned)
 _KINDS = {'JointModelRX': RX, 'JointModelRY': RY, 'JointModelRZ': RZ, 'JointModelRevoluteUnaligned': R_UNALIGNED}
 _AXES = {RX: (1.0, 0.0, 0.0), RY: (0.0, 1.0, 0.0), RZ: (0.0, 0.0, 1.0)}
@@ -94,9 +94,10 @@ _AXES = {RX: (1.0, 0.0, 0.0), RY: (0.0, 1.0, 0.0), RZ: (0.0, 0.0, 1.0)}
 def tree_arrays(model, tool_frame: int) -> tuple[np.ndarray, np.ndarray] | None:  # noqa: ANN001 - pin.Model
     """(tree, tool) of a Pinocchio model for `aba` and `rk4_arm`, or None when a joint is not a one-dof revolute
     joint (the compiled rigid body covers chains of those). tree row i: joint i's placement in its parent (R, p),
-    its axis, kind and parent row (-1: the base), the armature, and the 6x6 spatial inertia of its body (Pinocchio's
-    (linear, angular) order, about the joint's origin); tool: the gravity vector, the tool frame's joint row and
-    its placement in that joint's frame (R, p) (row -1 where the model has no frame `tool_frame`)."""
+    its axis, kind and parent row (-1: the base), the armature, and its body's mass, centre of mass and rotational
+    inertia about that centre (in the joint's frame, as Pinocchio holds them); tool: the gravity vector, the tool
+    frame's joint row and its placement in that joint's frame (R, p) (row -1 where the model has no frame
+    `tool_frame`)."""
     n = model.njoints - 1
     tree = np.zeros((n, TREE_COLUMNS))
     for i in range(n):
@@ -109,7 +110,7 @@ def tree_arrays(model, tool_frame: int) -> tuple[np.ndarray, np.ndarray] | None:
         tree[i, R0:P0], tree[i, P0:AXIS0] = placement.rotation.ravel(), placement.translation
         tree[i, AXIS0:KIND], tree[i, KIND], tree[i, PARENT] = axis, kind, model.parents[i + 1] - 1
         tree[i, ARMATURE] = model.armature[i]
-        tree[i, INERTIA0:] = inertia.matrix().ravel()
+        tree[i, MASS], tree[i, COM0:IC0], tree[i, IC0:] = inertia.mass, inertia.lever, inertia.inertia.ravel()
     gravity = np.asarray(model.gravity.linear, dtype=float)
     if not 0 <= tool_frame < model.nframes:  # no such frame (a URDF without tool0): no tool force to take
         return tree, np.concatenate([gravity, [-1.0], np.eye(3).ravel(), np.zeros(3)])
@@ -121,6 +122,7 @@ def tree_arrays(model, tool_frame: int) -> tuple[np.ndarray, np.ndarray] | None:
 
 # offsets in aba's workspace row of a joint (all in base axes, about the base's origin)
 _R, _P, _S, _V, _C, _IA, _PA, _U, _A, _WORK = 0, 9, 12, 18, 24, 30, 66, 72, 78, 84
+_SCRATCH = 27  # aba's per-joint scratch values
 
 
 @njit(cache=True)
@@ -129,7 +131,8 @@ def aba(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, tree: np.ndarray, tool: 
     """qdd of the rigid body with the armature (_aba_into, which says how), in a new array."""
     n = len(q)
     out = np.empty(n)
-    _aba_into(q, qd, tau, tree, tool, force, with_force, np.empty((n, _WORK)), np.empty((3, n)), np.empty(42), out)
+    _aba_into(q, qd, tau, tree, tool, force, with_force, np.empty((n, _WORK)), np.empty((3, n)), np.empty(_SCRATCH),
+              out)
     return out
 
 
@@ -142,12 +145,11 @@ def _aba_into(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, tree: np.ndarray, 
     Dynamics Algorithms, 2008, tab. 7.1) with every spatial quantity in base axes about the base's origin (what
     Pinocchio's aba calls the WORLD convention: articulated inertias pass to the parent by a sum, and each body's
     inertia is placed by its rotation and centre of mass alone), as scalar loops over
-    caller-owned arrays (w: (n, _WORK), vectors: (3, n), scratch: 42 values), the result into qdd."""
+    caller-owned arrays (w: (n, _WORK), vectors: (3, n), scratch: _SCRATCH values), the result into qdd."""
     n = len(q)
     inv_d, u, torque = vectors[0], vectors[1], vectors[2]
-    # scratch, per joint and reused: local R (9), com (3), h (3), I_c (9), R I_c (9), I v (6)
-    local, local_com, h, ic, rot, f = (scratch[0:9], scratch[9:12], scratch[12:15], scratch[15:24], scratch[24:33],
-                                       scratch[33:39])
+    # scratch, per joint and reused: local R (9), the world com h (3), R I_c (9), I v (6)
+    local, h, rot, f = scratch[0:9], scratch[9:12], scratch[12:21], scratch[21:27]
     for i in range(n):
         row, wi = tree[i], w[i]
         parent = int(row[PARENT])
@@ -209,23 +211,10 @@ def _aba_into(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, tree: np.ndarray, 
         wi[_C + 4] = w2 * g0 - w0 * g2
         wi[_C + 5] = w0 * g1 - w1 * g0
         # the body's inertia about the origin: m, com h = R c + p, I_w = R I_c R^T (I_c about the com)
-        mass = row[INERTIA0]
-        if mass > 0.0:  # Pinocchio's 6x6 holds m [c]x in its lower left block: c from it
-            local_com[0] = row[INERTIA0 + 6 * 5 + 1] / mass
-            local_com[1] = row[INERTIA0 + 6 * 3 + 2] / mass
-            local_com[2] = row[INERTIA0 + 6 * 4 + 0] / mass
-        else:
-            local_com[:] = 0.0
+        mass, ic = row[MASS], row[IC0:IC0 + 9]
         for a in range(3):
-            h[a] = (wi[_R + 3 * a] * local_com[0] + wi[_R + 3 * a + 1] * local_com[1]
-                    + wi[_R + 3 * a + 2] * local_com[2] + wi[_P + a])
-        # the rotational inertia about the com: the lower right block + m [c]x [c]x (in the joint's frame)
-        cx, cy, cz = local_com[0], local_com[1], local_com[2]
-        squared = cx * cx + cy * cy + cz * cz
-        for a in range(3):
-            for b in range(3):  # [c]x [c]x = c c^T - |c|^2 I
-                cc = local_com[a] * local_com[b] - (squared if a == b else 0.0)
-                ic[3 * a + b] = row[INERTIA0 + 6 * (3 + a) + 3 + b] + mass * cc
+            h[a] = (wi[_R + 3 * a] * row[COM0] + wi[_R + 3 * a + 1] * row[COM0 + 1]
+                    + wi[_R + 3 * a + 2] * row[COM0 + 2] + wi[_P + a])
         for a in range(3):
             for b in range(3):
                 rot[3 * a + b] = (wi[_R + 3 * a] * ic[b] + wi[_R + 3 * a + 1] * ic[3 + b]
@@ -327,7 +316,7 @@ def rk4_arm(q: np.ndarray, qd: np.ndarray, tau: np.ndarray, dt: float, constants
     buf = np.empty((12, n))  # stage q, v, torque; a1..a4; v2..v4; the friction's work (2)
     q_stage, v_stage, torque, work = buf[0], buf[1], buf[2], buf[10:12]
     accelerations, velocities = buf[3:7], buf[7:10]
-    w, vectors, scratch = np.empty((n, _WORK)), np.empty((3, n)), np.empty(42)
+    w, vectors, scratch = np.empty((n, _WORK)), np.empty((3, n)), np.empty(_SCRATCH)
     for k in range(n):
         q_stage[k], v_stage[k] = q[k], qd[k]
     for stage in range(4):

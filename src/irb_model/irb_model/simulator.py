@@ -158,6 +158,10 @@ class PlantSimulator:
             q = qd = math.nan
         finite = (math.isfinite(q) and math.isfinite(qd)) if self.scalar else (
             bool(np.all(np.isfinite(q))) and bool(np.all(np.isfinite(qd))))
+        self._advance_to(q, qd, finite)
+
+    def _advance_to(self, q: float | np.ndarray, qd: float | np.ndarray, finite: bool) -> None:
+        """The step's end state becomes the state (PlantDivergedError where it is not finite)."""
         if not finite:
             raise PlantDivergedError(f'plant state became non-finite at t = {self.time + self.dt:.6f} s')
         self.position, self.velocity = q, qd
@@ -168,32 +172,31 @@ class PlantSimulator:
         (irb_model.arm_kernels.sim_step), which gives the same numbers as the two."""
         arguments = self._fused() if self._fused is not None and self._compiled is not None else None
         command = np.ascontiguousarray(torque, dtype=float)  # the kernel's one signature (no recompile)
-        if arguments is None or command.shape != (self.n,):
+        if arguments is None or command.shape != (self.n,) or not self._room_for_draws():
             self.step(torque)
             return self.measure()
-        imperfections, torque_draws, sensor_draws = self._imperfections()
         torque_noise, sensor_noise = self._torque_noise, self._sensor_noise
-        # the blocks refilled where step and measure would (a block's first draw refills it); measure's second
-        # draw refilling the block (never, with two draws a step in blocks of 4096) takes the separate calls
+        q, qd, applied, saturated, finite, q_measured, qd_measured, torque_noise._used, sensor_noise._used = (
+            _compiled_sim_step()(self.position, self.velocity, command, self.effort_limit, self.dt,
+                                 self._imperfections()[0], torque_noise._block, torque_noise._used,
+                                 sensor_noise._block, sensor_noise._used, *arguments))
+        if saturated:
+            self.saturated_steps += 1
+        self.applied_effort = applied
+        self._advance_to(q, qd, finite)
+        return q_measured, qd_measured
+
+    def _room_for_draws(self) -> bool:
+        """Refill the noise blocks where step and measure would (a block's first draw refills it); False where
+        measure's second draw would refill the sensor block (never, with two draws a step in blocks of 4096):
+        the separate calls then."""
+        _, torque_draws, sensor_draws = self._imperfections()
+        torque_noise, sensor_noise = self._torque_noise, self._sensor_noise
         if torque_draws and torque_noise._used + torque_draws > len(torque_noise._block):
             torque_noise.refill(self.n)
         if sensor_draws and sensor_noise._used + self.n > len(sensor_noise._block):
             sensor_noise.refill(self.n)
-        if sensor_noise._used + sensor_draws > len(sensor_noise._block):
-            self.step(torque)
-            return self.measure()
-        q, qd, applied, saturated, finite, q_measured, qd_measured, torque_noise._used, sensor_noise._used = (
-            _compiled_sim_step()(self.position, self.velocity, command, self.effort_limit, self.dt, imperfections,
-                                 torque_noise._block, torque_noise._used, sensor_noise._block, sensor_noise._used,
-                                 *arguments))
-        if saturated:
-            self.saturated_steps += 1
-        self.applied_effort = applied
-        if not finite:
-            raise PlantDivergedError(f'plant state became non-finite at t = {self.time + self.dt:.6f} s')
-        self.position, self.velocity = q, qd
-        self.steps += 1
-        return q_measured, qd_measured
+        return sensor_noise._used + sensor_draws <= len(sensor_noise._block)
 
     def warm_up(self) -> None:
         """Load (or compile) the compiled step now, with no effect on the run: a node calls it before its first
