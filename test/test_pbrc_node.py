@@ -194,8 +194,13 @@ def test_safety_rejections_stale_inputs_ranges_and_shutdown(launch, ros_context)
             states.publish(_state(q, qd, k * 1_000_000))
             observer.spin_for(0.01)
 
-        send_state(0.1, 0.0, 1)
-        assert observer.spin_until(lambda: observer.commands, 5.0)
+        # the same first state until an answer is heard: pbrc_node's command publisher may match this process's
+        # subscription a little after its own subscriptions matched (a volatile answer sent before is lost)
+        deadline = time.monotonic() + 10.0
+        while not observer.commands and time.monotonic() < deadline:
+            send_state(0.1, 0.0, 1)
+            observer.spin_until(lambda: observer.commands, 0.2)
+        assert observer.commands, controller.output()
         assert observer.commands[-1] == [0.0], 'no reference yet: zero torque'
         hold = JointTrajectory(joint_names=['joint_6'], points=[JointTrajectoryPoint(
             positions=[0.3], velocities=[0.0], accelerations=[0.0])])
